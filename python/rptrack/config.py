@@ -1,0 +1,141 @@
+"""Every tunable constant of the pipeline, in one typed configuration.
+
+The values of the ``paper`` profile are those of the reference implementation that the paper evaluated
+(DESIGN.md section 4), so that the paper's results can be reproduced. The ``default`` profile starts equal to
+it and is where improvements beyond the paper go; changing a default there must never change ``paper``.
+
+A configuration can be read from a TOML file whose tables mirror the sections below, e.g.::
+
+    profile = "default"
+    [background]
+    corr_dist = 0.15
+"""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+Profile = Literal["paper", "default"]
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+
+
+class GroundConfig(_Section):
+    """Ground removal (paper 3.2): a RANSAC plane fitted once to the low points, then cut every frame."""
+
+    ground_height: float | None = Field(
+        None,
+        description="Points below this height (m, input frame) are floor candidates. None: find the floor "
+        "level from the first frame's height histogram.",
+    )
+    ransac_distance: float = Field(0.15, gt=0, description="RANSAC inlier distance (m).")
+    removal_distance: float = Field(0.15, gt=0, description="Low points closer than this to the plane are dropped (m).")
+    ransac_iterations: int = Field(200, ge=1, description="RANSAC hypotheses tried on the first frame.")
+    seed: int = Field(0, ge=0, description="RANSAC seed: the same input gives the same plane.")
+    min_normal_z: float = Field(0.9, ge=0, le=1, description="Warn when the fitted normal's z is below this.")
+    input_voxel: float | None = Field(
+        None, gt=0, description="Optional voxel size (m) applied to every input frame first (paper: 0.02)."
+    )
+
+
+class BackgroundConfig(_Section):
+    """Probabilistic background model (paper 3.3, Algorithm 1, Equation 1)."""
+
+    corr_dist: float = Field(0.2, gt=0, description="Radius (m) a background point covers.")
+    threshold: float = Field(0.5, ge=0, le=1, description="Points matched to θ <= threshold are foreground.")
+    fade_in: float = Field(0.2, ge=0, description="θ gained per second by a matched background point.")
+    fade_out: float = Field(0.1, ge=0, description="θ lost per second by an unmatched background point.")
+    initial_probability: float = Field(
+        0.6, ge=0, le=1, description="θ of the first cloud's points (reference code: threshold + fade_out)."
+    )
+
+
+class ClusterConfig(_Section):
+    """Foreground/background region growing and boxes (paper 3.4)."""
+
+    voxel: float = Field(0.05, gt=0, description="Voxel size (m) of the foreground and the whole cloud.")
+    radius: float = Field(0.2, gt=0, description="Region-growing radius (m).")
+    min_fg_share: float = Field(0.5, ge=0, le=1, description="Clusters whose foreground share falls below are invalid.")
+    box_method: Literal["pca", "min_area"] = Field(
+        "pca", description="Yaw-only box: 'pca' (reference) or 'min_area' (rotating calipers on the hull)."
+    )
+
+
+class TrackingConfig(_Section):
+    """Continuous clusters and robot selection (paper 3.5, Algorithm 2, Equations 2-5)."""
+
+    min_box_dim: float = Field(0.05, gt=0, description="Box dimensions are clamped to at least this (m).")
+    max_model_error: float = Field(0.5, gt=0, description="A track is the robot only below this mean model error.")
+    max_continuous_error: float = Field(0.5, gt=0, description="A cluster joins a track only below this error.")
+    model_error_history: int = Field(64, ge=1, description="Model errors kept per track for the mean.")
+    sparse_points: int = Field(8, ge=0, description="Clusters with fewer points are sparse.")
+    drop_after: float = Field(5.0, gt=0, description="A track not updated for this long (s) is dropped.")
+    validation_time: float = Field(2.0, ge=0, description="A track is valid after being seen this long (s).")
+    max_missed_frames: int = Field(1, ge=0, description="Frames a track may miss while being validated.")
+    refind_margin: float = Field(0.25, ge=0, description="Crop margin (m) around a lost robot's box when re-finding it.")
+    refind_voxel: float = Field(0.05, gt=0, description="Voxel (m) of the crop searched when re-finding.")
+    refind_max_dist: float = Field(0.2, gt=0, description="Largest distance from the last centre to the crop's nearest point.")
+    refind_squared_distance: bool = Field(
+        True, description="Compare the squared distance with refind_max_dist, as the reference code does."
+    )
+
+
+class RefineConfig(_Section):
+    """Position refinement on the full-resolution no-ground cloud (paper 3.5, last paragraph)."""
+
+    enabled: bool = True
+    radius: float = Field(0.2, gt=0, description="Region-growing radius (m) on the full-resolution cloud.")
+    crop_margin: float = Field(
+        0.25, ge=0, description="Growing is limited to the downsampled box inflated by this (m), which bounds cost."
+    )
+
+
+class TrackerConfig(_Section):
+    """The whole pipeline's configuration. ``TrackerConfig(profile="paper")`` reproduces the reference."""
+
+    profile: Profile = "default"
+    ground: GroundConfig = Field(default_factory=GroundConfig)
+    background: BackgroundConfig = Field(default_factory=BackgroundConfig)
+    clusters: ClusterConfig = Field(default_factory=ClusterConfig)
+    tracking: TrackingConfig = Field(default_factory=TrackingConfig)
+    refine: RefineConfig = Field(default_factory=RefineConfig)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _apply_profile(cls, data):
+        """Fill the sections from the profile's values; explicitly given values win."""
+        if not isinstance(data, dict):
+            return data
+        profile = data.get("profile", "default")
+        base = PROFILES.get(profile)
+        if base is None:
+            return data  # pydantic reports the bad literal
+        merged = {k: dict(v) for k, v in base.items()}
+        for key, value in data.items():
+            if key in merged and isinstance(value, dict):
+                merged[key].update(value)
+            else:
+                merged[key] = value
+        return merged
+
+    @classmethod
+    def from_toml(cls, path: str | Path, profile: Profile | None = None) -> TrackerConfig:
+        """Read a configuration file; ``profile`` (e.g. from the command line) overrides the file's."""
+        with open(path, "rb") as fh:
+            data = tomllib.load(fh)
+        if profile is not None:
+            data["profile"] = profile
+        return cls(**data)
+
+
+# Section overrides per profile, on top of the field defaults (which are the reference's constants).
+PROFILES: dict[str, dict[str, dict]] = {
+    "paper": {},
+    "default": {},
+}

@@ -1,0 +1,59 @@
+"""Plain data passed between the pipeline's stages."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class RobotModel:
+    """A robot as its datasheet gives it: length, width and height in metres.
+
+    Only the three dimensions are used (the paper's model); their order does not matter to the errors,
+    which compare sorted dimensions.
+    """
+
+    name: str
+    length: float
+    width: float
+    height: float
+
+    def __post_init__(self):
+        for label, value in (("length", self.length), ("width", self.width), ("height", self.height)):
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f"robot model {self.name!r}: {label} must be a positive number, got {value!r}")
+
+    @property
+    def dims(self) -> np.ndarray:
+        return np.array([self.length, self.width, self.height], dtype=np.float64)
+
+
+@dataclass
+class Cluster:
+    """One detected cluster of a frame with its yaw-only box.
+
+    ``dims`` are the box extents along its own axes: along the yaw direction, across it, and vertical.
+    """
+
+    center: np.ndarray  # (3,) box centre
+    dims: np.ndarray  # (3,) extents (m)
+    yaw: float  # rad, direction of the box's first axis about z
+    n_points: int
+    centroid: np.ndarray | None = None  # (3,) mean of the points
+    stamp: float = 0.0
+
+
+@dataclass
+class Pose:
+    """A robot's published position at one stamp."""
+
+    stamp: float
+    robot: str
+    position: np.ndarray  # (3,)
+    yaw: float
+    dims: np.ndarray  # (3,) box extents of the published cluster
+    track_id: int = -1
+    n_points: int = 0
+    extra: dict = field(default_factory=dict)

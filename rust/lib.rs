@@ -1,0 +1,2 @@
+//! rptrack's native core: every per-point loop of the tracking pipeline.
+pub mod bindings;
