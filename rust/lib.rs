@@ -1,2 +1,9 @@
-//! rptrack's native core: every per-point loop of the tracking pipeline.
+//! rptrack's native core: every per-point loop of the tracking pipeline, one module per kernel, and a thin
+//! pyo3 layer (`bindings`) that exposes them to Python as `rptrack._core`.
+pub mod background;
 pub mod bindings;
+pub mod cluster;
+pub mod grid;
+pub mod ground;
+pub mod obb;
+pub mod voxel;

@@ -38,6 +38,10 @@ class GroundConfig(_Section):
     removal_distance: float = Field(0.15, gt=0, description="Low points closer than this to the plane are dropped (m).")
     ransac_iterations: int = Field(200, ge=1, description="RANSAC hypotheses tried on the first frame.")
     seed: int = Field(0, ge=0, description="RANSAC seed: the same input gives the same plane.")
+    floor_sigmas: float | None = Field(
+        None, gt=0, description="Without ground_height: floor candidates reach this many floor-noise sigmas "
+        "above the found floor level (2 cm to ransac_distance). None: ransac_distance above it.",
+    )
     min_normal_z: float = Field(0.9, ge=0, le=1, description="Warn when the fitted normal's z is below this.")
     input_voxel: float | None = Field(
         None, gt=0, description="Optional voxel size (m) applied to every input frame first (paper: 0.02)."
@@ -75,6 +79,10 @@ class TrackingConfig(_Section):
     max_continuous_error: float = Field(0.5, gt=0, description="A cluster joins a track only below this error.")
     model_error_history: int = Field(64, ge=1, description="Model errors kept per track for the mean.")
     sparse_points: int = Field(8, ge=0, description="Clusters with fewer points are sparse.")
+    sparse_max_distance: float | None = Field(
+        None, gt=0, description="A sparse cluster updates the robot only this close to it (m); None: anywhere "
+        "within the continuous error (reference). A single noise point matches any cube-like robot's aspect.",
+    )
     drop_after: float = Field(5.0, gt=0, description="A track not updated for this long (s) is dropped.")
     validation_time: float = Field(2.0, ge=0, description="A track is valid after being seen this long (s).")
     max_missed_frames: int = Field(1, ge=0, description="Frames a track may miss while being validated.")
@@ -137,5 +145,12 @@ class TrackerConfig(_Section):
 # Section overrides per profile, on top of the field defaults (which are the reference's constants).
 PROFILES: dict[str, dict[str, dict]] = {
     "paper": {},
-    "default": {},
+    "default": {
+        # Cut the floor just above its noise: a 0.15 m cut removes the lower part of a ground robot and
+        # lifts its box centre by several centimetres.
+        "ground": {"floor_sigmas": 4.0},
+        # Floor noise left by the lower cut makes single-point clusters, whose clamped box matches a
+        # cube-like robot's aspect ratio: they must not pull the robot's track away.
+        "tracking": {"sparse_max_distance": 0.25},
+    },
 }

@@ -1,0 +1,61 @@
+"""The built-in robot model library, and parsing of ``--model NAME|L,W,H``.
+
+Dimensions are datasheet length, width and height in metres. The first six are the reference's examples
+(DESIGN.md section 4); the rest are common lab platforms, from their makers' datasheets.
+"""
+
+from __future__ import annotations
+
+from rptrack.types import RobotModel
+
+_LIBRARY: dict[str, tuple[float, float, float, str]] = {
+    # name: (length, width, height, what it is)
+    "turtlebot": (0.360, 0.354, 0.354, "TurtleBot 2 (Kobuki base), reference model"),
+    "pepper": (1.208, 0.48, 0.424, "SoftBank Pepper, reference model (as the reference lists it)"),
+    "tello": (0.176, 0.17, 0.043, "DJI/Ryze Tello quadrotor, reference model"),
+    "holybro_x500": (0.5, 0.5, 0.5, "Holybro X500 quadrotor, reference model"),
+    "autel_evo": (0.373, 0.282, 0.084, "Autel EVO II, reference model"),
+    "dji_mini3": (0.245, 0.171, 0.062, "DJI Mini 3, reference model"),
+    "turtlebot2": (0.354, 0.354, 0.420, "TurtleBot 2 with standard plates"),
+    "turtlebot3_burger": (0.138, 0.178, 0.192, "TurtleBot 3 Burger"),
+    "turtlebot3_waffle": (0.281, 0.306, 0.141, "TurtleBot 3 Waffle Pi"),
+    "turtlebot4": (0.342, 0.339, 0.351, "TurtleBot 4"),
+    "turtlebot4_lite": (0.342, 0.339, 0.192, "TurtleBot 4 Lite"),
+    "jackal": (0.508, 0.430, 0.250, "Clearpath Jackal"),
+    "husky": (0.990, 0.670, 0.390, "Clearpath Husky"),
+    "spot": (1.100, 0.500, 0.610, "Boston Dynamics Spot, standing"),
+    "crazyflie": (0.092, 0.092, 0.029, "Bitcraze Crazyflie 2.1"),
+    "dji_mini2": (0.245, 0.289, 0.056, "DJI Mini 2, unfolded with propellers"),
+}
+
+
+def library() -> dict[str, RobotModel]:
+    """Every built-in model by name."""
+    return {name: RobotModel(name, l, w, h) for name, (l, w, h, _) in _LIBRARY.items()}
+
+
+def describe(name: str) -> str:
+    return _LIBRARY[name][3]
+
+
+def parse_model(spec: str) -> RobotModel:
+    """A model from a library name, ``L,W,H`` in metres, or ``NAME=L,W,H`` to name custom dimensions."""
+    text = spec.strip()
+    name = None
+    if "=" in text:
+        name, text = (s.strip() for s in text.split("=", 1))
+    if "," in text:
+        parts = [p.strip() for p in text.split(",")]
+        try:
+            values = [float(p) for p in parts]
+        except ValueError:
+            values = []
+        if len(values) != 3:
+            raise ValueError(f"model {spec!r}: give three numbers L,W,H in metres, e.g. 0.36,0.354,0.354")
+        return RobotModel(name or "robot", *values)
+    models = library()
+    key = text.lower().replace("-", "_").replace(" ", "_")
+    if key not in models:
+        raise ValueError(f"unknown robot model {text!r}; see `rptrack models`, or give L,W,H in metres")
+    m = models[key]
+    return RobotModel(name or m.name, m.length, m.width, m.height)

@@ -1,0 +1,90 @@
+"""Ground removal (paper 3.2): a RANSAC plane fitted once to the low points, cut from every frame."""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+
+from rptrack import _core
+from rptrack.config import GroundConfig
+
+log = logging.getLogger(__name__)
+
+_FLOOR_BIN = 0.02  # m, height histogram bin when the floor level has to be found
+_FLOOR_WINDOW = 0.1  # m, band around the level whose spread measures the floor noise
+
+
+def find_floor_height(points: np.ndarray) -> tuple[float, float] | None:
+    """Height of the floor in a z-up cloud and the spread of its points: (level, robust sigma).
+
+    Walls spread their points over all heights while the floor concentrates them in one band, so the floor
+    is the lowest bin of the height histogram holding at least a fifth of the fullest bin's points (and 1%
+    of all points); this skips a few noise points below the floor and does not depend on where the
+    sensor's origin is. The spread (from the median absolute deviation around that level) tells how high
+    floor noise reaches.
+    """
+    z = points[:, 2]
+    if len(z) < 30:
+        return None
+    lo, hi = np.percentile(z, [0.1, 99.9])
+    if not hi > lo:
+        return float(lo), 0.0
+    edges = np.arange(lo, hi + _FLOOR_BIN, _FLOOR_BIN)
+    counts, edges = np.histogram(z, bins=edges)
+    need = max(0.2 * counts.max(), 0.01 * len(z))
+    first = int(np.argmax(counts >= need))
+    level = float(np.median(z[(z >= edges[first] - _FLOOR_BIN) & (z < edges[first + 1] + _FLOOR_BIN)]))
+    for _ in range(2):
+        band = z[np.abs(z - level) < _FLOOR_WINDOW]
+        level = float(np.median(band))
+    sigma = 1.4826 * float(np.median(np.abs(band - level)))
+    return level, sigma
+
+
+class GroundRemoval:
+    """Fits the floor plane on the first usable frame and removes the floor from every frame.
+
+    Floor candidates are the points below ``ground_height``; when it is not configured, the floor level is
+    found from the first frame and the candidates are the points up to ``ransac_distance`` above it, or
+    ``floor_sigmas`` floor-noise sigmas above it (at least 2 cm, at most ``ransac_distance``).
+    """
+
+    def __init__(self, config: GroundConfig):
+        self.config = config
+        self.plane: tuple[np.ndarray, float] | None = None
+        self.ground_height: float | None = config.ground_height
+
+    def fit(self, points: np.ndarray) -> bool:
+        cfg = self.config
+        height = self.ground_height
+        if height is None:
+            floor = find_floor_height(points)
+            if floor is None:
+                return False
+            level, sigma = floor
+            # High enough to take the floor's noise, low enough to leave the robot's lower part.
+            if cfg.floor_sigmas is None:
+                height = level + cfg.ransac_distance
+            else:
+                height = level + float(np.clip(cfg.floor_sigmas * sigma, 0.02, cfg.ransac_distance))
+        low = np.ascontiguousarray(points[points[:, 2] < height])
+        fit = _core.fit_plane_ransac(low, cfg.ransac_distance, cfg.ransac_iterations, cfg.seed)
+        if fit is None:
+            return False
+        normal, offset, inliers = fit
+        normal = np.asarray(normal)
+        if normal[2] < cfg.min_normal_z:
+            log.warning("ground plane normal %s is tilted (z %.3f < %.2f): is the cloud in a z-up frame?",
+                        np.round(normal, 3), normal[2], cfg.min_normal_z)
+        self.plane = (normal, float(offset))
+        self.ground_height = float(height)
+        log.debug("ground plane n=%s d=%.4f from %d of %d low points", normal, offset, inliers, len(low))
+        return True
+
+    def process(self, points: np.ndarray) -> np.ndarray:
+        """The frame without its floor points (the frame unchanged until a plane could be fitted)."""
+        if self.plane is None and not self.fit(points):
+            return points
+        normal, offset = self.plane
+        return _core.remove_ground(points, normal, offset, self.ground_height, self.config.removal_distance)

@@ -1,0 +1,224 @@
+"""A simulated Time-of-Flight camera: one ray per pixel, nearest hit, range noise and dropouts.
+
+The model is what matters to the tracker in a pico Monstar frame: a pinhole grid of 352 x 287 pixels over
+100 x 85 degrees, returns only up to its maximum range, range noise growing with distance (datasheet:
+below 1 % of the distance; we default to 0.5 % + 5 mm) and pixels that return nothing. Noise is applied
+along each ray, since a ToF sensor measures range, not depth. Points come out in the world frame (z up) by
+default, as the tracker's input after the extrinsic transform; ``frame="sensor"`` gives the raw optical
+frame (x right, y down, z forward) for writing recordings.
+
+Ray directions are fixed for a mounted camera, so they are computed once; :meth:`ToFCamera.cast` can also
+start from an earlier cast (``base``), which lets a recording cast the static room once and only the
+robots per frame.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+from rptrack.sim.shapes import Shape
+
+PICO_MONSTAR_RESOLUTION = (352, 287)
+PICO_MONSTAR_FOV_DEG = (100.0, 85.0)
+PICO_MONSTAR_RANGE = (0.5, 6.0)  # m, datasheet measurement range
+
+
+def look_at_rotation(position, target, up=(0.0, 0.0, 1.0)) -> np.ndarray:
+    """World-from-camera rotation of an optical frame (x right, y down, z forward) aimed at ``target``.
+
+    When the view is parallel to ``up`` (looking straight down), world +y is used as up instead so the
+    image's top edge faces +y.
+    """
+    forward = np.asarray(target, dtype=np.float64) - np.asarray(position, dtype=np.float64)
+    norm = np.linalg.norm(forward)
+    if norm == 0:
+        raise ValueError("camera target equals its position")
+    forward /= norm
+    up = np.asarray(up, dtype=np.float64)
+    right = np.cross(forward, up)
+    if np.linalg.norm(right) < 1e-9:
+        right = np.cross(forward, (0.0, 1.0, 0.0))
+    right /= np.linalg.norm(right)
+    down = np.cross(forward, right)
+    return np.column_stack([right, down, forward])
+
+
+@dataclass(frozen=True)
+class Hits:
+    """One cast: per pixel, the distance to the nearest hit (``inf``: none) and which object it was.
+
+    ``ids`` index into the objects of every cast chained through ``base`` (earlier first); -1 is no hit.
+    """
+
+    dist: np.ndarray
+    ids: np.ndarray
+    n_objects: int
+
+
+@dataclass(frozen=True, eq=False)
+class ToFCamera:
+    """A pinhole ToF camera posed in the world.
+
+    ``rotation`` is world-from-camera with the optical axes as columns (x right, y down, z forward).
+    Range noise has ``sigma = noise_rel * range + noise_abs``; ``dropout`` is the fraction of valid
+    returns removed at random.
+    """
+
+    position: tuple[float, float, float]
+    rotation: np.ndarray
+    width: int = PICO_MONSTAR_RESOLUTION[0]
+    height: int = PICO_MONSTAR_RESOLUTION[1]
+    hfov_deg: float = PICO_MONSTAR_FOV_DEG[0]
+    vfov_deg: float = PICO_MONSTAR_FOV_DEG[1]
+    min_range: float = PICO_MONSTAR_RANGE[0]
+    max_range: float = PICO_MONSTAR_RANGE[1]
+    noise_rel: float = 0.005
+    noise_abs: float = 0.005
+    dropout: float = 0.0
+    name: str = "tof"
+
+    def __post_init__(self):
+        rot = np.asarray(self.rotation, dtype=np.float64)
+        if rot.shape != (3, 3) or not np.allclose(rot.T @ rot, np.eye(3), atol=1e-6):
+            raise ValueError("camera rotation must be a 3x3 orthonormal matrix")
+        object.__setattr__(self, "rotation", rot)
+        object.__setattr__(self, "position", tuple(float(v) for v in self.position))
+        if self.width < 1 or self.height < 1:
+            raise ValueError(f"camera resolution must be positive, got {self.width}x{self.height}")
+        if not (0 < self.hfov_deg < 180 and 0 < self.vfov_deg < 180):
+            raise ValueError("camera fields of view must be between 0 and 180 degrees")
+        if not (0 <= self.min_range < self.max_range):
+            raise ValueError("camera needs 0 <= min_range < max_range")
+        if not (0 <= self.dropout < 1):
+            raise ValueError(f"dropout must be a fraction in [0, 1), got {self.dropout}")
+        if self.noise_rel < 0 or self.noise_abs < 0:
+            raise ValueError("noise parameters must be non-negative")
+
+    @classmethod
+    def looking_at(cls, position, target, up=(0.0, 0.0, 1.0), **kwargs) -> ToFCamera:
+        """A camera at ``position`` whose optical axis passes through ``target``."""
+        return cls(tuple(position), look_at_rotation(position, target, up), **kwargs)
+
+    @classmethod
+    def pico_monstar(cls, position, target, resolution=PICO_MONSTAR_RESOLUTION, **kwargs) -> ToFCamera:
+        """A pmd pico Monstar (100 x 85 degrees, 0.5-6 m); a lower ``resolution`` keeps the field of view."""
+        width, height = resolution
+        return cls.looking_at(position, target, width=int(width), height=int(height), **kwargs)
+
+    @property
+    def origin(self) -> np.ndarray:
+        return np.asarray(self.position, dtype=np.float64)
+
+    @property
+    def n_pixels(self) -> int:
+        return self.width * self.height
+
+    @cached_property
+    def rays_camera(self) -> np.ndarray:
+        """(H*W, 3) unit ray directions in the optical frame, row-major over the image."""
+        fx = (self.width / 2) / np.tan(np.radians(self.hfov_deg) / 2)
+        fy = (self.height / 2) / np.tan(np.radians(self.vfov_deg) / 2)
+        u = (np.arange(self.width) + 0.5 - self.width / 2) / fx
+        v = (np.arange(self.height) + 0.5 - self.height / 2) / fy
+        uu, vv = np.meshgrid(u, v)
+        rays = np.stack([uu.ravel(), vv.ravel(), np.ones(uu.size)], axis=1)
+        rays /= np.linalg.norm(rays, axis=1, keepdims=True)
+        rays.setflags(write=False)
+        return rays
+
+    @cached_property
+    def rays_world(self) -> np.ndarray:
+        """(H*W, 3) unit ray directions in the world frame."""
+        rays = self.rays_camera @ self.rotation.T
+        rays.setflags(write=False)
+        return rays
+
+    def cast(self, objects: Iterable[Shape], base: Hits | None = None) -> Hits:
+        """Nearest hit per pixel over ``objects`` (and over ``base``'s objects, cast earlier)."""
+        if base is None:
+            dist = np.full(self.n_pixels, np.inf)
+            ids = np.full(self.n_pixels, -1, dtype=np.int32)
+            offset = 0
+        else:
+            dist, ids, offset = base.dist.copy(), base.ids.copy(), base.n_objects
+        origin, dirs = self.origin, self.rays_world
+        objects = list(objects)
+        for i, obj in enumerate(objects):
+            rows = self._candidate_rays(obj)
+            if rows is None:
+                t = obj.intersect(origin, dirs)
+                closer = t < dist
+                dist[closer] = t[closer]
+                ids[closer] = offset + i
+            elif rows.size:
+                t = obj.intersect(origin, dirs[rows])
+                closer = t < dist[rows]
+                dist[rows[closer]] = t[closer]
+                ids[rows[closer]] = offset + i
+        return Hits(dist, ids, offset + len(objects))
+
+    def _candidate_rays(self, obj: Shape) -> np.ndarray | None:
+        """Indices of the rays inside the cone around ``obj``'s bounding sphere; None: test all rays."""
+        sphere = obj.bounding_sphere()
+        if sphere is None:
+            return None
+        center, radius = sphere
+        to_center = center - self.origin
+        d = float(np.linalg.norm(to_center))
+        if d <= radius * 1.01:  # the camera is at or inside the sphere
+            return None
+        cos_cone = np.sqrt(1.0 - (radius / d) ** 2) - 1e-9
+        return np.flatnonzero(self.rays_world @ (to_center / d) >= cos_cone)
+
+    def measure(self, hits: Hits, rng, frame: str = "world") -> tuple[np.ndarray, np.ndarray]:
+        """Turn a cast into a frame: range gate, dropouts, range noise. Returns (points float32, ids)."""
+        rng = _as_rng(rng)
+        valid = np.isfinite(hits.dist) & (hits.dist >= self.min_range) & (hits.dist <= self.max_range)
+        idx = np.flatnonzero(valid)
+        if self.dropout > 0 and idx.size:
+            idx = idx[rng.random(idx.size) >= self.dropout]
+        r = hits.dist[idx]
+        if self.noise_rel > 0 or self.noise_abs > 0:
+            r = r + rng.standard_normal(r.size) * (self.noise_rel * r + self.noise_abs)
+        if frame == "world":
+            pts = self.origin + self.rays_world[idx] * r[:, None]
+        elif frame == "sensor":
+            pts = self.rays_camera[idx] * r[:, None]
+        else:
+            raise ValueError(f"frame must be 'world' or 'sensor', got {frame!r}")
+        return pts.astype(np.float32), hits.ids[idx]
+
+    def capture(self, objects: Iterable[Shape], rng=None, *, base: Hits | None = None,
+                return_ids: bool = False, frame: str = "world"):
+        """Simulate one frame of ``objects``: (N,3) float32 points of valid returns (world frame default).
+
+        With ``return_ids`` also returns the (N,) index of the object each point lies on (see :meth:`cast`).
+        """
+        points, ids = self.measure(self.cast(objects, base), rng, frame)
+        return (points, ids) if return_ids else points
+
+    def to_sensor(self, points) -> np.ndarray:
+        """World-frame points into this camera's optical frame."""
+        return ((np.asarray(points, dtype=np.float64) - self.origin) @ self.rotation).astype(np.float32)
+
+    def sees(self, points) -> np.ndarray:
+        """Whether world points lie in the field of view and range (ignoring occlusion)."""
+        p = (np.asarray(points, dtype=np.float64) - self.origin) @ self.rotation
+        z = p[..., 2]
+        r = np.linalg.norm(p, axis=-1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            inside = (np.abs(p[..., 0] / z) <= np.tan(np.radians(self.hfov_deg) / 2)) & (
+                np.abs(p[..., 1] / z) <= np.tan(np.radians(self.vfov_deg) / 2)
+            )
+        return (z > 0) & inside & (r >= self.min_range) & (r <= self.max_range)
+
+
+def _as_rng(rng) -> np.random.Generator:
+    if isinstance(rng, np.random.Generator):
+        return rng
+    return np.random.default_rng(rng)
+

@@ -1,0 +1,211 @@
+"""Simulated recordings: a scenario (room, cameras, robot, path, rate) played into frames plus ground truth.
+
+A recording is what the tracker reads from a bag (world-frame clouds with stamps) together with what no
+bag has: the robot's true centre and yaw at every stamp and whether the robot could be seen at all, taken
+from the ray caster's hit ids rather than guessed from geometry. Frames are deterministic in the seed and
+each frame draws from its own generator, so :func:`iter_frames` (constant memory, for long recordings)
+and :func:`simulate` give identical clouds.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from rptrack.sim.camera import ToFCamera
+from rptrack.sim.paths import PATHS, Path, static_path
+from rptrack.sim.scene import Actor, Robot, Room, Scene
+
+CAMERA_HEIGHT = 2.5
+# Robot paths of the presets lie around this floor point, 1.5-3 m (3D: 2.8-4 m) from the corner camera.
+WORK_AREA_CENTER = (1.7, 1.7)
+
+
+def corner_camera(resolution=(352, 287), position=(0.1, 0.1, CAMERA_HEIGHT), target=(1.9, 1.9, 0.0),
+                  **kwargs) -> ToFCamera:
+    """A pico Monstar high in the room's south-west corner, looking down across the work area."""
+    return ToFCamera.pico_monstar(position, target, resolution, name="tof_corner", **kwargs)
+
+
+def side_camera(resolution=(352, 287), position=(0.1, 4.9, CAMERA_HEIGHT), target=(1.9, 1.6, 0.0),
+                **kwargs) -> ToFCamera:
+    """A second pico Monstar in the north-west corner giving a side view, as the paper's second sensor."""
+    return ToFCamera.pico_monstar(position, target, resolution, name="tof_side", **kwargs)
+
+
+@dataclass
+class Scenario:
+    """Everything that determines a recording. Time 0 of the path is the first frame at ``start_stamp``."""
+
+    room: Room = field(default_factory=Room)
+    cameras: list[ToFCamera] = field(default_factory=lambda: [corner_camera()])
+    robot: Robot = field(default_factory=Robot.turtlebot)
+    path: Path = field(default_factory=lambda: static_path(*WORK_AREA_CENTER))
+    rate_hz: float = 5.0
+    duration: float = 30.0
+    seed: int = 0
+    start_stamp: float = 0.0
+    min_visible_points: int = 20  # a frame shows the robot when more of its points than this are returned
+    name: str = "scenario"
+
+    def __post_init__(self):
+        if not self.cameras:
+            raise ValueError("a scenario needs at least one camera")
+        if not (self.rate_hz > 0 and self.duration >= 0):
+            raise ValueError("rate_hz must be positive and duration non-negative")
+        if int(self.seed) < 0:
+            raise ValueError("seed must be a non-negative integer")
+
+    @property
+    def n_frames(self) -> int:
+        return int(np.floor(self.duration * self.rate_hz + 1e-9))
+
+    @property
+    def stamps(self) -> np.ndarray:
+        return self.start_stamp + np.arange(self.n_frames) / self.rate_hz
+
+    def scene(self) -> Scene:
+        return Scene.from_room(self.room, [Actor(self.robot, self.path)])
+
+
+def ground_truth(scenario: Scenario, stamps=None) -> np.ndarray:
+    """(T,5) stamp, x, y, z, yaw of the robot's geometric centre at ``stamps`` (default: the frames')."""
+    stamps = scenario.stamps if stamps is None else np.asarray(stamps, dtype=np.float64)
+    pose = Actor(scenario.robot, scenario.path).pose(stamps - scenario.start_stamp)
+    return np.column_stack([stamps, pose.reshape(-1, 4)])
+
+
+@dataclass
+class SimFrame:
+    """One simulated frame with what the simulator knows about it.
+
+    ``ids`` gives per point the scene object it lies on (indices into ``Scene.static + robots``);
+    ``robot_mask`` marks the robot's points.
+    """
+
+    points: np.ndarray  # (N,3) float32, world frame
+    stamp: float
+    pose: np.ndarray  # (4,) x, y, z, yaw of the robot's centre
+    ids: np.ndarray  # (N,) int32
+    robot_mask: np.ndarray  # (N,) bool
+    visible: bool
+
+    @property
+    def robot_points(self) -> int:
+        return int(self.robot_mask.sum())
+
+
+def iter_frames(scenario: Scenario, info: bool = False) -> Iterator:
+    """Yield the frames one by one: ``(points, stamp)`` tuples, or :class:`SimFrame` with ``info``.
+
+    The static room is cast once per camera; each frame only casts the robot, so a frame costs little
+    more than drawing its noise.
+    """
+    scene = scenario.scene()
+    n_static = len(scene.static)
+    bases = [camera.cast(scene.static) for camera in scenario.cameras]
+    truth = ground_truth(scenario)
+    for k, stamp in enumerate(truth[:, 0]):
+        rng = np.random.default_rng([int(scenario.seed), k])
+        dynamic = scene.dynamic_at(stamp - scenario.start_stamp)
+        clouds, labels = [], []
+        for camera, base in zip(scenario.cameras, bases, strict=True):
+            points, ids = camera.capture(dynamic, rng, base=base, return_ids=True)
+            clouds.append(points)
+            labels.append(ids)
+        points = clouds[0] if len(clouds) == 1 else np.concatenate(clouds)
+        if not info:
+            yield points, float(stamp)
+            continue
+        ids = labels[0] if len(labels) == 1 else np.concatenate(labels)
+        robot_mask = ids == n_static
+        yield SimFrame(points, float(stamp), truth[k, 1:].copy(), ids, robot_mask,
+                       bool(robot_mask.sum() > scenario.min_visible_points))
+
+
+@dataclass
+class Recording:
+    """A simulated recording: frames as the tracker takes them, plus the truth about each.
+
+    ``ground_truth`` is (T,5): stamp, x, y, z, yaw of the robot's geometric centre (z = height / 2);
+    ``visible`` says whether more than ``scenario.min_visible_points`` robot points were returned;
+    ``robot_points`` counts them; ``robot_masks`` marks them in each frame's cloud.
+    """
+
+    frames: list[tuple[np.ndarray, float]]
+    ground_truth: np.ndarray
+    visible: np.ndarray
+    scenario: Scenario
+    robot_points: np.ndarray
+    robot_masks: list[np.ndarray]
+
+    def __len__(self) -> int:
+        return len(self.frames)
+
+    @property
+    def stamps(self) -> np.ndarray:
+        return self.ground_truth[:, 0].copy()
+
+
+def simulate(scenario: Scenario) -> Recording:
+    """Play a scenario into a :class:`Recording` held in memory (see :func:`iter_frames` for long ones)."""
+    frames, visible, counts, masks = [], [], [], []
+    for frame in iter_frames(scenario, info=True):
+        frames.append((frame.points, frame.stamp))
+        visible.append(frame.visible)
+        counts.append(frame.robot_points)
+        masks.append(frame.robot_mask)
+    return Recording(
+        frames=frames,
+        ground_truth=ground_truth(scenario),
+        visible=np.array(visible, dtype=bool),
+        scenario=scenario,
+        robot_points=np.array(counts, dtype=np.int64),
+        robot_masks=masks,
+    )
+
+
+def turtlebot_scenario(path: str = "square", duration: float | None = None, resolution=(176, 144),
+                       seed: int = 0, rate_hz: float = 5.0, shape: str = "cylinder", n_cameras: int = 1,
+                       dropout: float = 0.0, start_stamp: float = 0.0, **path_kwargs) -> Scenario:
+    """A Turtlebot in the default room seen by the corner camera (plus the side camera for two).
+
+    ``path`` is "square", "circle", "stop_and_go", "leave_reenter" or "static"; ``path_kwargs`` go to its
+    constructor in :mod:`rptrack.sim.paths`. ``shape="box"`` uses the 0.36 x 0.354 x 0.354 m box robot.
+    ``duration`` defaults to one full lap (or cycle) after the initial wait, plus 2 s.
+    """
+    if path == "static":
+        motion = static_path(*path_kwargs.pop("position", WORK_AREA_CENTER), path_kwargs.pop("yaw", 0.0))
+        if path_kwargs:
+            raise TypeError(f"static path takes position and yaw, not {sorted(path_kwargs)}")
+    elif path in PATHS:
+        motion = PATHS[path](**path_kwargs)
+    else:
+        raise ValueError(f"unknown path {path!r}; choose from {sorted([*PATHS, 'static'])}")
+    if duration is None:
+        duration = motion.total_time + 2.0 if motion.period > 0 else 10.0
+    robot = Robot.turtlebot() if shape == "cylinder" else Robot.box() if shape == "box" else None
+    if robot is None:
+        raise ValueError(f"shape must be 'cylinder' or 'box', got {shape!r}")
+    makers = [corner_camera, side_camera]
+    if not 1 <= n_cameras <= len(makers):
+        raise ValueError(f"n_cameras must be 1 or 2, got {n_cameras}")
+    cameras = [make(resolution, dropout=dropout) for make in makers[:n_cameras]]
+    return Scenario(
+        room=Room(),
+        cameras=cameras,
+        robot=robot,
+        path=motion,
+        rate_hz=rate_hz,
+        duration=float(duration),
+        seed=seed,
+        start_stamp=start_stamp,
+        name=f"{robot.name}_{path}",
+    )
+
+
+def box_robot_scenario(path: str = "square", **kwargs) -> Scenario:
+    """:func:`turtlebot_scenario` with the box robot (0.36 x 0.354 x 0.354 m)."""
+    return turtlebot_scenario(path, shape="box", **kwargs)

@@ -1,0 +1,119 @@
+"""The per-frame pipeline: ground removal, background model, clusters, tracks, refinement, poses.
+
+Stages are plain objects with their own configuration section; this class only wires them and keeps the
+per-stage times of the last frame (``timings``), which the benchmarks and the CLI report.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+
+import numpy as np
+
+from rptrack import _core
+from rptrack.config import TrackerConfig
+from rptrack.pipeline.background import BackgroundRemoval
+from rptrack.pipeline.clusters import ClusterDetection
+from rptrack.pipeline.ground import GroundRemoval
+from rptrack.pipeline.refine import refind, refine
+from rptrack.tracking.tracks import Track, TrackManager
+from rptrack.types import Pose, RobotModel
+
+STAGES = ("input", "ground", "background", "clusters", "tracking", "refine")
+
+
+def as_cloud(points) -> np.ndarray:
+    """An (N,3) C-contiguous float32 view or copy of ``points`` without non-finite rows.
+
+    Extra columns (intensity, time) are ignored: the first three are x, y, z.
+    """
+    pts = np.asarray(points)
+    if pts.ndim != 2 or pts.shape[1] < 3:
+        raise ValueError(f"points must be an (N, 3) array of x, y, z, got shape {pts.shape}")
+    if pts.shape[1] > 3:
+        pts = pts[:, :3]
+    pts = np.ascontiguousarray(pts, dtype=np.float32)
+    if not np.isfinite(pts).all():  # the flat check is ~10x faster than the per-row one
+        pts = np.ascontiguousarray(pts[np.isfinite(pts).all(axis=1)])
+    return pts
+
+
+class Tracker:
+    """Tracks the given robot models through a stream of point clouds.
+
+    >>> tracker = Tracker([RobotModel("turtlebot", 0.36, 0.354, 0.354)], TrackerConfig(profile="paper"))
+    >>> poses = tracker.process(points, stamp)   # doctest: +SKIP
+
+    ``points`` are (N,3) in a z-up frame (the floor roughly horizontal); ``stamp`` in seconds. A stamp
+    earlier than the previous one starts the background model and the tracks anew (a replayed or looped
+    recording); the floor plane is kept.
+    """
+
+    def __init__(self, models: Sequence[RobotModel], config: TrackerConfig | None = None):
+        models = list(models)
+        if not models:
+            raise ValueError("give at least one robot model to track")
+        names = [m.name for m in models]
+        if len(set(names)) != len(names):
+            raise ValueError(f"robot model names must be unique, got {names}")
+        self.models = models
+        self.config = config if config is not None else TrackerConfig()
+        cfg = self.config
+        self.ground = GroundRemoval(cfg.ground)
+        self.background = BackgroundRemoval(cfg.background)
+        self.clusters = ClusterDetection(cfg.clusters)
+        self.tracks = TrackManager(cfg.tracking)
+        self.last_stamp: float | None = None
+        self.timings: dict[str, float] = dict.fromkeys(STAGES, 0.0)
+        self.last_no_ground: np.ndarray | None = None
+        self.last_foreground: np.ndarray | None = None
+        self.frames = 0
+
+    def reset(self):
+        """Forget the background and the tracks (the floor plane is kept)."""
+        self.background.reset()
+        self.tracks.reset()
+        self.last_stamp = None
+
+    def process(self, points, stamp: float) -> list[Pose]:
+        """Runs one frame; returns the poses of the robots found in it (possibly none)."""
+        stamp = float(stamp)
+        if not np.isfinite(stamp):
+            raise ValueError(f"stamp must be a finite number of seconds, got {stamp}")
+        cfg = self.config
+        t0 = time.perf_counter()
+        pts = as_cloud(points)
+        if cfg.ground.input_voxel:
+            pts = _core.voxel_downsample(pts, cfg.ground.input_voxel)
+        if self.last_stamp is not None and stamp < self.last_stamp:
+            self.reset()
+        self.last_stamp = stamp
+        self.frames += 1
+        t1 = time.perf_counter()
+        no_ground = self.ground.process(pts)
+        t2 = time.perf_counter()
+        fg = self.background.process(no_ground, stamp)
+        t3 = time.perf_counter()
+        clusters = self.clusters.process(no_ground, fg, stamp)
+        t4 = time.perf_counter()
+        method = cfg.clusters.box_method
+
+        def _refind(track: Track):
+            return refind(no_ground, track.cluster, cfg.tracking, cfg.clusters.radius, method, stamp)
+
+        found = self.tracks.update(clusters, stamp, self.models, refind=_refind)
+        t5 = time.perf_counter()
+        poses = []
+        for model in self.models:
+            if model.name not in found:
+                continue
+            track, cluster = found[model.name]
+            final = refine(no_ground, cluster, cfg.refine, method)
+            poses.append(Pose(stamp=stamp, robot=model.name, position=np.asarray(final.center, np.float64),
+                              yaw=float(final.yaw), dims=np.asarray(final.dims, np.float64), track_id=track.id,
+                              n_points=int(final.n_points)))
+        t6 = time.perf_counter()
+        self.timings = dict(zip(STAGES, (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4, t6 - t5), strict=True))
+        self.last_no_ground, self.last_foreground = no_ground, fg
+        return poses

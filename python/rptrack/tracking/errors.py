@@ -1,0 +1,107 @@
+"""Figures of merit comparing two boxes, or a box and a robot model (paper 3.5, Equations 2-5).
+
+All functions take box dimensions in any order: the equations are defined on the dimensions sorted by
+size (A1 largest), so a box's axis order (along yaw, across, vertical) must not change its error.
+
+Every function broadcasts over leading axes: ``dims`` may be ``(3,)`` or ``(..., 3)`` (and centres the
+same), so a whole cluster-by-track error matrix is one call. Scalar inputs give a numpy float.
+
+Weights. The paper sums ``E = E_a + E_v + E_d`` with ``E_v`` already divided by three (Equation 3). The
+reference implementation that produced the paper's results instead computes the undivided volume error
+``|V_A/V_B - 1|`` and averages with weights 3:1(:3), i.e. ``(3 E_a + |V_A/V_B - 1|) / 4`` and
+``(3 E_a + |V_A/V_B - 1| + 3 E_d) / 7``. These have the paper's relative weights (``E_a : E_v/3 : E_d``
+= 3 : 1 : 3) but a different scale, and the maxima of the configuration (0.5) were tuned on that scale,
+so :func:`static_error` and :func:`continuous_error` follow the reference (DESIGN.md section 4).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = [
+    "aspect_error",
+    "continuous_error",
+    "distance_error",
+    "sorted_dims",
+    "static_error",
+    "volume_error",
+]
+
+DEFAULT_MIN_DIM = 0.05
+
+
+def sorted_dims(dims, min_dim: float = DEFAULT_MIN_DIM) -> np.ndarray:
+    """Box dimensions clamped to at least ``min_dim`` and sorted descending along the last axis.
+
+    Clamping matters because a flat cluster (a wall seen edge-on, a drone seen from the side) can have a
+    zero extent, which would make the ratios of Equation 2 and the volume of Equation 3 degenerate
+    (division by zero, or every flat box having the same zero volume). ``min_dim`` must be positive.
+    """
+    if not (np.isfinite(min_dim) and min_dim > 0):
+        raise ValueError(f"min_dim must be a positive number, got {min_dim!r}")
+    d = np.asarray(dims, dtype=np.float64)
+    if d.shape[-1:] != (3,):
+        raise ValueError(f"box dimensions must have a last axis of length 3, got shape {d.shape}")
+    return np.sort(np.maximum(d, min_dim), axis=-1)[..., ::-1]
+
+
+def aspect_error(a, b, min_dim: float = DEFAULT_MIN_DIM):
+    """Equation 2: distance between the two boxes' shapes, ignoring their size.
+
+    Each box is reduced to its two ratios ``(X2/X1, X3/X1)`` (each in ``(0, 1]``) and the error is the
+    Euclidean distance of these ratio pairs. So it is zero for boxes of the same shape at any scale, is
+    symmetric in ``a`` and ``b`` (each box is normalised by its own largest side), and is below sqrt(2).
+    """
+    sa = sorted_dims(a, min_dim)
+    sb = sorted_dims(b, min_dim)
+    ra = sa[..., 1:] / sa[..., :1]
+    rb = sb[..., 1:] / sb[..., :1]
+    return np.sqrt(np.sum((ra - rb) ** 2, axis=-1))
+
+
+def _volume_ratio_error(a, b, min_dim: float = DEFAULT_MIN_DIM):
+    """``|V_A / V_B - 1|``: the reference code's volume error, before the paper's division by three.
+
+    Not symmetric on purpose: a box larger than the reference (``V_A > V_B``) is penalised without bound,
+    a smaller one by at most 1 (paper: "more emphasized when the first cluster is larger").
+    """
+    sa = sorted_dims(a, min_dim)
+    sb = sorted_dims(b, min_dim)
+    return np.abs(np.prod(sa, axis=-1) / np.prod(sb, axis=-1) - 1.0)
+
+
+def volume_error(a, b, min_dim: float = DEFAULT_MIN_DIM):
+    """Equation 3: ``(1/3) |A1 A2 A3 / (B1 B2 B3) - 1|`` on clamped dimensions.
+
+    The division by three is the paper's way of reducing this error's influence, since small changes of
+    the sides already change the volume a lot. Not symmetric in ``a`` and ``b``.
+    """
+    return _volume_ratio_error(a, b, min_dim) / 3.0
+
+
+def distance_error(pa, pb):
+    """Equation 4: Euclidean distance between the two box centres (m); symmetric."""
+    pa = np.asarray(pa, dtype=np.float64)
+    pb = np.asarray(pb, dtype=np.float64)
+    return np.sqrt(np.sum((pa - pb) ** 2, axis=-1))
+
+
+def static_error(cluster_dims, model_dims, min_dim: float = DEFAULT_MIN_DIM):
+    """Equation 5's ``E_s`` (cluster against a robot model, which has no position), reference weights.
+
+    ``(3 E_a + |V_c/V_m - 1|) / 4``, which equals ``3/4 (E_a + E_v)`` with the paper's ``E_v``. The cluster
+    is the first argument, so clusters larger than the model are the ones penalised most.
+    """
+    return (3.0 * aspect_error(cluster_dims, model_dims, min_dim)
+            + _volume_ratio_error(cluster_dims, model_dims, min_dim)) / 4.0
+
+
+def continuous_error(dims_a, center_a, dims_b, center_b, min_dim: float = DEFAULT_MIN_DIM):
+    """Equation 5's ``E`` (a new cluster ``a`` against a continuous cluster ``b``), reference weights.
+
+    ``(3 E_a + |V_a/V_b - 1| + 3 E_d) / 7``, which equals ``3/7 (E_a + E_v + E_d)`` with the paper's
+    ``E_v``. Not symmetric, because the volume error is not.
+    """
+    return (3.0 * aspect_error(dims_a, dims_b, min_dim)
+            + _volume_ratio_error(dims_a, dims_b, min_dim)
+            + 3.0 * distance_error(center_a, center_b)) / 7.0

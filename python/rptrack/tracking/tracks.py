@@ -1,0 +1,279 @@
+"""Continuous clusters (tracks) and robot selection (paper 3.5, Algorithm 2).
+
+One :meth:`TrackManager.update` call per frame does, in this order:
+
+1. **Assignment** of the frame's clusters to the tracks (Algorithm 2 with displacement).
+2. **Bookkeeping**: missed frames of tracks still being validated, validation, dropping stale tracks.
+3. **Robot selection**: per model, the valid track with the lowest mean model error below a maximum.
+4. **Re-find** of a selected robot whose track got no cluster (it stopped and faded into the background).
+5. The robots whose track was updated this frame are returned with the cluster used.
+
+Assignment. Algorithm 2 lets each new cluster take its best continuous cluster and, if that one was already
+updated this frame, revert that update and "rerun this algorithm for the reverted cluster". Taken literally
+this need not terminate (the reverted cluster's best track is the one it just lost) and its result depends
+on the order of the clusters. Here a cluster walks its tracks in increasing error (only those below
+``max_continuous_error``) and takes the first that is free or whose current holder has a higher error;
+a displaced holder continues its own walk after the track it lost. That is deferred acceptance
+(Gale-Shapley with the clusters proposing): it terminates after at most clusters x tracks proposals, and,
+with ties broken by content (never by input position), its result is the unique cluster-optimal stable
+matching, whatever the input order. Nothing is applied during the walk, so "reverting" is free: the final
+matching is applied once, with the errors all computed against the tracks' state at the start of the frame.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from rptrack.config import TrackingConfig
+from rptrack.tracking.errors import DEFAULT_MIN_DIM, continuous_error, static_error
+from rptrack.types import Cluster, RobotModel
+
+__all__ = ["Track", "TrackManager"]
+
+RefindFn = Callable[["Track"], "Cluster | None"]
+
+
+@dataclass(eq=False)
+class Track:
+    """A continuous cluster: one object followed over frames.
+
+    ``dims_history`` holds the (unsorted, unclamped) dimensions of every cluster given to the track, the
+    newest last, bounded by ``config.model_error_history``; the mean model error is taken over it, so one
+    odd box (partial view, merged with a person) does not decide whether the track is the robot.
+
+    The ``updated``/``assigned``/``assigned_error``/``refound`` fields describe the current frame only and
+    are reset at the start of every :meth:`TrackManager.update`.
+    """
+
+    id: int
+    cluster: Cluster
+    first_seen: float
+    last_update: float
+    dims_history: deque
+    missed: int = 0  # frames missed while not yet valid
+    valid: bool = False
+    min_dim: float = DEFAULT_MIN_DIM
+    updated: bool = False  # got a cluster this frame (creation, assignment or re-find)
+    assigned: Cluster | None = None  # the cluster it got this frame
+    assigned_error: float | None = None  # its continuous error (None for the creating cluster)
+    refound: bool = False  # this frame's cluster came from re-finding
+
+    @classmethod
+    def start(cls, track_id: int, cluster: Cluster, stamp: float, history: int,
+              min_dim: float = DEFAULT_MIN_DIM) -> Track:
+        track = cls(id=track_id, cluster=cluster, first_seen=stamp, last_update=stamp,
+                    dims_history=deque(maxlen=history), min_dim=min_dim)
+        track.dims_history.append(np.array(cluster.dims, dtype=np.float64, copy=True))
+        track.updated = True
+        track.assigned = cluster
+        return track
+
+    # The current cluster's state.
+    @property
+    def center(self) -> np.ndarray:
+        return self.cluster.center
+
+    @property
+    def dims(self) -> np.ndarray:
+        return self.cluster.dims
+
+    @property
+    def yaw(self) -> float:
+        return self.cluster.yaw
+
+    @property
+    def n_points(self) -> int:
+        return self.cluster.n_points
+
+    def apply(self, cluster: Cluster, stamp: float, error: float | None = None, refound: bool = False):
+        """Make ``cluster`` the track's current cluster at ``stamp`` and add its dimensions to the history."""
+        self.cluster = cluster
+        self.last_update = stamp
+        self.dims_history.append(np.array(cluster.dims, dtype=np.float64, copy=True))
+        self.updated = True
+        self.assigned = cluster
+        self.assigned_error = None if error is None else float(error)
+        self.refound = refound
+
+    def mean_model_error(self, model: RobotModel | np.ndarray) -> float:
+        """Mean static error (Equation 5's ``E_s``) of the kept cluster dimensions against ``model``."""
+        model_dims = model.dims if isinstance(model, RobotModel) else np.asarray(model, dtype=np.float64)
+        if not self.dims_history:
+            return math.inf
+        return float(np.mean(static_error(np.stack(self.dims_history), model_dims, self.min_dim)))
+
+    def _begin_frame(self):
+        self.updated = False
+        self.assigned = None
+        self.assigned_error = None
+        self.refound = False
+
+
+def _finite_cluster(c: Cluster) -> bool:
+    center = np.asarray(c.center, dtype=np.float64)
+    dims = np.asarray(c.dims, dtype=np.float64)
+    if center.shape != (3,) or dims.shape != (3,):
+        return False
+    return bool(np.isfinite(center).all() and np.isfinite(dims).all())
+
+
+def _content_key(c: Cluster) -> tuple:
+    """A total order of clusters by content, so tie-breaks never depend on the input order."""
+    center = np.asarray(c.center, dtype=np.float64)
+    dims = np.asarray(c.dims, dtype=np.float64)
+    return (*map(float, center), *map(float, dims), float(c.yaw), int(c.n_points))
+
+
+@dataclass
+class TrackManager:
+    """Keeps the continuous clusters and selects the robots among them, one :meth:`update` per frame."""
+
+    config: TrackingConfig = field(default_factory=TrackingConfig)
+    tracks: list[Track] = field(default_factory=list, init=False)
+    # The robots of the last update, updated this frame or not.
+    selected: dict[str, Track] = field(default_factory=dict, init=False)
+    _next_id: int = field(default=0, init=False, repr=False)
+
+    def reset(self):
+        """Forget every track and selection (the pipeline calls this when stamps go backwards)."""
+        self.tracks = []
+        self.selected = {}
+        self._next_id = 0
+
+    @property
+    def selected_ids(self) -> set[int]:
+        """Ids of the tracks selected as robots by the last update (the next frame's sparse rule)."""
+        return {t.id for t in self.selected.values()}
+
+    def update(self, clusters: Sequence[Cluster], stamp: float, models: Sequence[RobotModel],
+               refind: RefindFn | None = None) -> dict[str, tuple[Track, Cluster]]:
+        """Process one frame's clusters; return ``{model name: (track, cluster used this frame)}``.
+
+        Only robots whose track got a cluster this frame (by assignment or re-find) are in the result.
+        """
+        names = [m.name for m in models]
+        if len(set(names)) != len(names):
+            raise ValueError(f"robot model names must be unique, got {names}")
+        cfg = self.config
+        stamp = float(stamp)
+        for t in self.tracks:
+            t._begin_frame()
+
+        # Clusters with non-finite centre or dims cannot be compared; they are ignored.
+        # The canonical order makes new-track ids and tie-breaks independent of the input order.
+        frame = sorted((c for c in clusters if _finite_cluster(c)), key=_content_key)
+
+        self._assign(frame, stamp)
+        self._bookkeeping(stamp)
+        self.selected = self._select(models)
+
+        result: dict[str, tuple[Track, Cluster]] = {}
+        for model in models:
+            track = self.selected.get(model.name)
+            if track is None:
+                continue
+            if not track.updated and refind is not None:
+                found = refind(track)
+                if found is not None:
+                    error = continuous_error(found.dims, found.center, track.dims, track.center,
+                                             cfg.min_box_dim)
+                    track.apply(found, stamp, error=float(error), refound=True)
+            if track.updated:
+                result[model.name] = (track, track.assigned)
+        return result
+
+    # --- 1. assignment -------------------------------------------------------------------------------
+
+    def _assign(self, frame: list[Cluster], stamp: float):
+        cfg = self.config
+        tracks = self.tracks
+        robot_ids = self.selected_ids  # selection of the previous frame
+        n_c, n_t = len(frame), len(tracks)
+        holder: list[int | None] = [None] * n_t
+        if n_c and n_t:
+            c_dims = np.stack([np.asarray(c.dims, dtype=np.float64) for c in frame])[:, None, :]
+            c_cent = np.stack([np.asarray(c.center, dtype=np.float64) for c in frame])[:, None, :]
+            t_dims = np.stack([np.asarray(t.dims, dtype=np.float64) for t in tracks])[None, :, :]
+            t_cent = np.stack([np.asarray(t.center, dtype=np.float64) for t in tracks])[None, :, :]
+            err = continuous_error(c_dims, c_cent, t_dims, t_cent, cfg.min_box_dim)  # (clusters, tracks)
+
+            prefs: list[list[int]] = []
+            for ci, c in enumerate(frame):
+                sparse = c.n_points < cfg.sparse_points
+                cand = [ti for ti in range(n_t) if err[ci, ti] < cfg.max_continuous_error
+                        and (not sparse or (tracks[ti].id in robot_ids and self._sparse_near(frame[ci], tracks[ti])))]
+                cand.sort(key=lambda ti, ci=ci: (err[ci, ti], tracks[ti].id))
+                prefs.append(cand)
+
+            nxt = [0] * n_c
+            free = deque(range(n_c))
+            while free:
+                ci = free.popleft()
+                while nxt[ci] < len(prefs[ci]):
+                    ti = prefs[ci][nxt[ci]]
+                    nxt[ci] += 1
+                    h = holder[ti]
+                    # Lower error wins; equal errors go to the cluster first in content order (index).
+                    if h is None or (err[ci, ti], ci) < (err[h, ti], h):
+                        holder[ti] = ci
+                        if h is not None:
+                            free.append(h)  # displaced: continues after the track it lost
+                        break
+            for ti, ci in enumerate(holder):
+                if ci is not None:
+                    tracks[ti].apply(frame[ci], stamp, error=float(err[ci, ti]))
+
+        taken = {ci for ci in holder if ci is not None}
+        for ci, c in enumerate(frame):
+            if ci in taken or c.n_points < cfg.sparse_points:
+                continue  # sparse clusters never start a track
+            self.tracks.append(Track.start(self._next_id, c, stamp, cfg.model_error_history, cfg.min_box_dim))
+            self._next_id += 1
+
+    def _sparse_near(self, cluster: Cluster, track: Track) -> bool:
+        """Whether a sparse cluster is close enough to the robot's track to update it (no limit: paper)."""
+        gate = self.config.sparse_max_distance
+        return gate is None or float(np.linalg.norm(np.asarray(cluster.center) - track.center)) <= gate
+
+    # --- 2. bookkeeping ------------------------------------------------------------------------------
+
+    def _bookkeeping(self, stamp: float):
+        cfg = self.config
+        kept = []
+        for t in self.tracks:
+            if not t.valid:
+                if not t.updated:
+                    t.missed += 1
+                    if t.missed > cfg.max_missed_frames:
+                        continue  # not seen in (almost) every frame while being validated
+                if stamp - t.first_seen >= cfg.validation_time:
+                    t.valid = True
+            if stamp - t.last_update > cfg.drop_after:
+                continue
+            kept.append(t)
+        self.tracks = kept
+
+    # --- 3. robot selection --------------------------------------------------------------------------
+
+    def _select(self, models: Sequence[RobotModel]) -> dict[str, Track]:
+        """Per model in list order: the valid free track of lowest mean model error, if below the maximum."""
+        chosen: dict[str, Track] = {}
+        used: set[int] = set()
+        valid = [t for t in self.tracks if t.valid]
+        for model in models:
+            best, best_err = None, self.config.max_model_error
+            for t in valid:  # tracks are in id order, so ties go to the oldest track
+                if t.id in used:
+                    continue
+                e = t.mean_model_error(model)
+                if e < best_err:
+                    best, best_err = t, e
+            if best is not None:
+                chosen[model.name] = best
+                used.add(best.id)
+        return chosen

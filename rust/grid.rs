@@ -1,0 +1,401 @@
+//! Uniform grids over 3-D points: the one spatial index of the crate.
+//!
+//! Fixed-radius queries dominate the pipeline (background matching, region growing), and for those a grid
+//! whose cell equals the radius beats a tree: a query visits the 3x3x3 block of cells around its own cell
+//! and nothing else. Cells are kept in a dense table when the points' bounding box is small enough (a room
+//! at 0.2 m is a few thousand cells) and in a hash map otherwise (outdoor LiDAR scans), so memory stays
+//! proportional to the points either way. Points can be inserted after construction (the background model
+//! adds points while a frame is matched), which is why cells are linked lists (`head`/`next`).
+
+use rustc_hash::FxHashMap;
+
+/// A point as the kernels see it: the rows of an (N,3) float32 array.
+pub type P3 = [f32; 3];
+
+const NIL: u32 = u32::MAX;
+/// A dense cell table is used while it has at most this many cells per point (plus a fixed allowance).
+const DENSE_CELLS_PER_POINT: usize = 8;
+const DENSE_ALLOWANCE: usize = 1 << 18;
+
+#[inline]
+pub fn dist2(a: &P3, b: &P3) -> f32 {
+    let dx = a[0] - b[0];
+    let dy = a[1] - b[1];
+    let dz = a[2] - b[2];
+    dx * dx + dy * dy + dz * dz
+}
+
+#[inline]
+pub fn cell_coord(p: &P3, inv: f32) -> [i32; 3] {
+    [
+        (p[0] * inv).floor() as i32,
+        (p[1] * inv).floor() as i32,
+        (p[2] * inv).floor() as i32,
+    ]
+}
+
+#[inline]
+fn pack(c: [i32; 3]) -> u64 {
+    const M: u64 = (1 << 21) - 1;
+    ((c[0] as u64 & M) << 42) | ((c[1] as u64 & M) << 21) | (c[2] as u64 & M)
+}
+
+/// Integer bounding box of cell coordinates.
+#[derive(Clone, Copy, Debug)]
+pub struct CellBox {
+    pub lo: [i32; 3],
+    pub hi: [i32; 3],
+}
+
+impl CellBox {
+    pub fn of_points(points: &[P3], inv: f32) -> Option<CellBox> {
+        let mut it = points.iter().map(|p| cell_coord(p, inv));
+        let first = it.next()?;
+        let mut b = CellBox { lo: first, hi: first };
+        for c in it {
+            b.include(c);
+        }
+        Some(b)
+    }
+
+    pub fn include(&mut self, c: [i32; 3]) {
+        for k in 0..3 {
+            self.lo[k] = self.lo[k].min(c[k]);
+            self.hi[k] = self.hi[k].max(c[k]);
+        }
+    }
+
+    fn dims(&self) -> [usize; 3] {
+        [
+            (self.hi[0] as i64 - self.lo[0] as i64 + 1) as usize,
+            (self.hi[1] as i64 - self.lo[1] as i64 + 1) as usize,
+            (self.hi[2] as i64 - self.lo[2] as i64 + 1) as usize,
+        ]
+    }
+
+    fn n_cells(&self) -> u128 {
+        let d = self.dims();
+        d[0] as u128 * d[1] as u128 * d[2] as u128
+    }
+}
+
+/// Maps cell coordinates to a `u32` value (a list head or a slot), densely or hashed.
+#[derive(Clone, Debug)]
+pub enum CellTable {
+    Dense {
+        lo: [i32; 3],
+        dims: [usize; 3],
+        cells: Vec<u32>,
+    },
+    Hashed(FxHashMap<u64, u32>),
+}
+
+impl CellTable {
+    /// A table for cells inside `bounds`, dense when that is cheap for `n_points` points.
+    pub fn new(bounds: Option<CellBox>, n_points: usize) -> CellTable {
+        if let Some(b) = bounds {
+            let limit = (n_points * DENSE_CELLS_PER_POINT + DENSE_ALLOWANCE) as u128;
+            if b.n_cells() <= limit {
+                return CellTable::Dense {
+                    lo: b.lo,
+                    dims: b.dims(),
+                    cells: vec![NIL; b.n_cells() as usize],
+                };
+            }
+        }
+        CellTable::Hashed(FxHashMap::with_capacity_and_hasher(n_points, Default::default()))
+    }
+
+    #[inline]
+    fn dense_index(lo: &[i32; 3], dims: &[usize; 3], c: [i32; 3]) -> Option<usize> {
+        let x = (c[0] as i64 - lo[0] as i64) as u64 as usize;
+        let y = (c[1] as i64 - lo[1] as i64) as u64 as usize;
+        let z = (c[2] as i64 - lo[2] as i64) as u64 as usize;
+        if x < dims[0] && y < dims[1] && z < dims[2] {
+            Some((z * dims[1] + y) * dims[0] + x)
+        } else {
+            None
+        }
+    }
+
+    #[inline]
+    pub fn get(&self, c: [i32; 3]) -> u32 {
+        match self {
+            CellTable::Dense { lo, dims, cells } => match Self::dense_index(lo, dims, c) {
+                Some(i) => cells[i],
+                None => NIL,
+            },
+            CellTable::Hashed(m) => m.get(&pack(c)).copied().unwrap_or(NIL),
+        }
+    }
+
+    /// Sets the value of a cell; a dense table turns itself into a hashed one for a cell outside it.
+    pub fn set(&mut self, c: [i32; 3], v: u32) {
+        if let CellTable::Dense { lo, dims, cells } = self {
+            if let Some(i) = Self::dense_index(lo, dims, c) {
+                cells[i] = v;
+                return;
+            }
+            let mut m = FxHashMap::with_capacity_and_hasher(cells.len() / 4 + 16, Default::default());
+            for z in 0..dims[2] {
+                for y in 0..dims[1] {
+                    for x in 0..dims[0] {
+                        let val = cells[(z * dims[1] + y) * dims[0] + x];
+                        if val != NIL {
+                            let cc = [lo[0] + x as i32, lo[1] + y as i32, lo[2] + z as i32];
+                            m.insert(pack(cc), val);
+                        }
+                    }
+                }
+            }
+            *self = CellTable::Hashed(m);
+        }
+        if let CellTable::Hashed(m) = self {
+            m.insert(pack(c), v);
+        }
+    }
+}
+
+/// Gives every point the index of its cell among the occupied cells, in order of first appearance.
+/// Returns (slot per point, number of slots). The building block of voxel grids.
+pub fn assign_slots(points: &[P3], inv: f32) -> (Vec<u32>, usize) {
+    let bounds = CellBox::of_points(points, inv);
+    let mut table = CellTable::new(bounds, points.len());
+    let mut slots = Vec::with_capacity(points.len());
+    let mut n = 0u32;
+    // Scans are ordered, so a point is often in the cell of the point before it: skip the table then.
+    let mut last: Option<([i32; 3], u32)> = None;
+    for p in points {
+        let c = cell_coord(p, inv);
+        if let Some((lc, ls)) = last {
+            if lc == c {
+                slots.push(ls);
+                continue;
+            }
+        }
+        let mut s = table.get(c);
+        if s == NIL {
+            table.set(c, n);
+            s = n;
+            n += 1;
+        }
+        slots.push(s);
+        last = Some((c, s));
+    }
+    (slots, n as usize)
+}
+
+/// A grid of points with cell size `cell`, answering queries of radius at most `cell` by visiting the
+/// 27 cells around the query's own cell.
+#[derive(Clone, Debug)]
+pub struct Grid {
+    inv: f32,
+    cell: f32,
+    heads: CellTable,
+    next: Vec<u32>,
+    pts: Vec<P3>,
+}
+
+impl Grid {
+    /// An empty grid prepared for points inside `bounds` (points outside still work, hashed).
+    pub fn with_bounds(cell: f32, bounds: Option<CellBox>, capacity: usize) -> Grid {
+        Grid {
+            inv: 1.0 / cell,
+            cell,
+            heads: CellTable::new(bounds, capacity),
+            next: Vec::with_capacity(capacity),
+            pts: Vec::with_capacity(capacity),
+        }
+    }
+
+    pub fn build(points: &[P3], cell: f32) -> Grid {
+        let inv = 1.0 / cell;
+        let mut g = Grid::with_bounds(cell, CellBox::of_points(points, inv), points.len());
+        for p in points {
+            g.insert(*p);
+        }
+        g
+    }
+
+    pub fn cell(&self) -> f32 {
+        self.cell
+    }
+
+    pub fn len(&self) -> usize {
+        self.pts.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.pts.is_empty()
+    }
+
+    pub fn points(&self) -> &[P3] {
+        &self.pts
+    }
+
+    #[inline]
+    pub fn cell_of(&self, p: &P3) -> [i32; 3] {
+        cell_coord(p, self.inv)
+    }
+
+    /// Appends a point; returns its index.
+    pub fn insert(&mut self, p: P3) -> u32 {
+        let idx = self.pts.len() as u32;
+        let c = self.cell_of(&p);
+        let head = self.heads.get(c);
+        self.next.push(head);
+        self.pts.push(p);
+        self.heads.set(c, idx);
+        idx
+    }
+
+    /// Calls `f(index)` for every point in the 3x3x3 block of cells around cell `c`.
+    #[inline]
+    pub fn for_each_in_block(&self, c: [i32; 3], mut f: impl FnMut(u32)) {
+        for dz in -1..=1 {
+            for dy in -1..=1 {
+                for dx in -1..=1 {
+                    let mut i = self.heads.get([c[0] + dx, c[1] + dy, c[2] + dz]);
+                    while i != NIL {
+                        f(i);
+                        i = self.next[i as usize];
+                    }
+                }
+            }
+        }
+    }
+
+    /// Collects the block around cell `c` into `out` (cleared first).
+    pub fn block_candidates(&self, c: [i32; 3], out: &mut Vec<u32>) {
+        out.clear();
+        self.for_each_in_block(c, |i| out.push(i));
+    }
+
+    /// Calls `f(index, squared distance)` for every point within `radius` of `q`.
+    /// Radii larger than the cell are handled by visiting more cells.
+    pub fn for_each_within(&self, q: &P3, radius: f32, mut f: impl FnMut(u32, f32)) {
+        let r2 = radius * radius;
+        if radius <= self.cell {
+            let c = self.cell_of(q);
+            self.for_each_in_block(c, |i| {
+                let d2 = dist2(q, &self.pts[i as usize]);
+                if d2 <= r2 {
+                    f(i, d2);
+                }
+            });
+            return;
+        }
+        let lo = cell_coord(&[q[0] - radius, q[1] - radius, q[2] - radius], self.inv);
+        let hi = cell_coord(&[q[0] + radius, q[1] + radius, q[2] + radius], self.inv);
+        for z in lo[2]..=hi[2] {
+            for y in lo[1]..=hi[1] {
+                for x in lo[0]..=hi[0] {
+                    let mut i = self.heads.get([x, y, z]);
+                    while i != NIL {
+                        let d2 = dist2(q, &self.pts[i as usize]);
+                        if d2 <= r2 {
+                            f(i, d2);
+                        }
+                        i = self.next[i as usize];
+                    }
+                }
+            }
+        }
+    }
+
+    /// The nearest point strictly closer than `radius`, as (index, distance).
+    pub fn nearest_within(&self, q: &P3, radius: f32) -> Option<(u32, f32)> {
+        let mut best: Option<(u32, f32)> = None;
+        let mut best_d2 = radius * radius;
+        self.for_each_within(q, radius, |i, d2| {
+            if d2 < best_d2 || (d2 == best_d2 && best.is_some_and(|(b, _)| i < b)) {
+                best_d2 = d2;
+                best = Some((i, d2));
+            }
+        });
+        best.filter(|&(_, d2)| d2 < radius * radius)
+            .map(|(i, d2)| (i, d2.sqrt()))
+    }
+
+    /// Indices of all points within `radius` (inclusive) of `q`, ascending.
+    pub fn within(&self, q: &P3, radius: f32) -> Vec<u32> {
+        let mut out = Vec::new();
+        self.for_each_within(q, radius, |i, _| out.push(i));
+        out.sort_unstable();
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn lcg_points(n: usize, seed: u64, scale: f32) -> Vec<P3> {
+        let mut s = seed;
+        let mut next = || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((s >> 33) as f32 / (1u64 << 31) as f32 - 0.5) * scale
+        };
+        (0..n).map(|_| [next(), next(), next()]).collect()
+    }
+
+    #[test]
+    fn within_matches_brute_force() {
+        let pts = lcg_points(2000, 1, 4.0);
+        let g = Grid::build(&pts, 0.3);
+        for q in lcg_points(100, 2, 4.0) {
+            for &r in &[0.1f32, 0.3, 0.7] {
+                let got = g.within(&q, r);
+                let want: Vec<u32> = (0..pts.len() as u32)
+                    .filter(|&i| dist2(&q, &pts[i as usize]) <= r * r)
+                    .collect();
+                assert_eq!(got, want);
+            }
+        }
+    }
+
+    #[test]
+    fn nearest_matches_brute_force() {
+        let pts = lcg_points(1000, 3, 3.0);
+        let g = Grid::build(&pts, 0.25);
+        for q in lcg_points(200, 4, 3.0) {
+            let want = (0..pts.len())
+                .map(|i| (i as u32, dist2(&q, &pts[i])))
+                .filter(|&(_, d2)| d2 < 0.25 * 0.25)
+                .min_by(|a, b| a.1.partial_cmp(&b.1).unwrap().then(a.0.cmp(&b.0)));
+            let got = g.nearest_within(&q, 0.25);
+            assert_eq!(got.map(|g| g.0), want.map(|w| w.0));
+        }
+    }
+
+    #[test]
+    fn hashed_and_dense_agree_and_insert_outside_bounds() {
+        let pts = lcg_points(500, 5, 2.0);
+        let mut g = Grid::with_bounds(0.2, CellBox::of_points(&pts[..10], 5.0), 10);
+        for p in &pts {
+            g.insert(*p);
+        }
+        assert!(matches!(g.heads, CellTable::Hashed(_)));
+        let dense = Grid::build(&pts, 0.2);
+        assert!(matches!(dense.heads, CellTable::Dense { .. }));
+        for q in lcg_points(50, 6, 2.0) {
+            assert_eq!(g.within(&q, 0.2), dense.within(&q, 0.2));
+        }
+    }
+
+    #[test]
+    fn far_apart_points_use_a_hash_table() {
+        let pts = vec![[0.0, 0.0, 0.0], [1.0e4, 1.0e4, 50.0], [-1.0e4, 3.0, 1.0]];
+        let g = Grid::build(&pts, 0.05);
+        assert!(matches!(g.heads, CellTable::Hashed(_)));
+        assert_eq!(g.within(&[1.0e4, 1.0e4, 50.0], 0.01), vec![1]);
+    }
+
+    #[test]
+    fn slots_follow_first_appearance() {
+        let pts = vec![[0.01, 0.0, 0.0], [0.5, 0.0, 0.0], [0.02, 0.01, 0.0], [0.55, 0.0, 0.0]];
+        let (slots, n) = assign_slots(&pts, 10.0);
+        assert_eq!(n, 2);
+        assert_eq!(slots, vec![0, 1, 0, 1]);
+    }
+}
