@@ -133,7 +133,7 @@ class Box(Shape):
                 lo, hi = np.fmin(t1, t2), np.fmax(t1, t2)
                 t_near = lo if t_near is None else np.fmax(t_near, lo)
                 t_far = hi if t_far is None else np.fmin(t_far, hi)
-        hit = (t_near <= t_far + EDGE_TOL * np.abs(t_far)) & (t_far > EPS)
+            hit = (t_near <= t_far + EDGE_TOL * np.abs(t_far)) & (t_far > EPS)
         t = np.where(t_near > EPS, t_near, t_far)
         return np.where(hit & np.isfinite(t), t, np.inf)
 
