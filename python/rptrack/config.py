@@ -13,10 +13,10 @@ A configuration can be read from a TOML file whose tables mirror the sections be
 
 from __future__ import annotations
 
-import tomllib
 from pathlib import Path
 from typing import Literal
 
+import tomllib
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 Profile = Literal["paper", "default"]
@@ -86,9 +86,11 @@ class TrackingConfig(_Section):
     drop_after: float = Field(5.0, gt=0, description="A track not updated for this long (s) is dropped.")
     validation_time: float = Field(2.0, ge=0, description="A track is valid after being seen this long (s).")
     max_missed_frames: int = Field(1, ge=0, description="Frames a track may miss while being validated.")
-    refind_margin: float = Field(0.25, ge=0, description="Crop margin (m) around a lost robot's box when re-finding it.")
+    refind_margin: float = Field(0.25, ge=0, description="Crop margin (m) around a lost robot's box to re-find it.")
     refind_voxel: float = Field(0.05, gt=0, description="Voxel (m) of the crop searched when re-finding.")
-    refind_max_dist: float = Field(0.2, gt=0, description="Largest distance from the last centre to the crop's nearest point.")
+    refind_max_dist: float = Field(
+        0.2, gt=0, description="Largest distance from the last centre to the crop's nearest point."
+    )
     refind_squared_distance: bool = Field(
         True, description="Compare the squared distance with refind_max_dist, as the reference code does."
     )

@@ -31,7 +31,7 @@ _LIBRARY: dict[str, tuple[float, float, float, str]] = {
 
 def library() -> dict[str, RobotModel]:
     """Every built-in model by name."""
-    return {name: RobotModel(name, l, w, h) for name, (l, w, h, _) in _LIBRARY.items()}
+    return {name: RobotModel(name, ln, w, h) for name, (ln, w, h, _) in _LIBRARY.items()}
 
 
 def describe(name: str) -> str:
