@@ -12,10 +12,15 @@
 //!   `fade_out`·Δt (at least 0); this includes the points added in the frame. Points at 0 are removed,
 //!   which keeps the model's size bounded by what the sensor keeps seeing.
 //!
-//! Matching visits, for each input point, only the 27 grid cells around it; consecutive input points
-//! mostly share a cell (sensor scans are ordered), so the candidates of the last cell are reused.
+//! Matching runs in two phases with the same result as the sequential algorithm. Phase 1 finds each
+//! input point's nearest point of the model as it stood at the start of the frame, visiting the input
+//! cell by cell (a grid with cells of `corr_dist`: the 27 cells around a point hold all candidates).
+//! Phase 2 walks the input in order and only looks at the points added so far in this frame, and only
+//! where one was added nearby: usually a few hundred points, so it costs one table look-up per point.
 
-use crate::grid::{dist2, CellBox, Grid, P3};
+use crate::grid::{assign_slots, cell_coord, dist2, CellBox, CellTable, Grid, P3};
+
+const NONE: u32 = u32::MAX;
 use crate::voxel::voxel_downsample;
 
 #[derive(Clone, Copy, Debug)]
@@ -37,7 +42,12 @@ pub struct BackgroundModel {
 
 impl BackgroundModel {
     pub fn new(params: BackgroundParams) -> BackgroundModel {
-        BackgroundModel { params, points: Vec::new(), prob: Vec::new(), last_stamp: None }
+        BackgroundModel {
+            params,
+            points: Vec::new(),
+            prob: Vec::new(),
+            last_stamp: None,
+        }
     }
 
     pub fn points(&self) -> &[P3] {
@@ -97,61 +107,58 @@ impl BackgroundModel {
                 None => bounds = Some(cb),
             }
         }
-        let mut grid = Grid::with_bounds(p.corr_dist, bounds, self.points.len() + cloud.len() / 4);
-        for q in &self.points {
-            grid.insert(*q);
-        }
-        let mut used = vec![false; self.points.len()];
-        let mut fg = Vec::with_capacity(cloud.len());
-        let mut cached: Option<[i32; 3]> = None;
-        // Candidates of the cached cell: indices and a contiguous copy of their coordinates, so that the
-        // distance loop over them runs on adjacent memory.
-        let mut cand_idx: Vec<u32> = Vec::with_capacity(64);
-        let mut cand_pts: Vec<P3> = Vec::with_capacity(64);
+        let n_old = self.points.len();
+        let nearest_old = self.nearest_existing(cloud, bounds);
 
-        for q in cloud {
-            let c = grid.cell_of(q);
-            if cached != Some(c) {
-                grid.block_candidates(c, &mut cand_idx);
-                cand_pts.clear();
-                cand_pts.extend(cand_idx.iter().map(|&j| grid.points()[j as usize]));
-                cached = Some(c);
+        // Phase 2, in input order: the points added during this frame. Only cells next to an added
+        // point ("dirty") can find one, so every other input point keeps its phase-1 match untouched.
+        let mut added = Grid::with_bounds(p.corr_dist, bounds, 64);
+        let mut dirty = CellTable::new(bounds, 64);
+        let mut used = vec![false; n_old];
+        let mut fg = Vec::with_capacity(cloud.len());
+        for (i, q) in cloud.iter().enumerate() {
+            let (mut best, mut best_d2) = nearest_old[i];
+            let c = cell_coord(q, inv);
+            if dirty.get(c) != NONE {
+                added.for_each_in_block(c, |j| {
+                    let d2 = dist2(q, &added.points()[j as usize]);
+                    let j = n_old as u32 + j;
+                    // Strictly nearer wins; on a tie the older point (lower index) wins.
+                    if d2 < best_d2 || (d2 == best_d2 && best != NONE && j < best) {
+                        best_d2 = d2;
+                        best = j;
+                    }
+                });
             }
-            let mut best = usize::MAX;
-            let mut best_d2 = r2;
-            for (k, b) in cand_pts.iter().enumerate() {
-                let d2 = dist2(q, b);
-                // Strictly nearer wins; on a tie the lower index (the older point) wins.
-                if d2 < best_d2 || (d2 == best_d2 && best != usize::MAX && cand_idx[k] < cand_idx[best]) {
-                    best_d2 = d2;
-                    best = k;
-                }
-            }
-            if best != usize::MAX {
-                let j = cand_idx[best] as usize;
-                used[j] = true;
-                fg.push(self.prob[j] <= p.threshold);
+            if best != NONE {
+                used[best as usize] = true;
+                fg.push(self.prob[best as usize] <= p.threshold);
             } else {
-                let j = grid.insert(*q);
+                added.insert(*q);
                 self.prob.push(p.fade_in * dt);
                 used.push(false);
-                cand_idx.push(j);
-                cand_pts.push(*q);
+                for dz in -1..=1 {
+                    for dy in -1..=1 {
+                        for dx in -1..=1 {
+                            dirty.set([c[0] + dx, c[1] + dy, c[2] + dz], 1);
+                        }
+                    }
+                }
                 fg.push(true);
             }
         }
 
-        let all = grid.points();
-        let mut points = Vec::with_capacity(all.len());
-        let mut prob = Vec::with_capacity(all.len());
-        for (j, &u) in used.iter().enumerate() {
+        let all = self.points.iter().chain(added.points());
+        let mut points = Vec::with_capacity(n_old + added.len());
+        let mut prob = Vec::with_capacity(n_old + added.len());
+        for ((q, &u), &th) in all.zip(&used).zip(&self.prob) {
             let th = if u {
-                (self.prob[j] + p.fade_in * dt).min(1.0)
+                (th + p.fade_in * dt).min(1.0)
             } else {
-                (self.prob[j] - p.fade_out * dt).max(0.0)
+                (th - p.fade_out * dt).max(0.0)
             };
             if th > 0.0 {
-                points.push(all[j]);
+                points.push(*q);
                 prob.push(th);
             }
         }
@@ -160,6 +167,73 @@ impl BackgroundModel {
         self.last_stamp = Some(stamp);
         fg
     }
+
+    /// Phase 1: for every input point, the nearest background point of the model as it was at the start
+    /// of the frame (index, squared distance), or (NONE, r²). Input points are visited cell by cell, so
+    /// each cell's candidates are gathered once and scanned from a contiguous copy; the scan order does
+    /// not change the result.
+    fn nearest_existing(&self, cloud: &[P3], bounds: Option<CellBox>) -> Vec<(u32, f32)> {
+        let r = self.params.corr_dist;
+        let r2 = r * r;
+        let inv = 1.0 / r;
+        let mut out = vec![(NONE, r2); cloud.len()];
+        if self.points.is_empty() || cloud.is_empty() {
+            return out;
+        }
+        let mut grid = Grid::with_bounds(r, bounds, self.points.len());
+        for q in &self.points {
+            grid.insert(*q);
+        }
+        let (slots, n_slots) = assign_slots(cloud, inv);
+        let mut start = vec![0u32; n_slots + 1];
+        for &s in &slots {
+            start[s as usize + 1] += 1;
+        }
+        for k in 0..n_slots {
+            start[k + 1] += start[k];
+        }
+        let mut fill = start.clone();
+        let mut order = vec![0u32; cloud.len()];
+        for (i, &s) in slots.iter().enumerate() {
+            order[fill[s as usize] as usize] = i as u32;
+            fill[s as usize] += 1;
+        }
+        let (mut idx, mut cx, mut cy, mut cz, mut d2) =
+            (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        for s in 0..n_slots {
+            let members = &order[start[s] as usize..start[s + 1] as usize];
+            grid.block_candidates(cell_coord(&cloud[members[0] as usize], inv), &mut idx);
+            if idx.is_empty() {
+                continue;
+            }
+            idx.sort_unstable(); // the first minimum found is then the lowest index
+            cx.clear();
+            cy.clear();
+            cz.clear();
+            for &j in &idx {
+                let b = grid.points()[j as usize];
+                cx.push(b[0]);
+                cy.push(b[1]);
+                cz.push(b[2]);
+            }
+            for &i in members {
+                let q = cloud[i as usize];
+                d2.clear();
+                d2.extend(cx.iter().zip(&cy).zip(&cz).map(|((x, y), z)| {
+                    let (dx, dy, dz) = (x - q[0], y - q[1], z - q[2]);
+                    dx * dx + dy * dy + dz * dz
+                }));
+                let m = d2
+                    .iter()
+                    .fold(f32::INFINITY, |a, &b| if b < a { b } else { a });
+                if m < r2 {
+                    let k = d2.iter().position(|&v| v == m).unwrap_or(0);
+                    out[i as usize] = (idx[k], m);
+                }
+            }
+        }
+        out
+    }
 }
 
 #[cfg(test)]
@@ -167,7 +241,13 @@ mod tests {
     use super::*;
 
     fn params() -> BackgroundParams {
-        BackgroundParams { corr_dist: 0.2, threshold: 0.5, fade_in: 0.2, fade_out: 0.1, initial_probability: 0.6 }
+        BackgroundParams {
+            corr_dist: 0.2,
+            threshold: 0.5,
+            fade_in: 0.2,
+            fade_out: 0.1,
+            initial_probability: 0.6,
+        }
     }
 
     #[test]
@@ -187,7 +267,12 @@ mod tests {
         // a far point is new (foreground) and a later point of the same frame matches that new point.
         let fg = m.process(&[[0.06, 0.05, 0.05], [3.0, 0.0, 0.0], [3.1, 0.0, 0.0]], 0.5);
         assert_eq!(fg, vec![false, true, true]);
-        let mut got: Vec<(f32, f32)> = m.points().iter().zip(m.probabilities()).map(|(p, &t)| (p[0], t)).collect();
+        let mut got: Vec<(f32, f32)> = m
+            .points()
+            .iter()
+            .zip(m.probabilities())
+            .map(|(p, &t)| (p[0], t))
+            .collect();
         got.sort_by(|a, b| a.0.partial_cmp(&b.0).unwrap());
         // matched: 0.6 + 0.2*0.5 = 0.7; unmatched: 0.6 - 0.1*0.5 = 0.55; new and matched: 0.1 + 0.1 = 0.2
         assert_eq!(got.len(), 3);
@@ -216,5 +301,82 @@ mod tests {
         m.process(&[[0.0, 0.0, 0.0]], 0.0);
         m.process(&[], 1.5); // 0.6 - 0.15 = 0.45 <= 0.5
         assert_eq!(m.process(&[[0.1, 0.0, 0.0]], 1.5), vec![true]);
+    }
+
+    /// The sequential algorithm, brute force: each point against every point of the model so far.
+    fn sequential(
+        m: &mut (Vec<P3>, Vec<f32>),
+        cloud: &[P3],
+        dt: f32,
+        p: &BackgroundParams,
+    ) -> Vec<bool> {
+        let r2 = p.corr_dist * p.corr_dist;
+        let mut used = vec![false; m.0.len()];
+        let mut fg = Vec::new();
+        for q in cloud {
+            let mut best: Option<(usize, f32)> = None;
+            for (j, b) in m.0.iter().enumerate() {
+                let d2 = dist2(q, b);
+                if d2 < r2 && best.is_none_or(|(_, bd)| d2 < bd) {
+                    best = Some((j, d2));
+                }
+            }
+            match best {
+                Some((j, _)) => {
+                    used[j] = true;
+                    fg.push(m.1[j] <= p.threshold);
+                }
+                None => {
+                    m.0.push(*q);
+                    m.1.push(p.fade_in * dt);
+                    used.push(false);
+                    fg.push(true);
+                }
+            }
+        }
+        let (mut pts, mut pr) = (Vec::new(), Vec::new());
+        for j in 0..m.0.len() {
+            let th = if used[j] {
+                (m.1[j] + p.fade_in * dt).min(1.0)
+            } else {
+                (m.1[j] - p.fade_out * dt).max(0.0)
+            };
+            if th > 0.0 {
+                pts.push(m.0[j]);
+                pr.push(th);
+            }
+        }
+        *m = (pts, pr);
+        fg
+    }
+
+    #[test]
+    fn two_phase_matching_equals_the_sequential_algorithm() {
+        let mut s = 99u64;
+        let mut r = || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 40) as f32 / (1u64 << 24) as f32
+        };
+        let p = params();
+        let mut fast = BackgroundModel::new(p);
+        let first: Vec<P3> = (0..300).map(|_| [r() * 2.0, r() * 2.0, r()]).collect();
+        fast.process(&first, 0.0);
+        let mut slow = (fast.points().to_vec(), fast.probabilities().to_vec());
+        for f in 1..12 {
+            // A drifting blob (new points each frame) over a noisy static part.
+            let mut cloud: Vec<P3> = (0..200).map(|_| [r() * 2.0, r() * 2.0, r()]).collect();
+            cloud
+                .extend((0..150).map(|_| [2.5 + 0.1 * f as f32 + r() * 0.5, r() * 0.5, r() * 0.5]));
+            let dt = 0.2 + 0.3 * r();
+            let stamp = fast.last_stamp().unwrap() + dt as f64;
+            let dt = (stamp - fast.last_stamp().unwrap()) as f32;
+            let got = fast.process(&cloud, stamp);
+            let want = sequential(&mut slow, &cloud, dt, &p);
+            assert_eq!(got, want, "frame {f}");
+            assert_eq!(fast.points(), &slow.0[..]);
+            assert_eq!(fast.probabilities(), &slow.1[..]);
+        }
     }
 }

@@ -5,7 +5,9 @@ use std::borrow::Cow;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use numpy::ndarray::{Array1, Array2};
-use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
+use numpy::{
+    IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods,
+};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 
@@ -24,14 +26,15 @@ where
     F: FnOnce() -> T + Send,
     T: Send,
 {
-    py.detach(|| catch_unwind(AssertUnwindSafe(f))).map_err(|e| {
-        let msg = e
-            .downcast_ref::<&str>()
-            .map(|s| s.to_string())
-            .or_else(|| e.downcast_ref::<String>().cloned())
-            .unwrap_or_else(|| "unknown panic".into());
-        PyRuntimeError::new_err(format!("rptrack native kernel failed: {msg}"))
-    })
+    py.detach(|| catch_unwind(AssertUnwindSafe(f)))
+        .map_err(|e| {
+            let msg = e
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| e.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "unknown panic".into());
+            PyRuntimeError::new_err(format!("rptrack native kernel failed: {msg}"))
+        })
 }
 
 /// A view of an (N,3) float32 array as points: borrowed when C-contiguous, copied once otherwise.
@@ -46,16 +49,30 @@ fn points_of<'a>(a: &'a PyReadonlyArray2<'_, f32>, what: &str) -> PyResult<Cow<'
     match a.as_slice() {
         Ok(flat) => {
             // SAFETY: [f32; 3] has the size of three f32 and the alignment of f32; the slice holds N*3 floats.
-            let pts = unsafe { std::slice::from_raw_parts(flat.as_ptr() as *const P3, flat.len() / 3) };
+            let pts =
+                unsafe { std::slice::from_raw_parts(flat.as_ptr() as *const P3, flat.len() / 3) };
             Ok(Cow::Borrowed(pts))
         }
-        Err(_) => Ok(Cow::Owned(a.as_array().rows().into_iter().map(|r| [r[0], r[1], r[2]]).collect())),
+        Err(_) => Ok(Cow::Owned(
+            a.as_array()
+                .rows()
+                .into_iter()
+                .map(|r| [r[0], r[1], r[2]])
+                .collect(),
+        )),
     }
 }
 
-fn mask_of<'a>(a: &'a PyReadonlyArray1<'_, bool>, n: usize, what: &str) -> PyResult<Cow<'a, [bool]>> {
+fn mask_of<'a>(
+    a: &'a PyReadonlyArray1<'_, bool>,
+    n: usize,
+    what: &str,
+) -> PyResult<Cow<'a, [bool]>> {
     if a.len() != n {
-        return Err(PyValueError::new_err(format!("{what} has {} entries for {n} points", a.len())));
+        return Err(PyValueError::new_err(format!(
+            "{what} has {} entries for {n} points",
+            a.len()
+        )));
     }
     Ok(match a.as_slice() {
         Ok(s) => Cow::Borrowed(s),
@@ -67,7 +84,9 @@ fn positive(value: f32, what: &str) -> PyResult<f32> {
     if value.is_finite() && value > 0.0 {
         Ok(value)
     } else {
-        Err(PyValueError::new_err(format!("{what} must be a positive number, got {value}")))
+        Err(PyValueError::new_err(format!(
+            "{what} must be a positive number, got {value}"
+        )))
     }
 }
 
@@ -76,21 +95,30 @@ fn points_to_py<'py>(py: Python<'py>, pts: Vec<P3>) -> Bound<'py, PyArray2<f32>>
     let n = pts.len();
     let mut pts = std::mem::ManuallyDrop::new(pts);
     // SAFETY: a Vec<[f32; 3]> is a Vec<f32> of three times the length and capacity, same allocation.
-    let flat = unsafe { Vec::from_raw_parts(pts.as_mut_ptr() as *mut f32, n * 3, pts.capacity() * 3) };
-    Array2::from_shape_vec((n, 3), flat).expect("n*3 floats").into_pyarray(py)
+    let flat =
+        unsafe { Vec::from_raw_parts(pts.as_mut_ptr() as *mut f32, n * 3, pts.capacity() * 3) };
+    Array2::from_shape_vec((n, 3), flat)
+        .expect("n*3 floats")
+        .into_pyarray(py)
 }
 
 fn method_of(name: &str) -> PyResult<BoxMethod> {
     match name {
         "pca" => Ok(BoxMethod::Pca),
         "min_area" => Ok(BoxMethod::MinArea),
-        other => Err(PyValueError::new_err(format!("box method must be 'pca' or 'min_area', got {other:?}"))),
+        other => Err(PyValueError::new_err(format!(
+            "box method must be 'pca' or 'min_area', got {other:?}"
+        ))),
     }
 }
 
 /// Per-voxel centroids of an (N,3) float32 cloud (PCL VoxelGrid semantics, first-seen order).
 #[pyfunction]
-fn voxel_downsample<'py>(py: Python<'py>, points: PyReadonlyArray2<'py, f32>, leaf: f32) -> PyResult<Bound<'py, PyArray2<f32>>> {
+fn voxel_downsample<'py>(
+    py: Python<'py>,
+    points: PyReadonlyArray2<'py, f32>,
+    leaf: f32,
+) -> PyResult<Bound<'py, PyArray2<f32>>> {
     let leaf = positive(leaf, "voxel size")?;
     let pts = points_of(&points, "points")?;
     let out = detached(py, || core_voxel(&pts, None, leaf).0)?;
@@ -141,7 +169,11 @@ fn ground_keep_mask<'py>(
 ) -> PyResult<Bound<'py, PyArray1<bool>>> {
     let distance = positive(distance, "removal distance")? as f64;
     let pts = points_of(&points, "points")?;
-    let plane = Plane { normal, offset, inliers: 0 };
+    let plane = Plane {
+        normal,
+        offset,
+        inliers: 0,
+    };
     let mask = detached(py, || core_keep_mask(&pts, &plane, below_z, distance))?;
     Ok(mask.into_pyarray(py))
 }
@@ -158,10 +190,18 @@ fn remove_ground<'py>(
 ) -> PyResult<Bound<'py, PyArray2<f32>>> {
     let distance = positive(distance, "removal distance")? as f64;
     let pts = points_of(&points, "points")?;
-    let plane = Plane { normal, offset, inliers: 0 };
+    let plane = Plane {
+        normal,
+        offset,
+        inliers: 0,
+    };
     let kept = detached(py, || {
         let keep = core_keep_mask(&pts, &plane, below_z, distance);
-        pts.iter().zip(keep).filter(|(_, k)| *k).map(|(p, _)| *p).collect::<Vec<P3>>()
+        pts.iter()
+            .zip(keep)
+            .filter(|(_, k)| *k)
+            .map(|(p, _)| *p)
+            .collect::<Vec<P3>>()
     })?;
     Ok(points_to_py(py, kept))
 }
@@ -188,7 +228,12 @@ fn grow_clusters<'py>(
     let valid: Vec<bool> = info.iter().map(|c| c.valid).collect();
     let n_fg: Vec<i32> = info.iter().map(|c| c.n_fg as i32).collect();
     let n_total: Vec<i32> = info.iter().map(|c| c.n_total as i32).collect();
-    Ok((labels.into_pyarray(py), valid.into_pyarray(py), n_fg.into_pyarray(py), n_total.into_pyarray(py)))
+    Ok((
+        labels.into_pyarray(py),
+        valid.into_pyarray(py),
+        n_fg.into_pyarray(py),
+        n_total.into_pyarray(py),
+    ))
 }
 
 /// Yaw-only boxes of labelled clusters: (centers (K,3), dims (K,3), yaw (K,), centroids (K,3),
@@ -212,7 +257,11 @@ fn cluster_boxes<'py>(
     let method = method_of(method)?;
     let pts = points_of(&points, "points")?;
     if labels.len() != pts.len() {
-        return Err(PyValueError::new_err(format!("labels has {} entries for {} points", labels.len(), pts.len())));
+        return Err(PyValueError::new_err(format!(
+            "labels has {} entries for {} points",
+            labels.len(),
+            pts.len()
+        )));
     }
     let lab: Cow<[i32]> = match labels.as_slice() {
         Ok(s) => Cow::Borrowed(s),
@@ -227,7 +276,12 @@ fn cluster_boxes<'py>(
         }
         (boxes_for_labels(&pts, &lab, n_clusters, method), counts)
     })?;
-    let nan = YawBox { center: [f32::NAN; 3], dims: [f32::NAN; 3], yaw: f32::NAN, centroid: [f32::NAN; 3] };
+    let nan = YawBox {
+        center: [f32::NAN; 3],
+        dims: [f32::NAN; 3],
+        yaw: f32::NAN,
+        centroid: [f32::NAN; 3],
+    };
     let b: Vec<YawBox> = boxes.into_iter().map(|b| b.unwrap_or(nan)).collect();
     Ok((
         points_to_py(py, b.iter().map(|x| x.center).collect()),
@@ -241,7 +295,11 @@ fn cluster_boxes<'py>(
 /// The yaw-only box of one cloud: (center, dims, yaw) or None when empty.
 #[pyfunction]
 #[pyo3(signature = (points, method="pca"))]
-fn yaw_box(py: Python<'_>, points: PyReadonlyArray2<'_, f32>, method: &str) -> PyResult<Option<([f32; 3], [f32; 3], f32)>> {
+fn yaw_box(
+    py: Python<'_>,
+    points: PyReadonlyArray2<'_, f32>,
+    method: &str,
+) -> PyResult<Option<([f32; 3], [f32; 3], f32)>> {
     let method = method_of(method)?;
     let pts = points_of(&points, "points")?;
     let b = detached(py, || core_yaw_box(&pts, method))?;
@@ -279,7 +337,11 @@ fn grow_near(
     }
     let pts = points_of(&points, "points")?;
     detached(py, || {
-        let ext = [dims[0] + 2.0 * margin, dims[1] + 2.0 * margin, dims[2] + 2.0 * margin];
+        let ext = [
+            dims[0] + 2.0 * margin,
+            dims[1] + 2.0 * margin,
+            dims[2] + 2.0 * margin,
+        ];
         let mut crop = crop_box(&pts, &center, &ext, yaw);
         if let Some(v) = voxel {
             crop = core_voxel(&crop, None, v).0;
@@ -289,12 +351,19 @@ fn grow_near(
             .enumerate()
             .map(|(i, p)| (i, dist2(p, &center)))
             .min_by(|a, b| a.1.total_cmp(&b.1))?;
-        let d = if squared_distance { seed.1 } else { seed.1.sqrt() };
+        let d = if squared_distance {
+            seed.1
+        } else {
+            seed.1.sqrt()
+        };
         if !(d < max_seed_dist) {
             return None;
         }
         let grid = Grid::build(&crop, radius);
-        let members: Vec<P3> = grow_from_seed(&grid, seed.0, radius).iter().map(|&i| crop[i as usize]).collect();
+        let members: Vec<P3> = grow_from_seed(&grid, seed.0, radius)
+            .iter()
+            .map(|&i| crop[i as usize])
+            .collect();
         core_yaw_box(&members, method).map(|b| (b.center, b.dims, b.yaw, members.len()))
     })
 }
@@ -375,21 +444,44 @@ struct BackgroundModel {
 impl BackgroundModel {
     #[new]
     #[pyo3(signature = (corr_dist=0.2, threshold=0.5, fade_in=0.2, fade_out=0.1, initial_probability=0.6))]
-    fn new(corr_dist: f32, threshold: f32, fade_in: f32, fade_out: f32, initial_probability: f32) -> PyResult<Self> {
+    fn new(
+        corr_dist: f32,
+        threshold: f32,
+        fade_in: f32,
+        fade_out: f32,
+        initial_probability: f32,
+    ) -> PyResult<Self> {
         let corr_dist = positive(corr_dist, "corr_dist")?;
         for (v, what) in [(fade_in, "fade_in"), (fade_out, "fade_out")] {
             if !(v.is_finite() && v >= 0.0) {
-                return Err(PyValueError::new_err(format!("{what} must be >= 0, got {v}")));
+                return Err(PyValueError::new_err(format!(
+                    "{what} must be >= 0, got {v}"
+                )));
             }
         }
-        let params = BackgroundParams { corr_dist, threshold, fade_in, fade_out, initial_probability };
-        Ok(BackgroundModel { inner: CoreBackground::new(params) })
+        let params = BackgroundParams {
+            corr_dist,
+            threshold,
+            fade_in,
+            fade_out,
+            initial_probability,
+        };
+        Ok(BackgroundModel {
+            inner: CoreBackground::new(params),
+        })
     }
 
     /// Matches a frame and updates the model; returns the frame's foreground mask.
-    fn process<'py>(&mut self, py: Python<'py>, points: PyReadonlyArray2<'py, f32>, stamp: f64) -> PyResult<Bound<'py, PyArray1<bool>>> {
+    fn process<'py>(
+        &mut self,
+        py: Python<'py>,
+        points: PyReadonlyArray2<'py, f32>,
+        stamp: f64,
+    ) -> PyResult<Bound<'py, PyArray1<bool>>> {
         if !stamp.is_finite() {
-            return Err(PyValueError::new_err(format!("stamp must be finite, got {stamp}")));
+            return Err(PyValueError::new_err(format!(
+                "stamp must be finite, got {stamp}"
+            )));
         }
         let pts = points_of(&points, "points")?;
         let inner = &mut self.inner;

@@ -16,7 +16,12 @@ pub struct ClusterInfo {
 }
 
 /// Labels (cluster index, or -1 for points in no cluster) and the clusters' counts.
-pub fn grow_clusters(points: &[P3], is_fg: &[bool], radius: f32, min_fg_share: f32) -> (Vec<i32>, Vec<ClusterInfo>) {
+pub fn grow_clusters(
+    points: &[P3],
+    is_fg: &[bool],
+    radius: f32,
+    min_fg_share: f32,
+) -> (Vec<i32>, Vec<ClusterInfo>) {
     let grid = Grid::build(points, radius);
     let mut labels = vec![-1i32; points.len()];
     let mut clusters = Vec::new();
@@ -46,7 +51,11 @@ pub fn grow_clusters(points: &[P3], is_fg: &[bool], radius: f32, min_fg_share: f
                 break;
             }
         }
-        clusters.push(ClusterInfo { valid, n_fg, n_total });
+        clusters.push(ClusterInfo {
+            valid,
+            n_fg,
+            n_total,
+        });
     }
     (labels, clusters)
 }
@@ -97,7 +106,15 @@ mod tests {
     use super::*;
 
     fn blob(c: [f32; 3], n: usize, step: f32) -> Vec<P3> {
-        (0..n).map(|i| [c[0] + step * (i % 5) as f32, c[1] + step * (i / 5) as f32, c[2]]).collect()
+        (0..n)
+            .map(|i| {
+                [
+                    c[0] + step * (i % 5) as f32,
+                    c[1] + step * (i / 5) as f32,
+                    c[2],
+                ]
+            })
+            .collect()
     }
 
     #[test]
@@ -108,12 +125,16 @@ mod tests {
         let (labels, info) = grow_clusters(&pts, &fg, 0.1, 0.5);
         assert_eq!(info.len(), 2);
         assert!(labels[..25].iter().all(|&l| l == 0) && labels[25..].iter().all(|&l| l == 1));
-        assert!(info.iter().all(|c| c.valid && c.n_total == 25 && c.n_fg == 25));
+        assert!(info
+            .iter()
+            .all(|c| c.valid && c.n_total == 25 && c.n_fg == 25));
     }
 
     #[test]
     fn a_stray_foreground_point_on_a_wall_is_invalid_and_stops_early() {
-        let mut pts: Vec<P3> = (0..400).map(|i| [0.05 * (i % 20) as f32, 0.05 * (i / 20) as f32, 1.0]).collect();
+        let mut pts: Vec<P3> = (0..400)
+            .map(|i| [0.05 * (i % 20) as f32, 0.05 * (i / 20) as f32, 1.0])
+            .collect();
         let mut fg = vec![false; pts.len()];
         fg[210] = true;
         pts.push([5.0, 5.0, 5.0]);
@@ -121,7 +142,11 @@ mod tests {
         let (labels, info) = grow_clusters(&pts, &fg, 0.06, 0.5);
         assert_eq!(info.len(), 1);
         assert!(!info[0].valid);
-        assert!(info[0].n_total < 20, "stopped early, took {}", info[0].n_total);
+        assert!(
+            info[0].n_total < 20,
+            "stopped early, took {}",
+            info[0].n_total
+        );
         assert_eq!(labels[400], -1);
     }
 
@@ -133,7 +158,12 @@ mod tests {
         assert_eq!(grow_from_seed(&g, 3, 0.06), (0..10).collect::<Vec<u32>>());
         assert_eq!(grow_from_seed(&g, 10, 0.06), vec![10]);
         assert!(grow_from_seed(&g, 11, 0.06).is_empty());
-        let inside = crop_box(&pts, &[0.0, 0.0, 0.0], &[0.2, 0.2, 0.2], std::f32::consts::FRAC_PI_4);
+        let inside = crop_box(
+            &pts,
+            &[0.0, 0.0, 0.0],
+            &[0.2, 0.2, 0.2],
+            std::f32::consts::FRAC_PI_4,
+        );
         assert!(inside.len() >= 3 && inside.len() < 10);
     }
 }

@@ -25,12 +25,24 @@ pub fn dist2(a: &P3, b: &P3) -> f32 {
     dx * dx + dy * dy + dz * dz
 }
 
+/// floor(x) as an integer without a libm call (baseline x86-64 has no rounding instruction, and
+/// `f32::floor` then becomes a function call per coordinate). Saturates like `as` for huge values.
+#[inline(always)]
+fn floor_i32(x: f32) -> i32 {
+    let t = x as i32;
+    if (t as f32) > x {
+        t - 1
+    } else {
+        t
+    }
+}
+
 #[inline]
 pub fn cell_coord(p: &P3, inv: f32) -> [i32; 3] {
     [
-        (p[0] * inv).floor() as i32,
-        (p[1] * inv).floor() as i32,
-        (p[2] * inv).floor() as i32,
+        floor_i32(p[0] * inv),
+        floor_i32(p[1] * inv),
+        floor_i32(p[2] * inv),
     ]
 }
 
@@ -51,7 +63,10 @@ impl CellBox {
     pub fn of_points(points: &[P3], inv: f32) -> Option<CellBox> {
         let mut it = points.iter().map(|p| cell_coord(p, inv));
         let first = it.next()?;
-        let mut b = CellBox { lo: first, hi: first };
+        let mut b = CellBox {
+            lo: first,
+            hi: first,
+        };
         for c in it {
             b.include(c);
         }
@@ -103,7 +118,10 @@ impl CellTable {
                 };
             }
         }
-        CellTable::Hashed(FxHashMap::with_capacity_and_hasher(n_points, Default::default()))
+        CellTable::Hashed(FxHashMap::with_capacity_and_hasher(
+            n_points,
+            Default::default(),
+        ))
     }
 
     #[inline]
@@ -136,7 +154,8 @@ impl CellTable {
                 cells[i] = v;
                 return;
             }
-            let mut m = FxHashMap::with_capacity_and_hasher(cells.len() / 4 + 16, Default::default());
+            let mut m =
+                FxHashMap::with_capacity_and_hasher(cells.len() / 4 + 16, Default::default());
             for z in 0..dims[2] {
                 for y in 0..dims[1] {
                     for x in 0..dims[0] {
@@ -333,7 +352,9 @@ mod tests {
     fn lcg_points(n: usize, seed: u64, scale: f32) -> Vec<P3> {
         let mut s = seed;
         let mut next = || {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             ((s >> 33) as f32 / (1u64 << 31) as f32 - 0.5) * scale
         };
         (0..n).map(|_| [next(), next(), next()]).collect()
@@ -392,8 +413,32 @@ mod tests {
     }
 
     #[test]
+    fn integer_floor_matches_floor() {
+        for &x in &[
+            -2.5f32,
+            -2.0,
+            -1.0e-7,
+            0.0,
+            1.0e-7,
+            0.999_999_9,
+            1.0,
+            3.7,
+            -3.7,
+            1.0e6 + 0.5,
+            -8.0e6,
+        ] {
+            assert_eq!(floor_i32(x), x.floor() as i32, "{x}");
+        }
+    }
+
+    #[test]
     fn slots_follow_first_appearance() {
-        let pts = vec![[0.01, 0.0, 0.0], [0.5, 0.0, 0.0], [0.02, 0.01, 0.0], [0.55, 0.0, 0.0]];
+        let pts = vec![
+            [0.01, 0.0, 0.0],
+            [0.5, 0.0, 0.0],
+            [0.02, 0.01, 0.0],
+            [0.55, 0.0, 0.0],
+        ];
         let (slots, n) = assign_slots(&pts, 10.0);
         assert_eq!(n, 2);
         assert_eq!(slots, vec![0, 1, 0, 1]);

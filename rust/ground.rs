@@ -16,7 +16,10 @@ pub struct Plane {
 impl Plane {
     #[inline]
     pub fn signed_distance(&self, p: &P3) -> f64 {
-        self.normal[0] * p[0] as f64 + self.normal[1] * p[1] as f64 + self.normal[2] * p[2] as f64 + self.offset
+        self.normal[0] * p[0] as f64
+            + self.normal[1] * p[1] as f64
+            + self.normal[2] * p[2] as f64
+            + self.offset
     }
 }
 
@@ -78,7 +81,12 @@ pub fn fit_plane_least_squares(points: &[P3]) -> Option<(Vector3<f64>, f64)> {
 /// RANSAC plane fit: `iterations` hypotheses from three distinct points, the one with most points within
 /// `distance` wins, then the plane is refitted by least squares to its inliers (twice, re-selecting the
 /// inliers of the refitted plane). None when fewer than three points or all hypotheses are degenerate.
-pub fn fit_plane_ransac(points: &[P3], distance: f64, iterations: usize, seed: u64) -> Option<Plane> {
+pub fn fit_plane_ransac(
+    points: &[P3],
+    distance: f64,
+    iterations: usize,
+    seed: u64,
+) -> Option<Plane> {
     if points.len() < 3 {
         return None;
     }
@@ -121,7 +129,11 @@ pub fn fit_plane_ransac(points: &[P3], distance: f64, iterations: usize, seed: u
             None => break,
         }
     }
-    Some(Plane { normal: [n.x, n.y, n.z], offset: d, inliers: count })
+    Some(Plane {
+        normal: [n.x, n.y, n.z],
+        offset: d,
+        inliers: count,
+    })
 }
 
 /// Keep-mask of ground removal: a point is dropped when it is below `below_z` and within `distance` of
@@ -163,7 +175,11 @@ mod tests {
         assert!(pl.normal[2] > 0.999);
         assert!((-pl.offset - 0.3).abs() < 0.003, "offset {}", pl.offset);
         assert!(pl.inliers >= 2000);
-        assert_eq!(Some(pl), fit_plane_ransac(&pts, 0.05, 100, 1), "seeded and deterministic");
+        assert_eq!(
+            Some(pl),
+            fit_plane_ransac(&pts, 0.05, 100, 1),
+            "seeded and deterministic"
+        );
     }
 
     #[test]
@@ -183,8 +199,20 @@ mod tests {
 
     #[test]
     fn keep_mask_drops_only_low_points_near_the_plane() {
-        let pl = Plane { normal: [0.0, 0.0, 1.0], offset: 0.0, inliers: 0 };
-        let pts = vec![[0.0, 0.0, 0.01], [0.0, 0.0, 0.12], [0.0, 0.0, 0.5], [0.0, 0.0, -0.4]];
-        assert_eq!(ground_keep_mask(&pts, &pl, 0.3, 0.15), vec![false, false, true, true]);
+        let pl = Plane {
+            normal: [0.0, 0.0, 1.0],
+            offset: 0.0,
+            inliers: 0,
+        };
+        let pts = vec![
+            [0.0, 0.0, 0.01],
+            [0.0, 0.0, 0.12],
+            [0.0, 0.0, 0.5],
+            [0.0, 0.0, -0.4],
+        ];
+        assert_eq!(
+            ground_keep_mask(&pts, &pl, 0.3, 0.15),
+            vec![false, false, true, true]
+        );
     }
 }

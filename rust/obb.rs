@@ -56,8 +56,16 @@ fn box_at(points: &[P3], yaw: f64, centroid: [f64; 3]) -> YawBox {
     }
     let (cu, cv) = ((umin + umax) * 0.5, (vmin + vmax) * 0.5);
     YawBox {
-        center: [(c * cu - s * cv) as f32, (s * cu + c * cv) as f32, ((zmin + zmax) * 0.5) as f32],
-        dims: [(umax - umin) as f32, (vmax - vmin) as f32, (zmax - zmin) as f32],
+        center: [
+            (c * cu - s * cv) as f32,
+            (s * cu + c * cv) as f32,
+            ((zmin + zmax) * 0.5) as f32,
+        ],
+        dims: [
+            (umax - umin) as f32,
+            (vmax - vmin) as f32,
+            (zmax - zmin) as f32,
+        ],
         yaw: yaw as f32,
         centroid: [centroid[0] as f32, centroid[1] as f32, centroid[2] as f32],
     }
@@ -102,10 +110,15 @@ pub fn convex_hull_xy(points: &[P3]) -> Vec<[f64; 2]> {
     let mut hull: Vec<[f64; 2]> = Vec::with_capacity(2 * p.len());
     for pass in 0..2 {
         let start = hull.len();
-        let iter: Box<dyn Iterator<Item = &[f64; 2]>> =
-            if pass == 0 { Box::new(p.iter()) } else { Box::new(p.iter().rev()) };
+        let iter: Box<dyn Iterator<Item = &[f64; 2]>> = if pass == 0 {
+            Box::new(p.iter())
+        } else {
+            Box::new(p.iter().rev())
+        };
         for &q in iter {
-            while hull.len() >= start + 2 && cross(hull[hull.len() - 2], hull[hull.len() - 1], q) <= 0.0 {
+            while hull.len() >= start + 2
+                && cross(hull[hull.len() - 2], hull[hull.len() - 1], q) <= 0.0
+            {
                 hull.pop();
             }
             hull.push(q);
@@ -161,7 +174,11 @@ pub fn min_area_yaw(hull: &[[f64; 2]]) -> Option<f64> {
         let length = dot(e, hull[k]) - dot(e, hull[l]);
         let area = width * length;
         if best.is_none_or(|(ba, _)| area < ba - 1e-12) {
-            let yaw = if length >= width { e[1].atan2(e[0]) } else { n[1].atan2(n[0]) };
+            let yaw = if length >= width {
+                e[1].atan2(e[0])
+            } else {
+                n[1].atan2(n[0])
+            };
             best = Some((area, yaw));
         }
     }
@@ -176,14 +193,21 @@ pub fn yaw_box(points: &[P3], method: BoxMethod) -> Option<YawBox> {
     let m = centroid(points);
     let yaw = match method {
         BoxMethod::Pca => pca_yaw(points, m),
-        BoxMethod::MinArea => min_area_yaw(&convex_hull_xy(points)).unwrap_or_else(|| pca_yaw(points, m)),
+        BoxMethod::MinArea => {
+            min_area_yaw(&convex_hull_xy(points)).unwrap_or_else(|| pca_yaw(points, m))
+        }
     };
     Some(box_at(points, wrap_half_turn(yaw), m))
 }
 
 /// Boxes of labelled clusters: `labels[i]` in 0..n_clusters (others ignored). Clusters without points
 /// get None.
-pub fn boxes_for_labels(points: &[P3], labels: &[i32], n_clusters: usize, method: BoxMethod) -> Vec<Option<YawBox>> {
+pub fn boxes_for_labels(
+    points: &[P3],
+    labels: &[i32],
+    n_clusters: usize,
+    method: BoxMethod,
+) -> Vec<Option<YawBox>> {
     let mut groups: Vec<Vec<P3>> = vec![Vec::new(); n_clusters];
     for (p, &l) in points.iter().zip(labels) {
         if l >= 0 && (l as usize) < n_clusters {
@@ -204,7 +228,11 @@ mod tests {
             for j in 0..n {
                 let u = (i as f32 / (n - 1) as f32 - 0.5) * l;
                 let v = (j as f32 / (n - 1) as f32 - 0.5) * w;
-                out.push([cx + c * u - s * v, cy + s * u + c * v, ((i + j) % 3) as f32 * 0.1]);
+                out.push([
+                    cx + c * u - s * v,
+                    cy + s * u + c * v,
+                    ((i + j) % 3) as f32 * 0.1,
+                ]);
             }
         }
         out
@@ -242,7 +270,9 @@ mod tests {
     fn calipers_match_brute_force_over_hull_edges() {
         let mut s = 11u64;
         let mut r = || {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             (s >> 40) as f32 / (1u64 << 24) as f32
         };
         for _ in 0..50 {
@@ -268,7 +298,9 @@ mod tests {
         let one = yaw_box(&[[1.0, 2.0, 3.0]], BoxMethod::MinArea).unwrap();
         assert_eq!(one.dims, [0.0, 0.0, 0.0]);
         assert_eq!(one.center, [1.0, 2.0, 3.0]);
-        let line: Vec<P3> = (0..5).map(|i| [i as f32 * 0.1, i as f32 * 0.1, 0.0]).collect();
+        let line: Vec<P3> = (0..5)
+            .map(|i| [i as f32 * 0.1, i as f32 * 0.1, 0.0])
+            .collect();
         let b = yaw_box(&line, BoxMethod::MinArea).unwrap();
         assert!((b.yaw - std::f32::consts::FRAC_PI_4).abs() < 1e-4);
         assert!(yaw_box(&[], BoxMethod::Pca).is_none());

@@ -14,7 +14,11 @@ pub fn voxel_downsample(points: &[P3], leaf: f32) -> Vec<P3> {
 ///
 /// Clustering voxelises the no-ground cloud once with the foreground flags instead of voxelising the
 /// foreground and the whole cloud separately: the voxels are the same, and no point is counted twice.
-pub fn voxel_downsample_labeled(points: &[P3], labels: Option<&[bool]>, leaf: f32) -> (Vec<P3>, Vec<bool>) {
+pub fn voxel_downsample_labeled(
+    points: &[P3],
+    labels: Option<&[bool]>,
+    leaf: f32,
+) -> (Vec<P3>, Vec<bool>) {
     let (slots, n) = assign_slots(points, 1.0 / leaf);
     let mut sums = vec![[0.0f64; 3]; n];
     let mut counts = vec![0u32; n];
@@ -56,7 +60,10 @@ mod tests {
         assert_eq!(out.len(), 3);
         assert!((out[0][0] - 0.02).abs() < 1e-6 && (out[0][2] - 0.02).abs() < 1e-6);
         assert!((out[1][0] - 0.11).abs() < 1e-6);
-        assert!((out[2][0] + 0.01).abs() < 1e-6, "negative coordinates floor to voxel -1");
+        assert!(
+            (out[2][0] + 0.01).abs() < 1e-6,
+            "negative coordinates floor to voxel -1"
+        );
     }
 
     #[test]
