@@ -94,7 +94,7 @@ impl BackgroundModel {
         };
         let dt = (stamp - last) as f32;
         let p = self.params;
-        let r2 = p.corr_dist * p.corr_dist;
+
         let inv = 1.0 / p.corr_dist;
 
         let mut bounds = CellBox::of_points(&self.points, inv);
@@ -335,8 +335,8 @@ mod tests {
             }
         }
         let (mut pts, mut pr) = (Vec::new(), Vec::new());
-        for j in 0..m.0.len() {
-            let th = if used[j] {
+        for (j, &u) in used.iter().enumerate() {
+            let th = if u {
                 (m.1[j] + p.fade_in * dt).min(1.0)
             } else {
                 (m.1[j] - p.fade_out * dt).max(0.0)

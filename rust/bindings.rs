@@ -1,5 +1,7 @@
 //! The pyo3 layer: argument checks, zero-copy array views, the GIL released around every kernel, and no
 //! panic crossing into Python (a kernel panic becomes a RuntimeError; bad arguments a ValueError).
+// Tuples of numpy arrays are the natural return type of these functions.
+#![allow(clippy::type_complexity)]
 
 use std::borrow::Cow;
 use std::panic::{catch_unwind, AssertUnwindSafe};
@@ -356,7 +358,7 @@ fn grow_near(
         } else {
             seed.1.sqrt()
         };
-        if !(d < max_seed_dist) {
+        if d.partial_cmp(&max_seed_dist) != Some(std::cmp::Ordering::Less) {
             return None;
         }
         let grid = Grid::build(&crop, radius);

@@ -74,9 +74,9 @@ impl CellBox {
     }
 
     pub fn include(&mut self, c: [i32; 3]) {
-        for k in 0..3 {
-            self.lo[k] = self.lo[k].min(c[k]);
-            self.hi[k] = self.hi[k].max(c[k]);
+        for (k, &v) in c.iter().enumerate() {
+            self.lo[k] = self.lo[k].min(v);
+            self.hi[k] = self.hi[k].max(v);
         }
     }
 
