@@ -46,12 +46,6 @@ pub fn cell_coord(p: &P3, inv: f32) -> [i32; 3] {
     ]
 }
 
-#[inline]
-fn pack(c: [i32; 3]) -> u64 {
-    const M: u64 = (1 << 21) - 1;
-    ((c[0] as u64 & M) << 42) | ((c[1] as u64 & M) << 21) | (c[2] as u64 & M)
-}
-
 /// Integer bounding box of cell coordinates.
 #[derive(Clone, Copy, Debug)]
 pub struct CellBox {
@@ -102,7 +96,7 @@ pub enum CellTable {
         dims: [usize; 3],
         cells: Vec<u32>,
     },
-    Hashed(FxHashMap<u64, u32>),
+    Hashed(FxHashMap<[i32; 3], u32>),
 }
 
 impl CellTable {
@@ -143,7 +137,7 @@ impl CellTable {
                 Some(i) => cells[i],
                 None => NIL,
             },
-            CellTable::Hashed(m) => m.get(&pack(c)).copied().unwrap_or(NIL),
+            CellTable::Hashed(m) => m.get(&c).copied().unwrap_or(NIL),
         }
     }
 
@@ -162,7 +156,7 @@ impl CellTable {
                         let val = cells[(z * dims[1] + y) * dims[0] + x];
                         if val != NIL {
                             let cc = [lo[0] + x as i32, lo[1] + y as i32, lo[2] + z as i32];
-                            m.insert(pack(cc), val);
+                            m.insert(cc, val);
                         }
                     }
                 }
@@ -170,7 +164,7 @@ impl CellTable {
             *self = CellTable::Hashed(m);
         }
         if let CellTable::Hashed(m) = self {
-            m.insert(pack(c), v);
+            m.insert(c, v);
         }
     }
 }
@@ -410,6 +404,13 @@ mod tests {
         let g = Grid::build(&pts, 0.05);
         assert!(matches!(g.heads, CellTable::Hashed(_)));
         assert_eq!(g.within(&[1.0e4, 1.0e4, 50.0], 0.01), vec![1]);
+    }
+
+    #[test]
+    fn cells_far_apart_never_share_a_hashed_entry() {
+        let pts = vec![[0.0, 0.0, 0.0], [(1u64 << 21) as f32 * 0.05, 0.0, 0.0]];
+        let (slots, n) = assign_slots(&pts, 20.0);
+        assert_eq!((slots, n), (vec![0, 1], 2));
     }
 
     #[test]
