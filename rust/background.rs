@@ -6,7 +6,7 @@
 //!   `initial_probability`. That frame has no foreground.
 //! * Every later point looks for the nearest background point closer than `corr_dist`. If there is one,
 //!   that point is marked used and the input point is foreground when its θ <= `threshold`. If there is
-//!   none, the input point becomes a new background point with θ = `fade_in`·Δt, at once visible to the
+//!   none, the input point becomes a new background point with θ = `fade_in`·Δt (at most 1), at once visible to the
 //!   later points of the same frame, and is foreground.
 //! * At the end of the frame every used point gains `fade_in`·Δt (at most 1) and every other point loses
 //!   `fade_out`·Δt (at least 0); this includes the points added in the frame. Points at 0 are removed,
@@ -18,7 +18,7 @@
 //! Phase 2 walks the input in order and only looks at the points added so far in this frame, and only
 //! where one was added nearby: usually a few hundred points, so it costs one table look-up per point.
 
-use crate::grid::{assign_slots, cell_coord, dist2, CellBox, CellTable, Grid, P3};
+use crate::grid::{assign_slots_of_cells, cell_coords, dist2, CellBox, CellTable, Grid, P3};
 
 const NONE: u32 = u32::MAX;
 use crate::voxel::voxel_downsample;
@@ -97,8 +97,9 @@ impl BackgroundModel {
 
         let inv = 1.0 / p.corr_dist;
 
+        let cells = cell_coords(cloud, inv);
         let mut bounds = CellBox::of_points(&self.points, inv);
-        if let Some(cb) = CellBox::of_points(cloud, inv) {
+        if let Some(cb) = CellBox::of_cells(cells.iter().copied()) {
             match bounds.as_mut() {
                 Some(b) => {
                     b.include(cb.lo);
@@ -108,7 +109,7 @@ impl BackgroundModel {
             }
         }
         let n_old = self.points.len();
-        let nearest_old = self.nearest_existing(cloud, bounds);
+        let nearest_old = self.nearest_existing(cloud, &cells, bounds);
 
         // Phase 2, in input order: the points added during this frame. Only cells next to an added
         // point ("dirty") can find one, so every other input point keeps its phase-1 match untouched.
@@ -118,7 +119,7 @@ impl BackgroundModel {
         let mut fg = Vec::with_capacity(cloud.len());
         for (i, q) in cloud.iter().enumerate() {
             let (mut best, mut best_d2) = nearest_old[i];
-            let c = cell_coord(q, inv);
+            let c = cells[i];
             if dirty.get(c) != NONE {
                 added.for_each_in_block(c, |j| {
                     let d2 = dist2(q, &added.points()[j as usize]);
@@ -135,7 +136,7 @@ impl BackgroundModel {
                 fg.push(self.prob[best as usize] <= p.threshold);
             } else {
                 added.insert(*q);
-                self.prob.push(p.fade_in * dt);
+                self.prob.push((p.fade_in * dt).min(1.0));
                 used.push(false);
                 for dz in -1..=1 {
                     for dy in -1..=1 {
@@ -172,10 +173,14 @@ impl BackgroundModel {
     /// of the frame (index, squared distance), or (NONE, r²). Input points are visited cell by cell, so
     /// each cell's candidates are gathered once and scanned from a contiguous copy; the scan order does
     /// not change the result.
-    fn nearest_existing(&self, cloud: &[P3], bounds: Option<CellBox>) -> Vec<(u32, f32)> {
+    fn nearest_existing(
+        &self,
+        cloud: &[P3],
+        cells: &[[i32; 3]],
+        bounds: Option<CellBox>,
+    ) -> Vec<(u32, f32)> {
         let r = self.params.corr_dist;
         let r2 = r * r;
-        let inv = 1.0 / r;
         let mut out = vec![(NONE, r2); cloud.len()];
         if self.points.is_empty() || cloud.is_empty() {
             return out;
@@ -184,7 +189,7 @@ impl BackgroundModel {
         for q in &self.points {
             grid.insert(*q);
         }
-        let (slots, n_slots) = assign_slots(cloud, inv);
+        let (slots, n_slots) = assign_slots_of_cells(cells);
         let mut start = vec![0u32; n_slots + 1];
         for &s in &slots {
             start[s as usize + 1] += 1;
@@ -202,7 +207,7 @@ impl BackgroundModel {
             (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
         for s in 0..n_slots {
             let members = &order[start[s] as usize..start[s + 1] as usize];
-            grid.block_candidates(cell_coord(&cloud[members[0] as usize], inv), &mut idx);
+            grid.block_candidates(cells[members[0] as usize], &mut idx);
             if idx.is_empty() {
                 continue;
             }
@@ -328,7 +333,7 @@ mod tests {
                 }
                 None => {
                     m.0.push(*q);
-                    m.1.push(p.fade_in * dt);
+                    m.1.push((p.fade_in * dt).min(1.0));
                     used.push(false);
                     fg.push(true);
                 }

@@ -48,14 +48,15 @@ fn points_of<'a>(a: &'a PyReadonlyArray2<'_, f32>, what: &str) -> PyResult<Cow<'
             shape[0], shape[1]
         )));
     }
-    match a.as_slice() {
-        Ok(flat) => {
+    // as_slice also accepts Fortran order, whose memory is not row-major: only C order is borrowed.
+    match a.as_slice().ok().filter(|_| a.is_c_contiguous()) {
+        Some(flat) => {
             // SAFETY: [f32; 3] has the size of three f32 and the alignment of f32; the slice holds N*3 floats.
             let pts =
                 unsafe { std::slice::from_raw_parts(flat.as_ptr() as *const P3, flat.len() / 3) };
             Ok(Cow::Borrowed(pts))
         }
-        Err(_) => Ok(Cow::Owned(
+        None => Ok(Cow::Owned(
             a.as_array()
                 .rows()
                 .into_iter()

@@ -53,9 +53,18 @@ pub struct CellBox {
     pub hi: [i32; 3],
 }
 
+/// The cell of every point (computed once and shared by the passes that need it).
+pub fn cell_coords(points: &[P3], inv: f32) -> Vec<[i32; 3]> {
+    points.iter().map(|p| cell_coord(p, inv)).collect()
+}
+
 impl CellBox {
     pub fn of_points(points: &[P3], inv: f32) -> Option<CellBox> {
-        let mut it = points.iter().map(|p| cell_coord(p, inv));
+        Self::of_cells(points.iter().map(|p| cell_coord(p, inv)))
+    }
+
+    pub fn of_cells(cells: impl IntoIterator<Item = [i32; 3]>) -> Option<CellBox> {
+        let mut it = cells.into_iter();
         let first = it.next()?;
         let mut b = CellBox {
             lo: first,
@@ -172,14 +181,18 @@ impl CellTable {
 /// Gives every point the index of its cell among the occupied cells, in order of first appearance.
 /// Returns (slot per point, number of slots). The building block of voxel grids.
 pub fn assign_slots(points: &[P3], inv: f32) -> (Vec<u32>, usize) {
-    let bounds = CellBox::of_points(points, inv);
-    let mut table = CellTable::new(bounds, points.len());
-    let mut slots = Vec::with_capacity(points.len());
+    assign_slots_of_cells(&cell_coords(points, inv))
+}
+
+/// [`assign_slots`] for cells already computed.
+pub fn assign_slots_of_cells(cells: &[[i32; 3]]) -> (Vec<u32>, usize) {
+    let bounds = CellBox::of_cells(cells.iter().copied());
+    let mut table = CellTable::new(bounds, cells.len());
+    let mut slots = Vec::with_capacity(cells.len());
     let mut n = 0u32;
     // Scans are ordered, so a point is often in the cell of the point before it: skip the table then.
     let mut last: Option<([i32; 3], u32)> = None;
-    for p in points {
-        let c = cell_coord(p, inv);
+    for &c in cells {
         if let Some((lc, ls)) = last {
             if lc == c {
                 slots.push(ls);

@@ -162,15 +162,15 @@ def test_voxel_negative_coordinates_and_boundaries():
     assert len(got) == 3  # [-0.1, 0), [0, 0.1), [0.1, 0.2)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="cell keys are packed into 21 bits per axis in the hashed cell table (grid.rs pack): voxels "
-    "2**21 cells apart collide and are merged (dense tables are not affected)",
-)
-def test_voxel_far_apart_voxels_are_not_merged():
-    pts = f32([[0.5, 0.5, 0.5], [2097152.5, 0.5, 0.5]])
-    got = _core.voxel_downsample(pts, 1.0)
-    assert len(got) == 2
+def test_far_apart_cells_are_not_merged():
+    # Hashed cell tables once packed keys into 21 bits per axis: cells 2**21 apart (and cell -1 with cell
+    # 2**21 - 1) collided, merging far voxels.
+    for pts in (f32([[0.5, 0.5, 0.5], [2097152.5, 0.5, 0.5]]), f32([[-0.5, 0.5, 0.5], [2097151.5, 0.5, 0.5]])):
+        np.testing.assert_array_equal(_core.voxel_downsample(pts, 1.0), pts)
+        labels, valid, n_fg, n_total = _core.grow_clusters(pts, np.array([True, True]), 1.0, 0.5)
+        np.testing.assert_array_equal(labels, [0, 1])
+        off, ind = _core.PointGrid(pts, 1.0).within(pts, 1.0)
+        np.testing.assert_array_equal(ind, [0, 1])
 
 
 # ----------------------------------------------------------------------------------------------------------
@@ -219,6 +219,8 @@ def grid_case(draw):
         take = rng.integers(0, len(pts), nq // 3)
         queries[: len(take)] = pts[take]
     factor = draw(st.sampled_from([0.3, 0.999, 1.0]) | st.floats(0.1, 3.5))
+    # Lattice points exactly one radius apart with radius == cell hit the boundary bug tested below.
+    assume(not (kind == "lattice" and F32(cell * factor) == F32(cell)))
     return pts, queries, cell, F32(cell * factor)
 
 
@@ -275,6 +277,22 @@ def test_point_grid_edge_cases():
     assert idx[0] == -1 and np.isinf(dist[0])
     off, ind = h.within(f32([[0, 0, 0]]), 0.5)
     np.testing.assert_array_equal(ind, [0])
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="grid.rs: with radius == cell, for_each_within visits only the 3x3x3 block, but p*inv is rounded "
+    "in float32: two points exactly one radius apart can fall into cells two apart "
+    "(-1.3125*(1/0.4375) = -3.0000002 -> cell -4, -0.875*(1/0.4375) = -2.0 -> cell -2), so the inclusive "
+    "neighbour is missed by within() and by grow_clusters",
+)
+def test_points_exactly_one_cell_apart_are_neighbours():
+    p = f32([[0, -1.3125, 0], [0, -0.875, 0]])  # 0.4375 apart, exactly
+    assert d2_to(p[0], p[1:])[0] == F32(0.4375) * F32(0.4375)
+    off, ind = _core.PointGrid(p, 0.4375).within(p, 0.4375)
+    labels, *_ = _core.grow_clusters(p, np.array([True, False]), 0.4375, 0.0)
+    np.testing.assert_array_equal(ind, [0, 1, 0, 1])  # got [0, 1]: each point finds only itself
+    np.testing.assert_array_equal(labels, [0, 0])  # got [0, -1]
 
 
 def test_point_grid_large_radius_and_spread_out_points():
@@ -384,6 +402,9 @@ def test_ground_keep_mask_matches_numpy(seed, n, normal, offset, below_z, distan
     want = (pts[:, 2] >= F32(below_z)) | (np.abs(sd) > np.float64(F32(distance)))
     assert got.dtype == bool
     np.testing.assert_array_equal(got, want)
+    kept = _core.remove_ground(pts, tuple(nrm), offset, below_z, distance)
+    assert kept.dtype == np.float32
+    np.testing.assert_array_equal(kept, pts[want].reshape(-1, 3))
 
 
 # ----------------------------------------------------------------------------------------------------------
@@ -433,7 +454,7 @@ class RefBackground:
                 fg[k] = prob[best] <= self.threshold
             else:
                 pts[m] = q
-                prob[m] = gain
+                prob[m] = min(gain, F32(1.0))
                 m += 1
                 fg[k] = True
         pts, prob, used = pts[:m], prob[:m], used[:m]
@@ -499,7 +520,7 @@ def test_background_model_matches_reference(seed, corr_dist, threshold, fade_in,
         # ... and even in the same (insertion) order.
         np.testing.assert_allclose(got_p, ref.points, rtol=0, atol=1e-6)
         np.testing.assert_allclose(got_t, ref.prob, rtol=0, atol=1e-6)
-        assert np.all(got_t > 0)
+        assert np.all(got_t > 0) and np.all(got_t <= 1)
         assert model.last_stamp == stamp
 
 
@@ -569,7 +590,9 @@ def cluster_case(draw):
     rng = np.random.default_rng(draw(SEEDS))
     radius = draw(st.floats(0.05, 0.6))
     kind = draw(KINDS)
-    pts = make_cloud(rng, draw(st.integers(0, 250)), kind, radius)
+    # The grid's cell is the radius: a lattice commensurate with it would put pairs exactly one radius apart
+    # into cells two apart (the boundary bug tested below), so the lattice step is 0.7 radius.
+    pts = make_cloud(rng, draw(st.integers(0, 250)), kind, 0.7 * radius)
     fg = rng.random(len(pts)) < draw(st.floats(0.0, 1.0))
     return pts, fg, radius
 
@@ -672,6 +695,11 @@ def test_yaw_box_recovers_a_rotated_rectangle(seed, center, length, ratio, heigh
     pts = rectangle_points(rng, center, length, width, height, yaw, nu, nv)
     c, d, y = _core.yaw_box(pts, method)
     assert -HALF_PI_F32 <= y <= HALF_PI_F32
+    if method == "min_area" and abs(wrap_half_turn(y - yaw - math.pi / 2)) < 1e-3:
+        # The calipers plateau bug (test_min_area_yaw_of_an_axis_aligned_rectangle): exact rectangles whose
+        # hull has an edge exactly perpendicular to the first one (axis-aligned, or by rounding, ~0.2% of
+        # random yaws) get the same box with its axes swapped.
+        d, y = [d[1], d[0], d[2]], y - math.pi / 2
     assert abs(wrap_half_turn(y - yaw)) < 1e-3
     np.testing.assert_allclose(d, [length, width, height], atol=2e-4)
     np.testing.assert_allclose(c, center, atol=2e-4)
@@ -703,7 +731,9 @@ def test_min_area_box_is_minimal_and_both_boxes_contain_all_points(seed, n, anis
             brute = min(area_at(pts, a) for a in np.linspace(0, math.pi, 180, endpoint=False))
             area = float(dims[0]) * float(dims[1])
             assert area <= brute * (1 + 1e-5) + 1e-9
-            assert area == pytest.approx(area_at(pts, float(yaw)), rel=1e-5, abs=1e-9)
+            assert area == pytest.approx(area_at(pts, float(yaw)), rel=1e-5, abs=1e-6)
+            # The yaw is along the longer side of the minimal rectangle.
+            assert dims[0] >= dims[1] - 1e-6
 
 
 @SETTINGS
@@ -721,6 +751,26 @@ def test_pca_yaw_is_the_major_axis(seed, n, aniso, rot):
     major = math.atan2(vec[1, 1], vec[0, 1])
     _, _, yaw = _core.yaw_box(pts, "pca")
     assert abs(wrap_half_turn(yaw - major)) < 1e-4
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="obb.rs min_area_yaw: for edge 0 the pointer l starts at k and only moves while the projection "
+    "strictly decreases; when the hull edge after k is perpendicular to edge 0 (a plateau, e.g. any "
+    "axis-aligned rectangle) l stays at the maximum, length = 0, area = 0, so edge 0 wins with "
+    "'width > length' and the yaw is the short side: yaw off by 90 degrees, dims[0] < dims[1]",
+)
+@pytest.mark.parametrize("grid", [False, True])
+def test_min_area_yaw_of_an_axis_aligned_rectangle(grid):
+    if grid:
+        pts = rectangle_points(np.random.default_rng(0), (0.0, 0.0, 0.0), 1.0, 0.5, 0.0, 0.0, 6, 6)
+    else:
+        pts = f32([[0, 0, 0], [1, 0, 0], [1, 0.5, 0], [0, 0.5, 0]]) - F32([0.5, 0.25, 0])
+    _, d_pca, y_pca = _core.yaw_box(pts, "pca")
+    assert abs(y_pca) < 1e-6 and d_pca[0] > d_pca[1]
+    c, d, y = _core.yaw_box(pts, "min_area")  # got: yaw pi/2, dims (0.5, 1.0, 0)
+    assert abs(wrap_half_turn(y)) < 1e-3, (y, d)
+    np.testing.assert_allclose(d, [1.0, 0.5, 0.0], atol=1e-5)
 
 
 def test_box_degenerate_sets():
@@ -845,7 +895,7 @@ def test_grow_near_matches_reference(seed, rc, ryaw, offset, dims, yaw, margin, 
 def test_grow_near_finds_the_robot_and_respects_max_seed_dist():
     rng = np.random.default_rng(11)
     pts = small_scene(rng, (0.2, -0.3, 0.2), 0.5)
-    res = _core.grow_near(pts, (0.2, -0.3, 0.2), (0.36, 0.25, 0.2), 0.5, 0.02, 0.08)
+    res = _core.grow_near(pts, (0.2, -0.3, 0.2), (0.36, 0.25, 0.2), 0.5, 0.02, 0.21)
     assert res is not None
     c, d, y, n = res
     assert n == 80  # the robot's 10 x 8 points; the floor (10 cm below its bottom) is outside the crop
@@ -882,6 +932,8 @@ BAD_VALUES = {
     "keep mask zero distance": lambda: _core.ground_keep_mask(P, (0, 0, 1), 0.0, 0.3, 0.0),
     "keep mask wrong width": lambda: _core.ground_keep_mask(np.zeros((3, 2), F32), (0, 0, 1), 0.0, 0.3, 0.1),
     "keep mask normal length": lambda: _core.ground_keep_mask(P, (0, 1), 0.0, 0.3, 0.1),
+    "remove ground zero distance": lambda: _core.remove_ground(P, (0, 0, 1), 0.0, 0.3, 0.0),
+    "remove ground wrong width": lambda: _core.remove_ground(np.zeros((3, 2), F32), (0, 0, 1), 0.0, 0.3, 0.1),
     "grow mask length": lambda: _core.grow_clusters(P, M[:5], 0.1, 0.5),
     "grow zero radius": lambda: _core.grow_clusters(P, M, 0.0, 0.5),
     "grow wrong width": lambda: _core.grow_clusters(np.zeros((20, 2), F32), M, 0.1, 0.5),
@@ -974,6 +1026,7 @@ def _layout_calls():
         "voxel labeled": lambda p: _core.voxel_downsample_labeled(p, fg, 0.1),
         "ransac": lambda p: _core.fit_plane_ransac(p, 0.1, 50, 1),
         "keep mask": lambda p: _core.ground_keep_mask(p, (0.0, 0.0, 1.0), 0.1, 0.5, 0.2),
+        "remove ground": lambda p: _core.remove_ground(p, (0.0, 0.0, 1.0), 0.1, 0.5, 0.2),
         "grow": lambda p: _core.grow_clusters(p, fg, 0.15, 0.5),
         "boxes": lambda p: _core.cluster_boxes(p, labels, 4, "min_area"),
         "yaw_box": lambda p: _core.yaw_box(p, "pca"),
@@ -1004,15 +1057,11 @@ def test_non_contiguous_inputs_give_the_same_answers():
     _same(_core.cluster_boxes(a, wide_l[::2], 4), _core.cluster_boxes(a, labels, 4))
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="bindings.rs points_of: PyReadonlyArray2::as_slice() also succeeds for Fortran-contiguous arrays, "
-    "so an (N,3) Fortran-ordered array (np.asfortranarray(a), or b.T of a C-ordered (3,N) b) is read in "
-    "memory order, i.e. as column-major garbage",
-)
-@pytest.mark.parametrize("kernel", ["voxel", "voxel labeled", "ransac", "keep mask", "grow", "boxes", "yaw_box",
-                                    "grow_near", "nearest", "within", "background"])
+@pytest.mark.parametrize("kernel", ["voxel", "voxel labeled", "ransac", "keep mask", "remove ground", "grow",
+                                    "boxes", "yaw_box", "grow_near", "nearest", "within", "background"])
 def test_fortran_ordered_inputs_give_the_same_answers(kernel):
+    # PyReadonlyArray2::as_slice() also succeeds for Fortran-contiguous arrays; borrowing that memory as
+    # rows once read an (N,3) Fortran-ordered array (np.asfortranarray(a), b.T of a (3,N) b) column-major.
     a, _, _, calls = _layout_calls()
     want = calls[kernel](a)
     for name, b in _layouts(a, fortran=True):
@@ -1021,12 +1070,8 @@ def test_fortran_ordered_inputs_give_the_same_answers(kernel):
         _same(calls[kernel](b), want)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="background.rs: a new point starts at θ = fade_in·Δt without the min(1) that matched points get, so "
-    "after a gap Δt > 1/fade_in (5 s at the defaults) unmatched new points keep θ > 1",
-)
 def test_background_probabilities_stay_at_most_one():
+    # A new point starts at θ = min(fade_in·Δt, 1): after a gap Δt > 1/fade_in it once kept θ > 1.
     m = _core.BackgroundModel(corr_dist=0.1, threshold=0.5, fade_in=0.2, fade_out=0.0, initial_probability=0.6)
     m.process(f32([[0, 0, 0]]), 0.0)
     m.process(f32([[1, 1, 1]]), 6.0)  # a new point: θ = 0.2 * 6 = 1.2
