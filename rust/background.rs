@@ -228,9 +228,7 @@ impl BackgroundModel {
                     let (dx, dy, dz) = (x - q[0], y - q[1], z - q[2]);
                     dx * dx + dy * dy + dz * dz
                 }));
-                let m = d2
-                    .iter()
-                    .fold(f32::INFINITY, |a, &b| if b < a { b } else { a });
+                let m = min_of(&d2);
                 if m < r2 {
                     let k = d2.iter().position(|&v| v == m).unwrap_or(0);
                     out[i as usize] = (idx[k], m);
@@ -239,6 +237,25 @@ impl BackgroundModel {
         }
         out
     }
+}
+
+/// The smallest value. Eight independent accumulators break the chain of dependent comparisons that a
+/// plain fold makes (and let the loop vectorise).
+#[inline]
+fn min_of(v: &[f32]) -> f32 {
+    let mut acc = [f32::INFINITY; 8];
+    let chunks = v.chunks_exact(8);
+    let rest = chunks.remainder();
+    for c in chunks {
+        for k in 0..8 {
+            acc[k] = if c[k] < acc[k] { c[k] } else { acc[k] };
+        }
+    }
+    let mut m = f32::INFINITY;
+    for &x in acc.iter().chain(rest) {
+        m = if x < m { x } else { m };
+    }
+    m
 }
 
 #[cfg(test)]

@@ -302,8 +302,7 @@ def test_point_grid_large_radius_and_spread_out_points():
     queries = f32(np.concatenate([rng.uniform(-1, 1, (30, 3)), pts[200:210] + 0.01]))
     g = _core.PointGrid(pts, 0.05)
     for radius in (0.03, 0.05, 0.4, 1.0):
-        np.testing.assert_array_equal(g.nearest_within(queries, radius)[0],
-                                      ref_nearest_within(pts, queries, radius)[0])
+        np.testing.assert_array_equal(g.nearest_within(queries, radius)[0], ref_nearest_within(pts, queries, radius)[0])
         off, ind = g.within(queries, radius)
         wo, wi = ref_within(pts, queries, radius)
         np.testing.assert_array_equal(off, wo)
@@ -494,8 +493,7 @@ def scene_frame(rng, base, corr_dist, jitter, drop, n_new):
     ),
     n_base=st.integers(0, 150),
 )
-def test_background_model_matches_reference(seed, corr_dist, threshold, fade_in, fade_out, initial, t0, steps,
-                                            n_base):
+def test_background_model_matches_reference(seed, corr_dist, threshold, fade_in, fade_out, initial, t0, steps, n_base):
     rng = np.random.default_rng(seed)
     base = make_cloud(rng, n_base, "blobs", corr_dist) + F32(1.0)
     model = _core.BackgroundModel(corr_dist, threshold, fade_in, fade_out, initial)
@@ -706,8 +704,13 @@ def test_yaw_box_recovers_a_rotated_rectangle(seed, center, length, ratio, heigh
 
 
 @SETTINGS
-@given(seed=SEEDS, n=st.integers(1, 60), aniso=st.floats(0.05, 1.0), rot=st.floats(-math.pi, math.pi),
-       uniform=st.booleans())
+@given(
+    seed=SEEDS,
+    n=st.integers(1, 60),
+    aniso=st.floats(0.05, 1.0),
+    rot=st.floats(-math.pi, math.pi),
+    uniform=st.booleans(),
+)
 def test_min_area_box_is_minimal_and_both_boxes_contain_all_points(seed, n, aniso, rot, uniform):
     rng = np.random.default_rng(seed)
     xy = rng.uniform(-1, 1, (n, 2)) if uniform else rng.normal(0, 0.5, (n, 2))
@@ -871,14 +874,25 @@ def ref_grow_near(points, center, dims, yaw, margin, radius, voxel, max_seed_dis
     squared=st.booleans(),
     method=st.sampled_from(["pca", "min_area"]),
 )
-def test_grow_near_matches_reference(seed, rc, ryaw, offset, dims, yaw, margin, radius, voxel, max_seed_dist,
-                                     squared, method):
+def test_grow_near_matches_reference(
+    seed, rc, ryaw, offset, dims, yaw, margin, radius, voxel, max_seed_dist, squared, method
+):
     rng = np.random.default_rng(seed)
     robot_center = (rc[0], rc[1], 0.2)
     pts = small_scene(rng, robot_center, ryaw)
     center = (rc[0] + offset[0], rc[1] + offset[1], 0.2 + offset[2])
-    got = _core.grow_near(pts, center, dims, yaw, margin, radius, voxel=voxel, max_seed_dist=max_seed_dist,
-                          squared_distance=squared, method=method)
+    got = _core.grow_near(
+        pts,
+        center,
+        dims,
+        yaw,
+        margin,
+        radius,
+        voxel=voxel,
+        max_seed_dist=max_seed_dist,
+        squared_distance=squared,
+        method=method,
+    )
     want = ref_grow_near(pts, center, dims, yaw, margin, radius, voxel, max_seed_dist, squared, method)
     if want is None:
         assert got is None
@@ -1033,8 +1047,12 @@ def _layout_calls():
         "grow_near": lambda p: _core.grow_near(p, tuple(a[0]), (0.5, 0.5, 0.5), 0.3, 0.1, 0.15),
         "nearest": lambda p: _core.PointGrid(p, 0.2).nearest_within(p[::-1], 0.2),
         "within": lambda p: _core.PointGrid(p, 0.2).within(p[:50], 0.3),
-        "background": lambda p: [(m := _core.BackgroundModel()).process(p, 0.0),
-                                 m.process(p + F32(0.05), 1.0), m.points(), m.probabilities()],
+        "background": lambda p: [
+            (m := _core.BackgroundModel()).process(p, 0.0),
+            m.process(p + F32(0.05), 1.0),
+            m.points(),
+            m.probabilities(),
+        ],
     }
     return a, fg, labels, calls
 
@@ -1046,7 +1064,10 @@ def test_non_contiguous_inputs_give_the_same_answers():
         for name, b in _layouts(a):
             np.testing.assert_array_equal(b, a)
             assert not b.flags["C_CONTIGUOUS"], name
-            _same(f(b), want)
+            try:
+                _same(f(b), want)
+            except AssertionError as e:
+                raise AssertionError(f"{what}, {name} layout: {e}") from None
     # Non-contiguous masks and labels too.
     wide_fg = np.zeros(600, bool)
     wide_fg[::2] = fg
@@ -1057,8 +1078,23 @@ def test_non_contiguous_inputs_give_the_same_answers():
     _same(_core.cluster_boxes(a, wide_l[::2], 4), _core.cluster_boxes(a, labels, 4))
 
 
-@pytest.mark.parametrize("kernel", ["voxel", "voxel labeled", "ransac", "keep mask", "remove ground", "grow",
-                                    "boxes", "yaw_box", "grow_near", "nearest", "within", "background"])
+@pytest.mark.parametrize(
+    "kernel",
+    [
+        "voxel",
+        "voxel labeled",
+        "ransac",
+        "keep mask",
+        "remove ground",
+        "grow",
+        "boxes",
+        "yaw_box",
+        "grow_near",
+        "nearest",
+        "within",
+        "background",
+    ],
+)
 def test_fortran_ordered_inputs_give_the_same_answers(kernel):
     # PyReadonlyArray2::as_slice() also succeeds for Fortran-contiguous arrays; borrowing that memory as
     # rows once read an (N,3) Fortran-ordered array (np.asfortranarray(a), b.T of a (3,N) b) column-major.
