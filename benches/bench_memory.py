@@ -14,7 +14,6 @@ import argparse
 import resource
 
 import numpy as np
-
 from rptrack import RobotModel, Tracker, TrackerConfig
 from rptrack.sim import iter_frames, turtlebot_scenario
 

@@ -301,18 +301,27 @@ impl Grid {
     /// Radii larger than the cell are handled by visiting more cells.
     pub fn for_each_within(&self, q: &P3, radius: f32, mut f: impl FnMut(u32, f32)) {
         let r2 = radius * radius;
-        if radius <= self.cell {
-            let c = self.cell_of(q);
-            self.for_each_in_block(c, |i| {
-                let d2 = dist2(q, &self.pts[i as usize]);
-                if d2 <= r2 {
-                    f(i, d2);
-                }
-            });
-            return;
-        }
-        let lo = cell_coord(&[q[0] - radius, q[1] - radius, q[2] - radius], self.inv);
-        let hi = cell_coord(&[q[0] + radius, q[1] + radius, q[2] + radius], self.inv);
+        let (lo, hi) = if radius <= self.cell {
+            // The 27 cells around the query's own, widened by one cell on a side where the query lies
+            // within a thousandth of a cell of its cell's face: there, rounding of `p * inv` could put a
+            // neighbour exactly one radius away two cells over.
+            let mut lo = [0i32; 3];
+            let mut hi = [0i32; 3];
+            for k in 0..3 {
+                let u = q[k] * self.inv;
+                let c = floor_i32(u);
+                let frac = u - c as f32;
+                lo[k] = c - 1 - (frac < 1e-3) as i32;
+                hi[k] = c + 1 + (frac > 1.0 - 1e-3) as i32;
+            }
+            (lo, hi)
+        } else {
+            let m = radius * 1.0001;
+            (
+                cell_coord(&[q[0] - m, q[1] - m, q[2] - m], self.inv),
+                cell_coord(&[q[0] + m, q[1] + m, q[2] + m], self.inv),
+            )
+        };
         for z in lo[2]..=hi[2] {
             for y in lo[1]..=hi[1] {
                 for x in lo[0]..=hi[0] {
@@ -424,6 +433,14 @@ mod tests {
         let pts = vec![[0.0, 0.0, 0.0], [(1u64 << 21) as f32 * 0.05, 0.0, 0.0]];
         let (slots, n) = assign_slots(&pts, 20.0);
         assert_eq!((slots, n), (vec![0, 1], 2));
+    }
+
+    #[test]
+    fn neighbours_exactly_one_cell_apart_are_found() {
+        let pts = vec![[0.0, -1.3125, 0.0], [0.0, -0.875, 0.0]];
+        let g = Grid::build(&pts, 0.4375);
+        assert_eq!(g.within(&pts[0], 0.4375), vec![0, 1]);
+        assert_eq!(g.within(&pts[1], 0.4375), vec![0, 1]);
     }
 
     #[test]

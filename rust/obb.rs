@@ -153,12 +153,14 @@ pub fn min_area_yaw(hull: &[[f64; 2]]) -> Option<f64> {
         let n = [-e[1], e[0]];
         let rel = |q: [f64; 2]| [q[0] - a[0], q[1] - a[1]];
         let mut steps = 0;
-        while steps < m && dot(n, rel(hull[(j + 1) % m])) > dot(n, rel(hull[j])) {
+        // Pointers walk across plateaus (hull edges parallel to the calipers) too, or they would stall
+        // before the extremum; each walks at most once round the hull per edge.
+        while steps < m && dot(n, rel(hull[(j + 1) % m])) >= dot(n, rel(hull[j])) {
             j = (j + 1) % m;
             steps += 1;
         }
         steps = 0;
-        while steps < m && dot(e, hull[(k + 1) % m]) > dot(e, hull[k]) {
+        while steps < m && dot(e, hull[(k + 1) % m]) >= dot(e, hull[k]) {
             k = (k + 1) % m;
             steps += 1;
         }
@@ -166,7 +168,7 @@ pub fn min_area_yaw(hull: &[[f64; 2]]) -> Option<f64> {
             l = k;
         }
         steps = 0;
-        while steps < m && dot(e, hull[(l + 1) % m]) < dot(e, hull[l]) {
+        while steps < m && dot(e, hull[(l + 1) % m]) <= dot(e, hull[l]) {
             l = (l + 1) % m;
             steps += 1;
         }
@@ -291,6 +293,29 @@ mod tests {
             let got = area_at(min_area_yaw(&hull).unwrap());
             assert!((got - brute).abs() < 1e-5, "{got} vs {brute}");
         }
+    }
+
+    #[test]
+    fn axis_aligned_rectangle_keeps_its_long_side_as_yaw() {
+        let pts: Vec<P3> = vec![
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [1.0, 0.5, 0.0],
+            [0.0, 0.5, 0.0],
+        ];
+        let b = yaw_box(&pts, BoxMethod::MinArea).unwrap();
+        assert!(b.yaw.abs() < 1e-9, "yaw {}", b.yaw);
+        assert_eq!(b.dims, [1.0, 0.5, 0.0]);
+        let sq: Vec<P3> = vec![
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [1.0, 1.0, 0.0],
+            [0.0, 1.0, 0.0],
+        ];
+        assert_eq!(
+            yaw_box(&sq, BoxMethod::MinArea).unwrap().dims,
+            [1.0, 1.0, 0.0]
+        );
     }
 
     #[test]

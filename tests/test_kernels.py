@@ -279,20 +279,13 @@ def test_point_grid_edge_cases():
     np.testing.assert_array_equal(ind, [0])
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="grid.rs: with radius == cell, for_each_within visits only the 3x3x3 block, but p*inv is rounded "
-    "in float32: two points exactly one radius apart can fall into cells two apart "
-    "(-1.3125*(1/0.4375) = -3.0000002 -> cell -4, -0.875*(1/0.4375) = -2.0 -> cell -2), so the inclusive "
-    "neighbour is missed by within() and by grow_clusters",
-)
 def test_points_exactly_one_cell_apart_are_neighbours():
     p = f32([[0, -1.3125, 0], [0, -0.875, 0]])  # 0.4375 apart, exactly
     assert d2_to(p[0], p[1:])[0] == F32(0.4375) * F32(0.4375)
     off, ind = _core.PointGrid(p, 0.4375).within(p, 0.4375)
     labels, *_ = _core.grow_clusters(p, np.array([True, False]), 0.4375, 0.0)
-    np.testing.assert_array_equal(ind, [0, 1, 0, 1])  # got [0, 1]: each point finds only itself
-    np.testing.assert_array_equal(labels, [0, 0])  # got [0, -1]
+    np.testing.assert_array_equal(ind, [0, 1, 0, 1])  # rounding puts them two cells apart
+    np.testing.assert_array_equal(labels, [0, 0])
 
 
 def test_point_grid_large_radius_and_spread_out_points():
@@ -756,13 +749,6 @@ def test_pca_yaw_is_the_major_axis(seed, n, aniso, rot):
     assert abs(wrap_half_turn(yaw - major)) < 1e-4
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="obb.rs min_area_yaw: for edge 0 the pointer l starts at k and only moves while the projection "
-    "strictly decreases; when the hull edge after k is perpendicular to edge 0 (a plateau, e.g. any "
-    "axis-aligned rectangle) l stays at the maximum, length = 0, area = 0, so edge 0 wins with "
-    "'width > length' and the yaw is the short side: yaw off by 90 degrees, dims[0] < dims[1]",
-)
 @pytest.mark.parametrize("grid", [False, True])
 def test_min_area_yaw_of_an_axis_aligned_rectangle(grid):
     if grid:

@@ -1,0 +1,81 @@
+"""Rigid transforms as 4x4 matrices, and the TF tree of a recording's /tf_static."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+
+def make_transform(translation, quaternion_xyzw=None, rotation=None) -> np.ndarray:
+    """4x4 matrix from a translation and a quaternion (x, y, z, w) or a 3x3 rotation."""
+    t = np.eye(4)
+    if rotation is not None:
+        t[:3, :3] = np.asarray(rotation, np.float64)
+    elif quaternion_xyzw is not None:
+        q = np.asarray(quaternion_xyzw, np.float64)
+        if not np.isfinite(q).all() or np.linalg.norm(q) < 1e-9:
+            raise ValueError(f"quaternion {list(q)} is not a rotation")
+        t[:3, :3] = Rotation.from_quat(q / np.linalg.norm(q)).as_matrix()
+    t[:3, 3] = np.asarray(translation, np.float64)
+    return t
+
+
+def quaternion_of(transform: np.ndarray) -> np.ndarray:
+    """(x, y, z, w) of a 4x4 matrix's rotation."""
+    return Rotation.from_matrix(transform[:3, :3]).as_quat()
+
+
+def apply(transform: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Transforms (N,3) points; float32 in, float32 out (the arithmetic in float64 for the translation)."""
+    if transform is None or np.array_equal(transform, np.eye(4)):
+        return points
+    r = transform[:3, :3].astype(np.float32)
+    t = transform[:3, 3].astype(np.float32)
+    return np.ascontiguousarray(points @ r.T + t, dtype=np.float32)
+
+
+def rotation_angle_deg(transform: np.ndarray) -> float:
+    return float(np.degrees(np.linalg.norm(Rotation.from_matrix(transform[:3, :3]).as_rotvec())))
+
+
+class TfTree:
+    """Static transforms (parent -> child) and the pose of every frame in its tree's root frame."""
+
+    def __init__(self, transforms: Iterable[tuple[str, str, np.ndarray, np.ndarray]] = ()):
+        self.parent: dict[str, tuple[str, np.ndarray]] = {}
+        for parent, child, translation, quaternion in transforms:
+            self.add(parent, child, make_transform(translation, quaternion))
+
+    def add(self, parent: str, child: str, transform: np.ndarray):
+        parent, child = parent.lstrip("/"), child.lstrip("/")
+        self.parent[child] = (parent, transform)
+
+    def __contains__(self, frame: str) -> bool:
+        frame = frame.lstrip("/")
+        return frame in self.parent or any(p == frame for p, _ in self.parent.values())
+
+    def root_of(self, frame: str) -> str:
+        frame = frame.lstrip("/")
+        seen = set()
+        while frame in self.parent:
+            if frame in seen:
+                raise ValueError(f"/tf_static has a cycle through frame {frame!r}")
+            seen.add(frame)
+            frame = self.parent[frame][0]
+        return frame
+
+    def to_root(self, frame: str) -> np.ndarray:
+        """The pose of ``frame`` in its root frame (root_T_frame)."""
+        frame = frame.lstrip("/")
+        t = np.eye(4)
+        seen = set()
+        while frame in self.parent:
+            if frame in seen:
+                raise ValueError(f"/tf_static has a cycle through frame {frame!r}")
+            seen.add(frame)
+            parent, p_t_f = self.parent[frame]
+            t = p_t_f @ t
+            frame = parent
+        return t
