@@ -53,7 +53,8 @@ def background_baseline(bg_pts, bg_prob, cloud, dt, corr=0.2, thr=0.5, fin=0.2, 
                 continue
         new.append(p)
     prob = np.where(used, np.minimum(bg_prob + fin * dt, 1), np.maximum(bg_prob - fout * dt, 0))
-    return fg, np.concatenate([bg_pts, np.asarray(new).reshape(-1, 3)]), np.concatenate([prob, np.full(len(new), fin * dt)])
+    points = np.concatenate([bg_pts, np.asarray(new).reshape(-1, 3)])
+    return fg, points, np.concatenate([prob, np.full(len(new), min(fin * dt, 1.0))])
 
 
 def grow_baseline(vox, is_fg, radius=0.2):
