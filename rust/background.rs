@@ -189,7 +189,7 @@ impl BackgroundModel {
         for q in &self.points {
             grid.insert(*q);
         }
-        let (slots, n_slots) = assign_slots_of_cells(cells);
+        let (slots, n_slots) = assign_slots_of_cells(cells, bounds);
         let mut start = vec![0u32; n_slots + 1];
         for &s in &slots {
             start[s as usize + 1] += 1;
@@ -221,6 +221,12 @@ impl BackgroundModel {
                 cy.push(b[1]);
                 cz.push(b[2]);
             }
+            // Pad to whole lanes with points at infinity (their distance is +inf, never a match).
+            while cx.len() % LANES != 0 {
+                cx.push(f32::INFINITY);
+                cy.push(f32::INFINITY);
+                cz.push(f32::INFINITY);
+            }
             for &i in members {
                 let q = cloud[i as usize];
                 d2.clear();
@@ -239,23 +245,23 @@ impl BackgroundModel {
     }
 }
 
-/// The smallest value. Eight independent accumulators break the chain of dependent comparisons that a
-/// plain fold makes (and let the loop vectorise).
+const LANES: usize = 8;
+
+/// The smallest value of a slice whose length is a multiple of [`LANES`]. Independent accumulators
+/// break the chain of dependent comparisons that a plain fold makes, and let the loop vectorise.
 #[inline]
 fn min_of(v: &[f32]) -> f32 {
-    let mut acc = [f32::INFINITY; 8];
-    let chunks = v.chunks_exact(8);
-    let rest = chunks.remainder();
-    for c in chunks {
-        for k in 0..8 {
+    let mut acc = [f32::INFINITY; LANES];
+    for c in v.chunks_exact(LANES) {
+        for k in 0..LANES {
             acc[k] = if c[k] < acc[k] { c[k] } else { acc[k] };
         }
     }
-    let mut m = f32::INFINITY;
-    for &x in acc.iter().chain(rest) {
-        m = if x < m { x } else { m };
-    }
-    m
+    let lo = |a: f32, b: f32| if b < a { b } else { a };
+    lo(
+        lo(lo(acc[0], acc[1]), lo(acc[2], acc[3])),
+        lo(lo(acc[4], acc[5]), lo(acc[6], acc[7])),
+    )
 }
 
 #[cfg(test)]

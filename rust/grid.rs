@@ -181,12 +181,12 @@ impl CellTable {
 /// Gives every point the index of its cell among the occupied cells, in order of first appearance.
 /// Returns (slot per point, number of slots). The building block of voxel grids.
 pub fn assign_slots(points: &[P3], inv: f32) -> (Vec<u32>, usize) {
-    assign_slots_of_cells(&cell_coords(points, inv))
+    let cells = cell_coords(points, inv);
+    assign_slots_of_cells(&cells, CellBox::of_cells(cells.iter().copied()))
 }
 
-/// [`assign_slots`] for cells already computed.
-pub fn assign_slots_of_cells(cells: &[[i32; 3]]) -> (Vec<u32>, usize) {
-    let bounds = CellBox::of_cells(cells.iter().copied());
+/// [`assign_slots`] for cells already computed, with their bounds (or wider ones).
+pub fn assign_slots_of_cells(cells: &[[i32; 3]], bounds: Option<CellBox>) -> (Vec<u32>, usize) {
     let mut table = CellTable::new(bounds, cells.len());
     let mut slots = Vec::with_capacity(cells.len());
     let mut n = 0u32;

@@ -6,4 +6,5 @@ pub mod cluster;
 pub mod grid;
 pub mod ground;
 pub mod obb;
+pub mod registration;
 pub mod voxel;
