@@ -141,7 +141,12 @@ impl BackgroundModel {
                 for dz in -1..=1 {
                     for dy in -1..=1 {
                         for dx in -1..=1 {
-                            dirty.set([c[0] + dx, c[1] + dy, c[2] + dz], 1);
+                            let cell = [
+                                c[0].saturating_add(dx),
+                                c[1].saturating_add(dy),
+                                c[2].saturating_add(dz),
+                            ];
+                            dirty.set(cell, 1);
                         }
                     }
                 }

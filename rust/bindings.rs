@@ -18,7 +18,9 @@ use crate::cluster::{crop_box, grow_clusters as core_grow_clusters, grow_from_se
 use crate::grid::{dist2, Grid, P3};
 use crate::ground::{fit_plane_ransac as core_ransac, ground_keep_mask as core_keep_mask, Plane};
 use crate::obb::{boxes_for_labels, yaw_box as core_yaw_box, BoxMethod, YawBox};
+use crate::registration::{register as core_register, Method, RegistrationParams};
 use crate::voxel::voxel_downsample_labeled as core_voxel;
+use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion};
 
 type BoxTuple = ([f32; 3], [f32; 3], f32, usize);
 
@@ -371,6 +373,73 @@ fn grow_near(
     })
 }
 
+/// Rigid registration of `source` onto `target` (GICP or point-to-plane ICP on voxelised clouds) from
+/// the 4x4 `initial` guess: (4x4 transform with target ≈ T·source, iterations, converged, fitness, rmse),
+/// or None when too few correspondences or a degenerate scene.
+#[pyfunction]
+#[pyo3(signature = (source, target, initial, voxel=0.05, max_correspondence=0.2, max_iterations=100, method="gicp"))]
+#[allow(clippy::too_many_arguments)]
+fn register<'py>(
+    py: Python<'py>,
+    source: PyReadonlyArray2<'py, f32>,
+    target: PyReadonlyArray2<'py, f32>,
+    initial: PyReadonlyArray2<'py, f64>,
+    voxel: f32,
+    max_correspondence: f32,
+    max_iterations: usize,
+    method: &str,
+) -> PyResult<Option<(Bound<'py, PyArray2<f64>>, usize, bool, f64, f64)>> {
+    let method = match method {
+        "gicp" => Method::Gicp,
+        "point_to_plane" => Method::PointToPlane,
+        other => {
+            return Err(PyValueError::new_err(format!(
+                "registration method must be 'gicp' or 'point_to_plane', got {other:?}"
+            )))
+        }
+    };
+    let max_correspondence = positive(max_correspondence, "max_correspondence")?;
+    if !(voxel.is_finite() && voxel >= 0.0) {
+        return Err(PyValueError::new_err(format!(
+            "voxel must be >= 0, got {voxel}"
+        )));
+    }
+    let init = initial.as_array();
+    if init.shape() != [4, 4] || init.iter().any(|v| !v.is_finite()) {
+        return Err(PyValueError::new_err(
+            "initial must be a finite 4x4 transform",
+        ));
+    }
+    let m = Matrix3::from_fn(|r, c| init[[r, c]]);
+    let rotation = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix(&m));
+    let initial = Isometry3::from_parts(
+        Translation3::new(init[[0, 3]], init[[1, 3]], init[[2, 3]]),
+        rotation,
+    );
+    let src = points_of(&source, "source")?;
+    let tgt = points_of(&target, "target")?;
+    let params = RegistrationParams {
+        voxel,
+        max_correspondence,
+        max_iterations,
+        normal_radius: (3.0 * voxel).max(0.1),
+        method,
+        ..RegistrationParams::default()
+    };
+    let res = detached(py, || core_register(&src, &tgt, &initial, &params))?;
+    Ok(res.map(|r| {
+        let h = r.transform.to_homogeneous();
+        let t = Array2::from_shape_fn((4, 4), |(i, j)| h[(i, j)]);
+        (
+            t.into_pyarray(py),
+            r.iterations,
+            r.converged,
+            r.fitness,
+            r.rmse,
+        )
+    }))
+}
+
 /// A static grid index over an (N,3) cloud for nearest-within-radius and all-within-radius queries.
 #[pyclass(module = "rptrack._core", frozen)]
 struct PointGrid {
@@ -527,6 +596,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(cluster_boxes, m)?)?;
     m.add_function(wrap_pyfunction!(yaw_box, m)?)?;
     m.add_function(wrap_pyfunction!(grow_near, m)?)?;
+    m.add_function(wrap_pyfunction!(register, m)?)?;
     m.add_class::<PointGrid>()?;
     m.add_class::<BackgroundModel>()?;
     Ok(())

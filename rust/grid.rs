@@ -31,7 +31,7 @@ pub fn dist2(a: &P3, b: &P3) -> f32 {
 fn floor_i32(x: f32) -> i32 {
     let t = x as i32;
     if (t as f32) > x {
-        t - 1
+        t.saturating_sub(1)
     } else {
         t
     }
@@ -281,7 +281,12 @@ impl Grid {
         for dz in -1..=1 {
             for dy in -1..=1 {
                 for dx in -1..=1 {
-                    let mut i = self.heads.get([c[0] + dx, c[1] + dy, c[2] + dz]);
+                    let cell = [
+                        c[0].saturating_add(dx),
+                        c[1].saturating_add(dy),
+                        c[2].saturating_add(dz),
+                    ];
+                    let mut i = self.heads.get(cell);
                     while i != NIL {
                         f(i);
                         i = self.next[i as usize];
@@ -311,8 +316,8 @@ impl Grid {
                 let u = q[k] * self.inv;
                 let c = floor_i32(u);
                 let frac = u - c as f32;
-                lo[k] = c - 1 - (frac < 1e-3) as i32;
-                hi[k] = c + 1 + (frac > 1.0 - 1e-3) as i32;
+                lo[k] = c.saturating_sub(1 + (frac < 1e-3) as i32);
+                hi[k] = c.saturating_add(1 + (frac > 1.0 - 1e-3) as i32);
             }
             (lo, hi)
         } else {

@@ -10,11 +10,11 @@
 //! transformed source point with its nearest target point within `max_correspondence`, linearise the
 //! cost around the current pose, solve the 6x6 normal equations and compose the update on the left.
 //!
-//! The update is parametrised about the centroid `c` of the paired source points, `q' = c + exp(ω)(q - c)
-//! + v`, and the rotation columns of the Jacobian are divided by the RMS radius of the points about `c`.
-//! Rotation and translation then have the same units, which makes the normal equations well-conditioned
-//! wherever the scene sits relative to the origin, and makes their eigenvalues a meaningful test of which
-//! motions the scene constrains.
+//! The update is parametrised about the centroid `c` of the paired source points,
+//! `q' = c + exp(ω)(q - c) + v`, and the rotation columns of the Jacobian are divided by the RMS radius of
+//! the points about `c`. Rotation and translation then have the same units, which makes the normal
+//! equations well-conditioned wherever the scene sits relative to the origin, and makes their eigenvalues
+//! a meaningful test of which motions the scene constrains.
 //!
 //! **Degenerate scenes return `None`.** A single plane (or a corridor, or two parallel walls) leaves some
 //! motions unconstrained: ICP would slide along them by noise and report a perfect fitness. For an
@@ -63,16 +63,16 @@ pub struct RegistrationParams {
 }
 
 impl Default for RegistrationParams {
-    /// The reference settings: 5 cm voxels, 0.2 m correspondences, 100 iterations, 15 cm normals,
-    /// stop below 1e-5 rad / 10 µm per step, GICP.
+    /// The reference settings: 5 cm voxels, 0.2 m correspondences, 100 iterations, 15 cm normals, GICP;
+    /// stop below 1e-4 rad (0.006°) / 0.1 mm per step, well under the accuracy ICP reaches on real scans.
     fn default() -> Self {
         RegistrationParams {
             voxel: 0.05,
             max_correspondence: 0.2,
             max_iterations: 100,
             normal_radius: 0.15,
-            rotation_epsilon: 1e-5,
-            translation_epsilon: 1e-5,
+            rotation_epsilon: 1e-4,
+            translation_epsilon: 1e-4,
             method: Method::Gicp,
         }
     }
@@ -85,7 +85,8 @@ pub struct RegistrationResult {
     pub transform: Isometry3<f64>,
     /// Linearised steps taken.
     pub iterations: usize,
-    /// Whether the last step was below both epsilons (false when `max_iterations` ran out).
+    /// Whether the last step was below both epsilons, or brought the estimate back (within them) to where
+    /// it was two steps before; false when `max_iterations` ran out.
     pub converged: bool,
     /// Fraction of the (downsampled) source points whose nearest target point lies within
     /// `max_correspondence` under the final transform.
@@ -182,7 +183,7 @@ fn plane_of(points: &[P3], nb: &[(f32, u32)]) -> Option<LocalPlane> {
     order.sort_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]));
     let lmax = eig.eigenvalues[order[2]];
     // Points that coincide or lie on a line have no plane.
-    if !(lmax > 0.0) || eig.eigenvalues[order[1]] < 1e-6 * lmax {
+    if lmax.is_nan() || lmax <= 0.0 || eig.eigenvalues[order[1]] < 1e-6 * lmax {
         return None;
     }
     let normal = eig.eigenvectors.column(order[0]).into_owned();
@@ -238,8 +239,7 @@ fn is_degenerate(h: &Matrix6<f64>) -> bool {
         Some(e) => {
             let max = e.eigenvalues.max();
             let min = e.eigenvalues.min();
-            eprintln!("RATIO {:.3e}", min / max);
-            !(max > 0.0) || min < DEGENERATE_RATIO * max
+            max.is_nan() || max <= 0.0 || min < DEGENERATE_RATIO * max
         }
         None => true,
     }
@@ -261,14 +261,15 @@ pub fn register(
 ) -> Option<RegistrationResult> {
     let p = params;
     let positive = |x: f32| x.is_finite() && x > 0.0;
-    if !(p.voxel.is_finite() && p.voxel >= 0.0)
-        || !positive(p.max_correspondence)
-        || !positive(p.normal_radius)
-        || p.rotation_epsilon.is_nan()
-        || p.translation_epsilon.is_nan()
-        || !initial.translation.vector.iter().all(|x| x.is_finite())
-        || !initial.rotation.coords.iter().all(|x| x.is_finite())
-    {
+    let valid = p.voxel.is_finite()
+        && p.voxel >= 0.0
+        && positive(p.max_correspondence)
+        && positive(p.normal_radius)
+        && !p.rotation_epsilon.is_nan()
+        && !p.translation_epsilon.is_nan()
+        && initial.translation.vector.iter().all(|x| x.is_finite())
+        && initial.rotation.coords.iter().all(|x| x.is_finite());
+    if !valid {
         return None;
     }
     // Grid cells are i32 and a query visits the cells around its own: keep every coordinate that reaches
@@ -295,6 +296,7 @@ pub fn register(
     t.rotation.renormalize();
     let mut iterations = 0;
     let mut converged = false;
+    let mut two_back: Option<Isometry3<f64>> = None;
     let mut pairs: Vec<Pair> = Vec::with_capacity(src.len());
     while iterations < p.max_iterations {
         pairs.clear();
@@ -327,7 +329,7 @@ pub fn register(
             .sum::<f64>()
             / n)
             .sqrt();
-        if !(radius > 1e-9) || !radius.is_finite() {
+        if !radius.is_finite() || radius <= 1e-9 {
             return None;
         }
         let inv_r = 1.0 / radius;
@@ -382,14 +384,30 @@ pub fn register(
         let dr = UnitQuaternion::from_scaled_axis(omega);
         let dt = c + v - dr * c;
         let delta = Isometry3::from_parts(Translation3::from(dt), dr);
+        let prev = t;
         t = delta * t;
         t.rotation.renormalize();
         iterations += 1;
-        if std::env::var("DBG").is_ok() { eprintln!("it {iterations} n {} w {:.3e} v {:.3e}", pairs.len(), omega.norm(), v.norm()); }
-        if omega.norm() < p.rotation_epsilon && v.norm() < p.translation_epsilon {
+        let small =
+            |rot: f64, trans: f64| rot < p.rotation_epsilon && trans < p.translation_epsilon;
+        if small(omega.norm(), v.norm()) {
             converged = true;
             break;
         }
+        // Nearest-neighbour pairs can flip between two sets, each step undoing the last: a limit cycle
+        // whose amplitude (tens of µm here) may exceed the epsilons. Back where it was two steps ago, the
+        // estimate will not improve any more, so that counts as converged too.
+        if let Some(old) = two_back {
+            let e = t * old.inverse();
+            if small(
+                e.rotation.angle(),
+                (e * Point3::from(c) - Point3::from(c)).norm(),
+            ) {
+                converged = true;
+                break;
+            }
+        }
+        two_back = Some(prev);
     }
 
     // Final evaluation against every target point, planes or not.
@@ -451,6 +469,9 @@ mod tests {
         }
     }
 
+    /// A face of a test scene: its area and a uniform sampler of it.
+    type Face = (f64, Box<dyn Fn(&mut Rng) -> [f64; 3]>);
+
     /// A room corner as a sensor mounted above the floor sees it: a 3 m x 3 m floor at z = -1.5, walls at
     /// x = -1.5 and y = -1.5 up to z = 1, and a 0.8 x 0.6 x 0.6 m box on the floor; points spread by
     /// area, with Gaussian noise of `sigma` along every axis.
@@ -458,7 +479,7 @@ mod tests {
         let mut r = Rng(seed);
         // (area, sampler) per face.
         let (bx0, bx1, by0, by1, bz1) = (0.2, 1.0, -0.1, 0.5, -0.9);
-        let faces: Vec<(f64, Box<dyn Fn(&mut Rng) -> [f64; 3]>)> = vec![
+        let faces: Vec<Face> = vec![
             (
                 9.0,
                 Box::new(|r| [r.range(-1.5, 1.5), r.range(-1.5, 1.5), -1.5]),
@@ -575,6 +596,70 @@ mod tests {
     #[test]
     fn gicp_recovers_a_known_pose() {
         check_recovers(Method::Gicp);
+    }
+
+    /// The scene registered from identity when the true pose is `tr` metres (along (0.6, -0.8, 0)) and
+    /// `deg` degrees about (1, 2, 3) away from it.
+    fn from_offset(
+        tr: f64,
+        deg: f64,
+        p: &RegistrationParams,
+    ) -> (Isometry3<f64>, RegistrationResult) {
+        let target = room(6000, 1, 0.003);
+        let axis = nalgebra::Unit::new_normalize(Vector3::new(1.0, 2.0, 3.0));
+        let truth = Isometry3::from_parts(
+            Translation3::from(Vector3::new(0.6, -0.8, 0.0) * tr),
+            UnitQuaternion::from_axis_angle(&axis, deg.to_radians()),
+        );
+        let source = apply(&truth.inverse(), &room(6000, 2, 0.003));
+        (
+            truth,
+            register(&source, &target, &Isometry3::identity(), p).unwrap(),
+        )
+    }
+
+    #[test]
+    fn larger_initial_errors_are_recovered() {
+        for method in [Method::PointToPlane, Method::Gicp] {
+            for (tr, deg) in [(0.2, 5.0), (0.1, 10.0)] {
+                let (truth, res) = from_offset(tr, deg, &params(method));
+                let (dt, da) = error(&res.transform, &truth);
+                assert!(dt < 0.005 && da < 0.1, "{method:?} {tr} {deg}: {dt} {da}");
+                assert!(res.converged && res.iterations < 20, "{res:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_limit_cycle_counts_as_converged() {
+        // From 0.2 m / 5 degrees point-to-plane ends flipping between two sets of pairs with steps of
+        // 2.5e-5 rad: above these epsilons, yet no further progress is possible.
+        let p = RegistrationParams {
+            rotation_epsilon: 1e-6,
+            translation_epsilon: 1e-6,
+            ..params(Method::PointToPlane)
+        };
+        let (truth, res) = from_offset(0.2, 5.0, &p);
+        let (dt, da) = error(&res.transform, &truth);
+        assert!(dt < 0.005 && da < 0.1, "{dt} {da}");
+        assert!(res.converged && res.iterations < 20, "{res:?}");
+    }
+
+    #[test]
+    fn floor_wall_and_box_are_enough_floor_and_wall_are_not() {
+        let full = room(8000, 11, 0.003);
+        // Without the second wall the box alone pins the motion along the first wall.
+        let with_box: Vec<P3> = full.iter().copied().filter(|q| q[1] > -1.45).collect();
+        let without: Vec<P3> = with_box.iter().copied().filter(|q| q[0] < 0.1).collect();
+        for method in [Method::PointToPlane, Method::Gicp] {
+            let p = params(method);
+            let src = apply(&true_pose().inverse(), &with_box);
+            let res = register(&src, &with_box, &Isometry3::identity(), &p).unwrap();
+            let (dt, da) = error(&res.transform, &true_pose());
+            assert!(dt < 0.005 && da < 0.1, "{method:?}: {dt} {da}");
+            let src = apply(&true_pose().inverse(), &without);
+            assert!(register(&src, &without, &Isometry3::identity(), &p).is_none());
+        }
     }
 
     #[test]
@@ -713,30 +798,5 @@ mod tests {
         let res = register(&source, &target, &id, &base).unwrap();
         let (dt, da) = error(&res.transform, &true_pose());
         assert!(dt < 0.005 && da < 0.1, "{dt} {da}");
-    }
-
-    #[test]
-    fn zz_explore() {
-        let full = room(8000, 11, 0.003);
-        let sets: Vec<(&str, Vec<P3>)> = vec![
-            ("floor+wall", full.iter().copied().filter(|q| q[1] > -1.45 && (q[0] < 0.1 || q[2] < -1.45 && q[0] < 0.1)).collect()),
-            ("floor+wall+box", full.iter().copied().filter(|q| q[1] > -1.45).collect()),
-        ];
-        for (name, pts) in sets {
-            let src = apply(&true_pose().inverse(), &pts);
-            let r = register(&src, &pts, &Isometry3::identity(), &params(Method::PointToPlane));
-            eprintln!("{name}: {} pts -> {:?}", pts.len(), r.map(|r| (error(&r.transform, &true_pose()), r.iterations)));
-        }
-        let (source, target) = scene();
-        for (tr, deg) in [(0.2, 5.0)] {
-            for method in [Method::PointToPlane, Method::Gicp] {
-                let axis = nalgebra::Unit::new_normalize(Vector3::new(1.0, 2.0, 3.0));
-                let truth = Isometry3::from_parts(Translation3::from(Vector3::new(0.6, -0.8, 0.0) * tr), UnitQuaternion::from_axis_angle(&axis, f64::to_radians(deg)));
-                let src = apply(&(truth.inverse() * true_pose()), &source);
-                let t0 = std::time::Instant::now();
-                let r = register(&src, &target, &Isometry3::identity(), &params(method));
-                eprintln!("{tr} m {deg} deg {method:?}: {:?} {:?}", r.map(|r| (error(&r.transform, &truth), r.iterations, r.converged, r.fitness)), t0.elapsed());
-            }
-        }
     }
 }

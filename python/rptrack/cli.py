@@ -76,6 +76,72 @@ def demo(
 
 
 @app.command()
+def track(
+    input: Annotated[Path, typer.Argument(help="A ROS 1 .bag, ROS 2 bag folder, .mcap, or a folder of "
+                                          ".pcd/.ply/.npy frames.", show_default=False)],
+    model: Annotated[list[str], typer.Option("--model", "-m", help="Robot to track: a name from `rptrack "
+                                             "models`, or L,W,H in metres (NAME=L,W,H to name it). Repeat "
+                                             "for several robots.", show_default=False)],
+    out: Annotated[Path, typer.Option("--out", "-o", help="TUM trajectory to write (one file per robot "
+                                      "when several: OUT_name.tum).")] = Path("trajectory.tum"),
+    topic: Annotated[list[str] | None, typer.Option("--topic", "-t", help="PointCloud2 topic; repeat for "
+                                                    "several sensors (the first is the main one).")] = None,
+    all_topics: Annotated[bool, typer.Option("--all-topics", help="Use every PointCloud2 topic.")] = False,
+    integrate: Annotated[float | None, typer.Option(help="Merge each message with the last S seconds of "
+                                                    "messages (partial-scan LiDARs, e.g. 0.2 for a "
+                                                    "Livox).")] = None,
+    extrinsics: Annotated[Path | None, typer.Option(help="YAML file with a pose per sensor frame_id.")] = None,
+    save_extrinsics: Annotated[Path | None, typer.Option(help="Write the (refined) sensor poses here.")] = None,
+    config: Annotated[Path | None, typer.Option(help="TOML configuration file.")] = None,
+    profile: Annotated[str | None, typer.Option(help="paper (the reference) or default.")] = None,
+    start: Annotated[float | None, typer.Option(help="Skip the first S seconds.")] = None,
+    duration: Annotated[float | None, typer.Option(help="Track only S seconds.")] = None,
+    tolerance: Annotated[float, typer.Option(help="Stamp tolerance for matching sensors (s).")] = 0.05,
+    progress: Annotated[bool, typer.Option(help="Show a progress bar.")] = True,
+):
+    """Track robots through a recording and write their trajectories as TUM files (for evo)."""
+    from pydantic import ValidationError
+
+    from rptrack import TrackerConfig
+    from rptrack.io import RecordingError
+    from rptrack.models import parse_model
+    from rptrack.offline import SetupError, track_recording
+    from rptrack.sensors.extrinsics import ExtrinsicsError
+
+    if profile is not None and profile not in ("paper", "default"):
+        fail(f"--profile must be 'paper' or 'default', got {profile!r}")
+    if integrate is not None and not integrate > 0:
+        fail(f"--integrate must be a positive number of seconds, got {integrate}")
+    try:
+        models = [parse_model(m) for m in model]
+    except ValueError as e:
+        fail(str(e))
+    if len({m.name for m in models}) != len(models):
+        fail("each --model needs its own name: use NAME=L,W,H for custom dimensions")
+    try:
+        if config is not None:
+            if not config.is_file():
+                fail(f"{config}: no such configuration file")
+            cfg = TrackerConfig.from_toml(config, profile=profile)
+        else:
+            cfg = TrackerConfig(profile=profile or "default")
+    except ValidationError as e:
+        first = e.errors()[0]
+        fail(f"{config}: {'.'.join(str(p) for p in first['loc'])}: {first['msg']}")
+    except (OSError, ValueError) as e:
+        fail(f"{config}: {e}")
+    try:
+        summary = track_recording(input, models, out, topics=topic, all_topics=all_topics, integrate=integrate,
+                                  extrinsics=extrinsics, save_extrinsics=save_extrinsics, config=cfg, start=start,
+                                  duration=duration, tolerance=tolerance,
+                                  progress=progress and sys.stderr.isatty())
+    except (RecordingError, SetupError, ExtrinsicsError) as e:
+        fail(str(e))
+    for line in summary.lines():
+        typer.echo(line)
+
+
+@app.command()
 def models():
     """List the built-in robot models with their datasheet dimensions."""
     from rptrack.models import describe, library
@@ -91,6 +157,8 @@ def eval_cmd(
     estimate: Annotated[Path, typer.Argument(help="Estimated trajectory (TUM).")],
     ground_truth: Annotated[Path, typer.Argument(help="Ground-truth trajectory (TUM).")],
     tolerance: Annotated[float, typer.Option(help="Largest stamp difference for a match (s).")] = 0.02,
+    align: Annotated[bool, typer.Option("--align", "-a", help="Fit the estimate to the ground truth by a rigid "
+                                        "transform first (as evo_ape -a).")] = False,
     plot: Annotated[Path | None, typer.Option(help="Write a PNG plot here.")] = None,
 ):
     """Compare an estimated trajectory with ground truth: RMSE, mean, max, tracked fraction."""
@@ -106,7 +174,9 @@ def eval_cmd(
         fail(str(e))
     if len(gt) == 0:
         fail(f"{ground_truth}: no poses in the file")
-    acc = evaluate(est, gt, tolerance=tolerance)
+    acc = evaluate(est, gt, tolerance=tolerance, align=align)
+    if acc.n_matched == 0:
+        fail(f"no estimate within {tolerance} s of a ground-truth stamp: are both in the same time base?")
     typer.echo(acc.summary())
     if plot is not None:
         from rptrack.plot import plot_trajectory

@@ -34,6 +34,28 @@ def associate(est_stamps: np.ndarray, gt_stamps: np.ndarray, tolerance: float) -
     return ei[keep], gi[keep]
 
 
+def umeyama_alignment(src: np.ndarray, dst: np.ndarray, with_scale: bool = False) -> np.ndarray:
+    """The 4x4 similarity (rigid unless ``with_scale``) minimising |T(src) - dst|² (Umeyama 1991), the
+    alignment of ``evo_ape -a`` (``-as`` with scale)."""
+    src = np.asarray(src, np.float64)
+    dst = np.asarray(dst, np.float64)
+    if len(src) < 3:
+        raise ValueError("alignment needs at least three matched poses")
+    mu_s, mu_d = src.mean(0), dst.mean(0)
+    xs, xd = src - mu_s, dst - mu_d
+    cov = xd.T @ xs / len(src)
+    u, d, vt = np.linalg.svd(cov)
+    s = np.eye(3)
+    if np.linalg.det(u) * np.linalg.det(vt) < 0:
+        s[2, 2] = -1
+    r = u @ s @ vt
+    c = np.trace(np.diag(d) @ s) / xs.var(0).sum() if with_scale else 1.0
+    t = np.eye(4)
+    t[:3, :3] = c * r
+    t[:3, 3] = mu_d - c * r @ mu_s
+    return t
+
+
 @dataclass
 class Accuracy:
     """Error statistics of one trajectory (metres); ``errors`` per matched pose, 3-D."""
@@ -57,18 +79,25 @@ class Accuracy:
                 f"{100 * self.rmse_z:.2f} cm), mean {100 * self.mean:.2f} cm, max {100 * self.max:.2f} cm")
 
 
-def evaluate(est: np.ndarray, gt: np.ndarray, tolerance: float = 0.02, gt_mask: np.ndarray | None = None) -> Accuracy:
+def evaluate(est: np.ndarray, gt: np.ndarray, tolerance: float = 0.02, gt_mask: np.ndarray | None = None,
+             align: bool = False) -> Accuracy:
     """Compares ``est`` and ``gt`` rows of (t, x, y, z, ...).
 
     ``gt_mask`` limits the ground truth considered (e.g. the frames where the robot is visible and
-    validated), which sets the denominator of the tracked fraction.
+    validated), which sets the denominator of the tracked fraction. ``align`` first moves the estimate by
+    the rigid transform that fits it best to the ground truth (as ``evo_ape -a``), for estimates in another
+    frame than the ground truth.
     """
     est = np.asarray(est, np.float64).reshape(-1, max(4, np.shape(est)[-1] if np.ndim(est) == 2 else 4))
     gt = np.asarray(gt, np.float64)
     if gt_mask is not None:
         gt = gt[np.asarray(gt_mask, bool)]
     ei, gi = associate(est[:, 0], gt[:, 0], tolerance)
-    d = est[ei, 1:4] - gt[gi, 1:4]
+    p = est[ei, 1:4]
+    if align and len(ei) >= 3:
+        t = umeyama_alignment(p, gt[gi, 1:4])
+        p = p @ t[:3, :3].T + t[:3, 3]
+    d = p - gt[gi, 1:4]
     e = np.linalg.norm(d, axis=1)
 
     def rms(x):

@@ -11,6 +11,7 @@ from __future__ import annotations
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -72,6 +73,18 @@ class Frame:
     def __repr__(self) -> str:
         t = "" if self.times is None else ", with times"
         return f"Frame({self.topic or self.frame_id!r}, stamp={self.stamp!r}, {len(self.points)} points{t})"
+
+
+class StaticTransform(NamedTuple):
+    """A /tf_static transform: the pose of ``child`` in ``parent`` (x_parent = R(rotation) x_child + translation).
+
+    ``translation`` (3,) float64 metres; ``rotation`` (4,) float64 quaternion x, y, z, w.
+    """
+
+    parent: str
+    child: str
+    translation: np.ndarray
+    rotation: np.ndarray
 
 
 def normalize_frame_id(frame_id: str) -> str:

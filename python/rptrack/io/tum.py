@@ -33,6 +33,11 @@ class TumWriter:
         self._fh = open(self.path, "w", encoding="ascii")  # noqa: SIM115 - closed in close()
         self.count = 0
 
+    def comment(self, text: str):
+        """A '#' line (evo and read_tum skip them): what the file is, which frame its poses are in."""
+        self._fh.write(f"# {text}\n")
+        self._fh.flush()
+
     def write(self, pose: Pose):
         self._fh.write(format_line(pose.stamp, pose.position, pose.yaw))
         self._fh.flush()

@@ -1,0 +1,219 @@
+"""Tracking a whole recording: reader -> sensor poses -> integration -> merging -> tracker -> TUM files.
+
+The CLI's `rptrack track` only parses options and calls :func:`track_recording`. Poses are written as
+they come (one TUM file per robot, flushed per line), so an interrupted run keeps what it computed.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from rptrack import __version__
+from rptrack.config import TrackerConfig
+from rptrack.io.tum import TumWriter
+from rptrack.sensors.extrinsics import Extrinsics, ExtrinsicsError
+from rptrack.sensors.floor import floor_alignment
+from rptrack.sensors.integration import ScanIntegrator
+from rptrack.sensors.rig import Refinement, SensorRig
+from rptrack.sensors.transforms import TfTree
+from rptrack.tracker import Tracker
+from rptrack.types import RobotModel
+
+log = logging.getLogger(__name__)
+
+
+class SetupError(ValueError):
+    """The recording cannot be tracked as asked (no pose for a sensor, ...): a one-line message."""
+
+
+@dataclass
+class TrackSummary:
+    frames: int = 0
+    merged_frames: int = 0
+    seconds: float = 0.0
+    frame_id: str = ""
+    frame_name: str = ""
+    poses: dict[str, int] = field(default_factory=dict)
+    outputs: dict[str, Path] = field(default_factory=dict)
+    refinements: list[Refinement] = field(default_factory=list)
+    recording_span: float = 0.0
+    first_pose: dict[str, float] = field(default_factory=dict)
+
+    def tracked_fraction(self, robot: str) -> float:
+        return self.poses.get(robot, 0) / self.merged_frames if self.merged_frames else 0.0
+
+    def lines(self) -> list[str]:
+        fps = self.merged_frames / self.seconds if self.seconds > 0 else float("nan")
+        out = [f"{self.frames} messages -> {self.merged_frames} frames in {self.seconds:.1f} s ({fps:.1f} frames/s), "
+               f"{self.recording_span:.1f} s of recording; poses are in frame {self.frame_name}"]
+        for r in self.refinements:
+            out.append("registration: " + r.describe())
+        for robot, n in self.poses.items():
+            first = self.first_pose.get(robot)
+            when = f", first at +{first:.1f} s" if first is not None else ""
+            out.append(f"{robot}: {n} poses, tracked in {100 * self.tracked_fraction(robot):.1f}% of frames{when} "
+                       f"-> {self.outputs[robot]}")
+        return out
+
+
+def output_paths(out: Path, models: Sequence[RobotModel]) -> dict[str, Path]:
+    """One TUM file per robot: ``out`` itself for one robot, ``out``'s stem + ``_name`` for several."""
+    if len(models) == 1:
+        return {models[0].name: out}
+    return {m.name: out.with_name(f"{out.stem}_{m.name}{out.suffix or '.tum'}") for m in models}
+
+
+def sensor_poses(recording, first_frames: dict, extrinsics: Extrinsics | None) -> tuple[dict, str, str]:
+    """The pose of every topic's sensor in one common frame, that frame's name and a description of it.
+
+    From the extrinsics file when given; else from /tf_static when it relates every sensor frame to one
+    root; else the main sensor's floor-aligned frame (other sensors then need /tf_static to the main one).
+    """
+    topics = list(first_frames)
+    fids = {t: f.frame_id.lstrip("/") for t, f in first_frames.items()}
+    if extrinsics is not None:
+        missing = [fids[t] for t in topics if fids[t] not in extrinsics.poses]
+        if missing:
+            raise SetupError(f"the extrinsics file has no pose for frame_id {', '.join(sorted(set(missing)))} "
+                             f"(it has {', '.join(sorted(extrinsics.poses)) or 'none'})")
+        return {t: extrinsics.poses[fids[t]] for t in topics}, extrinsics.frame, f"{extrinsics.frame} (extrinsics file)"
+    tree = TfTree(recording.static_transforms())
+    roots = {t: tree.root_of(fids[t]) for t in topics}
+    known = all(fids[t] in tree for t in topics)
+    if known and len(set(roots.values())) == 1 and roots[topics[0]] != fids[topics[0]]:
+        return {t: tree.to_root(fids[t]) for t in topics}, roots[topics[0]], f"{roots[topics[0]]} (/tf_static root)"
+    main = topics[0]
+    align = floor_alignment(first_frames[main].points, fids[main])
+    if align is None:
+        raise SetupError(f"[{main}]: no floor plane found in the first cloud to align the frame; give "
+                         "--extrinsics with the sensor's pose")
+    poses = {main: align}
+    for t in topics[1:]:
+        if roots[t] != roots[main] or fids[t] not in tree:
+            raise SetupError(f"[{t}]: frame '{fids[t]}' has no pose relative to the main sensor '{fids[main]}'; "
+                             "give --extrinsics with a pose per frame_id")
+        main_t_other = np.linalg.inv(tree.to_root(fids[main])) @ tree.to_root(fids[t])
+        poses[t] = align @ main_t_other
+    return poses, "floor", f"floor (found under {fids[main]}: z up, origin on the floor below the sensor)"
+
+
+def track_recording(
+    path: str | Path,
+    models: Sequence[RobotModel],
+    out: str | Path,
+    topics: Sequence[str] | None = None,
+    all_topics: bool = False,
+    integrate: float | None = None,
+    extrinsics: str | Path | None = None,
+    save_extrinsics: str | Path | None = None,
+    config: TrackerConfig | None = None,
+    start: float | None = None,
+    duration: float | None = None,
+    tolerance: float = 0.05,
+    progress: bool = False,
+) -> TrackSummary:
+    from rptrack.io import open_recording
+
+    ext = Extrinsics.load(extrinsics) if extrinsics is not None else None
+    summary = TrackSummary()
+    tracker = Tracker(list(models), config)
+    paths = output_paths(Path(out), models)
+    t_begin = time.perf_counter()
+    with open_recording(path, topics=list(topics) if topics else None, all_topics=all_topics, start=start,
+                        duration=duration) as rec:
+        chosen = list(rec.topics)
+        writers = {name: TumWriter(p) for name, p in paths.items()}
+        for name, w in writers.items():
+            w.comment(f"rptrack {__version__}: robot {name}, recording {Path(path).name}")
+        try:
+            frames = iter(rec)
+            pending: list = []
+            first: dict = {}
+            # The first message of every topic fixes the sensor frames (and, without a pose, the floor).
+            for frame in frames:
+                pending.append(frame)
+                first.setdefault(frame.topic, frame)
+                if len(first) == len(chosen):
+                    break
+            if not first:
+                raise SetupError(f"{path}: no point cloud frames to track")
+            order = [t for t in chosen if t in first]
+            missing = [t for t in chosen if t not in first]
+            if missing:
+                log.warning("no messages on %s; tracking with %s", ", ".join(missing), ", ".join(order))
+            poses, summary.frame_id, summary.frame_name = sensor_poses(rec, {t: first[t] for t in order}, ext)
+            for w in writers.values():
+                w.comment(f"frame {summary.frame_name}")
+            rig = SensorRig(order, poses, tolerance=tolerance)
+            integrators = {t: ScanIntegrator(integrate) for t in order} if integrate else {}
+            bar = _progress(progress, rec.message_count)
+            t0 = None
+            t_last = None
+
+            def all_frames():
+                yield from pending
+                yield from frames
+
+            for frame in all_frames():
+                if frame.topic not in rig.topics:
+                    continue
+                summary.frames += 1
+                if bar is not None:
+                    bar.update(1)
+                pts, stamp = frame.points, frame.stamp
+                if frame.topic in integrators:
+                    pts, stamp = integrators[frame.topic].push(pts, stamp, frame.times)
+                merged = rig.push(frame.topic, pts, stamp)
+                if merged is None:
+                    continue
+                cloud, stamp = merged
+                t0 = stamp if t0 is None else t0
+                t_last = stamp
+                summary.merged_frames += 1
+                for pose in tracker.process(cloud, stamp):
+                    writers[pose.robot].write(pose)
+                    summary.poses[pose.robot] = summary.poses.get(pose.robot, 0) + 1
+                    summary.first_pose.setdefault(pose.robot, stamp - t0)
+                if bar is not None and summary.merged_frames % 10 == 0:
+                    bar.set_postfix_str(f"poses {sum(summary.poses.values())}")
+            if bar is not None:
+                bar.close()
+            summary.refinements = rig.refinements
+            summary.recording_span = (t_last - t0) if t0 is not None else 0.0
+            if save_extrinsics is not None:
+                _save_extrinsics(save_extrinsics, rig, first, summary)
+        finally:
+            for w in writers.values():
+                w.close()
+    summary.seconds = time.perf_counter() - t_begin
+    for m in models:
+        summary.poses.setdefault(m.name, 0)
+    summary.outputs = paths
+    return summary
+
+
+def _save_extrinsics(path, rig: SensorRig, first: dict, summary: TrackSummary):
+    ext = Extrinsics(frame=summary.frame_id or "world")
+    for topic in rig.topics:
+        fid = first[topic].frame_id.lstrip("/")
+        ext.poses[fid] = rig.poses[topic]
+    for r in rig.refinements:
+        ext.notes[first[r.topic].frame_id.lstrip("/")] = f"refined by registration: {r.describe()}"
+    ext.save(path)
+
+
+def _progress(enabled: bool, total: int | None):
+    if not enabled:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit="msg", desc="tracking", dynamic_ncols=True, smoothing=0.1)
+
+
+__all__ = ["ExtrinsicsError", "SetupError", "TrackSummary", "track_recording"]
