@@ -146,7 +146,7 @@ impl BackgroundModel {
                                 c[1].saturating_add(dy),
                                 c[2].saturating_add(dz),
                             ];
-                            dirty.set(cell, 1);
+                            dirty.set_within_bounds(cell, 1); // queries never leave the bounds
                         }
                     }
                 }

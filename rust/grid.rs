@@ -150,6 +150,21 @@ impl CellTable {
         }
     }
 
+    /// Sets the value of a cell unless it lies outside a dense table's bounds (for marks that only
+    /// cells inside the bounds are ever asked about).
+    pub fn set_within_bounds(&mut self, c: [i32; 3], v: u32) {
+        match self {
+            CellTable::Dense { lo, dims, cells } => {
+                if let Some(i) = Self::dense_index(lo, dims, c) {
+                    cells[i] = v;
+                }
+            }
+            CellTable::Hashed(m) => {
+                m.insert(c, v);
+            }
+        }
+    }
+
     /// Sets the value of a cell; a dense table turns itself into a hashed one for a cell outside it.
     pub fn set(&mut self, c: [i32; 3], v: u32) {
         if let CellTable::Dense { lo, dims, cells } = self {
