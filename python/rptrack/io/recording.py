@@ -1,0 +1,217 @@
+"""One interface over every reader: :func:`open_recording` and the :class:`Recording` base.
+
+A recording yields :class:`~rptrack.io.frames.Frame` objects in stamp order. Policies common to all
+readers live here:
+
+- **Stamps going backwards** (within what is yielded, after merging topics): the frame is skipped with a
+  :class:`~rptrack.io.frames.RecordingWarning`. The tracker would otherwise reset its background model and
+  tracks on it (it treats an earlier stamp as a replayed recording).
+- **Several topics** are merged by header stamp through a small reorder buffer (a few frames per topic),
+  which absorbs the usual difference between the order messages were recorded in and their header stamps.
+- **start / duration** are seconds from the first message of the recording (the bag's start time, as
+  ``rosbag play -s`` and ``ros2 bag play --start-offset`` count; for folders the first frame's stamp), on the
+  recording's clock (receive time for bags, stamps for folders).
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from collections.abc import Iterable, Iterator
+from pathlib import Path
+
+from rptrack.io.frames import Frame, RecordingError, StaticTransform, warn, where
+
+# Frames per topic held back to merge several topics by stamp.
+REORDER_FRAMES_PER_TOPIC = 4
+
+BAG_SUFFIXES = (".bag", ".mcap", ".db3")
+
+
+class Recording:
+    """Base of the readers. Subclasses set ``path``, ``topics``, ``available_topics`` and implement
+    :meth:`_frames` (frames in recording order) and :meth:`_peek_frame_id`.
+
+    Attributes: ``path``; ``topics`` (the chosen PointCloud2 topics, or the folder's one name);
+    ``available_topics`` (every PointCloud2 topic with its message count); ``message_count`` (messages on
+    the chosen topics in the whole recording, before ``start``/``duration``).
+    """
+
+    path: Path
+    topics: list[str]
+    available_topics: dict[str, int]
+
+    def __init__(self, path: Path, start: float | None = None, duration: float | None = None):
+        self.path = path
+        self.start, self.duration = _check_window(path, start, duration)
+        self._frame_ids: dict[str, str] = {}
+        self.skipped = 0
+
+    # -- to implement
+    def _frames(self) -> Iterator[Frame]:
+        raise NotImplementedError
+
+    def _peek_frame_id(self, topic: str) -> str:
+        raise NotImplementedError
+
+    # -- the interface
+    @property
+    def message_count(self) -> int:
+        return sum(self.available_topics.get(t, 0) for t in self.topics)
+
+    @property
+    def frame_ids(self) -> dict[str, str]:
+        """{topic: frame_id} of the chosen topics (read from each topic's first message)."""
+        for t in self.topics:
+            if t not in self._frame_ids:
+                self._frame_ids[t] = self._peek_frame_id(t)
+        return {t: self._frame_ids[t] for t in self.topics}
+
+    def static_transforms(self) -> list[StaticTransform]:
+        """The /tf_static transforms of the recording (none for folders)."""
+        return []
+
+    def __iter__(self) -> Iterator[Frame]:
+        return self._ordered(self._frames())
+
+    def close(self):
+        pass
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({str(self.path)!r}, topics={self.topics})"
+
+    # -- shared policies
+    def _window(self, first: float) -> tuple[float | None, float | None]:
+        """(begin, end) in the recording's clock for a recording whose first message is at ``first``."""
+        if self.start is None and self.duration is None:
+            return None, None
+        begin = first + (self.start or 0.0)
+        end = begin + self.duration if self.duration is not None else None
+        return begin, end
+
+    def _ordered(self, frames: Iterable[Frame]) -> Iterator[Frame]:
+        hold = 0 if len(self.topics) <= 1 else REORDER_FRAMES_PER_TOPIC * len(self.topics)
+        heap: list[tuple[float, int, Frame]] = []
+        last = -math.inf
+        seq = 0
+
+        def emit(frame: Frame):
+            nonlocal last
+            if frame.stamp < last:
+                self.skipped += 1
+                warn(f"{where(self.path, frame.topic)}: stamp {frame.stamp!r} is before the previous frame's "
+                     f"{last!r} (stamps going backwards); frame skipped")
+                return None
+            last = frame.stamp
+            self._frame_ids.setdefault(frame.topic, frame.frame_id)
+            return frame
+
+        for frame in frames:
+            heapq.heappush(heap, (frame.stamp, seq, frame))
+            seq += 1
+            while len(heap) > hold:
+                out = emit(heapq.heappop(heap)[2])
+                if out is not None:
+                    yield out
+        while heap:
+            out = emit(heapq.heappop(heap)[2])
+            if out is not None:
+                yield out
+
+
+def _check_window(path, start, duration):
+    for name, value in (("start", start), ("duration", duration)):
+        if value is None:
+            continue
+        try:
+            value = float(value)
+        except (TypeError, ValueError):
+            raise RecordingError(f"{path}: {name} must be a number of seconds, got {value!r}") from None
+        if not math.isfinite(value) or value < 0 or (name == "duration" and value == 0):
+            raise RecordingError(f"{path}: {name} must be a {'positive' if name == 'duration' else 'non-negative'}"
+                                 f" number of seconds, got {value!r}")
+    return (None if start is None else float(start)), (None if duration is None else float(duration))
+
+
+def choose_topics(path: Path, requested, available: dict[str, int], all_topics: dict[str, str]) -> list[str]:
+    """The PointCloud2 topics to read.
+
+    ``available``: PointCloud2 topic -> message count; ``all_topics``: every topic -> its message type.
+    With no request: the only PointCloud2 topic, or a RecordingError listing the candidates.
+    """
+    def listing(topics: dict[str, int]) -> str:
+        return ", ".join(f"{t} ({n} messages)" for t, n in sorted(topics.items()))
+
+    if requested is None or (not isinstance(requested, str) and len(requested) == 0):
+        if not available:
+            others = ", ".join(f"{t} ({m})" for t, m in sorted(all_topics.items())) or "none"
+            raise RecordingError(f"{path}: no sensor_msgs/PointCloud2 topic (topics: {others})")
+        if len(available) > 1:
+            raise RecordingError(f"{path}: {len(available)} PointCloud2 topics, choose with --topic: "
+                                 f"{listing(available)}")
+        return list(available)
+    topics = [requested] if isinstance(requested, str) else [str(t) for t in requested]
+    chosen = []
+    for t in topics:
+        if t not in available:
+            if t in all_topics:
+                raise RecordingError(f"{path} [{t}]: topic is {all_topics[t]}, not sensor_msgs/PointCloud2 "
+                                     f"(PointCloud2 topics: {listing(available) or 'none'})")
+            raise RecordingError(f"{path} [{t}]: no such topic (PointCloud2 topics: {listing(available) or 'none'})")
+        if t not in chosen:
+            chosen.append(t)
+    return chosen
+
+
+def open_recording(path: str | Path, topics: str | Iterable[str] | None = None, start: float | None = None,
+                   duration: float | None = None) -> Recording:
+    """Opens a recording, choosing the reader from the path.
+
+    - ``.bag`` (ROS 1), a folder with ``metadata.yaml`` (ROS 2 bag, sqlite3 or mcap storage), ``.db3``,
+      ``.mcap`` (ROS 2 or ros1 profile): :class:`rptrack.io.bag.BagRecording` /
+      :class:`rptrack.io.bag.McapRos1Recording`;
+    - a folder of ``.pcd`` / ``.ply`` / ``.npy`` files, or one such file: :class:`rptrack.io.folder.FolderRecording`.
+
+    ``topics``: a PointCloud2 topic or a list of them (None: the only one there is). Raises
+    :class:`RecordingError` (one line naming the path) for anything that cannot be read.
+    """
+    p = Path(path)
+    if not p.exists():
+        raise RecordingError(f"{p}: no such file or folder")
+    if p.is_dir():
+        if (p / "metadata.yaml").is_file():
+            from rptrack.io.bag import BagRecording
+
+            return BagRecording(p, topics, start, duration)
+        from rptrack.io.folder import FolderRecording, frame_files
+
+        if frame_files(p):
+            return FolderRecording(p, topics, start, duration)
+        storage = sorted(q.name for q in p.iterdir() if q.suffix in (".db3", ".mcap"))
+        if storage:
+            raise RecordingError(f"{p}: folder has {', '.join(storage[:3])} but no metadata.yaml; open the file "
+                                 "itself, or rebuild metadata.yaml with `ros2 bag reindex`")
+        if not any(p.iterdir()):
+            raise RecordingError(f"{p}: empty folder, no frames to read")
+        raise RecordingError(f"{p}: no point-cloud frames (.pcd, .ply, .npy) and no ROS 2 bag (metadata.yaml) "
+                             "in this folder")
+    suffix = p.suffix.lower()
+    if suffix in BAG_SUFFIXES:
+        from rptrack.io.bag import open_bag
+
+        return open_bag(p, topics, start, duration)
+    from rptrack.io.pcd import CLOUD_SUFFIXES
+
+    if suffix in CLOUD_SUFFIXES:
+        from rptrack.io.folder import FolderRecording
+
+        return FolderRecording(p, topics, start, duration)
+    raise RecordingError(f"{p}: not a recording (expected a .bag, .mcap or .db3 file, a ROS 2 bag folder, "
+                         "or .pcd/.ply/.npy frames)")

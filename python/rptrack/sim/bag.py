@@ -1,0 +1,142 @@
+"""Writing a simulated scenario as a real recording: PointCloud2 per sensor in its own frame, /tf_static,
+and the ground truth as TUM, so that the whole reading path (bags, TF, registration) can be exercised on
+data whose truth is known.
+
+The sensor frames are camera optical frames (x right, y down, z forward), as a ToF camera driver
+publishes them. The poses written to /tf_static can be made wrong on purpose (``tf_errors``) to test the
+registration that refines them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from rptrack.sim.recording import Scenario, ground_truth
+from rptrack.sim.scene import Scene
+
+FORMATS = ("mcap", "sqlite3", "ros1")
+
+
+def _typestore(fmt: str):
+    from rosbags.typesys import Stores, get_typestore
+
+    return get_typestore(Stores.ROS1_NOETIC if fmt == "ros1" else Stores.ROS2_HUMBLE)
+
+
+def pointcloud2(ts, points: np.ndarray, stamp: float, frame_id: str, ros1: bool):
+    """A sensor_msgs/PointCloud2 of float32 x, y, z (unorganised, little-endian, 12-byte points)."""
+    names = ("sensor_msgs/msg/" if not ros1 else "sensor_msgs/msg/")
+    PointCloud2 = ts.types[names + "PointCloud2"]
+    PointField = ts.types[names + "PointField"]
+    fields = [PointField(name=n, offset=4 * i, datatype=7, count=1) for i, n in enumerate("xyz")]
+    data = np.ascontiguousarray(points, dtype="<f4").view(np.uint8).reshape(-1)
+    return PointCloud2(header=_header(ts, stamp, frame_id, ros1), height=1, width=len(points), fields=fields,
+                       is_bigendian=False, point_step=12, row_step=12 * len(points), data=data, is_dense=True)
+
+
+def _header(ts, stamp: float, frame_id: str, ros1: bool):
+    Header = ts.types["std_msgs/msg/Header"]
+    sec, nsec = divmod(int(round(stamp * 1e9)), 1_000_000_000)
+    t = ts.types["builtin_interfaces/msg/Time"](sec=sec, nanosec=nsec)
+    return Header(seq=0, stamp=t, frame_id=frame_id) if ros1 else Header(stamp=t, frame_id=frame_id)
+
+
+def tf_static(ts, transforms: Sequence[tuple[str, str, np.ndarray]], stamp: float, ros1: bool):
+    """A tf2_msgs/TFMessage of (parent, child, 4x4 parent_T_child)."""
+    from scipy.spatial.transform import Rotation
+
+    g = "geometry_msgs/msg/"
+    msgs = []
+    for parent, child, t in transforms:
+        q = Rotation.from_matrix(t[:3, :3]).as_quat()
+        tr = ts.types[g + "Transform"](
+            translation=ts.types[g + "Vector3"](x=float(t[0, 3]), y=float(t[1, 3]), z=float(t[2, 3])),
+            rotation=ts.types[g + "Quaternion"](x=float(q[0]), y=float(q[1]), z=float(q[2]), w=float(q[3])),
+        )
+        msgs.append(ts.types[g + "TransformStamped"](header=_header(ts, stamp, parent, ros1), child_frame_id=child,
+                                                     transform=tr))
+    return ts.types["tf2_msgs/msg/TFMessage"](transforms=msgs)
+
+
+def perturbation(translation_m: float, rotation_deg: float, seed: int = 0) -> np.ndarray:
+    """A 4x4 error of the given size in a random direction about a random axis."""
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(seed)
+    axis = rng.normal(size=3)
+    axis /= np.linalg.norm(axis)
+    direction = rng.normal(size=3)
+    direction /= np.linalg.norm(direction)
+    t = np.eye(4)
+    t[:3, :3] = Rotation.from_rotvec(np.radians(rotation_deg) * axis).as_matrix()
+    t[:3, 3] = translation_m * direction
+    return t
+
+
+def camera_pose(camera) -> np.ndarray:
+    """world_T_sensor of a simulated camera (its optical frame)."""
+    t = np.eye(4)
+    t[:3, :3] = np.asarray(camera.rotation, np.float64)
+    t[:3, 3] = camera.origin
+    return t
+
+
+def write_bag(scenario: Scenario, out: str | Path, fmt: str = "mcap", topics: Sequence[str] | None = None,
+              frame_ids: Sequence[str] | None = None, tf_errors: dict[int, np.ndarray] | None = None,
+              world_frame: str = "world") -> dict:
+    """Writes ``scenario`` to ``out`` (a folder for ROS 2 formats, a .bag file for ROS 1).
+
+    Returns a description: topics, frame ids, the true and the written sensor poses, and the path of the
+    ground truth TUM file written beside the recording.
+    """
+    from rptrack.io.tum import write_tum
+
+    if fmt not in FORMATS:
+        raise ValueError(f"format must be one of {FORMATS}, got {fmt!r}")
+    out = Path(out)
+    ros1 = fmt == "ros1"
+    ts = _typestore(fmt)
+    n = len(scenario.cameras)
+    topics = list(topics or [f"/sensor{i}/points" for i in range(n)])
+    frame_ids = list(frame_ids or [f"sensor{i}_optical_frame" for i in range(n)])
+    true_poses = [camera_pose(c) for c in scenario.cameras]
+    written = [(tf_errors or {}).get(i, np.eye(4)) @ p for i, p in enumerate(true_poses)]
+    truth = ground_truth(scenario)
+    scene: Scene = scenario.scene()
+    bases = [c.cast(scene.static) for c in scenario.cameras]
+    pc_type = "sensor_msgs/msg/PointCloud2"
+    tf_type = "tf2_msgs/msg/TFMessage"
+    serialize = ts.serialize_ros1 if ros1 else ts.serialize_cdr
+
+    if ros1:
+        from rosbags.rosbag1 import Writer
+
+        writer = Writer(out)
+    else:
+        from rosbags.rosbag2 import StoragePlugin, Writer
+
+        plugin = StoragePlugin.MCAP if fmt == "mcap" else StoragePlugin.SQLITE3
+        writer = Writer(out, version=9, storage_plugin=plugin)
+    with writer:
+        if ros1:
+            tf_conn = writer.add_connection("/tf_static", tf_type, typestore=ts, latching=1)
+        else:
+            tf_conn = writer.add_connection("/tf_static", tf_type, typestore=ts)
+        conns = [writer.add_connection(t, pc_type, typestore=ts) for t in topics]
+        t0 = float(truth[0, 0])
+        tf = tf_static(ts, [(world_frame, f, p) for f, p in zip(frame_ids, written, strict=True)], t0, ros1)
+        writer.write(tf_conn, int(round(t0 * 1e9)), serialize(tf, tf_type))
+        for k, stamp in enumerate(truth[:, 0]):
+            rng = np.random.default_rng([int(scenario.seed), k])
+            dynamic = scene.dynamic_at(stamp - scenario.start_stamp)
+            for cam, base, conn, fid in zip(scenario.cameras, bases, conns, frame_ids, strict=True):
+                pts = cam.capture(dynamic, rng, base=base, frame="sensor")
+                msg = pointcloud2(ts, pts, float(stamp), fid, ros1)
+                writer.write(conn, int(round(stamp * 1e9)), serialize(msg, pc_type))
+    gt_path = (out.parent / f"{out.stem}_ground_truth.tum") if ros1 else out / "ground_truth.tum"
+    write_tum(gt_path, truth)
+    return {"topics": topics, "frame_ids": frame_ids, "true_poses": true_poses, "written_poses": written,
+            "ground_truth": gt_path, "world_frame": world_frame}
