@@ -28,9 +28,9 @@ def _typestore(fmt: str):
 
 def pointcloud2(ts, points: np.ndarray, stamp: float, frame_id: str, ros1: bool):
     """A sensor_msgs/PointCloud2 of float32 x, y, z (unorganised, little-endian, 12-byte points)."""
-    names = ("sensor_msgs/msg/" if not ros1 else "sensor_msgs/msg/")
-    PointCloud2 = ts.types[names + "PointCloud2"]
-    PointField = ts.types[names + "PointField"]
+    # rosbags names ROS 1 types like ROS 2 ones (sensor_msgs/msg/...), so one lookup serves both.
+    PointCloud2 = ts.types["sensor_msgs/msg/PointCloud2"]
+    PointField = ts.types["sensor_msgs/msg/PointField"]
     fields = [PointField(name=n, offset=4 * i, datatype=7, count=1) for i, n in enumerate("xyz")]
     data = np.ascontiguousarray(points, dtype="<f4").view(np.uint8).reshape(-1)
     return PointCloud2(header=_header(ts, stamp, frame_id, ros1), height=1, width=len(points), fields=fields,
