@@ -1,6 +1,6 @@
 """Point-cloud files: PCD (ascii, binary, binary_compressed), PLY (ascii, binary little/big endian), NPY.
 
-Each reader returns a :class:`Cloud`: the finite (N,3) float32 points and, where the file has a per-point
+Each reader returns a :class:`Cloud`: the valid (N,3) float32 points (finite, not at the origin) and, where the file has a per-point
 time field (:data:`rptrack.io.frames.TIME_FIELDS`), its raw values for those points; the folder reader
 turns them into absolute times once it knows the file's stamp. Decoding is vectorised (structured dtypes);
 the one byte loop is the LZF decompressor of ``binary_compressed`` PCDs.
@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from rptrack.io.frames import TIME_FIELDS, RecordingError, SkipFrame
+from rptrack.io.pointcloud2 import valid_points
 
 CLOUD_SUFFIXES = (".pcd", ".ply", ".npy")
 
@@ -58,12 +59,10 @@ def _finish(path: Path, columns: dict[str, np.ndarray], n: int) -> Cloud:
     pts[:, 0] = columns["x"]
     pts[:, 1] = columns["y"]
     pts[:, 2] = columns["z"]
-    keep = None
-    if not np.isfinite(pts).all():
-        keep = np.isfinite(pts).all(axis=1)
-        if not keep.any():
-            raise SkipFrame(f"{path}: all {n} points are NaN or infinite")
-        pts = np.ascontiguousarray(pts[keep])
+    try:
+        pts, keep = valid_points(pts)
+    except SkipFrame as err:
+        raise SkipFrame(f"{path}: {err}") from None
     time_field = next((t for t in TIME_FIELDS if t in columns), None)
     times = None
     if time_field is not None:

@@ -4,7 +4,8 @@ The message layout is read into a structured NumPy dtype with the fields' explic
 ``itemsize=point_step``, laid over the data buffer with strides ``(row_step, point_step)``: any field order,
 padding between fields or rows, float32/float64 (or integer) coordinates, organised or unorganised clouds,
 and big-endian data (``is_bigendian``: the dtype is byte-swapped) are all the same single gather. Rows with a
-NaN or infinite coordinate (the holes of organised clouds) are dropped.
+NaN or infinite coordinate (the holes of organised clouds) and rows at exactly (0, 0, 0) (the "no return" of
+Ouster and ToF drivers) are dropped.
 
 Works on the messages of every reader: rosbags' deserialised objects (ROS 1 and ROS 2), mcap-ros1's, or
 anything with the same attributes (``fields`` of name/offset/datatype/count, ``point_step``, ``row_step``,
@@ -143,19 +144,32 @@ def decode_fields(fields: Iterable[Any], *, point_step: int, row_step: int, widt
         arr = np.frombuffer(buf, dtype=dt, count=n)
     else:  # padded rows: a strided (height, width) view, rows `row_step` bytes apart
         arr = np.ndarray((height, width), dtype=dt, buffer=buf, strides=(row_step, point_step))
-    points = _gather_xyz(arr, dt, point_step)
-    finite = np.isfinite(points)
-    keep = None
-    if not finite.all():
-        keep = finite.all(axis=1)
-        if not keep.any():
-            raise SkipFrame(f"all {n} points are NaN or infinite")
-        points = np.ascontiguousarray(points[keep])
+    points, keep = valid_points(_gather_xyz(arr, dt, point_step))
     times = None
     if time_name is not None and not dt[time_name].shape:
         raw = arr[time_name].reshape(-1)
         times = point_times(raw if keep is None else raw[keep], stamp)
     return points, times
+
+
+def valid_points(points: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+    """(the rows of ``points`` that are measurements, their mask or None when all are).
+
+    Dropped: rows with a NaN or infinite coordinate (the holes of organised clouds) and rows exactly at
+    (0, 0, 0), the sensor origin, which drivers (Ouster, several ToF cameras) write for "no return".
+    Raises :class:`SkipFrame` when nothing is left.
+    """
+    n = len(points)
+    zero = ~points.any(axis=1)
+    if np.isfinite(points).all():
+        keep = None if not zero.any() else ~zero
+    else:
+        keep = np.isfinite(points).all(axis=1) & ~zero
+    if keep is None:
+        return points, None
+    if not keep.any():
+        raise SkipFrame(f"all {n} points are NaN, infinite or at the origin (no returns)")
+    return np.ascontiguousarray(points[keep]), keep
 
 
 def _gather_xyz(arr: np.ndarray, dt: np.dtype, point_step: int) -> np.ndarray:

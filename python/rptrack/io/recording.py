@@ -96,6 +96,14 @@ class Recording:
         end = begin + self.duration if self.duration is not None else None
         return begin, end
 
+    def _window_ns(self, first_ns: int) -> tuple[int | None, int | None]:
+        """:meth:`_window` in integer nanoseconds (bag clocks), exact at any epoch."""
+        if self.start is None and self.duration is None:
+            return None, None
+        begin = int(first_ns) + round((self.start or 0.0) * 1e9)
+        end = begin + round(self.duration * 1e9) if self.duration is not None else None
+        return begin, end
+
     def _ordered(self, frames: Iterable[Frame]) -> Iterator[Frame]:
         hold = 0 if len(self.topics) <= 1 else REORDER_FRAMES_PER_TOPIC * len(self.topics)
         heap: list[tuple[float, int, Frame]] = []
