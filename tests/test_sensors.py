@@ -111,18 +111,26 @@ def test_second_sensor_off_by_5cm_and_3deg_is_registered_within_1cm_and_half_a_d
     true = [camera_pose(c) for c in cams]
     err = perturbation(0.05, 3.0, seed=1)
     rig = SensorRig(["/a", "/b"], {"/a": true[0], "/b": err @ true[1]})
-    assert rig.push("/b", clouds[1], 0.0) is None
-    merged, stamp = rig.push("/a", clouds[0], 0.01)
+    assert rig.push("/b", clouds[1], 0.0) == []
+    ((merged, stamp),) = rig.push("/a", clouds[0], 0.01)
     assert len(merged) == len(clouds[0]) + len(clouds[1]) and stamp == 0.01
     (ref,) = rig.refinements
     residual = np.linalg.inv(true[1]) @ rig.poses["/b"]
     assert np.linalg.norm(residual[:3, 3]) < 0.01, ref.describe()
     assert rotation_angle_deg(residual) < 0.5, ref.describe()
     assert ref.fitness > 0.5 and ref.converged
-    # Messages further apart than the tolerance are not merged.
-    rig.push("/b", clouds[1], 1.0)
-    merged, _ = rig.push("/a", clouds[0], 2.0)
+    # The main message waits for the other sensor's, whichever comes first.
+    assert rig.push("/a", clouds[0], 0.5) == []
+    ((merged, stamp),) = rig.push("/b", clouds[1], 0.52)
+    assert len(merged) == len(clouds[0]) + len(clouds[1]) and stamp == 0.5
+    # Messages further apart than the tolerance are not merged: the main one goes out alone once the
+    # recording is past its window, or at the end.
+    assert rig.push("/a", clouds[0], 2.0) == []
+    ((merged, _),) = rig.push("/b", clouds[1], 2.3)
     assert len(merged) == len(clouds[0])
+    assert rig.push("/a", clouds[0], 3.0) == []
+    ((merged, stamp),) = rig.flush()
+    assert len(merged) == len(clouds[0]) and stamp == 3.0
 
 
 def test_register_binding_refuses_bad_arguments():

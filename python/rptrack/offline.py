@@ -154,7 +154,16 @@ def track_recording(
             integrators = {t: ScanIntegrator(integrate) for t in order} if integrate else {}
             bar = _progress(progress, rec.message_count)
             t0 = None
-            t_last = None
+
+            def track(cloud, stamp, t0):
+                t0 = stamp if t0 is None else t0
+                summary.merged_frames += 1
+                summary.recording_span = stamp - t0
+                for pose in tracker.process(cloud, stamp):
+                    writers[pose.robot].write(pose)
+                    summary.poses[pose.robot] = summary.poses.get(pose.robot, 0) + 1
+                    summary.first_pose.setdefault(pose.robot, stamp - t0)
+                return t0
 
             def all_frames():
                 yield from pending
@@ -169,23 +178,15 @@ def track_recording(
                 pts, stamp = frame.points, frame.stamp
                 if frame.topic in integrators:
                     pts, stamp = integrators[frame.topic].push(pts, stamp, frame.times)
-                merged = rig.push(frame.topic, pts, stamp)
-                if merged is None:
-                    continue
-                cloud, stamp = merged
-                t0 = stamp if t0 is None else t0
-                t_last = stamp
-                summary.merged_frames += 1
-                for pose in tracker.process(cloud, stamp):
-                    writers[pose.robot].write(pose)
-                    summary.poses[pose.robot] = summary.poses.get(pose.robot, 0) + 1
-                    summary.first_pose.setdefault(pose.robot, stamp - t0)
+                for cloud, when in rig.push(frame.topic, pts, stamp):
+                    t0 = track(cloud, when, t0)
                 if bar is not None and summary.merged_frames % 10 == 0:
                     bar.set_postfix_str(f"poses {sum(summary.poses.values())}")
+            for cloud, when in rig.flush():
+                t0 = track(cloud, when, t0)
             if bar is not None:
                 bar.close()
             summary.refinements = rig.refinements
-            summary.recording_span = (t_last - t0) if t0 is not None else 0.0
             if save_extrinsics is not None:
                 _save_extrinsics(save_extrinsics, rig, first, summary)
         finally:

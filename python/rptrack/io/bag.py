@@ -3,8 +3,8 @@
 AnyReader refuses) with ``mcap`` and ``mcap-ros1-support``.
 
 Frames come from sensor_msgs/PointCloud2 topics, stamped with their header stamp (the receive time when the
-header stamp is zero, with a warning). Frame ids lose a leading ``/`` (ROS 1 style) here and in
-:meth:`static_transforms`, so that both name the same TF frames.
+header stamp is zero but the receive time is not: an unset header, with a warning). Frame ids lose a leading
+``/`` (ROS 1 style) here and in :meth:`static_transforms`, so that both name the same TF frames.
 """
 
 from __future__ import annotations
@@ -15,7 +15,16 @@ from typing import Any
 
 import numpy as np
 
-from rptrack.io.frames import Frame, RecordingError, SkipFrame, StaticTransform, normalize_frame_id, warn, where
+from rptrack.io.frames import (
+    Frame,
+    RecordingError,
+    SkipFrame,
+    StaticTransform,
+    normalize_frame_id,
+    ns_to_seconds,
+    warn,
+    where,
+)
 from rptrack.io.pointcloud2 import decode_pointcloud2, stamp_of
 from rptrack.io.recording import Recording, choose_topics
 
@@ -47,11 +56,11 @@ def mcap_profile(path: Path) -> str | None:
     return rec[13:13 + n].decode("utf-8", "replace")
 
 
-def open_bag(path: Path, topics=None, start=None, duration=None) -> Recording:
+def open_bag(path: Path, topics=None, start=None, duration=None, *, all_topics: bool = False) -> Recording:
     """The reader of a ``.bag`` / ``.db3`` / ``.mcap`` file."""
     if path.suffix.lower() == ".mcap" and mcap_profile(path) == "ros1":
-        return McapRos1Recording(path, topics, start, duration)
-    return BagRecording(path, topics, start, duration)
+        return McapRos1Recording(path, topics, start, duration, all_topics=all_topics)
+    return BagRecording(path, topics, start, duration, all_topics=all_topics)
 
 
 def _frame(path: Path, topic: str, msg: Any, log_time_ns: int, warned: set) -> Frame:
@@ -59,8 +68,8 @@ def _frame(path: Path, topic: str, msg: Any, log_time_ns: int, warned: set) -> F
         stamp = stamp_of(msg)
     except (RecordingError, AttributeError):
         stamp = 0.0
-    if stamp == 0.0:
-        stamp = log_time_ns * 1e-9
+    if stamp == 0.0 and log_time_ns != 0:  # an unset header (a zero stamp at receive time 0 is simulated time 0)
+        stamp = ns_to_seconds(log_time_ns)
         if topic not in warned:
             warned.add(topic)
             warn(f"{where(path, topic)}: header stamps are zero; using the recording's receive times")
@@ -90,7 +99,7 @@ class BagRecording(Recording):
     """A ROS 1 bag, a ROS 2 bag folder, or a standalone .db3 / ros2-profile .mcap, via rosbags."""
 
     def __init__(self, path: Path, topics: str | Iterable[str] | None = None, start: float | None = None,
-                 duration: float | None = None):
+                 duration: float | None = None, *, all_topics: bool = False):
         from rosbags.highlevel import AnyReader
         from rosbags.typesys import Stores, get_typestore
 
@@ -106,9 +115,9 @@ class BagRecording(Recording):
         self._reader = reader
         try:
             infos = reader.topics
-            self.all_topics = {t: str(i.msgtype) for t, i in infos.items()}
+            self.topic_types = {t: str(i.msgtype) for t, i in infos.items()}
             self.available_topics = {t: int(i.msgcount) for t, i in infos.items() if i.msgtype in POINTCLOUD2}
-            self.topics = choose_topics(path, topics, self.available_topics, self.all_topics)
+            self.topics = choose_topics(path, topics, self.available_topics, self.topic_types, all_topics)
             self._warned: set[str] = set()
             self.frame_ids  # noqa: B018 - read now: peeking later would interleave with an iteration
         except BaseException:
@@ -158,10 +167,12 @@ class BagRecording(Recording):
         start_ns, stop_ns = self._window_ns(self._open_reader().start_time)
         for conn, t, msg in self._messages(self.topics, start_ns, stop_ns):
             try:
-                yield _frame(self.path, conn.topic, msg, t, self._warned)
+                frame = _frame(self.path, conn.topic, msg, t, self._warned)
             except SkipFrame as err:
                 self.skipped += 1
                 warn(f"{err}; frame skipped")
+                continue
+            yield frame
 
     def _peek_frame_id(self, topic: str) -> str:
         for _, _, msg in self._messages([topic]):
@@ -169,7 +180,7 @@ class BagRecording(Recording):
         return ""
 
     def static_transforms(self) -> list[StaticTransform]:
-        if self.all_topics.get(TF_STATIC) not in TFMESSAGE:
+        if self.topic_types.get(TF_STATIC) not in TFMESSAGE:
             return []
         try:
             return _transforms(msg for _, _, msg in self._messages([TF_STATIC]))
@@ -181,9 +192,10 @@ def _hint(path: Path, err: BaseException) -> str:
     text = _first_line(err)
     low = text.lower()
     if "index" in low and path.suffix.lower() == ".bag":
-        return f"{text}: truncated or not indexed; `rosbag reindex` can repair it"
+        return "its index is damaged or missing (truncated, or recording was interrupted); `rosbag reindex` " \
+               "can repair it"
     if "end magic" in low or "footer" in low:
-        return f"{text}: truncated; `mcap recover` can repair it"
+        return "it ends before its footer (truncated); `mcap recover` can repair it"
     if "malformed" in low:
         return f"{text}: truncated or damaged"
     return text
@@ -197,7 +209,7 @@ class McapRos1Recording(Recording):
     """
 
     def __init__(self, path: Path, topics: str | Iterable[str] | None = None, start: float | None = None,
-                 duration: float | None = None):
+                 duration: float | None = None, *, all_topics: bool = False):
         from mcap.reader import make_reader
         from mcap_ros1.decoder import DecoderFactory
 
@@ -214,7 +226,7 @@ class McapRos1Recording(Recording):
                 self._scan(fh)
         except OSError as err:
             raise RecordingError(f"{path}: cannot be read ({err.strerror or err})") from None
-        self.topics = choose_topics(path, topics, self.available_topics, self.all_topics)
+        self.topics = choose_topics(path, topics, self.available_topics, self.topic_types, all_topics)
         self.frame_ids  # noqa: B018 - checks that the first message decodes
 
     def _scan(self, fh):
@@ -249,11 +261,11 @@ class McapRos1Recording(Recording):
                 self.truncated = True
                 warn(f"{self.path}: MCAP file is truncated ({_first_line(err)}); reading its first {n} messages")
         self._channels, self._schemas = channels, schemas
-        self.all_topics, self.available_topics = {}, {}
+        self.topic_types, self.available_topics = {}, {}
         for cid, ch in channels.items():
             schema = schemas.get(ch.schema_id)
             name = schema.name if schema is not None else "?"
-            self.all_topics[ch.topic] = name
+            self.topic_types[ch.topic] = name
             if name in POINTCLOUD2:
                 self.available_topics[ch.topic] = self.available_topics.get(ch.topic, 0) + int(counts.get(cid, 0))
 
@@ -314,10 +326,12 @@ class McapRos1Recording(Recording):
         start_ns, stop_ns = self._window_ns(self.start_ns or 0)
         for channel, t, msg in self._messages(self.topics, start_ns, stop_ns):
             try:
-                yield _frame(self.path, channel.topic, msg, t, self._warned)
+                frame = _frame(self.path, channel.topic, msg, t, self._warned)
             except SkipFrame as err:
                 self.skipped += 1
                 warn(f"{err}; frame skipped")
+                continue
+            yield frame
 
     def _peek_frame_id(self, topic: str) -> str:
         for _, _, msg in self._messages([topic]):
@@ -325,7 +339,7 @@ class McapRos1Recording(Recording):
         return ""
 
     def static_transforms(self) -> list[StaticTransform]:
-        if self.all_topics.get(TF_STATIC) not in TFMESSAGE:
+        if self.topic_types.get(TF_STATIC) not in TFMESSAGE:
             return []
         try:
             return _transforms(msg for _, _, msg in self._messages([TF_STATIC]))

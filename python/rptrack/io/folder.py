@@ -17,12 +17,13 @@ Frames are yielded sorted by stamp. The topic and frame_id of every frame are th
 
 from __future__ import annotations
 
+import math
 import re
 from collections.abc import Iterable, Iterator
 from datetime import datetime, timezone
 from pathlib import Path
 
-from rptrack.io.frames import Frame, RecordingError, SkipFrame, point_times, warn
+from rptrack.io.frames import Frame, RecordingError, SkipFrame, ns_to_seconds, point_times, warn
 from rptrack.io.pcd import CLOUD_SUFFIXES, read_cloud
 from rptrack.io.recording import Recording
 
@@ -66,15 +67,15 @@ def stamp_from_name(stem: str) -> tuple[str, float] | None:
     if not runs:
         return None
     value = int(runs[-1])
-    for limit, scale in ((1e17, 1e-9), (1e14, 1e-6), (1e11, 1e-3), (1e8, 1.0)):
+    for limit, per_second in ((10**17, 10**9), (10**14, 10**6), (10**11, 10**3), (10**8, 1)):
         if value >= limit:
-            return "integer", value * scale
+            return "integer", ns_to_seconds(value, per_second)
     return "index", value / INDEX_RATE_HZ
 
 
 def _stamp_token(token: str) -> float:
     if token.isdigit() and len(token) >= 16:
-        return int(token) * 1e-9
+        return ns_to_seconds(int(token))
     return float(token)
 
 
@@ -92,7 +93,7 @@ def _read_stamp_file(stamp_file: Path, files: list[Path]) -> list[float]:
         if all(len(parts) == 1 for _, parts in rows):
             if len(rows) != len(files):
                 raise RecordingError(f"{stamp_file}: {len(rows)} stamps for {len(files)} frame files")
-            return [_stamp_token(parts[0]) for _, parts in rows]
+            return _finite(stamp_file, [_stamp_token(parts[0]) for _, parts in rows])
         by_name: dict[str, float] = {}
         for n, parts in rows:
             if len(parts) != 2:
@@ -106,6 +107,13 @@ def _read_stamp_file(stamp_file: Path, files: list[Path]) -> list[float]:
         if stamp is None:
             raise RecordingError(f"{stamp_file}: no stamp for {f.name}")
         stamps.append(stamp)
+    return _finite(stamp_file, stamps)
+
+
+def _finite(stamp_file: Path, stamps: list[float]) -> list[float]:
+    bad = next((s for s in stamps if not math.isfinite(s)), None)
+    if bad is not None:
+        raise RecordingError(f"{stamp_file}: stamp {bad!r} is not a finite number")
     return stamps
 
 
@@ -131,7 +139,7 @@ class FolderRecording(Recording):
     """Frames from a folder of point-cloud files (or a single file: one frame)."""
 
     def __init__(self, path: Path, topics: str | Iterable[str] | None = None, start: float | None = None,
-                 duration: float | None = None):
+                 duration: float | None = None, *, all_topics: bool = False):
         path = Path(path)
         super().__init__(path, start, duration)
         if path.is_dir():
@@ -157,6 +165,7 @@ class FolderRecording(Recording):
         self.files = [files[i] for i in order]
         self.stamps = [stamps[i] for i in order]
         self.available_topics = {name: len(self.files)}
+        self.topic_types = {name: "point-cloud files"}
 
     def _peek_frame_id(self, topic: str) -> str:
         return self.name

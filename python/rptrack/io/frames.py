@@ -87,6 +87,13 @@ class StaticTransform(NamedTuple):
     rotation: np.ndarray
 
 
+def ns_to_seconds(ns: int, per_second: int = 10**9) -> float:
+    """Seconds of an integer count of ``1/per_second`` (nanoseconds by default), correctly rounded: whole
+    seconds and fraction are converted apart, as ``sec + nanosec * 1e-9`` of a ROS stamp is."""
+    ns = int(ns)
+    return ns // per_second + (ns % per_second) / per_second
+
+
 def normalize_frame_id(frame_id: str) -> str:
     """TF frame ids without the leading slash that ROS 1 tolerated (``/velodyne`` -> ``velodyne``)."""
     return frame_id.lstrip("/") if frame_id else ""

@@ -1,9 +1,9 @@
 """Point-cloud files: PCD (ascii, binary, binary_compressed), PLY (ascii, binary little/big endian), NPY.
 
-Each reader returns a :class:`Cloud`: the valid (N,3) float32 points (finite, not at the origin) and, where the file has a per-point
-time field (:data:`rptrack.io.frames.TIME_FIELDS`), its raw values for those points; the folder reader
-turns them into absolute times once it knows the file's stamp. Decoding is vectorised (structured dtypes);
-the one byte loop is the LZF decompressor of ``binary_compressed`` PCDs.
+Each reader returns a :class:`Cloud`: the valid (N,3) float32 points (finite, not at the origin) and, where
+the file has a per-point time field (:data:`rptrack.io.frames.TIME_FIELDS`), its raw values for those
+points; the folder reader turns them into absolute times once it knows the file's stamp. Decoding is vectorised
+(structured dtypes); the one byte loop is the LZF decompressor of ``binary_compressed`` PCDs.
 """
 
 from __future__ import annotations
@@ -343,8 +343,9 @@ def read_npy(path: str | Path) -> Cloud:
         _read_bytes(path)  # raises the right message
     try:
         arr = np.load(path, allow_pickle=False, mmap_mode="r")
-    except (ValueError, OSError, EOFError) as err:
-        raise RecordingError(f"{path}: not a NumPy .npy array ({str(err).splitlines()[0]})") from None
+    except Exception as err:  # noqa: BLE001 - numpy raises ValueError, OSError, EOFError, tokenize errors...
+        text = (str(err).strip() or type(err).__name__).splitlines()[0]
+        raise RecordingError(f"{path}: not a NumPy .npy array ({text})") from None
     if arr.dtype.names:
         missing = [c for c in "xyz" if c not in arr.dtype.names]
         if missing:

@@ -33,13 +33,15 @@ class Recording:
     :meth:`_frames` (frames in recording order) and :meth:`_peek_frame_id`.
 
     Attributes: ``path``; ``topics`` (the chosen PointCloud2 topics, or the folder's one name);
-    ``available_topics`` (every PointCloud2 topic with its message count); ``message_count`` (messages on
-    the chosen topics in the whole recording, before ``start``/``duration``).
+    ``available_topics`` (every PointCloud2 topic with its message count); ``topic_types`` (every topic of
+    the recording with its message type); ``message_count`` (messages on the chosen topics in the whole
+    recording, before ``start``/``duration``); ``skipped`` (frames skipped so far, with a warning each).
     """
 
     path: Path
     topics: list[str]
     available_topics: dict[str, int]
+    topic_types: dict[str, str]
 
     def __init__(self, path: Path, start: float | None = None, duration: float | None = None):
         self.path = path
@@ -148,29 +150,33 @@ def _check_window(path, start, duration):
     return (None if start is None else float(start)), (None if duration is None else float(duration))
 
 
-def choose_topics(path: Path, requested, available: dict[str, int], all_topics: dict[str, str]) -> list[str]:
+def choose_topics(path: Path, requested, available: dict[str, int], types: dict[str, str],
+                  every: bool = False) -> list[str]:
     """The PointCloud2 topics to read.
 
-    ``available``: PointCloud2 topic -> message count; ``all_topics``: every topic -> its message type.
-    With no request: the only PointCloud2 topic, or a RecordingError listing the candidates.
+    ``available``: PointCloud2 topic -> message count; ``types``: every topic -> its message type.
+    With no request: the only PointCloud2 topic, or a RecordingError listing the candidates; with ``every``:
+    all PointCloud2 topics.
     """
     def listing(topics: dict[str, int]) -> str:
         return ", ".join(f"{t} ({n} messages)" for t, n in sorted(topics.items()))
 
+    if not available and (every or requested is None or (not isinstance(requested, str) and not requested)):
+        others = ", ".join(f"{t} ({m})" for t, m in sorted(types.items())) or "none"
+        raise RecordingError(f"{path}: no sensor_msgs/PointCloud2 topic (topics: {others})")
+    if every:
+        return sorted(available)
     if requested is None or (not isinstance(requested, str) and len(requested) == 0):
-        if not available:
-            others = ", ".join(f"{t} ({m})" for t, m in sorted(all_topics.items())) or "none"
-            raise RecordingError(f"{path}: no sensor_msgs/PointCloud2 topic (topics: {others})")
         if len(available) > 1:
-            raise RecordingError(f"{path}: {len(available)} PointCloud2 topics, choose with --topic: "
-                                 f"{listing(available)}")
+            raise RecordingError(f"{path}: {len(available)} PointCloud2 topics, choose with --topic (or "
+                                 f"--all-topics): {listing(available)}")
         return list(available)
     topics = [requested] if isinstance(requested, str) else [str(t) for t in requested]
     chosen = []
     for t in topics:
         if t not in available:
-            if t in all_topics:
-                raise RecordingError(f"{path} [{t}]: topic is {all_topics[t]}, not sensor_msgs/PointCloud2 "
+            if t in types:
+                raise RecordingError(f"{path} [{t}]: topic is {types[t]}, not sensor_msgs/PointCloud2 "
                                      f"(PointCloud2 topics: {listing(available) or 'none'})")
             raise RecordingError(f"{path} [{t}]: no such topic (PointCloud2 topics: {listing(available) or 'none'})")
         if t not in chosen:
@@ -179,7 +185,7 @@ def choose_topics(path: Path, requested, available: dict[str, int], all_topics: 
 
 
 def open_recording(path: str | Path, topics: str | Iterable[str] | None = None, start: float | None = None,
-                   duration: float | None = None) -> Recording:
+                   duration: float | None = None, *, all_topics: bool = False) -> Recording:
     """Opens a recording, choosing the reader from the path.
 
     - ``.bag`` (ROS 1), a folder with ``metadata.yaml`` (ROS 2 bag, sqlite3 or mcap storage), ``.db3``,
@@ -187,7 +193,8 @@ def open_recording(path: str | Path, topics: str | Iterable[str] | None = None, 
       :class:`rptrack.io.bag.McapRos1Recording`;
     - a folder of ``.pcd`` / ``.ply`` / ``.npy`` files, or one such file: :class:`rptrack.io.folder.FolderRecording`.
 
-    ``topics``: a PointCloud2 topic or a list of them (None: the only one there is). Raises
+    ``topics``: a PointCloud2 topic or a list of them (None: the only one there is); ``all_topics``: every
+    PointCloud2 topic of the recording. Raises
     :class:`RecordingError` (one line naming the path) for anything that cannot be read.
     """
     p = Path(path)
@@ -197,7 +204,7 @@ def open_recording(path: str | Path, topics: str | Iterable[str] | None = None, 
         if (p / "metadata.yaml").is_file():
             from rptrack.io.bag import BagRecording
 
-            return BagRecording(p, topics, start, duration)
+            return BagRecording(p, topics, start, duration, all_topics=all_topics)
         from rptrack.io.folder import FolderRecording, frame_files
 
         if frame_files(p):
@@ -214,7 +221,7 @@ def open_recording(path: str | Path, topics: str | Iterable[str] | None = None, 
     if suffix in BAG_SUFFIXES:
         from rptrack.io.bag import open_bag
 
-        return open_bag(p, topics, start, duration)
+        return open_bag(p, topics, start, duration, all_topics=all_topics)
     from rptrack.io.pcd import CLOUD_SUFFIXES
 
     if suffix in CLOUD_SUFFIXES:

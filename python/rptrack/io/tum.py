@@ -21,7 +21,7 @@ def yaw_to_quaternion(yaw: float) -> tuple[float, float, float, float]:
 def format_line(stamp: float, position, yaw: float) -> str:
     qx, qy, qz, qw = yaw_to_quaternion(yaw)
     x, y, z = (float(v) for v in position)
-    return f"{stamp!r} {x:.6f} {y:.6f} {z:.6f} {qx:.9f} {qy:.9f} {qz:.9f} {qw:.9f}\n"
+    return f"{float(stamp)!r} {x:.6f} {y:.6f} {z:.6f} {qx:.9f} {qy:.9f} {qz:.9f} {qw:.9f}\n"
 
 
 class TumWriter:
@@ -79,4 +79,4 @@ def write_tum(path: str | Path, rows: np.ndarray):
             if rows.shape[1] == 5:
                 fh.write(format_line(r[0], r[1:4], r[4]))
             else:
-                fh.write(f"{r[0]!r} " + " ".join(f"{v:.9f}" for v in r[1:]) + "\n")
+                fh.write(f"{float(r[0])!r} " + " ".join(f"{v:.9f}" for v in r[1:]) + "\n")

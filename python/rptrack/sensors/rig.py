@@ -1,7 +1,7 @@
 """Several sensors as one: each cloud moved by its sensor's pose, messages matched by stamp.
 
-The main sensor (the first topic) drives the output: each of its messages is merged with the latest
-message of every other sensor whose stamp is within ``tolerance`` of it. Coarse poses (from /tf_static,
+The main sensor (the first topic) drives the output: each of its messages is merged with the message of
+every other sensor nearest to it in stamp, if within ``tolerance``. Coarse poses (from /tf_static,
 an extrinsics file or the floor) are refined once by registering each other sensor's cloud against the
 main sensor's, on the first merged set that has them all.
 """
@@ -9,6 +9,7 @@ main sensor's, on the first merged set that has them all.
 from __future__ import annotations
 
 import logging
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -50,28 +51,68 @@ class SensorRig:
     refine: bool = True
     registration: RegistrationSettings = field(default_factory=RegistrationSettings)
     refinements: list[Refinement] = field(default_factory=list)
-    _latest: dict[str, tuple[np.ndarray, float]] = field(default_factory=dict)
+    _recent: dict[str, deque] = field(default_factory=dict)
+    _pending: deque = field(default_factory=deque)
     _refined: bool = False
 
     @property
     def main(self) -> str:
         return self.topics[0]
 
-    def push(self, topic: str, points: np.ndarray, stamp: float):
-        """Adds one (already integrated) message; returns (merged points, stamp) for main messages."""
-        self._latest[topic] = (points, stamp)
-        if topic != self.main:
-            return None
-        parts = {self.main: points}
+    def push(self, topic: str, points: np.ndarray, stamp: float) -> list[tuple[np.ndarray, float]]:
+        """Adds one (already integrated) message; returns the merged clouds that are complete now.
+
+        A main message waits until every other sensor has a message within the tolerance of it, or until
+        the recording has moved past that window (then it goes out with the sensors it has), so the order
+        in which the sensors' messages are read does not matter.
+        """
+        if topic == self.main:
+            self._pending.append((points, stamp))
+        else:
+            self._recent.setdefault(topic, deque()).append((points, stamp))
+        out = []
+        while self._pending:
+            parts = self._match(self._pending[0][1], final=stamp > self._pending[0][1] + self.tolerance)
+            if parts is None:
+                break
+            out.append(self._merge(self._pending.popleft(), parts))
+        self._prune()
+        return out
+
+    def flush(self) -> list[tuple[np.ndarray, float]]:
+        """The main messages still waiting at the end of the recording."""
+        out = []
+        while self._pending:
+            out.append(self._merge(self._pending[0], self._match(self._pending[0][1], final=True)))
+            self._pending.popleft()
+        return out
+
+    def _match(self, stamp: float, final: bool) -> dict[str, np.ndarray] | None:
+        parts = {}
         for other in self.topics[1:]:
-            got = self._latest.get(other)
-            if got is not None and abs(got[1] - stamp) <= self.tolerance:
-                parts[other] = got[0]
+            recent = self._recent.get(other, ())
+            best = min(recent, key=lambda m: abs(m[1] - stamp), default=None)
+            if best is not None and abs(best[1] - stamp) <= self.tolerance:
+                parts[other] = best[0]
+            elif not final and (not recent or recent[-1][1] < stamp + self.tolerance):
+                return None  # a matching message may still come
+        return parts
+
+    def _merge(self, main_msg, parts: dict[str, np.ndarray]):
+        points, stamp = main_msg
+        parts = {self.main: points, **parts}
         if self.refine and not self._refined and len(parts) == len(self.topics) and len(self.topics) > 1:
             self._refine(parts)
         clouds = [apply(self.poses.get(t), p) for t, p in parts.items()]
-        merged = clouds[0] if len(clouds) == 1 else np.concatenate(clouds)
-        return merged, stamp
+        return (clouds[0] if len(clouds) == 1 else np.concatenate(clouds)), stamp
+
+    def _prune(self):
+        """Drops other sensors' messages too old to match any waiting or future main message."""
+        horizon = (self._pending[0][1] if self._pending else max(
+            (q[-1][1] for q in self._recent.values() if q), default=0.0)) - 2 * self.tolerance
+        for q in self._recent.values():
+            while len(q) > 1 and q[0][1] < horizon:
+                q.popleft()
 
     def _refine(self, parts: dict[str, np.ndarray]):
         from rptrack import _core

@@ -10,6 +10,11 @@ frame (x right, y down, z forward) for writing recordings.
 Ray directions are fixed for a mounted camera, so they are computed once; :meth:`ToFCamera.cast` can also
 start from an earlier cast (``base``), which lets a recording cast the static room once and only the
 robots per frame.
+
+Mixed pixels: a pixel that straddles a depth discontinuity integrates light from both surfaces and returns
+a range between them; with ``mixed_pixels = p`` each pixel on an edge deeper than ``mixed_threshold``
+returns, with probability p, a range drawn uniformly between its own and its neighbour's across the edge.
+A ToF frame is exposed at once, so every point's measurement time is 0 (``return_times``).
 """
 
 from __future__ import annotations
@@ -52,11 +57,27 @@ class Hits:
     """One cast: per pixel, the distance to the nearest hit (``inf``: none) and which object it was.
 
     ``ids`` index into the objects of every cast chained through ``base`` (earlier first); -1 is no hit.
+    ``objects`` are those objects (so a sensor whose rays change with time can recast them) and ``t`` the
+    scene time the cast was made for.
     """
 
     dist: np.ndarray
     ids: np.ndarray
     n_objects: int
+    objects: tuple = ()
+    t: float | None = None
+
+
+@dataclass(frozen=True)
+class Scan:
+    """One simulated message: points (float32, world or sensor frame), the object each lies on, each
+    point's measurement time relative to the message start (s) and the index of the ray (pixel, or
+    pattern slot) it was measured along."""
+
+    points: np.ndarray
+    ids: np.ndarray
+    times: np.ndarray
+    index: np.ndarray
 
 
 @dataclass(frozen=True, eq=False)
@@ -65,7 +86,8 @@ class ToFCamera:
 
     ``rotation`` is world-from-camera with the optical axes as columns (x right, y down, z forward).
     Range noise has ``sigma = noise_rel * range + noise_abs``; ``dropout`` is the fraction of valid
-    returns removed at random.
+    returns removed at random; ``mixed_pixels`` the probability that a pixel on a depth edge deeper than
+    ``mixed_threshold`` (m) returns a range between the two sides; ``rate_hz`` the frame rate.
     """
 
     position: tuple[float, float, float]
@@ -80,6 +102,12 @@ class ToFCamera:
     noise_abs: float = 0.005
     dropout: float = 0.0
     name: str = "tof"
+    mixed_pixels: float = 0.0
+    mixed_threshold: float = 0.05
+    rate_hz: float = 5.0
+
+    time_varying = False  # the rays do not change between frames: a static cast holds for the recording
+    motion_slices = 1  # the whole frame is exposed at once
 
     def __post_init__(self):
         rot = np.asarray(self.rotation, dtype=np.float64)
@@ -97,6 +125,10 @@ class ToFCamera:
             raise ValueError(f"dropout must be a fraction in [0, 1), got {self.dropout}")
         if self.noise_rel < 0 or self.noise_abs < 0:
             raise ValueError("noise parameters must be non-negative")
+        if not (0 <= self.mixed_pixels <= 1) or self.mixed_threshold <= 0:
+            raise ValueError("mixed_pixels must be a probability and mixed_threshold positive")
+        if not self.rate_hz > 0:
+            raise ValueError(f"rate_hz must be positive, got {self.rate_hz}")
 
     @classmethod
     def looking_at(cls, position, target, up=(0.0, 0.0, 1.0), **kwargs) -> ToFCamera:
@@ -137,8 +169,13 @@ class ToFCamera:
         rays.setflags(write=False)
         return rays
 
-    def cast(self, objects: Iterable[Shape], base: Hits | None = None) -> Hits:
-        """Nearest hit per pixel over ``objects`` (and over ``base``'s objects, cast earlier)."""
+    def cast(self, objects: Iterable[Shape], base: Hits | None = None, t: float = 0.0) -> Hits:
+        """Nearest hit per pixel over ``objects`` (and over ``base``'s objects, cast earlier).
+
+        ``objects`` may also be a callable of scene time giving the shapes; it is called with ``t``.
+        """
+        if callable(objects):
+            objects = objects(t)
         if base is None:
             dist = np.full(self.n_pixels, np.inf)
             ids = np.full(self.n_pixels, -1, dtype=np.int32)
@@ -150,16 +187,17 @@ class ToFCamera:
         for i, obj in enumerate(objects):
             rows = self._candidate_rays(obj)
             if rows is None:
-                t = obj.intersect(origin, dirs)
-                closer = t < dist
-                dist[closer] = t[closer]
+                hit = obj.intersect(origin, dirs)
+                closer = hit < dist
+                dist[closer] = hit[closer]
                 ids[closer] = offset + i
             elif rows.size:
-                t = obj.intersect(origin, dirs[rows])
-                closer = t < dist[rows]
-                dist[rows[closer]] = t[closer]
+                hit = obj.intersect(origin, dirs[rows])
+                closer = hit < dist[rows]
+                dist[rows[closer]] = hit[closer]
                 ids[rows[closer]] = offset + i
-        return Hits(dist, ids, offset + len(objects))
+        prev = () if base is None else tuple(base.objects)
+        return Hits(dist, ids, offset + len(objects), (*prev, *objects), float(t))
 
     def _candidate_rays(self, obj: Shape) -> np.ndarray | None:
         """Indices of the rays inside the cone around ``obj``'s bounding sphere; None: test all rays."""
@@ -174,32 +212,77 @@ class ToFCamera:
         cos_cone = np.sqrt(1.0 - (radius / d) ** 2) - 1e-9
         return np.flatnonzero(self.rays_world @ (to_center / d) >= cos_cone)
 
-    def measure(self, hits: Hits, rng, frame: str = "world") -> tuple[np.ndarray, np.ndarray]:
-        """Turn a cast into a frame: range gate, dropouts, range noise. Returns (points float32, ids)."""
-        rng = _as_rng(rng)
-        valid = np.isfinite(hits.dist) & (hits.dist >= self.min_range) & (hits.dist <= self.max_range)
+    def _mix_edges(self, dist: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """Ranges with mixed pixels: on a depth edge, a draw between the pixel's and its neighbour's range."""
+        d = dist.reshape(self.height, self.width)
+        jump = np.zeros_like(d)  # signed range step to the neighbour across the strongest edge
+        for axis in (0, 1):
+            for step in (1, -1):
+                nb = np.full_like(d, np.inf)
+                src = [slice(None), slice(None)]
+                dst = [slice(None), slice(None)]
+                src[axis] = slice(step, None) if step > 0 else slice(None, step)
+                dst[axis] = slice(None, -step) if step > 0 else slice(-step, None)
+                nb[tuple(dst)] = d[tuple(src)]
+                with np.errstate(invalid="ignore"):
+                    diff = np.where(np.isfinite(nb) & np.isfinite(d), nb - d, 0.0)
+                jump = np.where(np.abs(diff) > np.abs(jump), diff, jump)
+        edge = np.flatnonzero(np.abs(jump) > self.mixed_threshold)
+        mixed = edge[rng.random(edge.size) < self.mixed_pixels]
+        out = dist.copy()
+        out[mixed] += rng.random(mixed.size) * jump.reshape(-1)[mixed]
+        return out
+
+    def _returns(self, hits: Hits, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        """Indices of the pixels that return and their measured ranges."""
+        dist = self._mix_edges(hits.dist, rng) if self.mixed_pixels > 0 else hits.dist
+        valid = np.isfinite(dist) & (dist >= self.min_range) & (dist <= self.max_range)
         idx = np.flatnonzero(valid)
         if self.dropout > 0 and idx.size:
             idx = idx[rng.random(idx.size) >= self.dropout]
-        r = hits.dist[idx]
+        r = dist[idx]
         if self.noise_rel > 0 or self.noise_abs > 0:
             r = r + rng.standard_normal(r.size) * (self.noise_rel * r + self.noise_abs)
+        return idx, r
+
+    def _points(self, idx: np.ndarray, r: np.ndarray, frame: str) -> np.ndarray:
         if frame == "world":
             pts = self.origin + self.rays_world[idx] * r[:, None]
         elif frame == "sensor":
             pts = self.rays_camera[idx] * r[:, None]
         else:
             raise ValueError(f"frame must be 'world' or 'sensor', got {frame!r}")
-        return pts.astype(np.float32), hits.ids[idx]
+        return pts.astype(np.float32)
+
+    def measure(self, hits: Hits, rng, frame: str = "world", return_times: bool = False):
+        """Turn a cast into a frame: mixed pixels, range gate, dropouts, range noise.
+
+        Returns (points float32, ids), plus the per-point times (all 0: one exposure) with ``return_times``.
+        """
+        idx, r = self._returns(hits, _as_rng(rng))
+        pts = self._points(idx, r, frame)
+        if return_times:
+            return pts, hits.ids[idx], np.zeros(idx.size)
+        return pts, hits.ids[idx]
+
+    def scan(self, objects, rng=None, *, base: Hits | None = None, frame: str = "world", t: float = 0.0) -> Scan:
+        """One frame as a :class:`Scan` (points, ids, times, pixel indices, row-major over the image)."""
+        hits = self.cast(objects, base, t)
+        idx, r = self._returns(hits, _as_rng(rng))
+        return Scan(self._points(idx, r, frame), hits.ids[idx], np.zeros(idx.size), idx)
 
     def capture(self, objects: Iterable[Shape], rng=None, *, base: Hits | None = None,
-                return_ids: bool = False, frame: str = "world"):
+                return_ids: bool = False, frame: str = "world", t: float = 0.0, return_times: bool = False):
         """Simulate one frame of ``objects``: (N,3) float32 points of valid returns (world frame default).
 
-        With ``return_ids`` also returns the (N,) index of the object each point lies on (see :meth:`cast`).
+        With ``return_ids`` also returns the (N,) index of the object each point lies on (see :meth:`cast`),
+        with ``return_times`` the (N,) measurement times relative to the frame's start (all 0 for a ToF
+        camera): ``points``, ``(points, ids)``, ``(points, times)`` or ``(points, ids, times)``.
+        ``t`` is the scene time of the frame (used by ``objects`` when it is a callable of time).
         """
-        points, ids = self.measure(self.cast(objects, base), rng, frame)
-        return (points, ids) if return_ids else points
+        points, ids, times = self.measure(self.cast(objects, base, t), rng, frame, return_times=True)
+        out = (points,) + ((ids,) if return_ids else ()) + ((times,) if return_times else ())
+        return out if len(out) > 1 else points
 
     def to_sensor(self, points) -> np.ndarray:
         """World-frame points into this camera's optical frame."""

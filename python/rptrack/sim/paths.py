@@ -1,5 +1,9 @@
 """Robot motions as functions of time: ``path(t) -> (x, y, yaw)``, vectorised over ``t``.
 
+Every path also answers ``position(t) -> (x, y, z, yaw)``, where z is the height of the robot's lowest
+point above the floor: 0 for ground paths, the flight's height for :class:`Path3D` (drones). The scene's
+actors use it, so the ground truth of a flying robot follows its altitude.
+
 The paths are the ones the paper's custom dataset recorded (square, circle, a robot standing still) plus
 the two that stress a tracker's memory: stop-and-go (the robot stands long enough to fade into the
 background model, about 2.5 s there) and leave-and-reenter (the track must be dropped and found again).
@@ -9,10 +13,16 @@ Turtlebot speeds. Yaw follows the direction of motion, so at a corner the robot 
 differential drive does. Every path begins with the robot standing for ``initial_wait`` seconds: a robot
 that never moved is background to the tracker, so the start is when it becomes detectable. Looping paths
 repeat their lap; the others hold their last pose.
+
+Beyond the paper's paths: forward-backward and left-right (relative to the corner camera's view), slalom,
+smooth random loops through seeded waypoints (curves are driven as dense polylines whose small heading
+changes are steered, not turned on the spot), and 3-D flights: straight lines between waypoints, smooth
+random flights, and real flights replayed from motion-capture CSVs (:func:`mocap_flight_path`).
 """
 
 from __future__ import annotations
 
+import pathlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -62,13 +72,16 @@ class PathBuilder:
     """Builds a schedule step by step from a start pose, turning in place before each line."""
 
     def __init__(self, x: float, y: float, yaw: float = 0.0, speed: float = TURTLEBOT_SPEED,
-                 turn_rate: float | None = TURN_RATE):
+                 turn_rate: float | None = TURN_RATE, min_turn: float = 0.0):
+        """``min_turn`` (rad): heading changes smaller than this are steered (instantaneous), larger ones
+        are turns in place at ``turn_rate``; 0 turns in place at every corner."""
         if speed <= 0:
             raise ValueError(f"speed must be positive, got {speed}")
         self.start = (float(x), float(y), float(wrap_angle(yaw)))
         self.pose = self.start
         self.speed = float(speed)
         self.turn_rate = turn_rate
+        self.min_turn = float(min_turn)
         self.segments: list[Segment] = []
 
     def _add(self, seg: Segment) -> PathBuilder:
@@ -86,17 +99,18 @@ class PathBuilder:
         dyaw = float(wrap_angle(yaw - yaw0))
         if abs(dyaw) < 1e-12:
             return self
-        if self.turn_rate is None:  # instantaneous heading change
+        if self.turn_rate is None or abs(dyaw) < self.min_turn:  # instantaneous heading change
             self.pose = (x, y, float(wrap_angle(yaw)))
             return self
         return self._add(Segment(_TURN, abs(dyaw) / self.turn_rate, x, y, yaw0, dyaw=dyaw))
 
-    def line_to(self, x1: float, y1: float) -> PathBuilder:
+    def line_to(self, x1: float, y1: float, reverse: bool = False) -> PathBuilder:
+        """Drive straight to (x1, y1), facing along the line (backing up with ``reverse``)."""
         x, y, _ = self.pose
         length = float(np.hypot(x1 - x, y1 - y))
         if length < 1e-12:
             return self
-        self.turn_to(np.arctan2(y1 - y, x1 - x))
+        self.turn_to(np.arctan2(y1 - y, x1 - x) + (np.pi if reverse else 0.0))
         x, y, yaw = self.pose
         return self._add(Segment(_LINE, length / self.speed, x, y, yaw, x1=float(x1), y1=float(y1)))
 
@@ -143,6 +157,12 @@ class Path:
         self._arr = {f: np.array([getattr(s, f) for s in self.segments], dtype=np.float64) for f in fields}
         self._t0 = np.concatenate([[0.0], np.cumsum(self._arr["duration"])])
         self.period = float(self._t0[-1])  # one lap (or the whole schedule), excluding the initial wait
+        a = self._arr
+        radius = np.hypot(a["x"] - a["cx"], a["y"] - a["cy"]) if self.segments else np.zeros(0)
+        self._length = np.where(a["kind"] == _LINE, np.hypot(a["x1"] - a["x"], a["y1"] - a["y"]),
+                                np.where(a["kind"] == _ARC, radius * np.abs(a["omega"]) * a["duration"], 0.0))
+        self._l0 = np.concatenate([[0.0], np.cumsum(self._length)])
+        self.length = float(self._l0[-1])  # distance driven in one lap (or the whole schedule)
 
     def __repr__(self) -> str:
         return (f"Path({self.name!r}, period={self.period:.2f} s, initial_wait={self.initial_wait}, "
@@ -201,6 +221,24 @@ class Path:
             return np.zeros(t.shape, dtype=bool)
         idx, _, within = self._locate(t)
         return within & (self._arr["kind"][idx] != _WAIT)
+
+    def position(self, t) -> np.ndarray:
+        """(..., 4): x, y, z, yaw with z = 0: a ground robot's footprint stays on the floor."""
+        xyyaw = self(t)
+        return np.stack([xyyaw[..., 0], xyyaw[..., 1], np.zeros(xyyaw.shape[:-1]), xyyaw[..., 2]], axis=-1)
+
+    def distance(self, t) -> np.ndarray:
+        """Distance driven (m) from the start up to time(s) ``t``, over all laps (turns add nothing)."""
+        t = np.asarray(t, dtype=np.float64)
+        if not self.segments:
+            return np.zeros(t.shape)
+        idx, dt, _ = self._locate(t)
+        frac = np.clip(dt / self._arr["duration"][idx], 0.0, 1.0)
+        d = self._l0[idx] + self._length[idx] * frac
+        tau = t - self.initial_wait
+        if self.loop and self.period > 0:
+            d = d + np.floor(np.maximum(tau, 0.0) / self.period) * self.length
+        return np.where(tau < 0, 0.0, d)
 
 
 def static_path(x: float, y: float, yaw: float = 0.0) -> Path:
@@ -291,9 +329,361 @@ def _polygon(pts, speed, initial_wait, turn_rate, pauses, name) -> Path:
     return b.build(initial_wait, loop=True, name=name)
 
 
+# --- more ground paths -------------------------------------------------------------------------------------
+
+# The corner camera sits at the room's south-west corner looking along +x+y: moving along that diagonal is
+# towards and away from it, moving along the other diagonal is across its view.
+TOWARDS_CORNER_CAMERA = np.pi / 4
+ACROSS_CORNER_CAMERA = -np.pi / 4
+STEER_BELOW = 0.6  # rad: on curves, heading changes below this are steered rather than turned in place
+
+
+def forward_backward_path(center=(1.7, 1.7), length: float = 1.4, heading: float = TOWARDS_CORNER_CAMERA,
+                          speed: float = TURTLEBOT_SPEED, pause: float = 1.0, reverse: bool = True,
+                          initial_wait: float = 1.0, turn_rate: float | None = TURN_RATE,
+                          name: str = "forward_backward") -> Path:
+    """Back and forth along a line of ``length`` through ``center`` in direction ``heading``, standing
+    ``pause`` s at each end; ``reverse`` backs up on the way back (a differential drive's forward-backward
+    test), otherwise the robot turns around. The default line runs towards and away from the corner camera.
+    """
+    c, s = np.cos(heading), np.sin(heading)
+    p0 = (center[0] - c * length / 2, center[1] - s * length / 2)
+    p1 = (center[0] + c * length / 2, center[1] + s * length / 2)
+    b = PathBuilder(*p0, heading, speed, turn_rate)
+    b.line_to(*p1).wait(pause)
+    b.line_to(*p0, reverse=reverse).wait(pause)
+    return b.build(initial_wait, loop=True, name=name)
+
+
+def left_right_path(center=(1.7, 1.7), length: float = 1.4, heading: float = ACROSS_CORNER_CAMERA,
+                    **kwargs) -> Path:
+    """:func:`forward_backward_path` across the corner camera's view: the robot moves left and right in it."""
+    kwargs.setdefault("name", "left_right")
+    return forward_backward_path(center, length, heading, **kwargs)
+
+
+def curve_path(points, speed: float = TURTLEBOT_SPEED, loop: bool = True, initial_wait: float = 1.0,
+               turn_rate: float | None = TURN_RATE, min_turn: float = STEER_BELOW, name: str = "curve") -> Path:
+    """Drive along a dense polyline ``points`` (a sampled curve): small heading changes are steered,
+    corners sharper than ``min_turn`` are turned in place. A looping path returns to the first point."""
+    pts = np.asarray(points, dtype=np.float64)[:, :2]
+    if len(pts) < 2:
+        raise ValueError("a curve needs at least two points")
+    step = np.r_[True, np.hypot(*np.diff(pts, axis=0).T) > 1e-9]
+    pts = pts[step]
+    b = PathBuilder(*pts[0], _heading(pts[0], pts[1]), speed, turn_rate, min_turn)
+    for p in pts[1:]:
+        b.line_to(*p)
+    if loop:
+        b.line_to(*pts[0])
+    return b.build(initial_wait, loop=loop, name=name)
+
+
+def slalom_path(start=(0.95, 1.7), end=(2.65, 1.7), amplitude: float = 0.3, cones: int = 4,
+                speed: float = TURTLEBOT_SPEED, spacing: float = 0.02, initial_wait: float = 1.0,
+                turn_rate: float | None = TURN_RATE) -> Path:
+    """Weave from ``start`` to ``end`` past ``cones`` imaginary cones on the line (alternating sides,
+    ``amplitude`` m off it), turn on the spot and weave back; repeat."""
+    p0, p1 = np.asarray(start, dtype=np.float64), np.asarray(end, dtype=np.float64)
+    length = float(np.linalg.norm(p1 - p0))
+    if length <= 0 or cones < 1:
+        raise ValueError("a slalom needs distinct ends and at least one cone")
+    along = (p1 - p0) / length
+    normal = np.array([-along[1], along[0]])
+    s = np.linspace(0.0, length, max(int(np.ceil(length / spacing)), 8) + 1)
+    out = p0 + s[:, None] * along + (amplitude * np.sin(np.pi * cones * s / length))[:, None] * normal
+    return curve_path(np.concatenate([out, out[-2::-1]]), speed, True, initial_wait, turn_rate, name="slalom")
+
+
+def _resample_polyline(points: np.ndarray, spacing: float) -> np.ndarray:
+    """The polyline resampled at equal arc-length steps of about ``spacing`` (ends kept)."""
+    seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    n = max(int(np.ceil(s[-1] / spacing)), 1)
+    u = np.linspace(0.0, s[-1], n + 1)
+    return np.column_stack([np.interp(u, s, points[:, k]) for k in range(points.shape[1])])
+
+
+def _closed_spline(waypoints: np.ndarray, spacing: float) -> np.ndarray:
+    """A smooth closed curve through ``waypoints`` (periodic cubic spline over chord length), sampled
+    every ``spacing`` m; the last sample repeats the first."""
+    from scipy.interpolate import CubicSpline
+
+    pts = np.vstack([waypoints, waypoints[:1]])
+    chord = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+    spline = CubicSpline(chord, pts, bc_type="periodic")
+    dense = spline(np.linspace(0.0, chord[-1], 200 * len(waypoints) + 1))
+    return _resample_polyline(dense, spacing)
+
+
+def _random_waypoints(rng: np.random.Generator, lo: np.ndarray, hi: np.ndarray, n: int,
+                      min_step: float) -> np.ndarray:
+    """``n`` uniform points in the box [lo, hi], each at least ``min_step`` from the one before."""
+    pts = [rng.uniform(lo, hi)]
+    while len(pts) < n:
+        p = rng.uniform(lo, hi)
+        if np.linalg.norm(p - pts[-1]) >= min_step or rng.random() < 0.01:
+            pts.append(p)
+    return np.array(pts)
+
+
+def random_path(area=((1.1, 1.1), (2.5, 2.5)), n_waypoints: int = 6, seed: int = 0,
+                speed: float = TURTLEBOT_SPEED, spacing: float = 0.02, initial_wait: float = 1.0,
+                turn_rate: float | None = TURN_RATE) -> Path:
+    """Laps of a smooth closed curve through ``n_waypoints`` random points (seeded) of the floor ``area``
+    ((x0, y0), (x1, y1)); the curve is clipped to the area where the spline overshoots it."""
+    lo, hi = (np.asarray(v, dtype=np.float64) for v in area)
+    if np.any(hi <= lo) or n_waypoints < 3:
+        raise ValueError("random_path needs a non-empty area and at least 3 waypoints")
+    rng = np.random.default_rng(seed)
+    margin = 0.1 * (hi - lo)
+    way = _random_waypoints(rng, lo + margin, hi - margin, n_waypoints, 0.35 * float(np.min(hi - lo)))
+    curve = np.clip(_closed_spline(way, spacing), lo, hi)
+    return curve_path(curve[:-1], speed, True, initial_wait, turn_rate, name="random")
+
+
 PATHS = {
     "square": square_path,
     "circle": circle_path,
     "stop_and_go": stop_and_go_path,
     "leave_reenter": leave_reenter_path,
+    "forward_backward": forward_backward_path,
+    "left_right": left_right_path,
+    "slalom": slalom_path,
+    "random": random_path,
+}
+
+
+# --- 3-D paths -----------------------------------------------------------------------------------------------
+
+
+class Path3D:
+    """A 3-D motion as a table of samples, linearly interpolated: ``position(t)`` gives (..., 4) x, y, z, yaw
+    with z the height of the robot's lowest point above the floor, ``path(t)`` (x, y, yaw) as a ground path.
+
+    Sample times are relative to the start of the motion, which begins ``initial_wait`` s into the scene;
+    before it the first sample holds, after the last sample the last one holds (or, with ``loop``, the
+    table repeats).
+    """
+
+    def __init__(self, times, xyz, yaw=0.0, initial_wait: float = 0.0, loop: bool = False, name: str = "flight",
+                 meta: dict | None = None):
+        times = np.asarray(times, dtype=np.float64).reshape(-1)
+        xyz = np.asarray(xyz, dtype=np.float64).reshape(-1, 3)
+        if len(times) != len(xyz) or len(times) == 0:
+            raise ValueError("a 3-D path needs as many sample times as positions, at least one")
+        if np.any(np.diff(times) <= 0) or not np.all(np.isfinite(times)) or not np.all(np.isfinite(xyz)):
+            raise ValueError("sample times must be finite and strictly increasing, positions finite")
+        if initial_wait < 0:
+            raise ValueError("initial_wait must be non-negative")
+        yaw = np.broadcast_to(np.asarray(yaw, dtype=np.float64), times.shape)
+        self.times = times - times[0]
+        self.xyz = xyz
+        self.yaw = np.unwrap(yaw)
+        self.initial_wait = float(initial_wait)
+        self.loop = bool(loop) and len(times) > 1
+        self.name = name
+        self.meta = dict(meta or {})
+        self.period = float(self.times[-1])
+        self.start = (float(xyz[0, 0]), float(xyz[0, 1]), float(wrap_angle(self.yaw[0])))
+
+    def __repr__(self) -> str:
+        return f"Path3D({self.name!r}, period={self.period:.2f} s, {len(self.times)} samples, loop={self.loop})"
+
+    @property
+    def total_time(self) -> float:
+        return self.initial_wait + self.period
+
+    def _tau(self, t) -> np.ndarray:
+        tau = np.asarray(t, dtype=np.float64) - self.initial_wait
+        if self.loop and self.period > 0:
+            tau = np.where(tau >= 0, np.mod(tau, self.period), tau)
+        return np.clip(tau, 0.0, self.period)
+
+    def position(self, t) -> np.ndarray:
+        tau = self._tau(t)
+        flat = tau.reshape(-1)
+        cols = [np.interp(flat, self.times, self.xyz[:, k]) for k in range(3)]
+        cols.append(wrap_angle(np.interp(flat, self.times, self.yaw)))
+        return np.stack(cols, axis=-1).reshape(tau.shape + (4,))
+
+    def __call__(self, t) -> np.ndarray:
+        return self.position(t)[..., [0, 1, 3]]
+
+    def velocity(self, t) -> np.ndarray:
+        """(..., 3) velocity (m/s) at time(s) ``t``: the slope of the sample interval, 0 outside the motion."""
+        t = np.asarray(t, dtype=np.float64)
+        if len(self.times) < 2:
+            return np.zeros(t.shape + (3,))
+        tau = t - self.initial_wait
+        inside = (tau >= 0) & (self.loop | (tau < self.period))
+        tau = self._tau(t)
+        i = np.clip(np.searchsorted(self.times, tau, side="right") - 1, 0, len(self.times) - 2)
+        v = (self.xyz[i + 1] - self.xyz[i]) / (self.times[i + 1] - self.times[i])[..., None]
+        return np.where(inside[..., None], v, 0.0)
+
+    def moving(self, t) -> np.ndarray:
+        """Whether the robot moves faster than 2 cm/s at time(s) ``t``."""
+        return np.linalg.norm(self.velocity(t), axis=-1) > 0.02
+
+
+def flight_path(points, speed: float = 0.5, hover: float = 1.0, initial_wait: float = 1.0, loop: bool = False,
+                yaw: float = 0.0, name: str = "flight") -> Path3D:
+    """Straight flights at ``speed`` through 3-D ``points`` (x, y, z of the drone's lowest point),
+    hovering ``hover`` s at each; a looping flight returns to the first point."""
+    pts = [np.asarray(p, dtype=np.float64) for p in points]
+    if len(pts) < 2:
+        raise ValueError("a flight needs at least two points")
+    if loop:
+        pts.append(pts[0])
+    times, xyz = [0.0], [pts[0]]
+    for p in pts[1:]:
+        d = float(np.linalg.norm(p - xyz[-1]))
+        if d > 1e-9:
+            times.append(times[-1] + d / speed)
+            xyz.append(p)
+        if hover > 0:
+            times.append(times[-1] + hover)
+            xyz.append(p)
+    return Path3D(times, xyz, yaw, initial_wait, loop, name)
+
+
+def random_flight_path(volume=((1.5, 1.5, 0.6), (4.5, 4.5, 2.2)), n_waypoints: int = 8, seed: int = 0,
+                       speed: float = 0.6, initial_wait: float = 2.0, spacing: float = 0.02, yaw: float = 0.0,
+                       name: str = "random_flight") -> Path3D:
+    """Take off vertically from the floor, fly a smooth closed curve through ``n_waypoints`` random
+    (seeded) points of ``volume`` ((x0, y0, z0), (x1, y1, z1)) at ``speed``, and land where it took off."""
+    lo, hi = (np.asarray(v, dtype=np.float64) for v in volume)
+    if np.any(hi <= lo) or n_waypoints < 3:
+        raise ValueError("random_flight_path needs a non-empty volume and at least 3 waypoints")
+    rng = np.random.default_rng(seed)
+    margin = 0.1 * (hi - lo)
+    way = _random_waypoints(rng, lo + margin, hi - margin, n_waypoints, 0.35 * float(np.min(hi[:2] - lo[:2])))
+    loop = np.clip(_closed_spline(way, spacing), lo, hi)
+    ground = np.array([loop[0, 0], loop[0, 1], 0.0])
+    climb = _resample_polyline(np.vstack([ground, loop[0]]), spacing)
+    pts = np.vstack([climb[:-1], loop, climb[::-1][1:]])
+    step = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    keep = np.r_[True, step > 1e-9]
+    pts = pts[keep]
+    times = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))]) / speed
+    return Path3D(times, pts, yaw, initial_wait, False, name)
+
+
+# --- real flights from motion capture ------------------------------------------------------------------------
+
+
+def default_realdata_root() -> pathlib.Path:
+    """The project's shared real data (``../shared/realdata`` beside the checkout)."""
+    import rptrack
+
+    return pathlib.Path(rptrack.__file__).resolve().parents[2].parent / "shared" / "realdata"
+
+
+def mocap_flights(root=None) -> list[pathlib.Path]:
+    """The motion-capture CSVs available (``tiers_mocap_gt/*.csv`` under ``root``); empty when absent."""
+    root = pathlib.Path(root) if root is not None else default_realdata_root()
+    folder = root / "tiers_mocap_gt" if (root / "tiers_mocap_gt").is_dir() else root
+    return sorted(folder.glob("*.csv")) if folder.is_dir() else []
+
+
+def _mocap_file(source, root=None) -> pathlib.Path:
+    path = pathlib.Path(source)
+    if path.suffix == ".csv" and path.is_file():
+        return path
+    for f in mocap_flights(root):
+        if f.stem == path.stem:
+            return f
+    raise FileNotFoundError(f"no motion-capture CSV {source!r} (looked under {root or default_realdata_root()})")
+
+
+def load_mocap_csv(path) -> tuple[np.ndarray, np.ndarray]:
+    """(times in s from the first sample, (N,3) x, y, z) of a motion-capture CSV with columns
+    ``rosbagTimestamp`` (ns), ..., ``x``, ``y``, ``z``; sorted by time, repeated stamps dropped."""
+    import csv
+
+    with open(path, newline="") as f:
+        header = next(csv.reader(f))
+    names = [h.strip() for h in header]
+    try:
+        cols = [names.index("rosbagTimestamp"), names.index("x"), names.index("y"), names.index("z")]
+    except ValueError as err:
+        raise ValueError(f"{path}: expected columns rosbagTimestamp, x, y, z; got {names}") from err
+    raw = np.loadtxt(path, delimiter=",", skiprows=1, usecols=cols, dtype=np.float64, ndmin=2)
+    raw = raw[np.all(np.isfinite(raw), axis=1)]
+    if len(raw) < 2:
+        raise ValueError(f"{path}: fewer than two samples")
+    stamps = np.asarray(raw[:, 0], dtype=np.float64)
+    order = np.argsort(stamps, kind="stable")
+    stamps, xyz = stamps[order], raw[order, 1:]
+    t = (stamps - stamps[0]) * 1e-9
+    keep = np.r_[True, np.diff(t) > 0]
+    return t[keep], xyz[keep]
+
+
+def fit_to_area(xyz: np.ndarray, work_area, fit: str = "scale") -> tuple[np.ndarray, dict]:
+    """Move a trajectory into ``work_area`` ((x0, y0, z0), (x1, y1, z1)); z0 is the floor.
+
+    The lowest sample is put on the floor when it is within 0.5 m of the recording's zero (a drone starts
+    or ends landed), otherwise heights are kept. The horizontal bounding box is centred on the area's;
+    with ``fit="scale"`` the trajectory is also turned by 90 degrees when that fits it better and shrunk
+    (the same factor in x and y, another in z) until it fits. Returns the points and what was done.
+    """
+    if fit not in ("scale", "translate"):
+        raise ValueError(f"fit must be 'scale' or 'translate', got {fit!r}")
+    lo, hi = (np.asarray(v, dtype=np.float64) for v in work_area)
+    p = np.asarray(xyz, dtype=np.float64).copy()
+    floor = float(p[:, 2].min()) if p[:, 2].min() < 0.5 else 0.0
+    p[:, 2] -= floor
+    size = hi[:2] - lo[:2]
+    ext = np.ptp(p[:, :2], axis=0)
+    scale, rotated, scale_z = 1.0, False, 1.0
+    if fit == "scale":
+        straight = float(np.min(size / np.maximum(ext, 1e-9)))
+        turned = float(np.min(size / np.maximum(ext[::-1], 1e-9)))
+        if turned > straight:
+            p[:, :2] = np.column_stack([-p[:, 1], p[:, 0]])
+            rotated, straight = True, turned
+        scale = min(1.0, straight)
+        top = float(p[:, 2].max())
+        scale_z = min(1.0, (hi[2] - lo[2]) / top) if top > 0 else 1.0
+    mid = (p[:, :2].min(axis=0) + p[:, :2].max(axis=0)) / 2
+    p[:, :2] = (lo[:2] + hi[:2]) / 2 + (p[:, :2] - mid) * scale
+    p[:, 2] = lo[2] + p[:, 2] * scale_z
+    return p, {"scale": scale, "scale_z": scale_z, "rotated": rotated, "floor": floor}
+
+
+def mocap_flight_path(source="tello_track_1", rate_hz: float = 10.0,
+                      work_area=((1.5, 1.5, 0.0), (4.5, 4.5, 2.5)), fit: str = "scale", yaw: float = 0.0,
+                      root=None, initial_wait: float = 0.0, loop: bool = False, name: str | None = None) -> Path3D:
+    """A real flight: a motion-capture CSV (a file, or a name like "tello_track_1" under ``root``, by
+    default ``../shared/realdata/tiers_mocap_gt``) resampled to ``rate_hz`` and moved into ``work_area``.
+
+    Resampling interpolates onto a 100 Hz grid (bridging tracking gaps with straight lines), averages over
+    one output period (so jitter and duplicated stamps do not alias) and keeps one sample per period.
+    See :func:`fit_to_area` for the placement; ``meta`` records it with the source file.
+    """
+    if not rate_hz > 0:
+        raise ValueError("rate_hz must be positive")
+    path = _mocap_file(source, root)
+    t, xyz = load_mocap_csv(path)
+    fine_hz = max(100.0, rate_hz)
+    fine_t = np.arange(0.0, t[-1] + 1e-9, 1.0 / fine_hz)
+    fine = np.column_stack([np.interp(fine_t, t, xyz[:, k]) for k in range(3)])
+    width = int(round(fine_hz / rate_hz))
+    if width > 1:
+        kernel = np.ones(width) / width
+        padded = np.pad(fine, ((width // 2, width - 1 - width // 2), (0, 0)), mode="edge")
+        fine = np.column_stack([np.convolve(padded[:, k], kernel, mode="valid") for k in range(3)])
+    out_t = np.arange(0.0, fine_t[-1] + 1e-9, 1.0 / rate_hz)
+    out = np.column_stack([np.interp(out_t, fine_t, fine[:, k]) for k in range(3)])
+    placed, info = fit_to_area(out, work_area, fit)
+    info.update(source=str(path), rate_hz=float(rate_hz), duration=float(out_t[-1]))
+    return Path3D(out_t, placed, yaw, initial_wait, loop, name or f"mocap_{path.stem}", info)
+
+
+FLIGHTS = {
+    "flight": flight_path,
+    "random_flight": random_flight_path,
+    "mocap": mocap_flight_path,
 }

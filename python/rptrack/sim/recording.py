@@ -5,6 +5,12 @@ bag has: the robot's true centre and yaw at every stamp and whether the robot co
 from the ray caster's hit ids rather than guessed from geometry. Frames are deterministic in the seed and
 each frame draws from its own generator, so :func:`iter_frames` (constant memory, for long recordings)
 and :func:`simulate` give identical clouds.
+
+The sensors can be any mix of ToF cameras and scanning LiDARs (:mod:`.lidar`): each message is cast at its
+scene time (a rosette pattern moves on between messages), LiDAR messages carry per-point times, and a
+LiDAR with ``motion_slices > 1`` sees the scene move while it scans. A scenario may hold distractors
+(a walking person, a chair that is moved; :mod:`.distractors`) besides its robot, and the library of
+ready-made scenarios is :mod:`.scenarios`.
 """
 
 from __future__ import annotations
@@ -37,7 +43,13 @@ def side_camera(resolution=(352, 287), position=(0.1, 4.9, CAMERA_HEIGHT), targe
 
 @dataclass
 class Scenario:
-    """Everything that determines a recording. Time 0 of the path is the first frame at ``start_stamp``."""
+    """Everything that determines a recording. Time 0 of the path is the first frame at ``start_stamp``.
+
+    ``cameras`` are the sensors (ToF cameras or LiDARs, all sampled at ``rate_hz``); ``robot`` is anything
+    with ``model``, ``height`` and ``posed`` (see :mod:`.robots`); ``distractors`` are extra scene actors;
+    ``integrate`` is the integration window (s) recommended to a tracker for partial-scan sensors (None:
+    track every message alone); ``description`` says in one line what the scenario shows.
+    """
 
     room: Room = field(default_factory=Room)
     cameras: list[ToFCamera] = field(default_factory=lambda: [corner_camera()])
@@ -49,6 +61,9 @@ class Scenario:
     start_stamp: float = 0.0
     min_visible_points: int = 20  # a frame shows the robot when more of its points than this are returned
     name: str = "scenario"
+    distractors: tuple = ()
+    integrate: float | None = None
+    description: str = ""
 
     def __post_init__(self):
         if not self.cameras:
@@ -67,7 +82,8 @@ class Scenario:
         return self.start_stamp + np.arange(self.n_frames) / self.rate_hz
 
     def scene(self) -> Scene:
-        return Scene.from_room(self.room, [Actor(self.robot, self.path)])
+        """The room with the robot's actor first (hit id ``len(static)``), then the distractors."""
+        return Scene.from_room(self.room, [Actor(self.robot, self.path), *self.distractors])
 
 
 def ground_truth(scenario: Scenario, stamps=None) -> np.ndarray:
@@ -82,7 +98,8 @@ class SimFrame:
     """One simulated frame with what the simulator knows about it.
 
     ``ids`` gives per point the scene object it lies on (indices into ``Scene.static + robots``);
-    ``robot_mask`` marks the robot's points.
+    ``robot_mask`` marks the robot's points; ``times`` is each point's measurement time after ``stamp``
+    (0 for ToF cameras) and ``sensor`` the index of the camera it came from.
     """
 
     points: np.ndarray  # (N,3) float32, world frame
@@ -91,38 +108,55 @@ class SimFrame:
     ids: np.ndarray  # (N,) int32
     robot_mask: np.ndarray  # (N,) bool
     visible: bool
+    times: np.ndarray | None = None  # (N,) float64 s after the stamp
+    sensor: np.ndarray | None = None  # (N,) int16
 
     @property
     def robot_points(self) -> int:
         return int(self.robot_mask.sum())
 
 
+def iter_scans(scenario: Scenario, frame: str = "world") -> Iterator[tuple[int, float, list]]:
+    """Yield ``(k, stamp, scans)`` per frame: one :class:`~rptrack.sim.camera.Scan` per camera (points in
+    the world or each sensor's own frame, hit ids, per-point times, ray indices).
+
+    The static room is cast once per camera (and recast per message only for sensors whose rays change
+    with time); each frame only casts the robot and the distractors. Frame ``k`` draws its noise from
+    ``default_rng([seed, k])`` for every camera in turn, so the world- and sensor-frame clouds of a frame
+    are the same measurement.
+    """
+    scene = scenario.scene()
+    bases = [camera.cast(scene.static) for camera in scenario.cameras]
+    for k, stamp in enumerate(scenario.stamps):
+        rng = np.random.default_rng([int(scenario.seed), k])
+        tau = float(stamp - scenario.start_stamp)
+        dynamic = scene.dynamic_at(tau)
+        scans = []
+        for camera, base in zip(scenario.cameras, bases, strict=True):
+            objects = scene.dynamic_at if getattr(camera, "motion_slices", 1) > 1 else dynamic
+            scans.append(camera.scan(objects, rng, base=base, frame=frame, t=tau))
+        yield k, float(stamp), scans
+
+
 def iter_frames(scenario: Scenario, info: bool = False) -> Iterator:
     """Yield the frames one by one: ``(points, stamp)`` tuples, or :class:`SimFrame` with ``info``.
 
     The static room is cast once per camera; each frame only casts the robot, so a frame costs little
-    more than drawing its noise.
+    more than drawing its noise. The clouds of several cameras are concatenated in camera order.
     """
-    scene = scenario.scene()
-    n_static = len(scene.static)
-    bases = [camera.cast(scene.static) for camera in scenario.cameras]
+    n_static = len(scenario.scene().static)
     truth = ground_truth(scenario)
-    for k, stamp in enumerate(truth[:, 0]):
-        rng = np.random.default_rng([int(scenario.seed), k])
-        dynamic = scene.dynamic_at(stamp - scenario.start_stamp)
-        clouds, labels = [], []
-        for camera, base in zip(scenario.cameras, bases, strict=True):
-            points, ids = camera.capture(dynamic, rng, base=base, return_ids=True)
-            clouds.append(points)
-            labels.append(ids)
-        points = clouds[0] if len(clouds) == 1 else np.concatenate(clouds)
+    for k, stamp, scans in iter_scans(scenario):
+        points = scans[0].points if len(scans) == 1 else np.concatenate([s.points for s in scans])
         if not info:
-            yield points, float(stamp)
+            yield points, stamp
             continue
-        ids = labels[0] if len(labels) == 1 else np.concatenate(labels)
+        ids = scans[0].ids if len(scans) == 1 else np.concatenate([s.ids for s in scans])
+        times = np.concatenate([s.times for s in scans])
+        sensor = np.concatenate([np.full(len(s.ids), i, dtype=np.int16) for i, s in enumerate(scans)])
         robot_mask = ids == n_static
-        yield SimFrame(points, float(stamp), truth[k, 1:].copy(), ids, robot_mask,
-                       bool(robot_mask.sum() > scenario.min_visible_points))
+        yield SimFrame(points, stamp, truth[k, 1:].copy(), ids, robot_mask,
+                       bool(robot_mask.sum() > scenario.min_visible_points), times, sensor)
 
 
 @dataclass

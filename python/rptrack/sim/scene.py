@@ -60,7 +60,11 @@ class Robot:
 
     def at(self, x: float, y: float, yaw: float) -> Shape:
         """The robot's solid standing on the floor at footprint centre (x, y), heading ``yaw``."""
-        center = (float(x), float(y), self.height / 2)
+        return self.posed(x, y, self.height / 2, yaw)
+
+    def posed(self, x: float, y: float, z: float, yaw: float) -> Shape:
+        """The robot's solid with its geometric centre at (x, y, z), heading ``yaw``."""
+        center = (float(x), float(y), float(z))
         if self.shape == "cylinder":
             return Cylinder(center, self.dims[0] / 2, self.height, name=self.name)
         return Box(center, tuple(self.dims), float(yaw), name=self.name)
@@ -165,21 +169,39 @@ class Room:
         return (x >= 0) & (x <= self.size[0]) & (y >= 0) & (y <= self.size[1])
 
 
+def path_pose(path, t) -> np.ndarray:
+    """(..., 4): x, y, z, yaw of a path's reference point at time(s) ``t``; z is the height of the robot's
+    lowest point above the floor (0 for ground paths, which only give x, y, yaw)."""
+    if hasattr(path, "position"):
+        return np.asarray(path.position(t), dtype=np.float64)
+    xyyaw = np.asarray(path(t), dtype=np.float64)
+    z = np.zeros(xyyaw.shape[:-1] + (1,))
+    return np.concatenate([xyyaw[..., :2], z, xyyaw[..., 2:3]], axis=-1)
+
+
 @dataclass(frozen=True)
 class Actor:
-    """A robot and the path it follows; ``path(t)`` gives its (x, y, yaw) at scene time ``t``."""
+    """A robot and the path it follows; ``path(t)`` gives its (x, y, yaw) at scene time ``t``.
+
+    A 3-D path (one with ``position(t)``, see :class:`rptrack.sim.paths.Path3D`) also lifts the robot: its
+    z is the height of the robot's lowest point, so the geometric centre is half the robot's height above.
+    Any robot with ``height`` and ``posed(x, y, z, yaw)`` (centre at x, y, z) works, as does one with only
+    ``at(x, y, yaw)`` on a ground path.
+    """
 
     robot: Robot
-    path: object  # rptrack.sim.paths.Path (any callable t -> (..., 3) works)
+    path: object  # rptrack.sim.paths.Path or Path3D (any callable t -> (..., 3) works)
 
     def pose(self, t) -> np.ndarray:
         """(..., 4): x, y, z, yaw of the robot's geometric centre at time(s) ``t``."""
-        xyyaw = np.asarray(self.path(t), dtype=np.float64)
-        z = np.full(xyyaw.shape[:-1] + (1,), self.robot.height / 2)
-        return np.concatenate([xyyaw[..., :2], z, xyyaw[..., 2:3]], axis=-1)
+        pose = path_pose(self.path, t).copy()
+        pose[..., 2] += self.robot.height / 2
+        return pose
 
     def shape_at(self, t: float) -> Shape:
-        x, y, yaw = np.asarray(self.path(float(t)), dtype=np.float64)
+        x, y, z, yaw = self.pose(float(t))
+        if hasattr(self.robot, "posed"):
+            return self.robot.posed(x, y, z, yaw)
         return self.robot.at(x, y, yaw)
 
 
@@ -188,7 +210,8 @@ class Scene:
     """What the sensors see: static primitives (cast once) and actors (posed per stamp).
 
     Hit ids of a cast over :meth:`objects_at` are indices into ``static + dynamic``; those at or above
-    ``len(static)`` belong to actor ``id - len(static)``.
+    ``len(static)`` belong to actor ``id - len(static)``. An actor is anything with ``shape_at(t)``
+    returning one shape (a robot's :class:`Actor`, a walking person, a chair that is moved).
     """
 
     static: tuple[Shape, ...]

@@ -6,8 +6,9 @@ the first surface it meets (``inf`` when it misses). Directions are unit vectors
 range a ToF sensor measures. A ray starting inside a solid meets its inside face; that keeps the maths
 total and lets a camera sit anywhere without special cases.
 
-Yawed boxes and the robots are all the lab needs: floors, walls and furniture are boxes, a Turtlebot is a
-vertical cylinder with caps.
+Yawed boxes and cylinders are all the lab needs: floors, walls and furniture are boxes, a Turtlebot is a
+vertical cylinder with caps. Spheres, vertical frusta, capsules (limbs at any angle) and compounds (one
+object made of parts) build the humanoid, the quadrotors, a walking person and a chair.
 """
 
 from __future__ import annotations
@@ -35,6 +36,12 @@ def _as_rays(origins, dirs) -> tuple[np.ndarray, np.ndarray]:
     if d.shape[-1] != 3 or o.shape[-1] != 3:
         raise ValueError(f"rays need 3-vectors, got origins {o.shape} and dirs {d.shape}")
     return o, d
+
+
+def _place_point(p, x: float, y: float, z: float, yaw: float) -> tuple[float, float, float]:
+    c, s = np.cos(yaw), np.sin(yaw)
+    px, py, pz = (float(v) for v in p)
+    return (float(c * px - s * py + x), float(s * px + c * py + y), float(pz + z))
 
 
 class Shape:
@@ -72,6 +79,14 @@ class Plane(Shape):
         with np.errstate(divide="ignore", invalid="ignore"):
             t = num / denom
         return np.where(np.isfinite(t) & (t > EPS), t, np.inf)
+
+    def placed(self, x: float = 0.0, y: float = 0.0, z: float = 0.0, yaw: float = 0.0) -> Plane:
+        return Plane(_place_point(self.point, x, y, z, yaw), _place_point(self.normal, 0.0, 0.0, 0.0, yaw), self.name)
+
+    def contains(self, points) -> np.ndarray:
+        """The half-space behind the plane (against its normal)."""
+        p = np.asarray(points, dtype=np.float64) - np.asarray(self.point)
+        return p @ np.asarray(self.normal, dtype=np.float64) <= 0
 
 
 @dataclass(frozen=True, eq=False)
@@ -137,6 +152,19 @@ class Box(Shape):
         t = np.where(t_near > EPS, t_near, t_far)
         return np.where(hit & np.isfinite(t), t, np.inf)
 
+    def placed(self, x: float = 0.0, y: float = 0.0, z: float = 0.0, yaw: float = 0.0) -> Box:
+        """This box yawed by ``yaw`` about the z axis through the origin, then moved by (x, y, z)."""
+        return Box(_place_point(self.center, x, y, z, yaw), self.size, float(self.yaw + yaw), self.name)
+
+    def aabb(self) -> tuple[np.ndarray, np.ndarray]:
+        """World-axis bounds (lowest, highest corner)."""
+        c = self.corners()
+        return c.min(axis=0), c.max(axis=0)
+
+    def contains(self, points) -> np.ndarray:
+        local = (np.asarray(points, dtype=np.float64) - np.asarray(self.center)) @ self.rotation
+        return np.all(np.abs(local) <= np.asarray(self.size) / 2, axis=-1)
+
 
 @dataclass(frozen=True, eq=False)
 class Cylinder(Shape):
@@ -188,6 +216,19 @@ class Cylinder(Shape):
                 best = np.where(ok & (t < best), t, best)
         return best
 
+    def placed(self, x: float = 0.0, y: float = 0.0, z: float = 0.0, yaw: float = 0.0) -> Cylinder:
+        """This cylinder moved as if yawed by ``yaw`` about the z axis through the origin, then by (x, y, z)."""
+        return Cylinder(_place_point(self.center, x, y, z, yaw), self.radius, self.height, self.name)
+
+    def aabb(self) -> tuple[np.ndarray, np.ndarray]:
+        half = np.array([self.radius, self.radius, self.height / 2])
+        c = np.asarray(self.center, dtype=np.float64)
+        return c - half, c + half
+
+    def contains(self, points) -> np.ndarray:
+        p = np.asarray(points, dtype=np.float64) - np.asarray(self.center)
+        return (np.hypot(p[..., 0], p[..., 1]) <= self.radius) & (np.abs(p[..., 2]) <= self.height / 2)
+
 
 def nearest_hits(shapes, origins, dirs) -> tuple[np.ndarray, np.ndarray]:
     """Ray casting with occlusion: for each ray the nearest hit over ``shapes`` and which shape it was.
@@ -205,3 +246,260 @@ def nearest_hits(shapes, origins, dirs) -> tuple[np.ndarray, np.ndarray]:
         dist = np.where(closer, t, dist)
         ids[closer] = i
     return dist, ids
+
+
+# --- primitives for robots and people --------------------------------------------------------------------
+#
+# Robots, people and chairs are built from primitives in their own body frame and posed per stamp:
+# ``placed`` applies a yaw about z, then a translation. ``aabb`` gives world-axis bounds (a robot's
+# geometric centre is the centre of its parts' bounds) and ``contains`` an inside test (used to check that
+# hits lie on the surface of a union). Spheres, frusta and capsules are exact for rays from outside.
+
+
+@dataclass(frozen=True, eq=False)
+class Sphere(Shape):
+    """A ball of ``radius`` about ``center``: a head, a GPS puck."""
+
+    center: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    radius: float = 0.5
+    name: str = "sphere"
+
+    def __post_init__(self):
+        if not self.radius > 0:
+            raise ValueError(f"sphere {self.name!r}: need radius > 0")
+
+    def bounding_sphere(self) -> tuple[np.ndarray, float]:
+        return np.asarray(self.center, dtype=np.float64), float(self.radius)
+
+    def intersect(self, origins, dirs) -> np.ndarray:
+        o, d = _as_rays(origins, dirs)
+        oc = o - np.asarray(self.center, dtype=np.float64)
+        b = np.sum(oc * d, axis=-1)
+        c = np.sum(oc * oc, axis=-1) - self.radius**2
+        disc = b * b - c
+        root = np.sqrt(np.maximum(disc, 0.0))
+        t_near, t_far = -b - root, -b + root
+        t = np.where(t_near > EPS, t_near, t_far)
+        return np.where((disc >= 0) & (t > EPS), t, np.inf)
+
+    def placed(self, x: float = 0.0, y: float = 0.0, z: float = 0.0, yaw: float = 0.0) -> Sphere:
+        return Sphere(_place_point(self.center, x, y, z, yaw), self.radius, self.name)
+
+    def aabb(self) -> tuple[np.ndarray, np.ndarray]:
+        c = np.asarray(self.center, dtype=np.float64)
+        return c - self.radius, c + self.radius
+
+    def contains(self, points) -> np.ndarray:
+        p = np.asarray(points, dtype=np.float64) - np.asarray(self.center)
+        return np.linalg.norm(p, axis=-1) <= self.radius
+
+
+@dataclass(frozen=True, eq=False)
+class Frustum(Shape):
+    """A vertical truncated cone with flat caps: radius ``r_bottom`` at its base and ``r_top`` at its top,
+    ``height`` tall, centred on ``center`` (its middle). ``r_top = 0`` is a cone.
+
+    The side is where the ray's distance from the axis equals the radius at the ray's height, a quadratic
+    in the ray parameter as for a cylinder; the caps are discs.
+    """
+
+    center: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    r_bottom: float = 0.5
+    r_top: float = 0.25
+    height: float = 1.0
+    name: str = "frustum"
+
+    def __post_init__(self):
+        if not (self.r_bottom >= 0 and self.r_top >= 0 and max(self.r_bottom, self.r_top) > 0 and self.height > 0):
+            raise ValueError(f"frustum {self.name!r}: need non-negative radii (one positive) and height > 0")
+
+    def bounding_sphere(self) -> tuple[np.ndarray, float]:
+        return np.asarray(self.center, dtype=np.float64), float(np.hypot(max(self.r_bottom, self.r_top),
+                                                                         self.height / 2))
+
+    def radius_at(self, z_local) -> np.ndarray:
+        """Radius at height ``z_local`` above the centre (linear from bottom to top)."""
+        return self.r_bottom + (self.r_top - self.r_bottom) * (np.asarray(z_local) / self.height + 0.5)
+
+    def intersect(self, origins, dirs) -> np.ndarray:
+        o, d = _as_rays(origins, dirs)
+        o_local = o - np.asarray(self.center, dtype=np.float64)
+        ox, oy, oz = o_local[..., 0], o_local[..., 1], o_local[..., 2]
+        dx, dy, dz = d[..., 0], d[..., 1], d[..., 2]
+        h = self.height / 2
+        k = (self.r_top - self.r_bottom) / self.height
+        q = self.r_bottom + k * (oz + h)  # cone radius at the origin's height
+        s = k * dz
+        a = dx * dx + dy * dy - s * s
+        b = ox * dx + oy * dy - q * s  # half of the usual b
+        c = ox * ox + oy * oy - q * q
+        disc = b * b - a * c
+        h_tol = h + EDGE_TOL * max(h, self.r_bottom, self.r_top)
+        best = np.full(np.broadcast_shapes(a.shape, c.shape), np.inf)
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            root = np.sqrt(np.maximum(disc, 0.0))
+            linear = np.abs(a) < 1e-12
+            cands = [(-b - root) / a, (-b + root) / a, np.where(linear, -c / (2 * b), np.nan)]
+            for i, t in enumerate(cands):
+                z = oz + t * dz
+                ok = np.isfinite(t) & (t > EPS) & (np.abs(z) <= h_tol) & (q + s * t >= -EDGE_TOL)
+                ok &= linear if i == 2 else (~linear & (disc >= 0))
+                best = np.where(ok & (t < best), t, best)
+            for cap, r in ((-h, self.r_bottom), (h, self.r_top)):
+                if r <= 0:
+                    continue
+                t = (cap - oz) / dz
+                x = ox + t * dx
+                y = oy + t * dy
+                ok = np.isfinite(t) & (t > EPS) & (x * x + y * y <= r * r * (1 + 2 * EDGE_TOL))
+                best = np.where(ok & (t < best), t, best)
+        return best
+
+    def placed(self, x: float = 0.0, y: float = 0.0, z: float = 0.0, yaw: float = 0.0) -> Frustum:
+        return Frustum(_place_point(self.center, x, y, z, yaw), self.r_bottom, self.r_top, self.height, self.name)
+
+    def aabb(self) -> tuple[np.ndarray, np.ndarray]:
+        r = max(self.r_bottom, self.r_top)
+        half = np.array([r, r, self.height / 2])
+        c = np.asarray(self.center, dtype=np.float64)
+        return c - half, c + half
+
+    def contains(self, points) -> np.ndarray:
+        p = np.asarray(points, dtype=np.float64) - np.asarray(self.center)
+        inside_z = np.abs(p[..., 2]) <= self.height / 2
+        return inside_z & (np.hypot(p[..., 0], p[..., 1]) <= self.radius_at(p[..., 2]))
+
+
+@dataclass(frozen=True, eq=False)
+class Capsule(Shape):
+    """A segment from ``p0`` to ``p1`` swept by a ball of ``radius``, in any direction: limbs, struts.
+
+    Candidates are the side's two roots (kept where they fall between the ends) and both roots of the two
+    end balls; for a ray from outside the nearest of them is its entry into the capsule.
+    """
+
+    p0: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    p1: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    radius: float = 0.1
+    name: str = "capsule"
+
+    def __post_init__(self):
+        if not self.radius > 0:
+            raise ValueError(f"capsule {self.name!r}: need radius > 0")
+
+    def bounding_sphere(self) -> tuple[np.ndarray, float]:
+        a, b = np.asarray(self.p0, dtype=np.float64), np.asarray(self.p1, dtype=np.float64)
+        return (a + b) / 2, float(np.linalg.norm(b - a) / 2 + self.radius)
+
+    def intersect(self, origins, dirs) -> np.ndarray:
+        o, d = _as_rays(origins, dirs)
+        pa, pb = np.asarray(self.p0, dtype=np.float64), np.asarray(self.p1, dtype=np.float64)
+        ba = pb - pa
+        baba = float(ba @ ba)
+        r2 = self.radius**2
+        best = Sphere(tuple(pa), self.radius).intersect(o, d)
+        best = np.minimum(best, Sphere(tuple(pb), self.radius).intersect(o, d))
+        if baba <= 0:
+            return best
+        oa = o - pa
+        bard = d @ ba
+        baoa = oa @ ba
+        rdoa = np.sum(d * oa, axis=-1)
+        oaoa = np.sum(oa * oa, axis=-1)
+        a = baba - bard * bard
+        b = baba * rdoa - baoa * bard
+        c = baba * oaoa - baoa * baoa - r2 * baba
+        disc = b * b - a * c
+        with np.errstate(divide="ignore", invalid="ignore"):
+            root = np.sqrt(np.maximum(disc, 0.0))
+            for sign in (-1.0, 1.0):
+                t = (-b + sign * root) / a
+                y = baoa + t * bard
+                ok = (disc >= 0) & (a > 1e-12 * baba) & (t > EPS) & (y >= 0) & (y <= baba)
+                best = np.where(ok & (t < best), t, best)
+        return best
+
+    def placed(self, x: float = 0.0, y: float = 0.0, z: float = 0.0, yaw: float = 0.0) -> Capsule:
+        return Capsule(_place_point(self.p0, x, y, z, yaw), _place_point(self.p1, x, y, z, yaw), self.radius,
+                       self.name)
+
+    def aabb(self) -> tuple[np.ndarray, np.ndarray]:
+        a, b = np.asarray(self.p0, dtype=np.float64), np.asarray(self.p1, dtype=np.float64)
+        return np.minimum(a, b) - self.radius, np.maximum(a, b) + self.radius
+
+    def contains(self, points) -> np.ndarray:
+        p = np.asarray(points, dtype=np.float64)
+        a, b = np.asarray(self.p0, dtype=np.float64), np.asarray(self.p1, dtype=np.float64)
+        ba = b - a
+        denom = float(ba @ ba)
+        s = np.clip(((p - a) @ ba) / denom, 0.0, 1.0) if denom > 0 else np.zeros(p.shape[:-1])
+        return np.linalg.norm(p - (a + s[..., None] * ba), axis=-1) <= self.radius
+
+
+def cone_candidates(origin, dirs, sphere) -> np.ndarray | None:
+    """Indices of the rays from one ``origin`` that can reach a bounding ``sphere``; None: test all rays."""
+    if sphere is None:
+        return None
+    center, radius = sphere
+    to_center = np.asarray(center, dtype=np.float64) - np.asarray(origin, dtype=np.float64)
+    dist = float(np.linalg.norm(to_center))
+    if dist <= radius * 1.01:
+        return None
+    cos_cone = np.sqrt(1.0 - (radius / dist) ** 2) - 1e-9
+    return np.flatnonzero(dirs @ (to_center / dist) >= cos_cone)
+
+
+@dataclass(frozen=True, eq=False)
+class Compound(Shape):
+    """A union of primitives that a sensor sees as one object (one hit id): a robot, a person, a chair.
+
+    A ray's hit is the nearest over the parts; with one origin and many rays each part only tests the
+    rays inside its own bounding cone.
+    """
+
+    parts: tuple[Shape, ...] = ()
+    name: str = "compound"
+
+    def __post_init__(self):
+        object.__setattr__(self, "parts", tuple(self.parts))
+        if not self.parts:
+            raise ValueError(f"compound {self.name!r}: needs at least one part")
+        spheres = [p.bounding_sphere() for p in self.parts]
+        if any(s is None for s in spheres):
+            sphere = None
+        else:
+            lo = np.min([c - r for c, r in spheres], axis=0)
+            hi = np.max([c + r for c, r in spheres], axis=0)
+            center = (lo + hi) / 2
+            sphere = (center, float(max(np.linalg.norm(c - center) + r for c, r in spheres)))
+        object.__setattr__(self, "_sphere", sphere)
+
+    def bounding_sphere(self):
+        return self._sphere
+
+    def intersect(self, origins, dirs) -> np.ndarray:
+        o, d = _as_rays(origins, dirs)
+        n = d.shape[0]
+        best = np.full(np.broadcast_shapes(o.shape[:-1], (n,)), np.inf)
+        cull = o.ndim == 1 and n > 64
+        for part in self.parts:
+            rows = cone_candidates(o, d, part.bounding_sphere()) if cull else None
+            if rows is None:
+                best = np.minimum(best, part.intersect(o, d))
+            elif rows.size:
+                best[rows] = np.minimum(best[rows], part.intersect(o, d[rows]))
+        return best
+
+    def placed(self, x: float = 0.0, y: float = 0.0, z: float = 0.0, yaw: float = 0.0) -> Compound:
+        return Compound(tuple(p.placed(x, y, z, yaw) for p in self.parts), self.name)
+
+    def aabb(self) -> tuple[np.ndarray, np.ndarray]:
+        bounds = [p.aabb() for p in self.parts]
+        return np.min([b[0] for b in bounds], axis=0), np.max([b[1] for b in bounds], axis=0)
+
+    def contains(self, points) -> np.ndarray:
+        p = np.asarray(points, dtype=np.float64)
+        inside = np.zeros(p.shape[:-1], dtype=bool)
+        for part in self.parts:
+            inside |= part.contains(p)
+        return inside
