@@ -21,9 +21,14 @@ FORMATS = ("mcap", "sqlite3", "ros1")
 
 
 def _typestore(fmt: str):
-    from rosbags.typesys import Stores, get_typestore
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-    return get_typestore(Stores.ROS1_NOETIC if fmt == "ros1" else Stores.ROS2_HUMBLE)
+    if fmt != "ros1":
+        return get_typestore(Stores.ROS2_HUMBLE)
+    ts = get_typestore(Stores.ROS1_NOETIC)
+    if "tf2_msgs/msg/TFMessage" not in ts.types:  # not in rosbags' noetic store: add it from its definition
+        ts.register(get_types_from_msg("geometry_msgs/TransformStamped[] transforms", "tf2_msgs/msg/TFMessage"))
+    return ts
 
 
 def pointcloud2(ts, points: np.ndarray, stamp: float, frame_id: str, ros1: bool):
