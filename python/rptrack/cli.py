@@ -142,6 +142,64 @@ def track(
 
 
 @app.command()
+def simulate(
+    scenario: Annotated[str | None, typer.Argument(help="Scenario name (see --list).", show_default=False)] = None,
+    out: Annotated[Path, typer.Option("--out", "-o", help="Folder to write into.")] = Path("rptrack-sim"),
+    format: Annotated[str, typer.Option("--format", help="mcap or sqlite3 (ROS 2), or ros1 (.bag).")] = "mcap",
+    duration: Annotated[float | None, typer.Option(help="Seconds to simulate (default: the scenario's).")] = None,
+    seed: Annotated[int, typer.Option(help="Random seed (noise, random paths).")] = 0,
+    list_: Annotated[bool, typer.Option("--list", help="List the scenarios and exit.")] = False,
+):
+    """Write a simulated recording (PointCloud2 per sensor, /tf_static, ground truth as TUM)."""
+    import json
+
+    from rptrack.sim.bag import FORMATS, write_bag
+    from rptrack.sim.scenarios import SCENARIOS, describe, make_scenario
+
+    if list_ or scenario is None:
+        for name in SCENARIOS:
+            typer.echo(f"{name:<28}{describe(name)}")
+        if scenario is None and not list_:
+            fail("give a scenario name (listed above)")
+        return
+    if scenario not in SCENARIOS:
+        fail(f"unknown scenario {scenario!r}; `rptrack simulate --list` shows them")
+    if format not in FORMATS:
+        fail(f"--format must be one of {', '.join(FORMATS)}, got {format!r}")
+    if duration is not None and not duration > 0:
+        fail(f"--duration must be positive, got {duration}")
+    sc = make_scenario(scenario, duration=duration, seed=seed)
+    out.mkdir(parents=True, exist_ok=True)
+    bag = out / ("recording.bag" if format == "ros1" else "recording")
+    if bag.exists():
+        fail(f"{bag} exists already; choose another --out")
+    t0 = time.perf_counter()
+    info = write_bag(sc, bag, format)
+    gt = out / "ground_truth.tum"
+    info["ground_truth"].replace(gt)
+    m = sc.robot.model
+    integrate = getattr(sc, "integrate", None)
+    cmd = (f"rptrack track {bag} --all-topics --model {m.length:g},{m.width:g},{m.height:g}"
+           + (f" --integrate {integrate:g}" if integrate else "") + f" --out {out / 'estimate.tum'}")
+    desc = {
+        "scenario": scenario, "description": describe(scenario), "seed": seed, "duration_s": sc.duration,
+        "frames": int(sc.n_frames), "rate_hz": sc.rate_hz, "format": format, "recording": str(bag),
+        "ground_truth": str(gt), "robot": {"name": m.name, "length": m.length, "width": m.width,
+                                           "height": m.height},
+        "integrate_s": integrate, "world_frame": info["world_frame"],
+        "sensors": [{"topic": t, "frame_id": f, "kind": type(c).__name__,
+                     "world_T_sensor": np.round(p, 9).tolist()}
+                    for t, f, c, p in zip(info["topics"], info["frame_ids"], sc.cameras, info["true_poses"],
+                                          strict=True)],
+        "track_with": cmd,
+    }
+    (out / "scenario.json").write_text(json.dumps(desc, indent=2) + "\n", encoding="utf-8")
+    typer.echo(f"wrote {bag} ({sc.n_frames} frames, {len(sc.cameras)} sensor(s)) in {time.perf_counter() - t0:.1f} s,"
+               f" {gt} and {out / 'scenario.json'}")
+    typer.echo(f"track it with: {cmd}")
+
+
+@app.command()
 def models():
     """List the built-in robot models with their datasheet dimensions."""
     from rptrack.models import describe, library

@@ -14,8 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rptrack.sim.recording import Scenario, ground_truth
-from rptrack.sim.scene import Scene
+from rptrack.sim.recording import Scenario, ground_truth, iter_scans
 
 FORMATS = ("mcap", "sqlite3", "ros1")
 
@@ -31,15 +30,40 @@ def _typestore(fmt: str):
     return ts
 
 
-def pointcloud2(ts, points: np.ndarray, stamp: float, frame_id: str, ros1: bool):
-    """A sensor_msgs/PointCloud2 of float32 x, y, z (unorganised, little-endian, 12-byte points)."""
-    # rosbags names ROS 1 types like ROS 2 ones (sensor_msgs/msg/...), so one lookup serves both.
-    PointCloud2 = ts.types["sensor_msgs/msg/PointCloud2"]
+def pointcloud2(ts, points: np.ndarray, stamp: float, frame_id: str, ros1: bool, times: np.ndarray | None = None,
+                time_field: str | None = None):
+    """A sensor_msgs/PointCloud2 of float32 x, y, z (unorganised, little-endian), with a per-point time
+    field as drivers write it when ``time_field`` is given: ``timestamp`` (float64, absolute ns, Livox) or
+    ``t`` (uint32, ns after the header stamp, Ouster). ``times`` are seconds after ``stamp``."""
+    PointCloud2 = ts.types["sensor_msgs/msg/PointCloud2"]  # rosbags names ROS 1 types like ROS 2 ones
     PointField = ts.types["sensor_msgs/msg/PointField"]
     fields = [PointField(name=n, offset=4 * i, datatype=7, count=1) for i, n in enumerate("xyz")]
-    data = np.ascontiguousarray(points, dtype="<f4").view(np.uint8).reshape(-1)
-    return PointCloud2(header=_header(ts, stamp, frame_id, ros1), height=1, width=len(points), fields=fields,
-                       is_bigendian=False, point_step=12, row_step=12 * len(points), data=data, is_dense=True)
+    n = len(points)
+    if time_field == "timestamp":
+        dtype = np.dtype([("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("pad", "<u4"), ("timestamp", "<f8")])
+        fields.append(PointField(name="timestamp", offset=16, datatype=8, count=1))
+    elif time_field == "t":
+        dtype = np.dtype([("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("t", "<u4")])
+        fields.append(PointField(name="t", offset=12, datatype=6, count=1))
+    else:
+        dtype = np.dtype([("x", "<f4"), ("y", "<f4"), ("z", "<f4")])
+    rec = np.zeros(n, dtype)
+    for k, c in enumerate("xyz"):
+        rec[c] = points[:, k]
+    if time_field == "timestamp":
+        rec["timestamp"] = (stamp + times) * 1e9
+    elif time_field == "t":
+        rec["t"] = np.round(times * 1e9).astype(np.uint32)
+    data = rec.view(np.uint8).reshape(-1)
+    return PointCloud2(header=_header(ts, stamp, frame_id, ros1), height=1, width=n, fields=fields,
+                       is_bigendian=False, point_step=dtype.itemsize, row_step=dtype.itemsize * n, data=data,
+                       is_dense=True)
+
+
+def time_field_of(camera) -> str | None:
+    """How a real driver of this kind of sensor stamps its points: Livox, Ouster-like, or not at all."""
+    kind = type(camera).__name__
+    return {"RosetteLidar": "timestamp", "SpinningLidar": "t"}.get(kind)
 
 
 def _header(ts, stamp: float, frame_id: str, ros1: bool):
@@ -110,11 +134,10 @@ def write_bag(scenario: Scenario, out: str | Path, fmt: str = "mcap", topics: Se
     true_poses = [camera_pose(c) for c in scenario.cameras]
     written = [(tf_errors or {}).get(i, np.eye(4)) @ p for i, p in enumerate(true_poses)]
     truth = ground_truth(scenario)
-    scene: Scene = scenario.scene()
-    bases = [c.cast(scene.static) for c in scenario.cameras]
     pc_type = "sensor_msgs/msg/PointCloud2"
     tf_type = "tf2_msgs/msg/TFMessage"
     serialize = ts.serialize_ros1 if ros1 else ts.serialize_cdr
+    time_fields = [time_field_of(c) for c in scenario.cameras]
 
     if ros1:
         from rosbags.rosbag1 import Writer
@@ -134,12 +157,9 @@ def write_bag(scenario: Scenario, out: str | Path, fmt: str = "mcap", topics: Se
         t0 = float(truth[0, 0])
         tf = tf_static(ts, [(world_frame, f, p) for f, p in zip(frame_ids, written, strict=True)], t0, ros1)
         writer.write(tf_conn, int(round(t0 * 1e9)), serialize(tf, tf_type))
-        for k, stamp in enumerate(truth[:, 0]):
-            rng = np.random.default_rng([int(scenario.seed), k])
-            dynamic = scene.dynamic_at(stamp - scenario.start_stamp)
-            for cam, base, conn, fid in zip(scenario.cameras, bases, conns, frame_ids, strict=True):
-                pts = cam.capture(dynamic, rng, base=base, frame="sensor")
-                msg = pointcloud2(ts, pts, float(stamp), fid, ros1)
+        for _, stamp, scans in iter_scans(scenario, frame="sensor"):
+            for scan, conn, fid, tfield in zip(scans, conns, frame_ids, time_fields, strict=True):
+                msg = pointcloud2(ts, scan.points, stamp, fid, ros1, scan.times, tfield)
                 writer.write(conn, int(round(stamp * 1e9)), serialize(msg, pc_type))
     gt_path = (out.parent / f"{out.stem}_ground_truth.tum") if ros1 else out / "ground_truth.tum"
     write_tum(gt_path, truth)

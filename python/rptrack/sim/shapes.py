@@ -138,7 +138,7 @@ class Box(Shape):
             d = d @ r
         half = np.asarray(self.size, dtype=np.float64) / 2
         t_near = t_far = None
-        with np.errstate(divide="ignore", invalid="ignore"):
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             for axis in range(3):
                 inv = 1.0 / d[..., axis]
                 t1 = (-half[axis] - o_local[..., axis]) * inv
@@ -256,6 +256,18 @@ def nearest_hits(shapes, origins, dirs) -> tuple[np.ndarray, np.ndarray]:
 # hits lie on the surface of a union). Spheres, frusta and capsules are exact for rays from outside.
 
 
+def _ball_hits(o: np.ndarray, d: np.ndarray, center: np.ndarray, radius: float) -> np.ndarray:
+    """Distance to the first hit of each ray with a ball (``inf``: none)."""
+    oc = o - center
+    b = d @ oc if oc.ndim == 1 else np.sum(oc * d, axis=-1)
+    c = (oc @ oc if oc.ndim == 1 else np.sum(oc * oc, axis=-1)) - radius * radius
+    disc = b * b - c
+    root = np.sqrt(np.maximum(disc, 0.0))
+    t_near, t_far = -b - root, -b + root
+    t = np.where(t_near > EPS, t_near, t_far)
+    return np.where((disc >= 0) & (t > EPS), t, np.inf)
+
+
 @dataclass(frozen=True, eq=False)
 class Sphere(Shape):
     """A ball of ``radius`` about ``center``: a head, a GPS puck."""
@@ -273,14 +285,7 @@ class Sphere(Shape):
 
     def intersect(self, origins, dirs) -> np.ndarray:
         o, d = _as_rays(origins, dirs)
-        oc = o - np.asarray(self.center, dtype=np.float64)
-        b = np.sum(oc * d, axis=-1)
-        c = np.sum(oc * oc, axis=-1) - self.radius**2
-        disc = b * b - c
-        root = np.sqrt(np.maximum(disc, 0.0))
-        t_near, t_far = -b - root, -b + root
-        t = np.where(t_near > EPS, t_near, t_far)
-        return np.where((disc >= 0) & (t > EPS), t, np.inf)
+        return _ball_hits(o, d, np.asarray(self.center, dtype=np.float64), float(self.radius))
 
     def placed(self, x: float = 0.0, y: float = 0.0, z: float = 0.0, yaw: float = 0.0) -> Sphere:
         return Sphere(_place_point(self.center, x, y, z, yaw), self.radius, self.name)
@@ -397,20 +402,19 @@ class Capsule(Shape):
         ba = pb - pa
         baba = float(ba @ ba)
         r2 = self.radius**2
-        best = Sphere(tuple(pa), self.radius).intersect(o, d)
-        best = np.minimum(best, Sphere(tuple(pb), self.radius).intersect(o, d))
+        best = np.minimum(_ball_hits(o, d, pa, self.radius), _ball_hits(o, d, pb, self.radius))
         if baba <= 0:
             return best
         oa = o - pa
         bard = d @ ba
         baoa = oa @ ba
-        rdoa = np.sum(d * oa, axis=-1)
-        oaoa = np.sum(oa * oa, axis=-1)
+        rdoa = d @ oa if oa.ndim == 1 else np.sum(d * oa, axis=-1)
+        oaoa = oa @ oa if oa.ndim == 1 else np.sum(oa * oa, axis=-1)
         a = baba - bard * bard
         b = baba * rdoa - baoa * bard
         c = baba * oaoa - baoa * baoa - r2 * baba
         disc = b * b - a * c
-        with np.errstate(divide="ignore", invalid="ignore"):
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             root = np.sqrt(np.maximum(disc, 0.0))
             for sign in (-1.0, 1.0):
                 t = (-b + sign * root) / a
@@ -466,13 +470,17 @@ class Compound(Shape):
             raise ValueError(f"compound {self.name!r}: needs at least one part")
         spheres = [p.bounding_sphere() for p in self.parts]
         if any(s is None for s in spheres):
-            sphere = None
+            sphere, centers, radii = None, None, None
         else:
-            lo = np.min([c - r for c, r in spheres], axis=0)
-            hi = np.max([c + r for c, r in spheres], axis=0)
+            centers = np.array([c for c, _ in spheres], dtype=np.float64).reshape(-1, 3)
+            radii = np.array([r for _, r in spheres], dtype=np.float64)
+            lo = np.min(centers - radii[:, None], axis=0)
+            hi = np.max(centers + radii[:, None], axis=0)
             center = (lo + hi) / 2
-            sphere = (center, float(max(np.linalg.norm(c - center) + r for c, r in spheres)))
+            sphere = (center, float(np.max(np.linalg.norm(centers - center, axis=1) + radii)))
         object.__setattr__(self, "_sphere", sphere)
+        object.__setattr__(self, "_centers", centers)
+        object.__setattr__(self, "_radii", radii)
 
     def bounding_sphere(self):
         return self._sphere
@@ -481,12 +489,21 @@ class Compound(Shape):
         o, d = _as_rays(origins, dirs)
         n = d.shape[0]
         best = np.full(np.broadcast_shapes(o.shape[:-1], (n,)), np.inf)
-        cull = o.ndim == 1 and n > 64
-        for part in self.parts:
-            rows = cone_candidates(o, d, part.bounding_sphere()) if cull else None
-            if rows is None:
+        inside = None
+        if o.ndim == 1 and n > 16 and self._centers is not None:
+            # Which rays can reach each part's bounding sphere, for all parts in one product.
+            to_c = self._centers - o
+            dist = np.linalg.norm(to_c, axis=1)
+            far = dist > self._radii * 1.01
+            cos = np.where(far, np.sqrt(np.maximum(1.0 - (self._radii / np.maximum(dist, 1e-300)) ** 2, 0.0)) - 1e-9,
+                           -2.0)
+            inside = (d @ (to_c / np.maximum(dist, 1e-300)[:, None]).T) >= cos
+        for i, part in enumerate(self.parts):
+            if inside is None:
                 best = np.minimum(best, part.intersect(o, d))
-            elif rows.size:
+                continue
+            rows = np.flatnonzero(inside[:, i])
+            if rows.size:
                 best[rows] = np.minimum(best[rows], part.intersect(o, d[rows]))
         return best
 

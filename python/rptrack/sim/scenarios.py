@@ -1,0 +1,244 @@
+"""The library of ready-made scenarios: sensors, robots, motions and distractors put together.
+
+``make_scenario(name, duration=None, seed=0, **kw)`` builds one by name; ``SCENARIOS`` maps each name to
+its factory and ``describe(name)`` gives its one-line description (the factory's first docstring line).
+Every scenario carries the tracker's model of its robot (``scenario.robot.model``) and, for partial-scan
+LiDARs, the recommended integration window (``scenario.integrate``, seconds; None otherwise).
+
+Two labs are used: the ToF lab (:class:`~rptrack.sim.scene.Room`, 6 x 5 x 2.8 m, a pico Monstar high in
+its south-west corner looking across a work area around (1.7, 1.7)) and a flight lab (8 x 6 x 3.5 m, a
+Livox Avia on a tripod at the west wall looking east over a 4 x 3 m flight area). Real flights come from
+``../shared/realdata/tiers_mocap_gt``; where that folder is absent the flight scenarios fall back to a
+seeded random flight and say so in their description.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from rptrack.sim.camera import PICO_MONSTAR_RESOLUTION, ToFCamera
+from rptrack.sim.distractors import MovedObject, WalkingPerson, person_path
+from rptrack.sim.lidar import RosetteLidar, SpinningLidar
+from rptrack.sim.paths import PATHS, Path3D, mocap_flight_path, mocap_flights, random_flight_path
+from rptrack.sim.recording import CAMERA_HEIGHT, Scenario
+from rptrack.sim.robots import pepper, tello, x500
+from rptrack.sim.scene import Door, Furniture, Robot, Room, default_furniture
+
+TOF_MIXED_PIXELS = 0.5  # probability that a pixel on a depth edge returns a mixed range
+TOF_DROPOUT = 0.01
+FLIGHT_ROOM_SIZE = (8.0, 6.0, 3.5)
+FLIGHT_AREA = ((2.5, 1.5, 0.0), (6.5, 4.5, 2.5))  # x, y of the flight area and heights of the drone's bottom
+AVIA_POSITION = (0.25, 3.0, 1.6)
+AVIA_TARGET = (4.5, 3.0, 1.0)
+AVIA_INTEGRATE = 0.2  # s: two Avia messages cover about 60 % of the field of view
+TELLO_FLIGHT = "tello_track_1"
+X500_FLIGHT = "HolybroStdn02"
+
+
+def pico_monstar(position, target, resolution=PICO_MONSTAR_RESOLUTION, name: str = "tof", rate_hz: float = 5.0,
+                 mixed_pixels: float = TOF_MIXED_PIXELS, dropout: float = TOF_DROPOUT, **kwargs) -> ToFCamera:
+    """A pico Monstar as the library uses it: 352 x 287 pixels, 100 x 85 degrees, 0.5 % + 5 mm range noise,
+    1 % dropouts and mixed pixels at depth edges."""
+    return ToFCamera.pico_monstar(position, target, resolution, name=name, rate_hz=rate_hz,
+                                  mixed_pixels=mixed_pixels, dropout=dropout, **kwargs)
+
+
+def tof_corner(resolution=PICO_MONSTAR_RESOLUTION, **kwargs) -> ToFCamera:
+    """The ToF lab's main camera, high in the south-west corner (as :func:`~rptrack.sim.corner_camera`)."""
+    return pico_monstar((0.1, 0.1, CAMERA_HEIGHT), (1.9, 1.9, 0.0), resolution, name="tof_corner", **kwargs)
+
+
+def tof_side(resolution=PICO_MONSTAR_RESOLUTION, **kwargs) -> ToFCamera:
+    """The ToF lab's second camera, in the north-west corner (as :func:`~rptrack.sim.side_camera`)."""
+    return pico_monstar((0.1, 4.9, CAMERA_HEIGHT), (1.9, 1.6, 0.0), resolution, name="tof_side", **kwargs)
+
+
+def avia(**kwargs) -> RosetteLidar:
+    """The flight lab's Livox Avia on a tripod at the west wall, looking east and slightly down."""
+    return RosetteLidar.avia(AVIA_POSITION, AVIA_TARGET, **kwargs)
+
+
+def flight_room() -> Room:
+    """The flight lab: 8 x 6 x 3.5 m, a door in the south wall, a table and a cabinet by the walls."""
+    furniture = (
+        Furniture("table", (1.2, 5.2), (1.2, 0.8, 0.75), 0.0, "table"),
+        Furniture("cabinet", (7.6, 0.8), (0.5, 1.0, 1.9), 0.0, "box"),
+    )
+    return Room(FLIGHT_ROOM_SIZE, door=Door("south", 5.0), furniture=furniture)
+
+
+def _ground_duration(path, duration):
+    if duration is not None:
+        return float(duration)
+    return path.total_time + 2.0 if path.period > 0 else 10.0
+
+
+def _tof_turtlebot(name: str, motion: str, duration, seed, resolution, rate_hz, n_cameras: int = 1,
+                   distractors=(), room: Room | None = None, robot=None, path=None, **path_kwargs) -> Scenario:
+    path = PATHS[motion](**path_kwargs) if path is None else path
+    cameras = [tof_corner(resolution, rate_hz=rate_hz), tof_side(resolution, rate_hz=rate_hz)][:n_cameras]
+    return Scenario(room=room or Room(), cameras=cameras, robot=robot or Robot.turtlebot(), path=path,
+                    rate_hz=rate_hz, duration=_ground_duration(path, duration), seed=seed, name=name,
+                    distractors=tuple(distractors), description=describe(name))
+
+
+def tof_turtlebot_square(duration=None, seed: int = 0, resolution=PICO_MONSTAR_RESOLUTION, rate_hz: float = 5.0,
+                         **path_kwargs) -> Scenario:
+    """Turtlebot 2 driving 1 m squares in the ToF lab, seen by one pico Monstar in the corner (5 Hz)."""
+    return _tof_turtlebot("tof_turtlebot_square", "square", duration, seed, resolution, rate_hz, **path_kwargs)
+
+
+def tof_dual_turtlebot(duration=None, seed: int = 0, resolution=PICO_MONSTAR_RESOLUTION, rate_hz: float = 5.0,
+                       **path_kwargs) -> Scenario:
+    """Turtlebot 2 driving 1 m squares, seen by two pico Monstars (south-west and north-west corners)."""
+    return _tof_turtlebot("tof_dual_turtlebot", "square", duration, seed, resolution, rate_hz, n_cameras=2,
+                          **path_kwargs)
+
+
+def tof_pepper_random(duration=None, seed: int = 0, resolution=PICO_MONSTAR_RESOLUTION, rate_hz: float = 5.0,
+                      path_seed: int | None = None, **path_kwargs) -> Scenario:
+    """A Pepper-like humanoid (1.21 m) on a smooth random loop through the ToF lab's work area."""
+    path = PATHS["random"](seed=seed if path_seed is None else path_seed, **path_kwargs)
+    return _tof_turtlebot("tof_pepper_random", "random", duration, seed, resolution, rate_hz, robot=pepper(),
+                          path=path)
+
+
+def tof_stop_and_go(duration=None, seed: int = 0, resolution=PICO_MONSTAR_RESOLUTION, rate_hz: float = 5.0,
+                    **path_kwargs) -> Scenario:
+    """Turtlebot 2 on a square with a 12 s stop, long enough to fade into a background model (ToF lab)."""
+    return _tof_turtlebot("tof_stop_and_go", "stop_and_go", duration, seed, resolution, rate_hz, **path_kwargs)
+
+
+def tof_leave_reenter(duration=None, seed: int = 0, resolution=PICO_MONSTAR_RESOLUTION, rate_hz: float = 5.0,
+                      **path_kwargs) -> Scenario:
+    """Turtlebot 2 leaving the ToF lab through the door, staying away 8 s and coming back, repeatedly."""
+    return _tof_turtlebot("tof_leave_reenter", "leave_reenter", duration, seed, resolution, rate_hz,
+                          **path_kwargs)
+
+
+def tof_forward_backward(duration=None, seed: int = 0, resolution=PICO_MONSTAR_RESOLUTION, rate_hz: float = 5.0,
+                         **path_kwargs) -> Scenario:
+    """Turtlebot 2 driving 1.4 m towards the corner ToF camera and backing away, repeatedly."""
+    return _tof_turtlebot("tof_forward_backward", "forward_backward", duration, seed, resolution, rate_hz,
+                          **path_kwargs)
+
+
+def tof_left_right(duration=None, seed: int = 0, resolution=PICO_MONSTAR_RESOLUTION, rate_hz: float = 5.0,
+                   **path_kwargs) -> Scenario:
+    """Turtlebot 2 driving 1.4 m left and right across the corner ToF camera's view, repeatedly."""
+    return _tof_turtlebot("tof_left_right", "left_right", duration, seed, resolution, rate_hz, **path_kwargs)
+
+
+def tof_slalom(duration=None, seed: int = 0, resolution=PICO_MONSTAR_RESOLUTION, rate_hz: float = 5.0,
+               **path_kwargs) -> Scenario:
+    """Turtlebot 2 weaving a slalom past four cones and back, seen by the corner ToF camera."""
+    return _tof_turtlebot("tof_slalom", "slalom", duration, seed, resolution, rate_hz, **path_kwargs)
+
+
+def tof_person_distractor(duration=None, seed: int = 0, resolution=PICO_MONSTAR_RESOLUTION, rate_hz: float = 5.0,
+                          person_speed: float = 1.2, **path_kwargs) -> Scenario:
+    """Turtlebot 2 on 1 m squares while a person walks through the ToF lab at 1.2 m/s, in and out of the door."""
+    person = WalkingPerson(person_path(speed=person_speed))
+    return _tof_turtlebot("tof_person_distractor", "square", duration, seed, resolution, rate_hz,
+                          distractors=(person,), **path_kwargs)
+
+
+def tof_chair_moved(duration=None, seed: int = 0, resolution=PICO_MONSTAR_RESOLUTION, rate_hz: float = 5.0,
+                    t_move: float = 10.0, move_duration: float = 1.0, **path_kwargs) -> Scenario:
+    """Turtlebot 2 on 1 m squares while a chair in view is moved once, at 10 s, to another place in view."""
+    room = Room(furniture=tuple(f for f in default_furniture() if f.name != "chair"))
+    chair = MovedObject.chair(t_move=t_move, move_duration=move_duration)
+    return _tof_turtlebot("tof_chair_moved", "square", duration, seed, resolution, rate_hz, room=room,
+                          distractors=(chair,), **path_kwargs)
+
+
+def spinning_turtlebot_circle(duration=None, seed: int = 0, rate_hz: float = 10.0, **path_kwargs) -> Scenario:
+    """Turtlebot 2 driving 0.6 m circles around a spinning 32-beam LiDAR on a 0.55 m stand (10 Hz, 1024 columns)."""
+    path = PATHS["circle"](**path_kwargs)
+    lidar = SpinningLidar.upright((3.0, 1.7, 0.55), yaw=0.0, rate_hz=rate_hz)
+    return Scenario(room=Room(), cameras=[lidar], robot=Robot.turtlebot(), path=path, rate_hz=rate_hz,
+                    duration=_ground_duration(path, duration), seed=seed, name="spinning_turtlebot_circle",
+                    description=describe("spinning_turtlebot_circle"))
+
+
+def tof_spinning_mixed(duration=None, seed: int = 0, resolution=PICO_MONSTAR_RESOLUTION, rate_hz: float = 10.0,
+                       **path_kwargs) -> Scenario:
+    """Turtlebot 2 on 1 m squares seen at once by the corner ToF camera and a spinning LiDAR, both at 10 Hz."""
+    path = PATHS["square"](**path_kwargs)
+    cameras = [tof_corner(resolution, rate_hz=rate_hz), SpinningLidar.upright((3.2, 1.7, 0.55), rate_hz=rate_hz)]
+    return Scenario(room=Room(), cameras=cameras, robot=Robot.turtlebot(), path=path, rate_hz=rate_hz,
+                    duration=_ground_duration(path, duration), seed=seed, name="tof_spinning_mixed",
+                    description=describe("tof_spinning_mixed"))
+
+
+def _flight(name: str, robot, flight: str | None, duration, seed, rate_hz, root, min_visible: int,
+            integrate: float | None, fallback_speed: float) -> Scenario:
+    description = describe(name)
+    path: Path3D
+    if flight is not None and (root is not None or mocap_flights()) and _has_flight(flight, root):
+        path = mocap_flight_path(flight, rate_hz=rate_hz, work_area=FLIGHT_AREA, root=root)
+        description += f" [{path.meta['source'].rsplit('/', 1)[-1]}, scaled {path.meta['scale']:.2f}]"
+    else:
+        path = random_flight_path(FLIGHT_AREA, seed=seed, speed=fallback_speed)
+        if flight is not None:
+            description += " [motion-capture data absent: a seeded random flight instead]"
+    if duration is None:
+        duration = path.total_time + 1.0
+    return Scenario(room=flight_room(), cameras=[avia(rate_hz=rate_hz)], robot=robot, path=path, rate_hz=rate_hz,
+                    duration=float(duration), seed=seed, name=name, min_visible_points=min_visible,
+                    integrate=integrate, description=description)
+
+
+def _has_flight(flight: str, root) -> bool:
+    return any(f.stem == flight for f in mocap_flights(root))
+
+
+def avia_tello_flight(duration=None, seed: int = 0, rate_hz: float = 10.0, flight: str = TELLO_FLIGHT,
+                      root=None) -> Scenario:
+    """A Tello-sized quadrotor replaying a real motion-capture flight, seen by a Livox Avia (10 Hz rosette)."""
+    return _flight("avia_tello_flight", tello(), flight, duration, seed, rate_hz, root, 5, AVIA_INTEGRATE, 0.5)
+
+
+def avia_x500_flight(duration=None, seed: int = 0, rate_hz: float = 10.0, flight: str = X500_FLIGHT,
+                     root=None) -> Scenario:
+    """A Holybro X500-sized quadrotor replaying a real motion-capture flight, seen by a Livox Avia (10 Hz)."""
+    return _flight("avia_x500_flight", x500(), flight, duration, seed, rate_hz, root, 20, AVIA_INTEGRATE, 0.6)
+
+
+def avia_random_flight(duration=None, seed: int = 0, rate_hz: float = 10.0) -> Scenario:
+    """A Tello-sized quadrotor on a seeded smooth random 3-D flight, seen by a Livox Avia (no data needed)."""
+    return _flight("avia_random_flight", tello(), None, duration, seed, rate_hz, None, 5, AVIA_INTEGRATE, 0.5)
+
+
+SCENARIOS: dict[str, Callable[..., Scenario]] = {
+    "tof_turtlebot_square": tof_turtlebot_square,
+    "tof_dual_turtlebot": tof_dual_turtlebot,
+    "tof_pepper_random": tof_pepper_random,
+    "tof_stop_and_go": tof_stop_and_go,
+    "tof_leave_reenter": tof_leave_reenter,
+    "tof_forward_backward": tof_forward_backward,
+    "tof_left_right": tof_left_right,
+    "tof_slalom": tof_slalom,
+    "tof_person_distractor": tof_person_distractor,
+    "tof_chair_moved": tof_chair_moved,
+    "spinning_turtlebot_circle": spinning_turtlebot_circle,
+    "tof_spinning_mixed": tof_spinning_mixed,
+    "avia_tello_flight": avia_tello_flight,
+    "avia_x500_flight": avia_x500_flight,
+    "avia_random_flight": avia_random_flight,
+}
+
+
+def describe(name: str) -> str:
+    """The one-line description of a library scenario."""
+    if name not in SCENARIOS:
+        raise ValueError(f"unknown scenario {name!r}; choose from {sorted(SCENARIOS)}")
+    return (SCENARIOS[name].__doc__ or name).strip().splitlines()[0]
+
+
+def make_scenario(name: str, duration: float | None = None, seed: int = 0, **kwargs) -> Scenario:
+    """Build the library scenario ``name``; ``duration`` defaults to one full lap or flight (plus a little),
+    ``kwargs`` go to its factory (e.g. ``resolution`` for ToF scenarios, path parameters, ``flight``)."""
+    if name not in SCENARIOS:
+        raise ValueError(f"unknown scenario {name!r}; choose from {sorted(SCENARIOS)}")
+    return SCENARIOS[name](duration=duration, seed=seed, **kwargs)
