@@ -17,11 +17,12 @@ from pathlib import Path
 
 import numpy as np
 from rptrack import Tracker, TrackerConfig
-from rptrack.eval import evaluate
 from rptrack.sensors.integration import ScanIntegrator
 from rptrack.sim import iter_frames
 
 SETTLE = 4.0  # s after which every frame with the robot in view counts
+DEFAULT_SET = ("tof_turtlebot_square", "tof_dual_turtlebot", "avia_tello_flight", "avia_x500_flight",
+               "spinning_turtlebot_circle", "tof_person_distractor", "tof_stop_and_go")
 
 
 def scenario_set():
@@ -48,32 +49,47 @@ def model_of(scenario):
 
 
 def run(scenario, profile: str):
+    """Tracks one scenario; errors are taken against the truth at each pose's own stamp (for integrated
+    LiDAR clouds, the mean measurement time of their points)."""
+    from rptrack.sim import ground_truth
+
     model = model_of(scenario)
     tracker = Tracker([model], TrackerConfig(profile=profile))
     window = getattr(scenario, "integrate", None)
     integ = ScanIntegrator(window) if window else None
-    rows, visible, stamps = [], [], []
+    poses, visible, stamps = {}, [], []
     t0 = time.perf_counter()
     for frame in iter_frames(scenario, info=True):
         pts, stamp = frame.points, frame.stamp
         if integ is not None:
-            pts, _ = integ.push(pts, stamp)  # simulated clouds carry the frame stamp as their time
+            pts, stamp = integ.push(pts, stamp, frame.stamp + frame.times)
         for pose in tracker.process(pts, stamp):
-            rows.append([frame.stamp, *pose.position, pose.yaw])
+            poses[frame.stamp] = pose
         visible.append(frame.visible)
         stamps.append(frame.stamp)
     seconds = time.perf_counter() - t0
-    est = np.array(rows).reshape(-1, 5)
-    from rptrack.sim import ground_truth
-
-    gt = ground_truth(scenario)
     stamps = np.array(stamps)
-    mask = np.array(visible) & (stamps >= stamps[0] + SETTLE)
-    acc = evaluate(est, gt, tolerance=1e-6, gt_mask=mask)
-    moving = scenario.path.moving(stamps - scenario.start_stamp) if hasattr(scenario.path, "moving") else None
-    start = stamps[np.argmax(moving)] if moving is not None and moving.any() else stamps[0]
-    delay = (est[0, 0] - start) if len(est) else float("nan")
-    return acc, delay, seconds, len(stamps)
+    considered = np.array(visible) & (stamps >= stamps[0] + SETTLE)
+    got = np.array([s in poses for s in stamps])
+    tracked = (got & considered).sum() / max(considered.sum(), 1)
+    keys = sorted(poses)
+    if keys:
+        at = np.array([poses[k].stamp for k in keys])
+        truth = ground_truth(scenario, at)
+        d = np.array([poses[k].position for k in keys]) - truth[:, 1:4]
+    else:
+        d = np.zeros((0, 3))
+    e = np.linalg.norm(d, axis=1)
+    moving = scenario.path.moving(stamps - scenario.start_stamp)
+    start = stamps[np.argmax(moving)] if moving.any() else stamps[0]
+    delay = (keys[0] - start) if keys else float("nan")
+
+    def rms(x):
+        return float(np.sqrt(np.mean(x**2))) if len(x) else float("nan")
+
+    stats = {"tracked": tracked, "rmse": rms(e), "rmse_xy": rms(np.linalg.norm(d[:, :2], axis=1)),
+             "mean": float(e.mean()) if len(e) else float("nan"), "max": float(e.max()) if len(e) else float("nan")}
+    return stats, delay, seconds, len(stamps)
 
 
 def main():
@@ -84,7 +100,7 @@ def main():
     ap.add_argument("--scenarios", nargs="*")
     args = ap.parse_args()
     scenarios = scenario_set()
-    names = args.scenarios or list(scenarios)
+    names = args.scenarios or [n for n in DEFAULT_SET if n in scenarios] or list(scenarios)
     lines = [
         "# Accuracy on simulated recordings",
         "",
@@ -102,10 +118,10 @@ def main():
             sys.exit(f"unknown scenario {name!r}; choose from {', '.join(scenarios)}")
         factory, desc = scenarios[name]
         for profile in ("paper", "default"):
-            acc, delay, seconds, n = run(factory(args.duration, args.seed), profile)
-            summary[(name, profile)] = acc.rmse
-            row = (f"| {name} | {profile} | {100 * acc.tracked_fraction:.1f}% | {100 * acc.rmse:.2f} | "
-                   f"{100 * acc.rmse_xy:.2f} | {100 * acc.mean:.2f} | {100 * acc.max:.2f} | {delay:.1f} |")
+            st, delay, seconds, n = run(factory(args.duration, args.seed), profile)
+            summary[(name, profile)] = st["rmse"]
+            row = (f"| {name} | {profile} | {100 * st['tracked']:.1f}% | {100 * st['rmse']:.2f} | "
+                   f"{100 * st['rmse_xy']:.2f} | {100 * st['mean']:.2f} | {100 * st['max']:.2f} | {delay:.1f} |")
             lines.append(row)
             print(row, f"  ({n} frames in {seconds:.1f} s; {desc})", flush=True)
     for profile in ("paper", "default"):

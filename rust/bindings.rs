@@ -211,6 +211,22 @@ fn remove_ground<'py>(
     Ok(points_to_py(py, kept))
 }
 
+/// Keep-mask of radius outlier removal: points with at least `min_neighbors` others within `radius`.
+#[pyfunction]
+fn radius_outlier_mask<'py>(
+    py: Python<'py>,
+    points: PyReadonlyArray2<'py, f32>,
+    radius: f32,
+    min_neighbors: usize,
+) -> PyResult<Bound<'py, PyArray1<bool>>> {
+    let radius = positive(radius, "outlier radius")?;
+    let pts = points_of(&points, "points")?;
+    let keep = detached(py, || {
+        crate::outliers::radius_outlier_mask(&pts, radius, min_neighbors)
+    })?;
+    Ok(keep.into_pyarray(py))
+}
+
 /// Foreground/background region growing: (labels int32 per point, valid, n_fg, n_total per cluster).
 #[pyfunction]
 #[allow(clippy::type_complexity)]
@@ -592,6 +608,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(fit_plane_ransac, m)?)?;
     m.add_function(wrap_pyfunction!(ground_keep_mask, m)?)?;
     m.add_function(wrap_pyfunction!(remove_ground, m)?)?;
+    m.add_function(wrap_pyfunction!(radius_outlier_mask, m)?)?;
     m.add_function(wrap_pyfunction!(grow_clusters, m)?)?;
     m.add_function(wrap_pyfunction!(cluster_boxes, m)?)?;
     m.add_function(wrap_pyfunction!(yaw_box, m)?)?;

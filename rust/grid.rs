@@ -358,6 +358,40 @@ impl Grid {
         }
     }
 
+    /// Whether more than `k` points lie within `radius` of `q` (the query point itself counts when it is
+    /// in the grid); stops looking as soon as it knows.
+    pub fn more_than_within(&self, q: &P3, radius: f32, k: usize) -> bool {
+        let r2 = radius * radius;
+        let c = self.cell_of(q);
+        let reach = (radius * self.inv).ceil().max(1.0) as i32;
+        let mut n = 0usize;
+        // The query's own cell first: that is where its surface neighbours usually are.
+        let own = std::iter::once([0, 0, 0]);
+        let around = (-reach..=reach)
+            .flat_map(|dz| {
+                (-reach..=reach).flat_map(move |dy| (-reach..=reach).map(move |dx| [dx, dy, dz]))
+            })
+            .filter(|d| *d != [0, 0, 0]);
+        for d in own.chain(around) {
+            let cell = [
+                c[0].saturating_add(d[0]),
+                c[1].saturating_add(d[1]),
+                c[2].saturating_add(d[2]),
+            ];
+            let mut i = self.heads.get(cell);
+            while i != NIL {
+                if dist2(q, &self.pts[i as usize]) <= r2 {
+                    n += 1;
+                    if n > k {
+                        return true;
+                    }
+                }
+                i = self.next[i as usize];
+            }
+        }
+        false
+    }
+
     /// The nearest point strictly closer than `radius`, as (index, distance).
     pub fn nearest_within(&self, q: &P3, radius: f32) -> Option<(u32, f32)> {
         let mut best: Option<(u32, f32)> = None;

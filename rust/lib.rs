@@ -6,5 +6,6 @@ pub mod cluster;
 pub mod grid;
 pub mod ground;
 pub mod obb;
+pub mod outliers;
 pub mod registration;
 pub mod voxel;

@@ -1111,3 +1111,16 @@ def test_outputs_are_fresh_writable_arrays():
     pts = m.points()
     pts[:] = 99
     assert not np.any(m.points() == 99)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(0, 4), st.floats(0.02, 0.3))
+def test_radius_outlier_mask_matches_neighbour_counts(seed, k, radius):
+    rng = np.random.default_rng(seed)
+    pts = rng.uniform(0, 1, (300, 3)).astype(np.float32)
+    d2 = ((pts[:, None, :] - pts[None, :, :]) ** 2).sum(-1)
+    neighbours = (d2 <= np.float32(radius) * np.float32(radius)).sum(1) - 1
+    keep = _core.radius_outlier_mask(pts, radius, k)
+    # Pairs at exactly the radius are measure-zero in random clouds; compare away from the boundary.
+    near_edge = (np.abs(np.sqrt(d2) - radius) < 1e-5).any(1)
+    np.testing.assert_array_equal(keep[~near_edge], (neighbours > k - 1)[~near_edge] if k else True)

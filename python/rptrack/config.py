@@ -43,6 +43,11 @@ class GroundConfig(_Section):
         "above the found floor level (2 cm to ransac_distance). None: ransac_distance above it.",
     )
     min_normal_z: float = Field(0.9, ge=0, le=1, description="Warn when the fitted normal's z is below this.")
+    outlier_radius: float | None = Field(
+        None, gt=0, description="Drop no-ground points with fewer than outlier_min_neighbors others within this "
+        "radius (m): flying pixels of ToF cameras on depth edges. None: keep all (reference).",
+    )
+    outlier_min_neighbors: int = Field(1, ge=0, description="Neighbours a point needs to survive the filter.")
     input_voxel: float | None = Field(
         None, gt=0, description="Optional voxel size (m) applied to every input frame first (paper: 0.02)."
     )

@@ -83,8 +83,12 @@ class GroundRemoval:
         return True
 
     def process(self, points: np.ndarray) -> np.ndarray:
-        """The frame without its floor points (the frame unchanged until a plane could be fitted)."""
+        """The frame without its floor points (the frame unchanged until a plane could be fitted), and
+        without isolated points when the outlier filter is on."""
         if self.plane is None and not self.fit(points):
             return points
         normal, offset = self.plane
-        return _core.remove_ground(points, normal, offset, self.ground_height, self.config.removal_distance)
+        kept = _core.remove_ground(points, normal, offset, self.ground_height, self.config.removal_distance)
+        if self.config.outlier_radius:
+            kept = kept[_core.radius_outlier_mask(kept, self.config.outlier_radius, self.config.outlier_min_neighbors)]
+        return kept

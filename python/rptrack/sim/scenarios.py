@@ -24,7 +24,8 @@ from rptrack.sim.recording import CAMERA_HEIGHT, Scenario
 from rptrack.sim.robots import pepper, tello, x500
 from rptrack.sim.scene import Door, Furniture, Robot, Room, default_furniture
 
-TOF_MIXED_PIXELS = 0.5  # probability that a pixel on a depth edge returns a mixed range
+TOF_MIXED_PIXELS = 0.05  # probability that a pixel on a depth edge returns a mixed range (after the
+# driver's flying-pixel filter, which pmd's Royale applies by default; raw data has many more)
 TOF_DROPOUT = 0.01
 FLIGHT_ROOM_SIZE = (8.0, 6.0, 3.5)
 FLIGHT_AREA = ((2.5, 1.5, 0.0), (6.5, 4.5, 2.5))  # x, y of the flight area and heights of the drone's bottom
