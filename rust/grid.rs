@@ -91,7 +91,7 @@ impl CellBox {
         ]
     }
 
-    fn n_cells(&self) -> u128 {
+    pub fn n_cells(&self) -> u128 {
         let d = self.dims();
         d[0] as u128 * d[1] as u128 * d[2] as u128
     }
@@ -109,11 +109,15 @@ pub enum CellTable {
 }
 
 impl CellTable {
+    /// Whether a dense table over `bounds` is cheap for `n_points` points.
+    pub fn dense_fits(bounds: &CellBox, n_points: usize) -> bool {
+        bounds.n_cells() <= (n_points * DENSE_CELLS_PER_POINT + DENSE_ALLOWANCE) as u128
+    }
+
     /// A table for cells inside `bounds`, dense when that is cheap for `n_points` points.
     pub fn new(bounds: Option<CellBox>, n_points: usize) -> CellTable {
         if let Some(b) = bounds {
-            let limit = (n_points * DENSE_CELLS_PER_POINT + DENSE_ALLOWANCE) as u128;
-            if b.n_cells() <= limit {
+            if Self::dense_fits(&b, n_points) {
                 return CellTable::Dense {
                     lo: b.lo,
                     dims: b.dims(),
@@ -201,7 +205,58 @@ pub fn assign_slots(points: &[P3], inv: f32) -> (Vec<u32>, usize) {
 }
 
 /// [`assign_slots`] for cells already computed, with their bounds (or wider ones).
+///
+/// Where a dense table over the bounds would be too large for the points (fine voxels over a large scene,
+/// which would otherwise fall back to hashing every point), cells are grouped in blocks of 4x4x4: a
+/// table 64 times smaller maps each occupied block to a run of 64 entries, one per cell in it. The block
+/// and the cell within it come from integer shifts of the cell coordinate, so both agree exactly with
+/// the one-level table (measured on a 57k-point room at 2 cm: 1.06 ms against 1.16 ms hashed; at 5 cm
+/// the one-level dense table wins, 0.45 ms against 0.76 ms, and is kept).
 pub fn assign_slots_of_cells(cells: &[[i32; 3]], bounds: Option<CellBox>) -> (Vec<u32>, usize) {
+    match bounds {
+        Some(b) if !CellTable::dense_fits(&b, cells.len()) => assign_slots_two_level(cells, b),
+        _ => assign_slots_one_level(cells, bounds),
+    }
+}
+
+pub fn assign_slots_two_level(cells: &[[i32; 3]], bounds: CellBox) -> (Vec<u32>, usize) {
+    let block = |c: [i32; 3]| [c[0] >> 2, c[1] >> 2, c[2] >> 2];
+    let coarse = CellBox {
+        lo: block(bounds.lo),
+        hi: block(bounds.hi),
+    };
+    let mut blocks = CellTable::new(Some(coarse), cells.len() / 16 + 1);
+    let mut runs: Vec<u32> = Vec::new(); // 64 entries per occupied block: the slot of each cell, or NIL
+    let mut slots = Vec::with_capacity(cells.len());
+    let mut n = 0u32;
+    let mut last: Option<([i32; 3], u32)> = None;
+    for &c in cells {
+        if let Some((lc, ls)) = last {
+            if lc == c {
+                slots.push(ls);
+                continue;
+            }
+        }
+        let b = block(c);
+        let mut run = blocks.get(b);
+        if run == NIL {
+            run = (runs.len() / 64) as u32;
+            runs.resize(runs.len() + 64, NIL);
+            blocks.set(b, run);
+        }
+        let within = ((c[2] & 3) * 16 + (c[1] & 3) * 4 + (c[0] & 3)) as usize;
+        let e = &mut runs[run as usize * 64 + within];
+        if *e == NIL {
+            *e = n;
+            n += 1;
+        }
+        slots.push(*e);
+        last = Some((c, *e));
+    }
+    (slots, n as usize)
+}
+
+pub fn assign_slots_one_level(cells: &[[i32; 3]], bounds: Option<CellBox>) -> (Vec<u32>, usize) {
     let mut table = CellTable::new(bounds, cells.len());
     let mut slots = Vec::with_capacity(cells.len());
     let mut n = 0u32;
@@ -514,6 +569,23 @@ mod tests {
         ] {
             assert_eq!(floor_i32(x), x.floor() as i32, "{x}");
         }
+    }
+
+    #[test]
+    fn two_level_slots_equal_one_level_slots() {
+        let pts = lcg_points(20000, 9, 12.0);
+        let cells = cell_coords(&pts, 20.0);
+        let b = CellBox::of_cells(cells.iter().copied()).unwrap();
+        assert_eq!(
+            assign_slots_two_level(&cells, b),
+            assign_slots_one_level(&cells, Some(b))
+        );
+        let neg: Vec<[i32; 3]> = vec![[-1, -5, -9], [-4, -4, -4], [-1, -5, -9], [3, 0, -1]];
+        let nb = CellBox::of_cells(neg.iter().copied()).unwrap();
+        assert_eq!(
+            assign_slots_two_level(&neg, nb),
+            assign_slots_one_level(&neg, Some(nb))
+        );
     }
 
     #[test]

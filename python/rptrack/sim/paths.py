@@ -574,10 +574,24 @@ def random_flight_path(volume=((1.5, 1.5, 0.6), (4.5, 4.5, 2.2)), n_waypoints: i
 
 
 def default_realdata_root() -> pathlib.Path:
-    """The project's shared real data (``../shared/realdata`` beside the checkout)."""
+    """Where the real flight tracks are: ``$RPTRACK_REALDATA``, else ``shared/realdata`` beside the
+    checkout the package was installed from in development (editable), else ``../shared/realdata`` or
+    ``shared/realdata`` from the working directory (a checkout's root, as the tests and benchmarks run)."""
+    import os
+
     import rptrack
 
-    return pathlib.Path(rptrack.__file__).resolve().parents[2].parent / "shared" / "realdata"
+    env = os.environ.get("RPTRACK_REALDATA")
+    candidates = [pathlib.Path(env)] if env else []
+    candidates += [
+        pathlib.Path(rptrack.__file__).resolve().parents[2].parent / "shared" / "realdata",
+        pathlib.Path.cwd().parent / "shared" / "realdata",
+        pathlib.Path.cwd() / "shared" / "realdata",
+    ]
+    for c in candidates:
+        if c.is_dir():
+            return c
+    return candidates[0]
 
 
 def mocap_flights(root=None) -> list[pathlib.Path]:
