@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+
 from rptrack import Tracker, TrackerConfig
 from rptrack.sensors.integration import ScanIntegrator
 from rptrack.sim import iter_frames

@@ -20,10 +20,11 @@ import argparse  # noqa: E402
 import time  # noqa: E402
 
 import numpy as np  # noqa: E402
+from scipy.spatial import cKDTree  # noqa: E402
+
 from rptrack import RobotModel, Tracker, TrackerConfig  # noqa: E402
 from rptrack.sim import iter_frames, turtlebot_scenario  # noqa: E402
 from rptrack.tracker import STAGES  # noqa: E402
-from scipy.spatial import cKDTree  # noqa: E402
 
 
 def frames_with(n_points: int, n_frames: int):

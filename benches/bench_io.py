@@ -21,6 +21,7 @@ import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
+
 from rptrack import RobotModel, Tracker, TrackerConfig  # noqa: E402
 from rptrack.io import open_recording  # noqa: E402
 from rptrack.sensors.integration import ScanIntegrator  # noqa: E402

@@ -48,8 +48,9 @@ from dataclasses import dataclass  # noqa: E402
 
 import numpy as np  # noqa: E402
 import scipy  # noqa: E402
-from rptrack import _core  # noqa: E402
 from scipy.spatial import cKDTree  # noqa: E402
+
+from rptrack import _core  # noqa: E402
 
 F32 = np.float32
 VOXEL = 0.05

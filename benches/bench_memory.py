@@ -14,6 +14,7 @@ import argparse
 import resource
 
 import numpy as np
+
 from rptrack import RobotModel, Tracker, TrackerConfig
 from rptrack.sim import iter_frames, turtlebot_scenario
 

@@ -5,13 +5,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import yaml
+from typer.testing import CliRunner
+
 from rptrack.cli import app
 from rptrack.io.tum import read_tum, write_tum
 from rptrack.sensors.extrinsics import Extrinsics
 from rptrack.sensors.transforms import rotation_angle_deg
 from rptrack.sim import turtlebot_scenario
 from rptrack.sim.bag import perturbation, write_bag
-from typer.testing import CliRunner
 
 runner = CliRunner()
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from rptrack.eval import associate, evaluate, umeyama_alignment
 from rptrack.io.tum import TumWriter, read_tum, write_tum, yaw_to_quaternion
 from rptrack.models import parse_model

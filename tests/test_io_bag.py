@@ -16,6 +16,7 @@ from rosbags.rosbag1 import Writer as Writer1  # noqa: E402
 from rosbags.rosbag2 import StoragePlugin  # noqa: E402
 from rosbags.rosbag2 import Writer as Writer2  # noqa: E402
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore  # noqa: E402
+
 from rptrack.io import RecordingError, RecordingWarning, SkipFrame, open_recording  # noqa: E402
 
 REALDATA = Path(__file__).parents[1].parent / "shared" / "realdata"

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from rptrack.io import RecordingError, RecordingWarning, open_recording
 from rptrack.io.folder import stamp_from_name
 

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+
 from rptrack.io import RecordingError, SkipFrame, read_cloud
 from rptrack.io.pcd import lzf_decompress
 

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+
 from rptrack.io import RecordingError, SkipFrame, decode_fields, decode_pointcloud2, point_times
 
 # PointField datatype -> (struct code, numpy dtype)

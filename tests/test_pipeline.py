@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from rptrack import RobotModel, Tracker, TrackerConfig
 from rptrack.eval import evaluate
 from rptrack.sim import simulate, turtlebot_scenario

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
+
 from rptrack import _core
 from rptrack.sensors.extrinsics import Extrinsics, ExtrinsicsError
 from rptrack.sensors.floor import floor_alignment
@@ -13,7 +15,6 @@ from rptrack.sensors.transforms import TfTree, apply, make_transform, rotation_a
 from rptrack.sim import corner_camera, side_camera
 from rptrack.sim.bag import camera_pose, perturbation
 from rptrack.sim.scene import Room
-from scipy.spatial.transform import Rotation
 
 
 def test_tf_tree_composes_to_the_root():

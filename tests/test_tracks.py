@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+
 from rptrack.config import TrackingConfig
 from rptrack.tracking.errors import continuous_error, static_error
 from rptrack.tracking.tracks import TrackManager

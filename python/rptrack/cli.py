@@ -32,6 +32,8 @@ def demo(
     profile: Annotated[str, typer.Option(help="Configuration profile: paper or default.")] = "default",
     duration: Annotated[float, typer.Option(help="Seconds of simulated recording.")] = 24.0,
     seed: Annotated[int, typer.Option(help="Random seed of the simulation.")] = 0,
+    view: Annotated[bool, typer.Option("--view", help="Show clouds, boxes and tracks live (needs rerun-sdk).")] = False,
+    save_view: Annotated[Path | None, typer.Option(help="Write the 3-D view to this .rrd file instead.")] = None,
 ):
     """Simulate a Turtlebot in a ToF-camera lab, track it and compare with the ground truth."""
     from rptrack import RobotModel, Tracker, TrackerConfig
@@ -43,6 +45,14 @@ def demo(
     if profile not in ("paper", "default"):
         fail(f"--profile must be 'paper' or 'default', got {profile!r}")
     scenario = turtlebot_scenario("square", duration=duration, resolution=(352, 287), seed=seed)
+    viewer = None
+    if view or save_view is not None:
+        from rptrack.viz import RerunView, ViewUnavailable
+
+        try:
+            viewer = RerunView("rptrack demo", save=save_view)
+        except ViewUnavailable as e:
+            fail(str(e))
     out.mkdir(parents=True, exist_ok=True)
     model = RobotModel("turtlebot", 0.36, 0.354, 0.354)
     tracker = Tracker([model], TrackerConfig(profile=profile))
@@ -51,11 +61,14 @@ def demo(
     est, times, n_points = [], [], []
     t_start = time.perf_counter()
     with TumWriter(out / "estimate.tum") as writer:
-        for points, stamp in iter_frames(scenario):
+        for frame in iter_frames(scenario, info=True):
+            points, stamp = frame.points, frame.stamp
             t0 = time.perf_counter()
             poses = tracker.process(points, stamp)
             times.append(time.perf_counter() - t0)
             n_points.append(len(points))
+            if viewer is not None:
+                viewer.frame(stamp, tracker, poses, truth=frame.pose)
             for pose in poses:
                 writer.write(pose)
                 est.append([pose.stamp, *pose.position, pose.yaw])
