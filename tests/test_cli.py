@@ -124,3 +124,22 @@ def test_demo_runs_and_reports_accuracy(tmp_path):
     assert "accuracy:" in res.output
     assert (tmp_path / "demo" / "trajectory.png").stat().st_size > 1000
     assert len(read_tum(tmp_path / "demo" / "estimate.tum")) > 10
+
+
+def test_poses_written_before_a_broken_frame_stay_on_disk(tmp_path):
+    """A folder of .npy frames whose last file is corrupt: the run stops with a one-line error naming the
+    file, and the TUM file keeps every pose computed before it."""
+    from rptrack.sim import iter_frames
+
+    frames = tmp_path / "frames"
+    frames.mkdir()
+    stamps = []
+    for k, (points, stamp) in enumerate(iter_frames(turtlebot_scenario("square", duration=10.0, seed=2))):
+        np.save(frames / f"frame_{k:04d}.npy", points)
+        stamps.append(stamp)
+    (frames / f"frame_{len(stamps):04d}.npy").write_bytes(b"\x93NUMPY broken")
+    (frames / "times.txt").write_text("\n".join(repr(s) for s in [*stamps, stamps[-1] + 0.2]) + "\n")
+    out = tmp_path / "est.tum"
+    res = run("track", frames, "-m", "turtlebot", "-o", out)
+    one_line_error(res, f"frame_{len(stamps):04d}.npy")
+    assert len(read_tum(out)) > 10

@@ -16,6 +16,7 @@ from rptrack import _core
 _VOXEL = 0.05
 _PLANES = 4
 _MIN_SHARE = 0.2  # of the largest plane's inliers
+_ON_PLANE = 0.1  # m: an origin this close to a plane is taken to lie on it
 
 
 def prior_up(frame_id: str) -> np.ndarray:
@@ -40,14 +41,18 @@ def find_floor(points: np.ndarray, frame_id: str = "", distance: float = 0.05, s
         if fit is None:
             break
         n, d, count = np.asarray(fit[0]), float(fit[1]), int(fit[2])
-        if d < 0:  # put the sensor (the origin) on the positive side
+        # Put the sensor (the origin) on the positive side; a cloud already in a floor frame has its
+        # origin on the floor, and then the prior up decides.
+        if d < -_ON_PLANE or (abs(d) <= _ON_PLANE and n @ up < 0):
             n, d = -n, -d
         planes.append((n, d, count))
         rest = np.ascontiguousarray(rest[np.abs(rest.astype(np.float64) @ n + d) > distance])
     if not planes:
         return None
     biggest = max(c for _, _, c in planes)
-    candidates = [p for p in planes if p[2] >= _MIN_SHARE * biggest and p[1] > 0.1]
+    # A floor (like a wall or the ceiling of a room) has next to nothing behind it.
+    behind = [np.mean(pts.astype(np.float64) @ n + d < -3 * distance) for n, d, _ in planes]
+    candidates = [p for p, b in zip(planes, behind, strict=True) if p[2] >= _MIN_SHARE * biggest and b < 0.05]
     if not candidates:
         return None
     return max(candidates, key=lambda p: p[0] @ up)
@@ -60,6 +65,7 @@ def floor_alignment(points: np.ndarray, frame_id: str = "") -> np.ndarray | None
     if found is None:
         return None
     n, d, _ = found
+    d = max(d, 0.0)
     z = n / np.linalg.norm(n)
     fwd = prior_forward(frame_id)
     x = fwd - (fwd @ z) * z
