@@ -614,6 +614,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(yaw_box, m)?)?;
     m.add_function(wrap_pyfunction!(grow_near, m)?)?;
     m.add_function(wrap_pyfunction!(register, m)?)?;
+    crate::raycast_bindings::add_to(m)?;
     m.add_class::<PointGrid>()?;
     m.add_class::<BackgroundModel>()?;
     Ok(())

@@ -7,5 +7,7 @@ pub mod grid;
 pub mod ground;
 pub mod obb;
 pub mod outliers;
+pub mod raycast;
+pub mod raycast_bindings;
 pub mod registration;
 pub mod voxel;

@@ -25,7 +25,7 @@ from functools import cached_property
 
 import numpy as np
 
-from rptrack.sim.shapes import Shape
+from rptrack.sim.shapes import Shape, native_nearest_hits
 
 PICO_MONSTAR_RESOLUTION = (352, 287)
 PICO_MONSTAR_FOV_DEG = (100.0, 85.0)
@@ -184,7 +184,12 @@ class ToFCamera:
             dist, ids, offset = base.dist.copy(), base.ids.copy(), base.n_objects
         origin, dirs = self.origin, self.rays_world
         objects = list(objects)
-        for i, obj in enumerate(objects):
+        native = native_nearest_hits(objects, origin, dirs)
+        if native is not None:  # the same hits, cast in the native core
+            closer = native[0] < dist
+            dist[closer] = native[0][closer]
+            ids[closer] = offset + native[1][closer]
+        for i, obj in enumerate(objects if native is None else ()):
             rows = self._candidate_rays(obj)
             if rows is None:
                 hit = obj.intersect(origin, dirs)

@@ -27,7 +27,7 @@ from functools import cached_property
 import numpy as np
 
 from rptrack.sim.camera import Hits, Scan, _as_rng
-from rptrack.sim.shapes import cone_candidates
+from rptrack.sim.shapes import cone_candidates, native_nearest_hits
 
 AVIA_FOV_DEG = (70.4, 77.2)
 AVIA_POINTS_PER_SECOND = 240_000
@@ -171,6 +171,12 @@ class ScanningLidar:
     def _cast_into(self, dist, ids, dirs, lo, hi, objects, offset) -> None:
         origin = self.origin
         sub = dirs[lo:hi]
+        native = native_nearest_hits(objects, origin, sub)
+        if native is not None:  # the same hits, cast in the native core
+            closer = np.flatnonzero(native[0] < dist[lo:hi])
+            dist[lo + closer] = native[0][closer]
+            ids[lo + closer] = offset + native[1][closer]
+            return
         for i, obj in enumerate(objects):
             rows = cone_candidates(origin, sub, obj.bounding_sphere())
             if rows is None:

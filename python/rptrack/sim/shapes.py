@@ -13,6 +13,7 @@ object made of parts) build the humanoid, the quadrotors, a walking person and a
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -38,6 +39,17 @@ def _as_rays(origins, dirs) -> tuple[np.ndarray, np.ndarray]:
     return o, d
 
 
+def _dot3(a, b):
+    """Dot products over the last axis, summed left to right without fused multiply-adds, so that the native
+    ray caster (``rust/raycast.rs``) reproduces them bit for bit (BLAS products differ in the last bit)."""
+    return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1] + a[..., 2] * b[..., 2]
+
+
+def _yaw_inverse(v, c: float, s: float) -> np.ndarray:
+    """World vectors ``v`` (..., 3) in the frame of a body yawed by the angle with cosine ``c``, sine ``s``."""
+    return np.stack([v[..., 0] * c + v[..., 1] * s, -v[..., 0] * s + v[..., 1] * c, v[..., 2]], axis=-1)
+
+
 def _place_point(p, x: float, y: float, z: float, yaw: float) -> tuple[float, float, float]:
     c, s = np.cos(yaw), np.sin(yaw)
     px, py, pz = (float(v) for v in p)
@@ -61,6 +73,11 @@ class Shape:
         cannot hit a small object (a robot covers a few hundred of 100k pixels)."""
         return None
 
+    def raycast_rows(self) -> list[tuple[int, tuple[float, ...]]] | None:
+        """This solid as rows for the native ray caster: ``(kind code, 8 parameters)`` per primitive (see
+        ``rust/raycast_bindings.rs``), or None when it has no native form (then NumPy casts it)."""
+        return None
+
 
 @dataclass(frozen=True, eq=False)
 class Plane(Shape):
@@ -73,15 +90,18 @@ class Plane(Shape):
     def intersect(self, origins, dirs) -> np.ndarray:
         o, d = _as_rays(origins, dirs)
         n = np.asarray(self.normal, dtype=np.float64)
-        n = n / np.linalg.norm(n)
-        denom = d @ n
-        num = (np.asarray(self.point, dtype=np.float64) - o) @ n
+        n = n / np.sqrt(_dot3(n, n))
+        denom = _dot3(d, n)
+        num = _dot3(np.asarray(self.point, dtype=np.float64) - o, n)
         with np.errstate(divide="ignore", invalid="ignore"):
             t = num / denom
         return np.where(np.isfinite(t) & (t > EPS), t, np.inf)
 
     def placed(self, x: float = 0.0, y: float = 0.0, z: float = 0.0, yaw: float = 0.0) -> Plane:
         return Plane(_place_point(self.point, x, y, z, yaw), _place_point(self.normal, 0.0, 0.0, 0.0, yaw), self.name)
+
+    def raycast_rows(self):
+        return _rows(self, Plane, 0, (*self.point, *self.normal, 0.0, 0.0))
 
     def contains(self, points) -> np.ndarray:
         """The half-space behind the plane (against its normal)."""
@@ -134,8 +154,8 @@ class Box(Shape):
         o_local = o - np.asarray(self.center, dtype=np.float64)
         if self.yaw != 0.0:
             r = self.rotation  # world-from-box; row vectors map as v_box = v_world @ R
-            o_local = o_local @ r
-            d = d @ r
+            o_local = _yaw_inverse(o_local, r[0, 0], r[1, 0])
+            d = _yaw_inverse(d, r[0, 0], r[1, 0])
         half = np.asarray(self.size, dtype=np.float64) / 2
         t_near = t_far = None
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
@@ -155,6 +175,11 @@ class Box(Shape):
     def placed(self, x: float = 0.0, y: float = 0.0, z: float = 0.0, yaw: float = 0.0) -> Box:
         """This box yawed by ``yaw`` about the z axis through the origin, then moved by (x, y, z)."""
         return Box(_place_point(self.center, x, y, z, yaw), self.size, float(self.yaw + yaw), self.name)
+
+    def raycast_rows(self):
+        r = self.rotation  # the very cosine and sine that intersect uses
+        return _rows(self, Box, 1, (*self.center, *self.size, r[0, 0], r[1, 0]) if self.yaw != 0.0
+                     else (*self.center, *self.size, 1.0, 0.0))
 
     def aabb(self) -> tuple[np.ndarray, np.ndarray]:
         """World-axis bounds (lowest, highest corner)."""
@@ -220,6 +245,9 @@ class Cylinder(Shape):
         """This cylinder moved as if yawed by ``yaw`` about the z axis through the origin, then by (x, y, z)."""
         return Cylinder(_place_point(self.center, x, y, z, yaw), self.radius, self.height, self.name)
 
+    def raycast_rows(self):
+        return _rows(self, Cylinder, 2, (*self.center, self.radius, self.height, 0.0, 0.0, 0.0))
+
     def aabb(self) -> tuple[np.ndarray, np.ndarray]:
         half = np.array([self.radius, self.radius, self.height / 2])
         c = np.asarray(self.center, dtype=np.float64)
@@ -230,13 +258,85 @@ class Cylinder(Shape):
         return (np.hypot(p[..., 0], p[..., 1]) <= self.radius) & (np.abs(p[..., 2]) <= self.height / 2)
 
 
-def nearest_hits(shapes, origins, dirs) -> tuple[np.ndarray, np.ndarray]:
+def _rows(shape, cls, kind: int, params) -> list[tuple[int, tuple[float, ...]]] | None:
+    """One native row for ``shape``, unless it is a subclass of ``cls`` (which may intersect differently)."""
+    if type(shape) is not cls:
+        return None
+    return [(kind, tuple(float(v) for v in params))]
+
+
+# The native caster, found on first use: None until then, False when the extension lacks it or the
+# environment sets RPTRACK_NATIVE_RAYCAST=0 (then every cast runs in NumPy).
+_NATIVE = None
+
+
+def _native_raycast():
+    global _NATIVE
+    if _NATIVE is None:
+        _NATIVE = False
+        if os.environ.get("RPTRACK_NATIVE_RAYCAST", "1") != "0":
+            try:
+                from rptrack import _core
+
+                _NATIVE = getattr(_core, "raycast_nearest", False)
+            except ImportError:
+                pass
+    return _NATIVE
+
+
+def encode_shapes(shapes) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """``shapes`` as the native caster's ``(params (K,8) float64, kinds (K,) int32, ids (K,) int32)``, the
+    parts of a compound sharing its index as id; None when some shape has no native form."""
+    params, kinds, ids = [], [], []
+    for i, shape in enumerate(shapes):
+        rows = shape.raycast_rows()
+        if rows is None:
+            return None
+        for kind, row in rows:
+            kinds.append(kind)
+            params.append(row)
+            ids.append(i)
+    return (np.asarray(params, dtype=np.float64).reshape(-1, 8), np.asarray(kinds, dtype=np.int32),
+            np.asarray(ids, dtype=np.int32))
+
+
+def nearest_hits(shapes, origins, dirs, backend: str = "auto") -> tuple[np.ndarray, np.ndarray]:
     """Ray casting with occlusion: for each ray the nearest hit over ``shapes`` and which shape it was.
 
     Returns ``(dist, ids)``: ``dist`` (N,) with ``inf`` for no hit, ``ids`` (N,) int32 indices into
-    ``shapes`` with -1 for no hit.
+    ``shapes`` with -1 for no hit. ``backend`` "auto" casts in the native core when every shape has a
+    native form (:meth:`Shape.raycast_rows`) and in NumPy otherwise; "numpy" always uses NumPy, "rust"
+    raises when the native path cannot be taken. Both give the same distances (float64, same formulas).
     """
+    if backend not in ("auto", "numpy", "rust"):
+        raise ValueError(f"backend must be 'auto', 'numpy' or 'rust', got {backend!r}")
+    shapes = list(shapes)
     o, d = _as_rays(origins, dirs)
+    if backend != "numpy":
+        hits = native_nearest_hits(shapes, o, d)
+        if hits is not None:
+            return hits
+        if backend == "rust":
+            raise ValueError("the native ray caster cannot take these shapes or rays (or is not built)")
+    return _nearest_hits_numpy(shapes, o, d)
+
+
+def native_nearest_hits(shapes, origins, dirs) -> tuple[np.ndarray, np.ndarray] | None:
+    """:func:`nearest_hits` in the native core, or None when it cannot be used (a shape without native
+    form, rays of another layout, or an extension built without the caster): then cast in NumPy."""
+    native = _native_raycast()
+    if not native:
+        return None
+    o, d = _as_rays(origins, dirs)
+    if d.ndim != 2 or not (o.ndim == 1 or o.shape in (d.shape, (1, 3))):
+        return None
+    encoded = encode_shapes(shapes)
+    if encoded is None:
+        return None
+    return native(np.ascontiguousarray(o.reshape(-1, 3)), np.ascontiguousarray(d), *encoded)
+
+
+def _nearest_hits_numpy(shapes, o: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     n = d.shape[0]
     dist = np.full(n, np.inf)
     ids = np.full(n, -1, dtype=np.int32)
@@ -259,8 +359,8 @@ def nearest_hits(shapes, origins, dirs) -> tuple[np.ndarray, np.ndarray]:
 def _ball_hits(o: np.ndarray, d: np.ndarray, center: np.ndarray, radius: float) -> np.ndarray:
     """Distance to the first hit of each ray with a ball (``inf``: none)."""
     oc = o - center
-    b = d @ oc if oc.ndim == 1 else np.sum(oc * d, axis=-1)
-    c = (oc @ oc if oc.ndim == 1 else np.sum(oc * oc, axis=-1)) - radius * radius
+    b = _dot3(d, oc)
+    c = _dot3(oc, oc) - radius * radius
     disc = b * b - c
     root = np.sqrt(np.maximum(disc, 0.0))
     t_near, t_far = -b - root, -b + root
@@ -289,6 +389,9 @@ class Sphere(Shape):
 
     def placed(self, x: float = 0.0, y: float = 0.0, z: float = 0.0, yaw: float = 0.0) -> Sphere:
         return Sphere(_place_point(self.center, x, y, z, yaw), self.radius, self.name)
+
+    def raycast_rows(self):
+        return _rows(self, Sphere, 3, (*self.center, self.radius, 0.0, 0.0, 0.0, 0.0))
 
     def aabb(self) -> tuple[np.ndarray, np.ndarray]:
         c = np.asarray(self.center, dtype=np.float64)
@@ -363,6 +466,9 @@ class Frustum(Shape):
     def placed(self, x: float = 0.0, y: float = 0.0, z: float = 0.0, yaw: float = 0.0) -> Frustum:
         return Frustum(_place_point(self.center, x, y, z, yaw), self.r_bottom, self.r_top, self.height, self.name)
 
+    def raycast_rows(self):
+        return _rows(self, Frustum, 4, (*self.center, self.r_bottom, self.r_top, self.height, 0.0, 0.0))
+
     def aabb(self) -> tuple[np.ndarray, np.ndarray]:
         r = max(self.r_bottom, self.r_top)
         half = np.array([r, r, self.height / 2])
@@ -400,16 +506,16 @@ class Capsule(Shape):
         o, d = _as_rays(origins, dirs)
         pa, pb = np.asarray(self.p0, dtype=np.float64), np.asarray(self.p1, dtype=np.float64)
         ba = pb - pa
-        baba = float(ba @ ba)
-        r2 = self.radius**2
+        baba = float(_dot3(ba, ba))
+        r2 = self.radius * self.radius
         best = np.minimum(_ball_hits(o, d, pa, self.radius), _ball_hits(o, d, pb, self.radius))
         if baba <= 0:
             return best
         oa = o - pa
-        bard = d @ ba
-        baoa = oa @ ba
-        rdoa = d @ oa if oa.ndim == 1 else np.sum(d * oa, axis=-1)
-        oaoa = oa @ oa if oa.ndim == 1 else np.sum(oa * oa, axis=-1)
+        bard = _dot3(d, ba)
+        baoa = _dot3(oa, ba)
+        rdoa = _dot3(d, oa)
+        oaoa = _dot3(oa, oa)
         a = baba - bard * bard
         b = baba * rdoa - baoa * bard
         c = baba * oaoa - baoa * baoa - r2 * baba
@@ -426,6 +532,9 @@ class Capsule(Shape):
     def placed(self, x: float = 0.0, y: float = 0.0, z: float = 0.0, yaw: float = 0.0) -> Capsule:
         return Capsule(_place_point(self.p0, x, y, z, yaw), _place_point(self.p1, x, y, z, yaw), self.radius,
                        self.name)
+
+    def raycast_rows(self):
+        return _rows(self, Capsule, 5, (*self.p0, *self.p1, self.radius, 0.0))
 
     def aabb(self) -> tuple[np.ndarray, np.ndarray]:
         a, b = np.asarray(self.p0, dtype=np.float64), np.asarray(self.p1, dtype=np.float64)
@@ -509,6 +618,17 @@ class Compound(Shape):
 
     def placed(self, x: float = 0.0, y: float = 0.0, z: float = 0.0, yaw: float = 0.0) -> Compound:
         return Compound(tuple(p.placed(x, y, z, yaw) for p in self.parts), self.name)
+
+    def raycast_rows(self):
+        if type(self) is not Compound:
+            return None
+        rows = []
+        for part in self.parts:
+            part_rows = part.raycast_rows()
+            if part_rows is None:
+                return None
+            rows.extend(part_rows)
+        return rows
 
     def aabb(self) -> tuple[np.ndarray, np.ndarray]:
         bounds = [p.aabb() for p in self.parts]
