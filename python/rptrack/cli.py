@@ -155,6 +155,87 @@ def track(
 
 
 @app.command()
+def live(
+    source: Annotated[str, typer.Argument(help="A recording to replay in real time (any `track` input), or "
+                                          "ros2:/TOPIC for a live ROS 2 PointCloud2 topic.", show_default=False)],
+    model: Annotated[list[str], typer.Option("--model", "-m", help="Robot(s) to track, as for `track`.",
+                                             show_default=False)],
+    out: Annotated[Path | None, typer.Option("--out", "-o", help="TUM file(s) written as poses come.")] = None,
+    rate: Annotated[float, typer.Option(help="Replay speed: 1.0 is real time, 5 five times faster.")] = 1.0,
+    topic: Annotated[list[str] | None, typer.Option("--topic", "-t", help="PointCloud2 topic(s) of the "
+                                                    "recording.")] = None,
+    all_topics: Annotated[bool, typer.Option("--all-topics", help="Use every PointCloud2 topic.")] = False,
+    integrate: Annotated[float | None, typer.Option(help="Scan integration window (s).")] = None,
+    extrinsics: Annotated[Path | None, typer.Option(help="YAML file with a pose per sensor frame_id.")] = None,
+    profile: Annotated[str | None, typer.Option(help="paper or default.")] = None,
+    max_pending: Annotated[int, typer.Option(help="Frames allowed to wait for the tracker; older ones are "
+                                             "dropped.")] = 2,
+    view: Annotated[bool, typer.Option("--view", help="Live 3-D view (needs rerun-sdk).")] = False,
+    ros2_publish: Annotated[bool, typer.Option("--ros2-publish", help="Publish PoseStamped and a box Marker "
+                                               "per robot (needs rclpy).")] = False,
+):
+    """Track a live stream (or a recording replayed in real time), reporting latency and dropped frames."""
+    from rptrack import Tracker, TrackerConfig
+    from rptrack.io import RecordingError
+    from rptrack.live import LiveTracker, ReplaySource
+    from rptrack.live.sinks import RerunSink, Ros2PoseSink, TumSink
+    from rptrack.models import parse_model
+    from rptrack.offline import SetupError, output_paths
+    from rptrack.sensors.extrinsics import Extrinsics, ExtrinsicsError
+
+    if profile is not None and profile not in ("paper", "default"):
+        fail(f"--profile must be 'paper' or 'default', got {profile!r}")
+    if not rate > 0:
+        fail(f"--rate must be positive, got {rate}")
+    try:
+        models = [parse_model(m) for m in model]
+        ext = Extrinsics.load(extrinsics) if extrinsics is not None else None
+    except (ValueError, ExtrinsicsError) as e:
+        fail(str(e))
+    sinks = []
+    try:
+        if source.startswith("ros2:"):
+            from rptrack.live.sources import Ros2Source
+
+            name = source[len("ros2:"):]
+            src = Ros2Source(name)
+            topics = [name]
+            poses = {}
+            frame = ext.frame if ext is not None else "the sensor's frame"
+            if ext is not None:
+                poses = {name: next(iter(ext.poses.values()))}
+        else:
+            src, topics, poses, frame = ReplaySource.open(source, rate, topic, all_topics, ext)
+        if out is not None:
+            sinks.append(TumSink(output_paths(out, models), header=f"rptrack {__version__} live, frame {frame}"))
+        if view:
+            sinks.append(RerunSink())
+        if ros2_publish:
+            sinks.append(Ros2PoseSink(frame.split(" ")[0], [m.name for m in models]))
+    except (RecordingError, SetupError, ExtrinsicsError, RuntimeError) as e:
+        fail(str(e))
+    except ImportError as e:
+        fail(f"{e}: install rerun-sdk for --view")
+    tracker = Tracker(models, TrackerConfig(profile=profile or "default"))
+    how = "live" if source.startswith("ros2:") else f"replay at {rate:g}x"
+    typer.echo(f"tracking {', '.join(topics)} ({how}), poses in frame {frame}; Ctrl-C to stop")
+
+    def status(stats):
+        typer.echo("  " + stats.line(), err=True)
+
+    runner = LiveTracker(tracker, src, topics, poses, integrate=integrate, sinks=sinks, max_pending=max_pending,
+                         on_status=status)
+    try:
+        stats = runner.run()
+    except KeyboardInterrupt:
+        stats = runner.stats
+        typer.echo("stopped; outputs are complete", err=True)
+    except RecordingError as e:
+        fail(str(e))
+    typer.echo("summary: " + stats.line())
+
+
+@app.command()
 def simulate(
     scenario: Annotated[str | None, typer.Argument(help="Scenario name (see --list).", show_default=False)] = None,
     out: Annotated[Path, typer.Option("--out", "-o", help="Folder to write into.")] = Path("rptrack-sim"),

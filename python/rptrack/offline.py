@@ -69,6 +69,16 @@ def output_paths(out: Path, models: Sequence[RobotModel]) -> dict[str, Path]:
     return {m.name: out.with_name(f"{out.stem}_{m.name}{out.suffix or '.tum'}") for m in models}
 
 
+def first_frames(recording) -> dict:
+    """The first frame of every chosen topic (reading stops once each has one)."""
+    first: dict = {}
+    for frame in recording:
+        first.setdefault(frame.topic, frame)
+        if len(first) == len(recording.topics):
+            break
+    return first
+
+
 def sensor_poses(recording, first_frames: dict, extrinsics: Extrinsics | None) -> tuple[dict, str, str]:
     """The pose of every topic's sensor in one common frame, that frame's name and a description of it.
 

@@ -1,0 +1,147 @@
+"""The live loop: a reader thread (source, decoding, scan integration, sensor merging) feeding the tracker
+through a short queue that drops its oldest frames when the tracker falls behind.
+
+Latency is measured from the moment a frame's sensor stamp was due (for a replay: its stamp mapped onto
+the wall clock; for a driver: its stamp on the driver's clock) to the moment the frame's poses went out.
+The Rust kernels release the GIL, so the reader keeps decoding while the tracker computes.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections import deque
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from rptrack.sensors.integration import ScanIntegrator
+from rptrack.sensors.rig import SensorRig
+from rptrack.tracker import Tracker
+
+Sink = Callable[[float, Tracker, list], None]  # (stamp, tracker, poses of the frame)
+
+
+@dataclass
+class LiveStats:
+    received: int = 0  # merged frames offered to the tracker
+    processed: int = 0
+    dropped: int = 0
+    poses: int = 0
+    latencies: list = field(default_factory=list)  # seconds, per processed frame
+    started: float = field(default_factory=time.monotonic)
+
+    def percentile(self, q: float) -> float:
+        return float(np.percentile(self.latencies, q)) if self.latencies else float("nan")
+
+    def line(self) -> str:
+        elapsed = time.monotonic() - self.started
+        fps = self.processed / elapsed if elapsed > 0 else 0.0
+        lat = np.asarray(self.latencies) * 1000
+        worst = f"{lat.max():.1f}" if len(lat) else "nan"
+        return (f"{self.processed} frames ({fps:.1f}/s), {self.poses} poses, {self.dropped} dropped; latency p50 "
+                f"{1000 * self.percentile(50):.1f} ms, p99 {1000 * self.percentile(99):.1f} ms, max {worst} ms")
+
+
+class LiveTracker:
+    """Runs ``tracker`` on ``source``'s stream until the source ends or :meth:`stop` is called.
+
+    ``poses``: topic -> 4x4 pose of its sensor in the common frame (identity for topics not listed);
+    ``integrate``: scan-integration window (s) per topic, or None; ``max_pending``: merged frames allowed
+    to wait for the tracker (the oldest go first when more arrive).
+    """
+
+    def __init__(self, tracker: Tracker, source, topics: Sequence[str], poses: dict | None = None,
+                 integrate: float | None = None, sinks: Sequence[Sink] = (), max_pending: int = 2,
+                 tolerance: float = 0.05, on_status: Callable[[LiveStats], None] | None = None,
+                 status_every: float = 1.0):
+        self.tracker = tracker
+        self.source = source
+        self.rig = SensorRig(list(topics), dict(poses or {}), tolerance=tolerance)
+        self.integrators = {t: ScanIntegrator(integrate) for t in topics} if integrate else {}
+        self.sinks = list(sinks)
+        self.max_pending = max(1, int(max_pending))
+        self.stats = LiveStats()
+        self.on_status, self.status_every = on_status, status_every
+        self._pending: deque = deque()
+        self._cv = threading.Condition()
+        self._stop = threading.Event()
+        self._reader_done = threading.Event()
+        self._reader_error: BaseException | None = None
+
+    # -- reader side
+    def _offer(self, cloud: np.ndarray, stamp: float, due: float):
+        with self._cv:
+            if len(self._pending) >= self.max_pending:
+                self._pending.popleft()  # the oldest waiting frame is the least useful now
+                self.stats.dropped += 1
+            self._pending.append((cloud, stamp, due))
+            self.stats.received += 1
+            self._cv.notify()
+
+    def _read(self):
+        due_of: dict[float, float] = {}
+        try:
+            for f in self.source.frames():
+                if self._stop.is_set():
+                    break
+                if f.topic not in self.rig.topics:
+                    continue
+                pts, stamp = f.points, f.stamp
+                if f.topic in self.integrators:
+                    pts, stamp = self.integrators[f.topic].push(pts, stamp, f.times)
+                if f.topic == self.rig.main:
+                    due_of[stamp] = f.received
+                for cloud, when in self.rig.push(f.topic, pts, stamp):
+                    self._offer(cloud, when, due_of.pop(when, time.monotonic()))
+            for cloud, when in self.rig.flush():
+                self._offer(cloud, when, due_of.pop(when, time.monotonic()))
+        except BaseException as e:  # reported by run() in the main thread
+            self._reader_error = e
+        finally:
+            self._reader_done.set()
+            with self._cv:
+                self._cv.notify()
+
+    # -- tracker side
+    def run(self) -> LiveStats:
+        """Tracks until the stream ends (or stop()); returns the statistics. Ctrl-C stops it cleanly: the
+        sinks are closed (TUM files complete) and the exception is re-raised."""
+        reader = threading.Thread(target=self._read, name="rptrack-reader", daemon=True)
+        self.stats.started = time.monotonic()
+        reader.start()
+        last_status = time.monotonic()
+        try:
+            while True:
+                with self._cv:
+                    while not self._pending and not self._reader_done.is_set() and not self._stop.is_set():
+                        self._cv.wait(0.1)
+                    if self._stop.is_set() or (not self._pending and self._reader_done.is_set()):
+                        break
+                    cloud, stamp, due = self._pending.popleft()
+                poses = self.tracker.process(cloud, stamp)
+                for sink in self.sinks:
+                    sink(stamp, self.tracker, poses)
+                self.stats.processed += 1
+                self.stats.poses += len(poses)
+                self.stats.latencies.append(time.monotonic() - due)
+                if self.on_status is not None and time.monotonic() - last_status >= self.status_every:
+                    last_status = time.monotonic()
+                    self.on_status(self.stats)
+        finally:
+            self.stop()
+            reader.join(timeout=5.0)
+            for sink in self.sinks:
+                close = getattr(sink, "close", None)
+                if close is not None:
+                    close()
+        if self._reader_error is not None:
+            raise self._reader_error
+        return self.stats
+
+    def stop(self):
+        self._stop.set()
+        self.source.stop()
+        with self._cv:
+            self._cv.notify_all()

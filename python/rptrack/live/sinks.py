@@ -1,0 +1,90 @@
+"""Outputs of a live run, each a callable ``sink(stamp, tracker, poses)`` with an optional ``close()``.
+
+The TUM sink needs nothing; the others need optional packages and say so clearly when they are missing:
+the rerun view (``pip install rerun-sdk``) and a ROS 2 publisher of geometry_msgs/PoseStamped per robot,
+with its box as a visualization_msgs/Marker (a sourced ROS 2 with rclpy).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from rptrack.io.tum import TumWriter, yaw_to_quaternion
+
+
+class TumSink:
+    """One TUM file per robot, written (and flushed) as poses come."""
+
+    def __init__(self, paths: dict[str, Path], header: str = ""):
+        self.writers = {name: TumWriter(p) for name, p in paths.items()}
+        for w in self.writers.values():
+            if header:
+                w.comment(header)
+
+    def __call__(self, stamp, tracker, poses):
+        for p in poses:
+            self.writers[p.robot].write(p)
+
+    def close(self):
+        for w in self.writers.values():
+            w.close()
+
+
+class RerunSink:
+    """The live 3-D view (points, foreground, boxes, tracks, labels)."""
+
+    def __init__(self, name: str = "rptrack live", save: str | Path | None = None):
+        from rptrack.viz import RerunView
+
+        self.view = RerunView(name, save=save)
+
+    def __call__(self, stamp, tracker, poses):
+        self.view.frame(stamp, tracker, poses)
+
+
+class Ros2PoseSink:
+    """Publishes each robot's pose as geometry_msgs/PoseStamped on ``<prefix>/<robot>/pose`` and its box
+    as a visualization_msgs/Marker on ``<prefix>/<robot>/box``."""
+
+    def __init__(self, frame_id: str, robots, prefix: str = "/rptrack"):
+        try:
+            import rclpy
+            from geometry_msgs.msg import PoseStamped  # noqa: F401
+            from visualization_msgs.msg import Marker  # noqa: F401
+        except ImportError:
+            raise RuntimeError("publishing to ROS 2 needs rclpy: source your ROS 2 installation first") from None
+        if not rclpy.ok():
+            rclpy.init()
+        self.node = rclpy.create_node("rptrack_publisher")
+        self.frame_id = frame_id
+        from geometry_msgs.msg import PoseStamped
+        from visualization_msgs.msg import Marker
+
+        self.pub = {r: self.node.create_publisher(PoseStamped, f"{prefix}/{r}/pose", 10) for r in robots}
+        self.box = {r: self.node.create_publisher(Marker, f"{prefix}/{r}/box", 10) for r in robots}
+
+    def __call__(self, stamp, tracker, poses):
+        from geometry_msgs.msg import PoseStamped
+        from visualization_msgs.msg import Marker
+
+        sec = int(stamp)
+        nanosec = int(round((stamp - sec) * 1e9))
+        for p in poses:
+            msg = PoseStamped()
+            msg.header.frame_id = self.frame_id
+            msg.header.stamp.sec, msg.header.stamp.nanosec = sec, min(nanosec, 999_999_999)
+            msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = (float(v) for v in p.position)
+            qx, qy, qz, qw = yaw_to_quaternion(p.yaw)
+            o = msg.pose.orientation
+            o.x, o.y, o.z, o.w = qx, qy, qz, qw
+            self.pub[p.robot].publish(msg)
+            m = Marker()
+            m.header = msg.header
+            m.ns, m.id, m.type, m.action = p.robot, 0, Marker.CUBE, Marker.ADD
+            m.pose = msg.pose
+            m.scale.x, m.scale.y, m.scale.z = (max(float(v), 0.01) for v in p.dims)
+            m.color.r, m.color.g, m.color.b, m.color.a = 0.2, 0.8, 0.3, 0.5
+            self.box[p.robot].publish(m)
+
+    def close(self):
+        self.node.destroy_node()

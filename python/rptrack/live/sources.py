@@ -1,0 +1,163 @@
+"""Sources of a live stream behind one interface: each yields :class:`StreamFrame` objects, one per
+sensor message, as they arrive, from its own thread; ``stop()`` ends it.
+
+- :class:`ReplaySource`: a recording replayed at its own pace (``rate`` 1.0) or faster; this is also how
+  the live path is tested and benchmarked.
+- :class:`DriverSource`: for one's own driver or SDK: call ``push(points, stamp)`` from any thread.
+- :class:`Ros2Source`: a sensor_msgs/PointCloud2 topic through rclpy (imported only here).
+"""
+
+from __future__ import annotations
+
+import queue
+import threading
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class StreamFrame:
+    points: np.ndarray  # (N,3) float32 in the sensor's frame
+    stamp: float  # sensor stamp, seconds
+    topic: str
+    frame_id: str
+    times: np.ndarray | None  # per-point absolute times (s) or None
+    received: float  # wall-clock time (time.monotonic) at which the frame became available
+
+
+class ReplaySource:
+    """Replays a recording in (accelerated) real time: a message becomes available when the wall clock
+    reaches its stamp (relative to the first, divided by ``rate``). Reading and decoding run ahead in
+    this source's thread, so they never delay the tracker."""
+
+    def __init__(self, recording, rate: float = 1.0):
+        if not rate > 0:
+            raise ValueError(f"replay rate must be positive, got {rate}")
+        self.recording = recording
+        self.rate = float(rate)
+        self._stop = threading.Event()
+        self.t0_wall: float | None = None
+        self.t0_stamp: float | None = None
+
+    @classmethod
+    def open(cls, path, rate: float = 1.0, topics=None, all_topics: bool = False, extrinsics=None):
+        """A replay of the recording at ``path`` with its sensors placed as `rptrack track` places them
+        (extrinsics, /tf_static or the floor): returns (source, topics, poses, frame description)."""
+        from rptrack.io import open_recording
+        from rptrack.offline import first_frames, sensor_poses
+
+        with open_recording(path, topics, all_topics=all_topics) as rec:
+            first = first_frames(rec)
+            chosen = [t for t in rec.topics if t in first]
+            poses, _, frame = sensor_poses(rec, {t: first[t] for t in chosen}, extrinsics)
+        return cls(open_recording(path, topics, all_topics=all_topics), rate=rate), chosen, poses, frame
+
+    def wall_time_of(self, stamp: float) -> float:
+        """When (time.monotonic) a message of this stamp is due: latency is measured from there."""
+        return self.t0_wall + (stamp - self.t0_stamp) / self.rate
+
+    def frames(self) -> Iterator[StreamFrame]:
+        for f in self.recording:
+            if self._stop.is_set():
+                return
+            if self.t0_wall is None:
+                self.t0_wall, self.t0_stamp = time.monotonic(), f.stamp
+            due = self.wall_time_of(f.stamp)
+            while not self._stop.is_set():
+                wait = due - time.monotonic()
+                if wait <= 0:
+                    break
+                self._stop.wait(min(wait, 0.05))
+            if self._stop.is_set():
+                return
+            yield StreamFrame(f.points, f.stamp, f.topic, f.frame_id, f.times, due)
+
+    def stop(self):
+        self._stop.set()
+
+
+class DriverSource:
+    """A stream fed by your own code: ``push(points, stamp)`` from the driver's callback or loop.
+
+    ``stamp`` is the sensor's time in seconds on the clock given by ``clock`` (default ``time.time``), so
+    that latency can be measured as clock() at the pose minus the stamp. ``close()`` ends the stream.
+    """
+
+    def __init__(self, topic: str = "driver", frame_id: str = "sensor", clock=time.time, maxsize: int = 64):
+        self.topic, self.frame_id, self.clock = topic, frame_id, clock
+        self._q: queue.Queue = queue.Queue(maxsize=maxsize)
+        self._closed = threading.Event()
+
+    def push(self, points, stamp: float, times: np.ndarray | None = None) -> bool:
+        """Offers one cloud; returns False (and drops it) when the stream is closed or its buffer full."""
+        if self._closed.is_set():
+            return False
+        pts = np.ascontiguousarray(np.asarray(points)[:, :3], dtype=np.float32)
+        received = time.monotonic() - max(0.0, self.clock() - float(stamp))
+        try:
+            self._q.put_nowait(StreamFrame(pts, float(stamp), self.topic, self.frame_id, times, received))
+            return True
+        except queue.Full:
+            return False
+
+    def close(self):
+        self._closed.set()
+
+    stop = close
+
+    def frames(self) -> Iterator[StreamFrame]:
+        while True:
+            try:
+                yield self._q.get(timeout=0.05)
+            except queue.Empty:
+                if self._closed.is_set():
+                    return
+
+
+class Ros2Source:
+    """A sensor_msgs/PointCloud2 topic of a running ROS 2 system (needs a sourced ROS 2 with rclpy)."""
+
+    def __init__(self, topic: str, node_name: str = "rptrack_live"):
+        try:
+            import rclpy  # noqa: F401
+            from sensor_msgs.msg import PointCloud2  # noqa: F401
+        except ImportError:
+            raise RuntimeError("a ROS 2 topic source needs rclpy: source your ROS 2 installation "
+                               "(e.g. `source /opt/ros/humble/setup.bash`) and run rptrack from that shell") from None
+        self.topic, self.node_name = topic, node_name
+        self._driver = DriverSource(topic=topic, clock=self._now)
+        self._node = None
+
+    def _now(self) -> float:
+        return self._node.get_clock().now().nanoseconds * 1e-9 if self._node is not None else time.time()
+
+    def frames(self) -> Iterator[StreamFrame]:
+        import rclpy
+        from rclpy.qos import qos_profile_sensor_data
+        from sensor_msgs.msg import PointCloud2
+
+        from rptrack.io.pointcloud2 import decode_pointcloud2
+
+        rclpy.init()
+        self._node = rclpy.create_node(self.node_name)
+
+        def on_cloud(msg):
+            stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+            points, times = decode_pointcloud2(msg, stamp=stamp)
+            self._driver.frame_id = msg.header.frame_id
+            self._driver.push(points, stamp, times)
+
+        self._node.create_subscription(PointCloud2, self.topic, on_cloud, qos_profile_sensor_data)
+        spin = threading.Thread(target=rclpy.spin, args=(self._node,), daemon=True)
+        spin.start()
+        try:
+            yield from self._driver.frames()
+        finally:
+            self._node.destroy_node()
+            rclpy.shutdown()
+
+    def stop(self):
+        self._driver.close()
