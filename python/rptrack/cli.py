@@ -344,12 +344,24 @@ def _root(version: Annotated[bool, typer.Option("--version", help="Print the ver
         raise typer.Exit()
 
 
+def _one_line_warning(message, category, filename, lineno, file=None, line=None):
+    """Warnings as one line each ("rptrack: warning: ..."), without the source line Python adds."""
+    print(f"rptrack: warning: {message}", file=file or sys.stderr)
+
+
 def main():
+    import warnings
+
+    warnings.showwarning = _one_line_warning
     try:
         app()
     except KeyboardInterrupt:
         typer.echo("rptrack: interrupted; poses written so far are on disk", err=True)
         sys.exit(130)
+    except OSError as e:  # an output path that cannot be written, a disk that is full, ...
+        where = f"{e.filename}: " if e.filename else ""
+        typer.echo(f"rptrack: error: {where}{e.strerror or e}", err=True)
+        sys.exit(1)
 
 
 if __name__ == "__main__":

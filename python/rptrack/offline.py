@@ -101,13 +101,13 @@ def sensor_poses(recording, first_frames: dict, extrinsics: Extrinsics | None) -
     main = topics[0]
     align = floor_alignment(first_frames[main].points, fids[main])
     if align is None:
-        raise SetupError(f"[{main}]: no floor plane found in the first cloud to align the frame; give "
-                         "--extrinsics with the sensor's pose")
+        raise SetupError(f"{recording.path} [{main}]: no floor plane found in the first cloud to align the frame; "
+                         "give --extrinsics with the sensor's pose")
     poses = {main: align}
     for t in topics[1:]:
         if roots[t] != roots[main] or fids[t] not in tree:
-            raise SetupError(f"[{t}]: frame '{fids[t]}' has no pose relative to the main sensor '{fids[main]}'; "
-                             "give --extrinsics with a pose per frame_id")
+            raise SetupError(f"{recording.path} [{t}]: frame '{fids[t]}' has no pose relative to the main sensor "
+                             f"'{fids[main]}'; give --extrinsics with a pose per frame_id")
         main_t_other = np.linalg.inv(tree.to_root(fids[main])) @ tree.to_root(fids[t])
         poses[t] = align @ main_t_other
     return poses, "floor", f"floor (found under {fids[main]}: z up, origin on the floor below the sensor)"
@@ -152,7 +152,8 @@ def track_recording(
                 if len(first) == len(chosen):
                     break
             if not first:
-                raise SetupError(f"{path}: no point cloud frames to track")
+                window = " in the --start/--duration window" if start is not None or duration is not None else ""
+                raise SetupError(f"{path}: no point cloud frames to track{window}")
             order = [t for t in chosen if t in first]
             missing = [t for t in chosen if t not in first]
             if missing:

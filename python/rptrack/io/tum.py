@@ -56,8 +56,12 @@ class TumWriter:
 def read_tum(path: str | Path) -> np.ndarray:
     """(T,8) array of a TUM file; comment lines (#) and blank lines are skipped."""
     rows = []
-    with open(path, encoding="utf-8") as fh:
-        for n, line in enumerate(fh, 1):
+    with open(path, encoding="utf-8", errors="strict") as fh:
+        try:
+            lines = fh.readlines()
+        except UnicodeDecodeError:
+            raise ValueError(f"{path}: not a text file (a TUM trajectory has lines t x y z qx qy qz qw)") from None
+        for n, line in enumerate(lines, 1):
             line = line.strip()
             if not line or line.startswith("#"):
                 continue

@@ -58,7 +58,8 @@ class LiveTracker:
                  status_every: float = 1.0):
         self.tracker = tracker
         self.source = source
-        self.rig = SensorRig(list(topics), dict(poses or {}), tolerance=tolerance)
+        # Poses come refined (ReplaySource.open registers the sensors before the stream starts).
+        self.rig = SensorRig(list(topics), dict(poses or {}), tolerance=tolerance, refine=False)
         self.integrators = {t: ScanIntegrator(integrate) for t in topics} if integrate else {}
         self.sinks = list(sinks)
         self.max_pending = max(1, int(max_pending))

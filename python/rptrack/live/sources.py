@@ -45,14 +45,23 @@ class ReplaySource:
     @classmethod
     def open(cls, path, rate: float = 1.0, topics=None, all_topics: bool = False, extrinsics=None):
         """A replay of the recording at ``path`` with its sensors placed as `rptrack track` places them
-        (extrinsics, /tf_static or the floor): returns (source, topics, poses, frame description)."""
+        (extrinsics, /tf_static or the floor, then registration of the other sensors on their first
+        messages, done here so that it does not delay the stream): returns (source, topics, poses, frame
+        description)."""
         from rptrack.io import open_recording
         from rptrack.offline import first_frames, sensor_poses
+        from rptrack.sensors.rig import SensorRig
 
         with open_recording(path, topics, all_topics=all_topics) as rec:
             first = first_frames(rec)
             chosen = [t for t in rec.topics if t in first]
             poses, _, frame = sensor_poses(rec, {t: first[t] for t in chosen}, extrinsics)
+        if len(chosen) > 1:
+            rig = SensorRig(chosen, poses, tolerance=float("inf"))
+            for t in chosen[1:]:
+                rig.push(t, first[t].points, first[t].stamp)
+            rig.push(chosen[0], first[chosen[0]].points, first[chosen[0]].stamp)
+            poses = rig.poses
         return cls(open_recording(path, topics, all_topics=all_topics), rate=rate), chosen, poses, frame
 
     def wall_time_of(self, stamp: float) -> float:
