@@ -114,8 +114,27 @@ def test_optional_sinks_and_sources_say_what_is_missing(monkeypatch):
 
     with pytest.raises(ViewUnavailable, match="rerun-sdk"):
         RerunSink()
+    monkeypatch.setitem(sys.modules, "foxglove", None)
+    from rptrack.live.sinks import FoxgloveSink
+
+    with pytest.raises(RuntimeError, match="foxglove-sdk"):
+        FoxgloveSink()
     res = CliRunner().invoke(app, ["live", "ros2:/points", "-m", "turtlebot"])
     assert res.exit_code != 0 and "rclpy" in res.stderr and len(res.stderr.strip().splitlines()) == 1
+
+
+def test_foxglove_sink_records_its_channels(bag, tmp_path):
+    pytest.importorskip("foxglove")
+    from mcap.reader import make_reader
+
+    from rptrack.live.sinks import FoxgloveSink
+
+    sink = FoxgloveSink(port=0, mcap=tmp_path / "fox.mcap")
+    stats = runner_for(bag, rate=20.0, sinks=[sink]).run()
+    with open(tmp_path / "fox.mcap", "rb") as fh:
+        summary = make_reader(fh).get_summary()
+    counts = {c.topic: summary.statistics.channel_message_counts.get(i) for i, c in summary.channels.items()}
+    assert counts["/rptrack/points"] == stats.processed and counts["/rptrack/turtlebot/pose"] == stats.poses
 
 
 def test_live_command_on_a_recording(bag, tmp_path):

@@ -173,12 +173,14 @@ def live(
     view: Annotated[bool, typer.Option("--view", help="Live 3-D view (needs rerun-sdk).")] = False,
     ros2_publish: Annotated[bool, typer.Option("--ros2-publish", help="Publish PoseStamped and a box Marker "
                                                "per robot (needs rclpy).")] = False,
+    foxglove: Annotated[int | None, typer.Option(help="Serve the view to Foxglove on this WebSocket port "
+                                                 "(needs foxglove-sdk), e.g. 8765.")] = None,
 ):
     """Track a live stream (or a recording replayed in real time), reporting latency and dropped frames."""
     from rptrack import Tracker, TrackerConfig
     from rptrack.io import RecordingError
     from rptrack.live import LiveTracker, ReplaySource
-    from rptrack.live.sinks import RerunSink, Ros2PoseSink, TumSink
+    from rptrack.live.sinks import FoxgloveSink, RerunSink, Ros2PoseSink, TumSink
     from rptrack.models import parse_model
     from rptrack.offline import SetupError, output_paths
     from rptrack.sensors.extrinsics import Extrinsics, ExtrinsicsError
@@ -212,6 +214,10 @@ def live(
             sinks.append(RerunSink())
         if ros2_publish:
             sinks.append(Ros2PoseSink(frame.split(" ")[0], [m.name for m in models]))
+        if foxglove is not None:
+            fox = FoxgloveSink(frame.split(" ")[0], port=foxglove)
+            sinks.append(fox)
+            typer.echo(f"Foxglove: connect to ws://127.0.0.1:{fox.port}")
     except (RecordingError, SetupError, ExtrinsicsError, RuntimeError) as e:
         fail(str(e))
     except ImportError as e:

@@ -88,3 +88,71 @@ class Ros2PoseSink:
 
     def close(self):
         self.node.destroy_node()
+
+
+class FoxgloveSink:
+    """A Foxglove WebSocket server (open ws://HOST:PORT in Foxglove) with the same content as the rerun
+    view: the no-ground cloud with a foreground channel (``/rptrack/points``), the track boxes with labels
+    (``/rptrack/tracks``) and each robot's pose (``/rptrack/NAME/pose``). Needs ``pip install
+    foxglove-sdk``. ``mcap`` also records the same channels to an MCAP file."""
+
+    def __init__(self, frame_id: str = "world", host: str = "127.0.0.1", port: int = 8765,
+                 mcap: str | Path | None = None):
+        try:
+            import foxglove
+            from foxglove import messages
+        except ImportError:
+            raise RuntimeError("the Foxglove server needs foxglove-sdk: pip install foxglove-sdk") from None
+        self.fg, self.m, self.frame_id = foxglove, messages, frame_id
+        self.server = foxglove.start_server(name="rptrack", host=host, port=port)
+        self.writer = foxglove.open_mcap(str(mcap), allow_overwrite=True) if mcap is not None else None
+        m = messages
+        f32 = m.PackedElementFieldNumericType.Float32
+        self._fields = [m.PackedElementField(name=n, offset=4 * i, type=f32)
+                        for i, n in enumerate(("x", "y", "z", "foreground"))]
+
+    @property
+    def port(self) -> int:
+        return self.server.port
+
+    def _pose(self, position, yaw):
+        m = self.m
+        qx, qy, qz, qw = yaw_to_quaternion(yaw)
+        return m.Pose(position=m.Vector3(x=float(position[0]), y=float(position[1]), z=float(position[2])),
+                      orientation=m.Quaternion(x=qx, y=qy, z=qz, w=qw))
+
+    def __call__(self, stamp, tracker, poses):
+        import numpy as np
+
+        m, log = self.m, self.fg.log
+        sec = int(stamp)
+        ts = m.Timestamp(sec, int((stamp - sec) * 1e9))
+        pts, fgm = tracker.last_no_ground, tracker.last_foreground
+        if pts is not None and fgm is not None and len(pts) == len(fgm):
+            rows = np.empty((len(pts), 4), np.float32)
+            rows[:, :3] = pts
+            rows[:, 3] = fgm
+            log("/rptrack/points", m.PointCloud(timestamp=ts, frame_id=self.frame_id, pose=self._pose((0, 0, 0), 0.0),
+                                                point_stride=16, fields=self._fields, data=rows.tobytes()))
+        robots = {p.track_id: p.robot for p in poses}
+        entities = []
+        for t in tracker.tracks.tracks:
+            if not t.updated:
+                continue
+            color = m.Color(r=0.2, g=0.8, b=0.3, a=0.6) if t.id in robots else m.Color(r=0.95, g=0.8, b=0.2, a=0.4)
+            pose = self._pose(t.center, t.yaw)
+            d = np.asarray(t.dims, np.float64)
+            entities.append(m.SceneEntity(
+                timestamp=ts, frame_id=self.frame_id, id=f"track-{t.id}",
+                cubes=[m.CubePrimitive(pose=pose, size=m.Vector3(x=d[0], y=d[1], z=d[2]), color=color)],
+                texts=[m.TextPrimitive(pose=pose, billboard=True, font_size=14.0, scale_invariant=True,
+                                       color=color, text=robots.get(t.id, f"track {t.id}"))]))
+        log("/rptrack/tracks", m.SceneUpdate(entities=entities))
+        for p in poses:
+            log(f"/rptrack/{p.robot}/pose", m.PoseInFrame(timestamp=ts, frame_id=self.frame_id,
+                                                          pose=self._pose(p.position, p.yaw)))
+
+    def close(self):
+        if self.writer is not None:
+            self.writer.close()
+        self.server.stop()
