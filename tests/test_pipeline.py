@@ -36,12 +36,16 @@ def test_square_is_tracked_in_almost_every_frame_within_3cm(square, profile):
     after = square.stamps >= FIRST_POSE_BY
     acc = evaluate(est, square.ground_truth, tolerance=1e-6, gt_mask=after & square.visible)
     assert acc.tracked_fraction >= 0.95, acc.summary()
-    # Horizontal accuracy is the paper's figure of merit for ground robots; the height of the box centre
-    # of the visible part sits above the true centre (the floor cut takes the robot's lowest centimetres,
-    # the camera sees the top), which model-aware centring addresses.
-    assert acc.rmse_xy <= 0.03, acc.summary()
     assert acc.max <= 0.15, acc.summary()
-    assert abs(acc.mean_offset[2]) <= (0.11 if profile == "paper" else 0.07), acc.summary()
+    if profile == "default":
+        # The default profile puts a robot standing on the floor at floor height + half its height: 3-D.
+        assert acc.rmse <= 0.03, acc.summary()
+        assert abs(acc.mean_offset[2]) <= 0.01, acc.summary()
+    else:
+        # The reference publishes the centre of the visible part above its 0.15 m floor cut, which sits
+        # about 9 cm high; its horizontal error is what the paper's figures compare.
+        assert acc.rmse_xy <= 0.03, acc.summary()
+        assert 0.05 <= acc.mean_offset[2] <= 0.11, acc.summary()
 
 
 def test_robot_that_stops_for_12_s_stays_reported_in_place():

@@ -109,6 +109,12 @@ class RefineConfig(_Section):
     crop_margin: float = Field(
         0.25, ge=0, description="Growing is limited to the downsampled box inflated by this (m), which bounds cost."
     )
+    floor_contact: float | None = Field(
+        None, gt=0, description="A robot whose box reaches within this (m) of the floor cut stands on the floor: "
+        "its height is then the floor's plus half the model's height, instead of the centre of the visible part "
+        "above the cut (which sits high: the cut takes the lowest centimetres, the sensor sees the top). None: the "
+        "box centre (reference).",
+    )
 
 
 class TrackerConfig(_Section):
@@ -159,5 +165,6 @@ PROFILES: dict[str, dict[str, dict]] = {
         # Floor noise left by the lower cut makes single-point clusters, whose clamped box matches a
         # cube-like robot's aspect ratio: they must not pull the robot's track away.
         "tracking": {"sparse_max_distance": 0.25},
+        "refine": {"floor_contact": 0.1},
     },
 }

@@ -76,6 +76,17 @@ class Tracker:
         self.tracks.reset()
         self.last_stamp = None
 
+    def _on_floor(self, position: np.ndarray, dims: np.ndarray, model: RobotModel) -> np.ndarray:
+        """The centre height of a robot standing on the floor: the floor under it plus half its height."""
+        plane, cut = self.ground.plane, self.ground.ground_height
+        if plane is None or cut is None:
+            return position
+        normal, offset = plane
+        if normal[2] < 0.5 or position[2] - 0.5 * dims[2] > cut + self.config.refine.floor_contact:
+            return position  # no horizontal floor, or the robot is in the air (a drone)
+        floor_z = -(normal[0] * position[0] + normal[1] * position[1] + offset) / normal[2]
+        return np.array([position[0], position[1], floor_z + 0.5 * model.height])
+
     def process(self, points, stamp: float) -> list[Pose]:
         """Runs one frame; returns the poses of the robots found in it (possibly none)."""
         stamp = float(stamp)
@@ -110,7 +121,10 @@ class Tracker:
                 continue
             track, cluster = found[model.name]
             final = refine(no_ground, cluster, cfg.refine, method)
-            poses.append(Pose(stamp=stamp, robot=model.name, position=np.asarray(final.center, np.float64),
+            position = np.asarray(final.center, np.float64)
+            if cfg.refine.floor_contact is not None:
+                position = self._on_floor(position, final.dims, model)
+            poses.append(Pose(stamp=stamp, robot=model.name, position=position,
                               yaw=float(final.yaw), dims=np.asarray(final.dims, np.float64), track_id=track.id,
                               n_points=int(final.n_points)))
         t6 = time.perf_counter()
