@@ -25,7 +25,7 @@ use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion};
 type BoxTuple = ([f32; 3], [f32; 3], f32, usize);
 
 /// Runs a kernel with the GIL released, turning a panic into a Python RuntimeError.
-fn detached<T, F>(py: Python<'_>, f: F) -> PyResult<T>
+pub(crate) fn detached<T, F>(py: Python<'_>, f: F) -> PyResult<T>
 where
     F: FnOnce() -> T + Send,
     T: Send,
@@ -41,21 +41,27 @@ where
         })
 }
 
-/// A view of an (N,3) float32 array as points: borrowed when C-contiguous, copied once otherwise.
-fn points_of<'a>(a: &'a PyReadonlyArray2<'_, f32>, what: &str) -> PyResult<Cow<'a, [P3]>> {
+/// A view of an (N,3) float array as rows of three: borrowed when C-contiguous, copied once otherwise.
+pub(crate) fn points_of<'a, T: numpy::Element + Copy>(
+    a: &'a PyReadonlyArray2<'_, T>,
+    what: &str,
+) -> PyResult<Cow<'a, [[T; 3]]>> {
     let shape = a.shape();
     if shape[1] != 3 {
         return Err(PyValueError::new_err(format!(
-            "{what} must be an (N, 3) float32 array, got shape ({}, {})",
-            shape[0], shape[1]
+            "{what} must be an (N, 3) {} array, got shape ({}, {})",
+            std::any::type_name::<T>().replace("f", "float"),
+            shape[0],
+            shape[1]
         )));
     }
     // as_slice also accepts Fortran order, whose memory is not row-major: only C order is borrowed.
     match a.as_slice().ok().filter(|_| a.is_c_contiguous()) {
         Some(flat) => {
-            // SAFETY: [f32; 3] has the size of three f32 and the alignment of f32; the slice holds N*3 floats.
-            let pts =
-                unsafe { std::slice::from_raw_parts(flat.as_ptr() as *const P3, flat.len() / 3) };
+            // SAFETY: [T; 3] has the size of three T and the alignment of T; the slice holds N*3 values.
+            let pts = unsafe {
+                std::slice::from_raw_parts(flat.as_ptr() as *const [T; 3], flat.len() / 3)
+            };
             Ok(Cow::Borrowed(pts))
         }
         None => Ok(Cow::Owned(
@@ -162,6 +168,22 @@ fn fit_plane_ransac(
     Ok(plane.map(|p| (p.normal, p.offset, p.inliers)))
 }
 
+/// The validated inputs of the two ground-removal bindings.
+fn ground_args<'a>(
+    points: &'a PyReadonlyArray2<'_, f32>,
+    normal: [f64; 3],
+    offset: f64,
+    distance: f32,
+) -> PyResult<(Cow<'a, [P3]>, Plane, f64)> {
+    let distance = positive(distance, "removal distance")? as f64;
+    let plane = Plane {
+        normal,
+        offset,
+        inliers: 0,
+    };
+    Ok((points_of(points, "points")?, plane, distance))
+}
+
 /// Keep-mask of ground removal: False for points below `below_z` within `distance` of the plane.
 #[pyfunction]
 fn ground_keep_mask<'py>(
@@ -172,13 +194,7 @@ fn ground_keep_mask<'py>(
     below_z: f32,
     distance: f32,
 ) -> PyResult<Bound<'py, PyArray1<bool>>> {
-    let distance = positive(distance, "removal distance")? as f64;
-    let pts = points_of(&points, "points")?;
-    let plane = Plane {
-        normal,
-        offset,
-        inliers: 0,
-    };
+    let (pts, plane, distance) = ground_args(&points, normal, offset, distance)?;
     let mask = detached(py, || core_keep_mask(&pts, &plane, below_z, distance))?;
     Ok(mask.into_pyarray(py))
 }
@@ -193,13 +209,7 @@ fn remove_ground<'py>(
     below_z: f32,
     distance: f32,
 ) -> PyResult<Bound<'py, PyArray2<f32>>> {
-    let distance = positive(distance, "removal distance")? as f64;
-    let pts = points_of(&points, "points")?;
-    let plane = Plane {
-        normal,
-        offset,
-        inliers: 0,
-    };
+    let (pts, plane, distance) = ground_args(&points, normal, offset, distance)?;
     let kept = detached(py, || {
         let keep = core_keep_mask(&pts, &plane, below_z, distance);
         pts.iter()

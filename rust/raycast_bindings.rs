@@ -17,15 +17,13 @@
 //! rows of a compound object share one id.
 #![allow(clippy::type_complexity)]
 
-use std::borrow::Cow;
-use std::panic::{catch_unwind, AssertUnwindSafe};
-
 use numpy::ndarray::Array1;
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
-use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
-use crate::raycast::{nearest_hits, Primitive, Shape, V3};
+use crate::bindings::{detached, points_of};
+use crate::raycast::{nearest_hits, Primitive, Shape};
 
 /// Columns of the shape description array.
 pub const PARAMS: usize = 8;
@@ -68,31 +66,6 @@ pub fn primitive_of(kind: i32, p: &[f64]) -> Result<Primitive, String> {
     })
 }
 
-fn vectors_of<'a>(a: &'a PyReadonlyArray2<'_, f64>, what: &str) -> PyResult<Cow<'a, [V3]>> {
-    let shape = a.shape();
-    if shape[1] != 3 {
-        return Err(PyValueError::new_err(format!(
-            "{what} must be an (N, 3) float64 array, got shape ({}, {})",
-            shape[0], shape[1]
-        )));
-    }
-    match a.as_slice().ok().filter(|_| a.is_c_contiguous()) {
-        Some(flat) => {
-            // SAFETY: [f64; 3] has the size of three f64 and the alignment of f64; the slice holds N*3 floats.
-            let v =
-                unsafe { std::slice::from_raw_parts(flat.as_ptr() as *const V3, flat.len() / 3) };
-            Ok(Cow::Borrowed(v))
-        }
-        None => Ok(Cow::Owned(
-            a.as_array()
-                .rows()
-                .into_iter()
-                .map(|r| [r[0], r[1], r[2]])
-                .collect(),
-        )),
-    }
-}
-
 /// Nearest hit of each ray over the described shapes: `(dist (N,) float64, ids (N,) int32)`, with
 /// `inf` and -1 where a ray hits nothing. `origins` is (1, 3) (one sensor centre) or (N, 3); `dirs` is
 /// (N, 3), unit length. See the module docs for `params`, `kinds` and `ids`.
@@ -105,8 +78,8 @@ pub fn raycast_nearest<'py>(
     kinds: PyReadonlyArray1<'py, i32>,
     ids: PyReadonlyArray1<'py, i32>,
 ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<i32>>)> {
-    let o = vectors_of(&origins, "origins")?;
-    let d = vectors_of(&dirs, "dirs")?;
+    let o = points_of(&origins, "origins")?;
+    let d = points_of(&dirs, "dirs")?;
     if o.len() != 1 && o.len() != d.len() {
         return Err(PyValueError::new_err(format!(
             "origins must have 1 or {} rows (one per ray), got {}",
@@ -139,16 +112,7 @@ pub fn raycast_nearest<'py>(
             .map_err(|e| PyValueError::new_err(format!("shape row {row}: {e}")))?;
         shapes.push(Shape { prim, id: idv[row] });
     }
-    let (dist, hit_ids) = py
-        .detach(|| catch_unwind(AssertUnwindSafe(|| nearest_hits(&shapes, &o, &d))))
-        .map_err(|e| {
-            let msg = e
-                .downcast_ref::<&str>()
-                .map(|s| s.to_string())
-                .or_else(|| e.downcast_ref::<String>().cloned())
-                .unwrap_or_else(|| "unknown panic".into());
-            PyRuntimeError::new_err(format!("rptrack native kernel failed: {msg}"))
-        })?;
+    let (dist, hit_ids) = detached(py, || nearest_hits(&shapes, &o, &d))?;
     Ok((
         Array1::from_vec(dist).into_pyarray(py),
         Array1::from_vec(hit_ids).into_pyarray(py),

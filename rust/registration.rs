@@ -440,16 +440,12 @@ pub fn register(
 mod tests {
     use super::*;
 
-    /// SplitMix64, as in `ground`: deterministic test clouds.
-    struct Rng(u64);
+    /// Deterministic test clouds from the crate's SplitMix64 (`ground`).
+    struct Rng(crate::ground::SplitMix64);
 
     impl Rng {
         fn next(&mut self) -> u64 {
-            self.0 = self.0.wrapping_add(0x9E3779B97F4A7C15);
-            let mut z = self.0;
-            z = (z ^ (z >> 30)).wrapping_mul(0xBF58476D1CE4E5B9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94D049BB133111EB);
-            z ^ (z >> 31)
+            self.0.next()
         }
 
         /// Uniform in [0, 1).
@@ -476,7 +472,7 @@ mod tests {
     /// x = -1.5 and y = -1.5 up to z = 1, and a 0.8 x 0.6 x 0.6 m box on the floor; points spread by
     /// area, with Gaussian noise of `sigma` along every axis.
     fn room(n: usize, seed: u64, sigma: f64) -> Vec<P3> {
-        let mut r = Rng(seed);
+        let mut r = Rng(crate::ground::SplitMix64(seed));
         // (area, sampler) per face.
         let (bx0, bx1, by0, by1, bz1) = (0.2, 1.0, -0.1, 0.5, -0.9);
         let faces: Vec<Face> = vec![
@@ -692,7 +688,7 @@ mod tests {
     fn no_downsampling_and_outliers() {
         let (mut source, target) = scene();
         // 5% of the source is clutter the target never saw (a person walking through).
-        let mut r = Rng(9);
+        let mut r = Rng(crate::ground::SplitMix64(9));
         for _ in 0..300 {
             source.push([
                 r.range(-0.5, 0.5) as f32,
