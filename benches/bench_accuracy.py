@@ -1,9 +1,10 @@
 """Accuracy over a fixed set of simulated scenarios, for the `paper` and `default` profiles.
 
-For each scenario: tracked fraction (of the frames where the robot is visible, after the first 4 s that
-a robot needs to move and be validated), RMSE, mean and max position error, and the delay of the first
-pose after the robot starts to move. Writes a Markdown table (default docs/accuracy.md) with the command
-that regenerates it.
+For each scenario and each robot in it: tracked fraction (of the frames where the robot is visible, after
+the first 4 s that a robot needs to move and be validated), RMSE, mean and max position error, heading
+error of ground robots, identity swaps, and the delay of the first pose after the robot starts to move.
+Writes a Markdown table (default docs/accuracy.md) with the command that regenerates it, followed by the
+figures the multi-robot/motion issue asks for, computed from the same run.
 
     python benches/bench_accuracy.py [--out docs/accuracy.md] [--duration 40] [--scenarios NAME ...]
 """
@@ -20,77 +21,97 @@ import numpy as np
 from rptrack import Tracker, TrackerConfig
 from rptrack.sensors.integration import ScanIntegrator
 from rptrack.sim import iter_frames
+from rptrack.sim.scene import Actor
 
 SETTLE = 4.0  # s after which every frame with the robot in view counts
 DEFAULT_SET = ("tof_turtlebot_square", "tof_dual_turtlebot", "avia_tello_flight", "avia_x500_flight",
-               "spinning_turtlebot_circle", "tof_person_distractor", "tof_stop_and_go")
+               "spinning_turtlebot_circle", "tof_person_distractor", "tof_stop_and_go", "tof_two_robots")
+SWAP_DISTANCE = 0.3  # m: a pose this much closer to another robot's truth than to its own is a swap
 
 
 def scenario_set():
-    """name -> (factory(duration, seed) -> Scenario, description). The library when there is one."""
-    try:
-        from rptrack.sim.scenarios import SCENARIOS, describe, make_scenario
-    except ImportError:
-        from rptrack.sim import turtlebot_scenario
+    """name -> (factory(duration, seed) -> Scenario, description)."""
+    from rptrack.sim.scenarios import SCENARIOS, describe, make_scenario
 
-        return {
-            "tof_turtlebot_square": (lambda d, s: turtlebot_scenario("square", duration=d, seed=s),
-                                     "ToF camera, Turtlebot driving a square"),
-            "tof_dual_turtlebot": (lambda d, s: turtlebot_scenario("square", duration=d, seed=s, n_cameras=2),
-                                   "two ToF cameras, Turtlebot square"),
-            "tof_stop_and_go": (lambda d, s: turtlebot_scenario("stop_and_go", duration=d, seed=s),
-                                "ToF camera, Turtlebot stopping for 12 s"),
-        }
     return {name: ((lambda d, s, n=name: make_scenario(n, duration=d, seed=s)), describe(name)) for name in SCENARIOS}
 
 
-def model_of(scenario):
-    robot = scenario.robot
-    return robot.model
+def actors_of(scenario):
+    """The tracked robots of a scenario: (actor, model) pairs, robot 0 first."""
+    actors = getattr(scenario, "actors", None) or [Actor(scenario.robot, scenario.path)]
+    return [(a, a.robot.model) for a in actors]
 
 
-def run(scenario, profile: str):
-    """Tracks one scenario; errors are taken against the truth at each pose's own stamp (for integrated
-    LiDAR clouds, the mean measurement time of their points)."""
+def yaw_symmetry(model) -> int:
+    """Headings a model's box cannot tell apart: 4 for a square footprint, 2 for a rectangular one."""
+    return 4 if max(model.length, model.width) / min(model.length, model.width) < 1.1 else 2
+
+
+def yaw_error(yaw, truth, k: int) -> np.ndarray:
+    """Heading error (rad) modulo the model's ``k``-fold symmetry."""
+    return np.angle(np.exp(1j * k * (np.asarray(yaw) - np.asarray(truth)))) / k
+
+
+def rms(x) -> float:
+    x = np.asarray(x)
+    return float(np.sqrt(np.mean(x**2))) if len(x) else float("nan")
+
+
+def run(scenario, profile: str) -> tuple[list[dict], float, int]:
+    """Tracks one scenario with every robot in it; one stats dict per robot.
+
+    Errors are taken against each robot's truth at the pose's own stamp (for integrated LiDAR clouds, the
+    mean measurement time of their points). Offline, the smoothed trajectory is what a user gets.
+    """
     from rptrack.sim import ground_truth
 
-    model = model_of(scenario)
-    tracker = Tracker([model], TrackerConfig(profile=profile))
+    pairs = actors_of(scenario)
+    models = [m for _, m in pairs]
+    viewpoints = [np.asarray(c.position, np.float64) for c in scenario.cameras]
+    tracker = Tracker(models, TrackerConfig(profile=profile), viewpoints=viewpoints)
     window = getattr(scenario, "integrate", None)
     integ = ScanIntegrator(window) if window else None
-    poses, visible, stamps = {}, [], []
+    frame_of = {m.name: [] for m in models}  # frame stamps of each robot's poses, in order
+    visible, stamps = [], []
     t0 = time.perf_counter()
     for frame in iter_frames(scenario, info=True):
         pts, stamp = frame.points, frame.stamp
         if integ is not None:
             pts, stamp = integ.push(pts, stamp, frame.stamp + frame.times)
         for pose in tracker.process(pts, stamp):
-            poses[frame.stamp] = pose
-        visible.append(frame.visible)
+            frame_of[pose.robot].append(frame.stamp)
+        visible.append(getattr(frame, "visible_robots", np.array([frame.visible])))
         stamps.append(frame.stamp)
     seconds = time.perf_counter() - t0
-    stamps = np.array(stamps)
-    considered = np.array(visible) & (stamps >= stamps[0] + SETTLE)
-    got = np.array([s in poses for s in stamps])
-    tracked = (got & considered).sum() / max(considered.sum(), 1)
-    keys = sorted(poses)
-    if keys:
-        at = np.array([poses[k].stamp for k in keys])
-        truth = ground_truth(scenario, at)
-        d = np.array([poses[k].position for k in keys]) - truth[:, 1:4]
-    else:
-        d = np.zeros((0, 3))
-    e = np.linalg.norm(d, axis=1)
-    moving = scenario.path.moving(stamps - scenario.start_stamp)
-    start = stamps[np.argmax(moving)] if moving.any() else stamps[0]
-    delay = (keys[0] - start) if keys else float("nan")
-
-    def rms(x):
-        return float(np.sqrt(np.mean(x**2))) if len(x) else float("nan")
-
-    stats = {"tracked": tracked, "rmse": rms(e), "rmse_xy": rms(np.linalg.norm(d[:, :2], axis=1)),
-             "mean": float(e.mean()) if len(e) else float("nan"), "max": float(e.max()) if len(e) else float("nan")}
-    return stats, delay, seconds, len(stamps)
+    stamps, visible = np.array(stamps), np.array(visible).reshape(len(stamps), -1)
+    results = []
+    for i, (actor, model) in enumerate(pairs):
+        poses = tracker.smoothed(model.name)
+        keys = np.array(frame_of[model.name])
+        considered = visible[:, i] & (stamps >= stamps[0] + SETTLE)
+        got = np.isin(stamps, keys)
+        at = np.array([p.stamp for p in poses])
+        est = np.array([p.position for p in poses]).reshape(-1, 3)
+        truth = ground_truth(scenario, at, robot=i) if len(pairs) > 1 else ground_truth(scenario, at)
+        d = est - truth[:, 1:4]
+        e = np.linalg.norm(d, axis=1)
+        swaps = 0
+        for j in range(len(pairs)):
+            if j != i and len(at):
+                other = ground_truth(scenario, at, robot=j)[:, 1:4]
+                swaps += int(np.sum(np.linalg.norm(est - other, axis=1) + SWAP_DISTANCE < e))
+        moving = actor.path.moving(stamps - scenario.start_stamp)
+        start = stamps[np.argmax(moving)] if moving.any() else stamps[0]
+        flying = bool(getattr(actor.robot, "flying", False))
+        yaw_e = yaw_error([p.yaw for p in poses], truth[:, 4], yaw_symmetry(model)) if len(poses) else np.zeros(0)
+        results.append({
+            "robot": model.name, "tracked": (got & considered).sum() / max(considered.sum(), 1),
+            "rmse": rms(e), "rmse_xy": rms(np.linalg.norm(d[:, :2], axis=1)),
+            "mean": float(e.mean()) if len(e) else float("nan"), "max": float(e.max()) if len(e) else float("nan"),
+            "yaw": float(np.degrees(rms(yaw_e))) if not flying else float("nan"),
+            "delay": float(keys[0] - start) if len(keys) else float("nan"), "swaps": swaps, "flying": flying,
+        })
+    return results, seconds, len(stamps)
 
 
 def main():
@@ -107,30 +128,73 @@ def main():
         "",
         f"Regenerate with `python benches/bench_accuracy.py --duration {args.duration:g} --seed {args.seed}`.",
         f"Tracked: share of the frames with the robot in view (after the first {SETTLE:g} s) that got a pose.",
-        "Errors are 3-D distances between the published position and the robot's true geometric centre.",
+        "Errors are 3-D distances between the published position (for `default`, the smoothed offline "
+        "trajectory) and the robot's true geometric centre. Yaw: RMS heading error of ground robots modulo the "
+        "model's symmetry (90 degrees for a square footprint, 180 for a rectangular one). Swaps: poses nearer "
+        f"another robot's truth than their own by more than {100 * SWAP_DISTANCE:.0f} cm.",
         "",
-        "| scenario | profile | tracked | RMSE (cm) | horizontal RMSE (cm) | mean (cm) | max (cm) | first pose after "
-        "start (s) |",
-        "|---|---|---|---|---|---|---|---|",
+        "| scenario | robot | profile | tracked | RMSE (cm) | horizontal RMSE (cm) | mean (cm) | max (cm) | yaw RMS "
+        "(deg) | swaps | first pose after start (s) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    summary = {}
+    results = {}
     for name in names:
         if name not in scenarios:
             sys.exit(f"unknown scenario {name!r}; choose from {', '.join(scenarios)}")
         factory, desc = scenarios[name]
         for profile in ("paper", "default"):
-            st, delay, seconds, n = run(factory(args.duration, args.seed), profile)
-            summary[(name, profile)] = st["rmse"]
-            row = (f"| {name} | {profile} | {100 * st['tracked']:.1f}% | {100 * st['rmse']:.2f} | "
-                   f"{100 * st['rmse_xy']:.2f} | {100 * st['mean']:.2f} | {100 * st['max']:.2f} | {delay:.1f} |")
-            lines.append(row)
-            print(row, f"  ({n} frames in {seconds:.1f} s; {desc})", flush=True)
-    for profile in ("paper", "default"):
-        vals = [v for (n, p), v in summary.items() if p == profile and np.isfinite(v)]
-        lines.append(f"\nMean RMSE, {profile}: {100 * np.mean(vals):.2f} cm" if vals else "")
+            per_robot, seconds, n = run(factory(args.duration, args.seed), profile)
+            for st in per_robot:
+                results[(name, st["robot"], profile)] = st
+                yaw = "-" if st["flying"] else f"{st['yaw']:.1f}"
+                row = (f"| {name} | {st['robot']} | {profile} | {100 * st['tracked']:.1f}% | {100 * st['rmse']:.2f} "
+                       f"| {100 * st['rmse_xy']:.2f} | {100 * st['mean']:.2f} | {100 * st['max']:.2f} | {yaw} "
+                       f"| {st['swaps']} | {st['delay']:.1f} |")
+                lines.append(row)
+                print(row, f"  ({n} frames in {seconds:.1f} s; {desc})", flush=True)
+    lines += ["", *verdict(results)]
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    print("\n".join(verdict(results)))
     print(f"wrote {args.out}")
+
+
+def verdict(results: dict) -> list[str]:
+    """The issue's acceptance figures, computed from this run's rows."""
+    def of(profile):
+        return {(n, r): st for (n, r, p), st in results.items() if p == profile}
+
+    paper, default = of("paper"), of("default")
+    out = []
+    pv = [st["rmse"] for st in paper.values() if np.isfinite(st["rmse"])]
+    dv = [st["rmse"] for st in default.values() if np.isfinite(st["rmse"])]
+    if pv and dv:
+        out.append(f"- Mean RMSE: paper {100 * np.mean(pv):.2f} cm, default {100 * np.mean(dv):.2f} cm "
+                   f"({100 * (1 - np.mean(dv) / np.mean(pv)):.0f}% lower; the mean is over the rows each profile "
+                   "tracks at all).")
+    worse = []
+    for key, st in default.items():
+        p = paper.get(key)
+        if p is not None and np.isfinite(p["rmse"]) and np.isfinite(st["rmse"]):
+            worse.append((st["rmse"] / p["rmse"], key))
+    if worse:
+        ratio, key = max(worse)
+        out.append(f"- Worst default/paper RMSE ratio: {ratio:.2f} ({key[0]}, {key[1]}).")
+    yaws = [(st["yaw"], key) for key, st in default.items() if not st["flying"] and np.isfinite(st["yaw"])]
+    if yaws:
+        worst, key = max(yaws)
+        out.append(f"- Yaw RMS of ground robots, default: at most {worst:.1f} deg ({key[0]}, {key[1]}); "
+                   f"mean {np.mean([y for y, _ in yaws]):.1f} deg.")
+    multi = {k: st for k, st in default.items() if k[0] == "tof_two_robots"}
+    for (n, r), st in sorted(multi.items()):
+        out.append(f"- {n}, {r}: tracked {100 * st['tracked']:.1f}%, {st['swaps']} swapped poses.")
+    delays = [(st["delay"], key) for key, st in default.items() if np.isfinite(st["delay"])]
+    if delays:
+        worst, key = max(delays)
+        within = sum(d <= 2.5 for d, _ in delays)
+        out.append(f"- First pose after the robot starts to move, default: {within}/{len(delays)} robots within 2.5 s, "
+                   f"worst {worst:.1f} s ({key[0]}, {key[1]}).")
+    return out
 
 
 if __name__ == "__main__":

@@ -79,6 +79,15 @@ class ClusterConfig(_Section):
 class TrackingConfig(_Section):
     """Continuous clusters and robot selection (paper 3.5, Algorithm 2, Equations 2-5)."""
 
+    assignment: Literal["stable", "global"] = Field(
+        "stable", description="'stable': each cluster takes its best track, displacing a worse holder (Algorithm 2, "
+        "made order-independent), and each robot in turn its best free track (reference). 'global': clusters to "
+        "tracks and tracks to robots by a minimum-cost assignment over all pairs at once.",
+    )
+    keep_bonus: float = Field(
+        0.05, ge=0, description="With 'global': the model error of a robot's current track is lowered by this when "
+        "robots are assigned, so that two tracks of about equal error do not swap the robot from frame to frame.",
+    )
     min_box_dim: float = Field(0.05, gt=0, description="Box dimensions are clamped to at least this (m).")
     max_model_error: float = Field(0.5, gt=0, description="A track is the robot only below this mean model error.")
     max_continuous_error: float = Field(0.5, gt=0, description="A cluster joins a track only below this error.")
@@ -115,6 +124,44 @@ class RefineConfig(_Section):
         "above the cut (which sits high: the cut takes the lowest centimetres, the sensor sees the top). None: the "
         "box centre (reference).",
     )
+    centring: Literal["box", "model"] = Field(
+        "box", description="'box': the centre of the box of the seen points (reference). 'model': the model's box "
+        "laid against the faces the sensors see, so a partly seen robot's centre is not pulled toward the sensor.",
+    )
+    full_shift_angle: float = Field(
+        20.0, gt=0, le=90, description="With 'model': sensors looking this many degrees or more off an axis' "
+        "perpendicular see only its near face; closer to the perpendicular the missing part is added in part.",
+    )
+
+
+class MotionConfig(_Section):
+    """Motion model of each robot: heading, a constant-velocity Kalman filter and, offline, an RTS smoother."""
+
+    filter: bool = Field(False, description="Filter positions with a constant-velocity Kalman filter (reference: "
+                         "raw positions). Velocities are then reported too.")
+    smooth: bool = Field(True, description="Offline: replace the forward filter's poses by the RTS smoother's "
+                         "once the recording is done (ground truth is made offline; both directions help).")
+    accel_std: float = Field(0.3, gt=0, description="White-noise acceleration of the motion model (m/s^2).")
+    base_std: float = Field(0.01, gt=0, description="Measurement noise floor of a position (m).")
+    point_std: float = Field(0.1, ge=0, description="Measurement noise per point: point_std / sqrt(points) (m).")
+    fit_std: float = Field(0.1, ge=0, description="Measurement noise per unit model error of the box (m).")
+    gate_probability: float = Field(0.999, gt=0, lt=1, description="Chi-square gate on the innovation: "
+                                    "measurements outside are rejected as jumps.")
+    max_rejects: int = Field(5, ge=1, description="Consecutive rejected measurements after which the filter "
+                             "restarts on the measurement (the robot really is there).")
+    max_gap: float = Field(1.0, gt=0, description="A robot unseen this long (s) starts a new filter segment.")
+    init_velocity_std: float = Field(1.0, gt=0, description="Velocity uncertainty of a new segment (m/s).")
+    heading: Literal["box", "model"] = Field(
+        "box", description="'box': the yaw of the box's first axis (reference). 'model': the robot's heading, "
+        "from the box, the model's length/width and the direction of motion (see pipeline.model_fit).",
+    )
+    yaw_std: float = Field(0.05, gt=0, description="Noise of a measured heading (rad).")
+    yaw_accel_std: float = Field(1.0, gt=0, description="White-noise angular acceleration of the heading (rad/s^2).")
+    min_speed: float = Field(0.05, ge=0, description="Slower motion says nothing about the heading (m/s).")
+    rectangular_ratio: float = Field(1.1, ge=1, description="Model length/width from which the box's long side "
+                                     "gives the heading's axis.")
+    trust_threshold: float = Field(0.6, ge=-1, le=1, description="Mean agreement cos(4 (box yaw - motion)) above "
+                                   "which the box's axes are used for the heading (never for round robots).")
 
 
 class TrackerConfig(_Section):
@@ -126,6 +173,7 @@ class TrackerConfig(_Section):
     clusters: ClusterConfig = Field(default_factory=ClusterConfig)
     tracking: TrackingConfig = Field(default_factory=TrackingConfig)
     refine: RefineConfig = Field(default_factory=RefineConfig)
+    motion: MotionConfig = Field(default_factory=MotionConfig)
 
     @model_validator(mode="before")
     @classmethod
@@ -164,7 +212,9 @@ PROFILES: dict[str, dict[str, dict]] = {
         "ground": {"floor_sigmas": 4.0},
         # Floor noise left by the lower cut makes single-point clusters, whose clamped box matches a
         # cube-like robot's aspect ratio: they must not pull the robot's track away.
-        "tracking": {"sparse_max_distance": 0.25},
-        "refine": {"floor_contact": 0.1},
+        "tracking": {"sparse_max_distance": 0.25, "assignment": "global"},
+        "refine": {"floor_contact": 0.1, "centring": "model"},
+        # Ground truth wants positions without frame-to-frame noise and jumps, a heading and velocities.
+        "motion": {"filter": True, "heading": "model"},
     },
 }

@@ -17,6 +17,7 @@ from rptrack.pipeline.background import BackgroundRemoval
 from rptrack.pipeline.clusters import ClusterDetection
 from rptrack.pipeline.ground import GroundRemoval
 from rptrack.pipeline.refine import refind, refine
+from rptrack.tracking.estimate import RobotEstimator
 from rptrack.tracking.tracks import Track, TrackManager
 from rptrack.types import Pose, RobotModel
 
@@ -48,9 +49,13 @@ class Tracker:
     ``points`` are (N,3) in a z-up frame (the floor roughly horizontal); ``stamp`` in seconds. A stamp
     earlier than the previous one starts the background model and the tracks anew (a replayed or looped
     recording); the floor plane is kept.
+
+    ``viewpoints`` are the sensors' positions in the same frame ((K,3), optional): with them the ``default``
+    profile lays each robot's model against the faces the sensors see (:mod:`rptrack.pipeline.model_fit`).
+    Offline, :meth:`smoothed` gives every robot's poses once more, smoothed forward and backward.
     """
 
-    def __init__(self, models: Sequence[RobotModel], config: TrackerConfig | None = None):
+    def __init__(self, models: Sequence[RobotModel], config: TrackerConfig | None = None, viewpoints=None):
         models = list(models)
         if not models:
             raise ValueError("give at least one robot model to track")
@@ -64,6 +69,8 @@ class Tracker:
         self.background = BackgroundRemoval(cfg.background)
         self.clusters = ClusterDetection(cfg.clusters)
         self.tracks = TrackManager(cfg.tracking)
+        self.estimators = {m.name: RobotEstimator(m, cfg) for m in models}
+        self.viewpoints = None if viewpoints is None else np.asarray(viewpoints, np.float64).reshape(-1, 3)
         self.last_stamp: float | None = None
         self.timings: dict[str, float] = dict.fromkeys(STAGES, 0.0)
         self.last_no_ground: np.ndarray | None = None
@@ -74,18 +81,25 @@ class Tracker:
         """Forget the background and the tracks (the floor plane is kept)."""
         self.background.reset()
         self.tracks.reset()
+        for e in self.estimators.values():
+            e.reset()
         self.last_stamp = None
 
-    def _on_floor(self, position: np.ndarray, dims: np.ndarray, model: RobotModel) -> np.ndarray:
-        """The centre height of a robot standing on the floor: the floor under it plus half its height."""
-        plane, cut = self.ground.plane, self.ground.ground_height
-        if plane is None or cut is None:
-            return position
+    def smoothed(self, robot: str) -> list[Pose]:
+        """Every pose of ``robot`` since the last reset, smoothed over the whole run (offline use)."""
+        return self.estimators[robot].smoothed()
+
+    def _on_floor(self, center: np.ndarray, dims: np.ndarray, model: RobotModel) -> float | None:
+        """The centre height of a robot standing on the floor (the floor under it plus half its height), or
+        None when it does not stand on it (a drone in the air) or the option is off."""
+        plane, cut, contact = self.ground.plane, self.ground.ground_height, self.config.refine.floor_contact
+        if plane is None or cut is None or contact is None:
+            return None
         normal, offset = plane
-        if normal[2] < 0.5 or position[2] - 0.5 * dims[2] > cut + self.config.refine.floor_contact:
-            return position  # no horizontal floor, or the robot is in the air (a drone)
-        floor_z = -(normal[0] * position[0] + normal[1] * position[1] + offset) / normal[2]
-        return np.array([position[0], position[1], floor_z + 0.5 * model.height])
+        if normal[2] < 0.5 or center[2] - 0.5 * dims[2] > cut + contact:
+            return None  # no horizontal floor, or the robot is in the air
+        floor_z = -(normal[0] * center[0] + normal[1] * center[1] + offset) / normal[2]
+        return float(floor_z + 0.5 * model.height)
 
     def process(self, points, stamp: float) -> list[Pose]:
         """Runs one frame; returns the poses of the robots found in it (possibly none)."""
@@ -121,12 +135,7 @@ class Tracker:
                 continue
             track, cluster = found[model.name]
             final = refine(no_ground, cluster, cfg.refine, method)
-            position = np.asarray(final.center, np.float64)
-            if cfg.refine.floor_contact is not None:
-                position = self._on_floor(position, final.dims, model)
-            poses.append(Pose(stamp=stamp, robot=model.name, position=position,
-                              yaw=float(final.yaw), dims=np.asarray(final.dims, np.float64), track_id=track.id,
-                              n_points=int(final.n_points)))
+            poses.append(self.estimators[model.name].measure(stamp, final, track.id, self._on_floor, self.viewpoints))
         t6 = time.perf_counter()
         self.timings = dict(zip(STAGES, (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4, t6 - t5), strict=True))
         self.last_no_ground, self.last_foreground = no_ground, fg

@@ -56,4 +56,5 @@ class Pose:
     dims: np.ndarray  # (3,) box extents of the published cluster
     track_id: int = -1
     n_points: int = 0
+    velocity: np.ndarray | None = None  # (3,) m/s, where a motion filter runs
     extra: dict = field(default_factory=dict)

@@ -2,9 +2,10 @@
 
 One :meth:`TrackManager.update` call per frame does, in this order:
 
-1. **Assignment** of the frame's clusters to the tracks (Algorithm 2 with displacement).
+1. **Assignment** of the frame's clusters to the tracks (Algorithm 2 with displacement, or globally).
 2. **Bookkeeping**: missed frames of tracks still being validated, validation, dropping stale tracks.
-3. **Robot selection**: per model, the valid track with the lowest mean model error below a maximum.
+3. **Robot selection**: per model, the valid track with the lowest mean model error below a maximum (or, with
+   ``assignment="global"``, all robots to tracks at once by minimum summed error, keeping identities).
 4. **Re-find** of a selected robot whose track got no cluster (it stopped and faded into the background).
 5. The robots whose track was updated this frame are returned with the cluster used.
 
@@ -18,6 +19,11 @@ a displaced holder continues its own walk after the track it lost. That is defer
 with ties broken by content (never by input position), its result is the unique cluster-optimal stable
 matching, whatever the input order. Nothing is applied during the walk, so "reverting" is free: the final
 matching is applied once, with the errors all computed against the tracks' state at the start of the frame.
+
+With ``assignment="global"`` (the ``default`` profile) the matching instead minimises the summed error of
+all pairs below the maximum (:mod:`.assignment`), and robots are assigned to tracks the same way: the stable
+matching can give the robot's track to a closer wrong cluster when that pushes the right one to a worse
+track, and the per-model greedy selection can give the first model the track the second model needs.
 """
 
 from __future__ import annotations
@@ -30,6 +36,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rptrack.config import TrackingConfig
+from rptrack.tracking.assignment import min_cost_matching
 from rptrack.tracking.errors import DEFAULT_MIN_DIM, continuous_error, static_error
 from rptrack.types import Cluster, RobotModel
 
@@ -129,6 +136,32 @@ def _content_key(c: Cluster) -> tuple:
     return (*map(float, center), *map(float, dims), float(c.yaw), int(c.n_points))
 
 
+def _deferred_acceptance(err: np.ndarray, allowed: np.ndarray, track_ids: list[int]) -> list[int | None]:
+    """The cluster-optimal stable matching (see the module docstring): ``holder[track] = cluster or None``."""
+    n_c, n_t = err.shape
+    prefs = []
+    for ci in range(n_c):
+        cand = [ti for ti in range(n_t) if allowed[ci, ti]]
+        cand.sort(key=lambda ti, ci=ci: (err[ci, ti], track_ids[ti]))
+        prefs.append(cand)
+    holder: list[int | None] = [None] * n_t
+    nxt = [0] * n_c
+    free = deque(range(n_c))
+    while free:
+        ci = free.popleft()
+        while nxt[ci] < len(prefs[ci]):
+            ti = prefs[ci][nxt[ci]]
+            nxt[ci] += 1
+            h = holder[ti]
+            # Lower error wins; equal errors go to the cluster first in content order (index).
+            if h is None or (err[ci, ti], ci) < (err[h, ti], h):
+                holder[ti] = ci
+                if h is not None:
+                    free.append(h)  # displaced: continues after the track it lost
+                break
+    return holder
+
+
 @dataclass
 class TrackManager:
     """Keeps the continuous clusters and selects the robots among them, one :meth:`update` per frame."""
@@ -202,28 +235,15 @@ class TrackManager:
             t_cent = np.stack([np.asarray(t.center, dtype=np.float64) for t in tracks])[None, :, :]
             err = continuous_error(c_dims, c_cent, t_dims, t_cent, cfg.min_box_dim)  # (clusters, tracks)
 
-            prefs: list[list[int]] = []
+            allowed = err < cfg.max_continuous_error
             for ci, c in enumerate(frame):
-                sparse = c.n_points < cfg.sparse_points
-                cand = [ti for ti in range(n_t) if err[ci, ti] < cfg.max_continuous_error
-                        and (not sparse or (tracks[ti].id in robot_ids and self._sparse_near(frame[ci], tracks[ti])))]
-                cand.sort(key=lambda ti, ci=ci: (err[ci, ti], tracks[ti].id))
-                prefs.append(cand)
-
-            nxt = [0] * n_c
-            free = deque(range(n_c))
-            while free:
-                ci = free.popleft()
-                while nxt[ci] < len(prefs[ci]):
-                    ti = prefs[ci][nxt[ci]]
-                    nxt[ci] += 1
-                    h = holder[ti]
-                    # Lower error wins; equal errors go to the cluster first in content order (index).
-                    if h is None or (err[ci, ti], ci) < (err[h, ti], h):
-                        holder[ti] = ci
-                        if h is not None:
-                            free.append(h)  # displaced: continues after the track it lost
-                        break
+                if c.n_points < cfg.sparse_points:
+                    allowed[ci] &= [t.id in robot_ids and self._sparse_near(c, t) for t in tracks]
+            if cfg.assignment == "global":
+                for ci, ti in min_cost_matching(err, cfg.max_continuous_error, allowed):
+                    holder[ti] = ci
+            else:
+                holder = _deferred_acceptance(err, allowed, [t.id for t in tracks])
             for ti, ci in enumerate(holder):
                 if ci is not None:
                     tracks[ti].apply(frame[ci], stamp, error=float(err[ci, ti]))
@@ -261,10 +281,12 @@ class TrackManager:
     # --- 3. robot selection --------------------------------------------------------------------------
 
     def _select(self, models: Sequence[RobotModel]) -> dict[str, Track]:
-        """Per model in list order: the valid free track of lowest mean model error, if below the maximum."""
+        """Which valid track is which robot: greedily per model in list order (reference), or globally."""
+        valid = [t for t in self.tracks if t.valid]
+        if self.config.assignment == "global":
+            return self._select_global(models, valid)
         chosen: dict[str, Track] = {}
         used: set[int] = set()
-        valid = [t for t in self.tracks if t.valid]
         for model in models:
             best, best_err = None, self.config.max_model_error
             for t in valid:  # tracks are in id order, so ties go to the oldest track
@@ -277,3 +299,22 @@ class TrackManager:
                 chosen[model.name] = best
                 used.add(best.id)
         return chosen
+
+    def _select_global(self, models: Sequence[RobotModel], valid: list[Track]) -> dict[str, Track]:
+        """Robots to valid tracks by minimum summed mean model error (each below ``max_model_error``).
+
+        The track a robot had in the last frame has its error lowered by ``keep_bonus``: identities change
+        only when another track fits the model clearly better, never on noise between two similar ones.
+        """
+        if not valid or not models:
+            return {}
+        cfg = self.config
+        cost = np.array([[t.mean_model_error(m) for t in valid] for m in models])
+        allowed = cost < cfg.max_model_error
+        for mi, m in enumerate(models):
+            prev = self.selected.get(m.name)
+            for ti, t in enumerate(valid):
+                if prev is t:
+                    cost[mi, ti] -= cfg.keep_bonus
+        pairs = min_cost_matching(cost, cfg.max_model_error, allowed)
+        return {models[mi].name: valid[ti] for mi, ti in pairs}

@@ -1,0 +1,190 @@
+"""Placing the robot's known box on what the sensor sees, and resolving its heading.
+
+Centring. The box fitted to a robot's points covers only the part that was seen: the faces turned to the
+sensor. Its centre is therefore pulled toward the sensor (and, for a sensor looking down, upward) by half
+the part that is missing. With the robot's datasheet dimensions the missing part is known: along each box
+axis where the seen extent is shorter than the model's, the model's box is laid against the seen faces
+(the near side, found from the direction in which the sensors look at the robot) and extends away from
+them. Where the seen extent is complete, or sensors see the robot from both sides along an axis, nothing
+moves. :func:`place_model` does this for one box.
+
+Heading. A yaw-only box gives the robot's heading only modulo 90 degrees (its axes), and for a round robot
+not at all. :class:`HeadingEstimator` turns it into a heading:
+
+* the model's length and width resolve the 90-degree ambiguity when they differ and the seen box is
+  complete enough to tell its long side from its short side;
+* the 180-degree ambiguity (and, for round or square robots, the whole heading) comes from continuity with
+  the previous heading and from the direction of motion: ground robots drive forward, so a robot that
+  moves along a box axis faces that way, unless it clearly drives backward (its motion is opposite to the
+  heading it already has);
+* whether the box's axes say anything at all is learned per robot: while the robot moves, the box yaw is
+  compared with the motion direction modulo 90 degrees; for a round robot they agree only by chance, and
+  the box is then ignored for the heading.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from rptrack.types import RobotModel
+
+__all__ = ["HeadingEstimator", "HeadingConfig", "angle_diff", "place_model", "view_direction"]
+
+TAU = 2.0 * math.pi
+
+
+def angle_diff(a: float, b: float) -> float:
+    """``a - b`` wrapped to [-pi, pi)."""
+    return (a - b + math.pi) % TAU - math.pi
+
+
+def view_direction(center, viewpoints) -> np.ndarray | None:
+    """The mean unit direction from the sensors to ``center`` (3,), or None without sensors.
+
+    Sensors on opposite sides of the robot cancel: the robot is then seen from both, and no side of it
+    is missing along that direction.
+    """
+    if viewpoints is None:
+        return None
+    vp = np.asarray(viewpoints, dtype=np.float64).reshape(-1, 3)
+    if not len(vp):
+        return None
+    r = np.asarray(center, dtype=np.float64)[None, :] - vp
+    n = np.linalg.norm(r, axis=1, keepdims=True)
+    r = r[n[:, 0] > 1e-6] / n[n[:, 0] > 1e-6]
+    return r.mean(axis=0) if len(r) else None
+
+
+def place_model(center, dims, yaw: float, model_dims, direction, full_shift_angle: float = 20.0) -> np.ndarray:
+    """The centre of the model's box laid against the seen faces of the box ``(center, dims, yaw)``.
+
+    ``dims`` are the seen box's extents along its yaw axis, across it and vertically; ``model_dims`` the
+    robot's extents along the same three axes (see :meth:`HeadingEstimator.model_extents`); ``direction``
+    the direction in which the sensors look at the robot (:func:`view_direction`), or None (nothing moves).
+
+    Along each axis the missing part ``model - seen`` (none where the seen box is complete or larger) is
+    added on the side away from the sensors. How much of it depends on how squarely the sensors look
+    along the axis: all of it from ``full_shift_angle`` degrees off the perpendicular on, less (linearly)
+    toward the perpendicular, where both faces along the axis are seen edge-on.
+    """
+    c = np.asarray(center, dtype=np.float64).copy()
+    if direction is None:
+        return c
+    d = np.asarray(direction, dtype=np.float64)
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    axes = np.array([[cy, sy, 0.0], [-sy, cy, 0.0], [0.0, 0.0, 1.0]])
+    missing = np.maximum(np.asarray(model_dims, np.float64) - np.asarray(dims, np.float64), 0.0)
+    along = axes @ d  # how much the sensors look along each axis (cosines, with the mean's length)
+    weight = np.clip(along / math.sin(math.radians(full_shift_angle)), -1.0, 1.0)
+    return c + axes.T @ (0.5 * missing * weight)
+
+
+@dataclass
+class HeadingConfig:
+    """Constants of :class:`HeadingEstimator` (the pipeline fills them from its configuration)."""
+
+    min_speed: float = 0.05  # m/s: slower motion says nothing about the heading
+    speed_sigmas: float = 1.5  # and neither does motion within this many velocity standard deviations of 0
+    rectangular_ratio: float = 1.1  # length/width above which the model tells its long side from its short
+    complete_share: float = 0.8  # the seen box's shorter side must reach this share of the model's width
+    reverse_angle: float = 45.0  # deg: motion this close to the reverse of the heading is driving backward
+    trust_frames: int = 10  # moving frames needed before the box's axes can be trusted
+    trust_threshold: float = 0.6  # mean cos(4 (box yaw - motion)) above which the box's axes are used
+
+
+class HeadingEstimator:
+    """One robot's heading, frame by frame, from its box yaw, its model and its motion (module docstring).
+
+    :meth:`update` returns the measured heading of a frame (radians, [-pi, pi)) or None when the frame says
+    nothing about it (a round robot standing still); the caller's yaw filter bridges those frames.
+    """
+
+    def __init__(self, model: RobotModel, config: HeadingConfig | None = None):
+        self.model = model
+        self.config = config or HeadingConfig()
+        ln, w = float(model.length), float(model.width)
+        self.rectangular = max(ln, w) / min(ln, w) >= self.config.rectangular_ratio
+        self.heading: float | None = None
+        self.std = math.inf  # uncertainty (rad) of the last heading update() returned
+        self._agree_sum = 0.0  # sum of cos(4 (box yaw - motion direction)) over the moving frames
+        self._agree_n = 0
+
+    def reset(self):
+        """Forget the heading; what was learned about the robot's box (its trust) is kept."""
+        self.heading = None
+
+    @property
+    def trust(self) -> float:
+        """Mean agreement of the box's axes with the motion direction (1: always along; ~0 for a round robot)."""
+        return self._agree_sum / self._agree_n if self._agree_n else 0.0
+
+    def learn_from(self, other: HeadingEstimator):
+        """Start with what ``other`` learned about the box's axes (the offline pass reuses the live one's)."""
+        self._agree_sum, self._agree_n = other._agree_sum, other._agree_n
+
+    @property
+    def box_trusted(self) -> bool:
+        return self._agree_n >= self.config.trust_frames and self.trust > self.config.trust_threshold
+
+    def model_extents(self, box_yaw: float) -> np.ndarray:
+        """The model's extents along the box's axes (yaw, across, up), given the current heading.
+
+        The model's length lies along the box axis nearest the heading (its long side when no heading is
+        known yet); with a square or round model the order does not matter.
+        """
+        ln, w, h = float(self.model.length), float(self.model.width), float(self.model.height)
+        if self.heading is None or abs(math.cos(angle_diff(self.heading, box_yaw))) >= math.sqrt(0.5):
+            return np.array([ln, w, h])
+        return np.array([w, ln, h])
+
+    def _axis_candidates(self, box_yaw: float, dims) -> list[float]:
+        """The headings a box allows: its four axis directions, or two when the model tells long from short."""
+        cands = [box_yaw + k * 0.5 * math.pi for k in range(4)]
+        if not self.rectangular:
+            return cands
+        a, b = float(dims[0]), float(dims[1])
+        ln, w = float(self.model.length), float(self.model.width)
+        if min(a, b) < self.config.complete_share * min(ln, w):
+            return cands  # too little seen to tell the long side from the short one
+        along_first = abs(a - ln) + abs(b - w) <= abs(a - w) + abs(b - ln)
+        return cands[0::2] if along_first else cands[1::2]
+
+    def update(self, box_yaw: float, dims, velocity, velocity_std: float = 0.0, learn: bool = True) -> float | None:
+        """The heading measured in this frame (see the class docstring); its uncertainty is then in ``std``
+        (rad, 0 for a heading from the box: the caller adds its own noise floor).
+
+        ``velocity_std`` is the uncertainty of the horizontal velocity (m/s): motion is only used when it is
+        clearly more than noise. ``learn=False`` leaves the box's trust as it is.
+        """
+        cfg = self.config
+        v = None if velocity is None else np.asarray(velocity, dtype=np.float64)
+        motion = None
+        if v is not None and math.hypot(v[0], v[1]) >= max(cfg.min_speed, cfg.speed_sigmas * velocity_std):
+            motion = math.atan2(v[1], v[0])
+            if learn:
+                self._agree_sum += math.cos(4.0 * angle_diff(box_yaw, motion))
+                self._agree_n += 1
+        if motion is not None and self.heading is not None:
+            backward = abs(angle_diff(motion + math.pi, self.heading)) < math.radians(cfg.reverse_angle)
+            reference = motion + math.pi if backward else motion
+        elif motion is not None:
+            reference = motion
+        else:
+            reference = self.heading
+        if self.box_trusted:
+            cands = self._axis_candidates(box_yaw, dims)
+            if reference is None:
+                reference = cands[0]
+            heading = min(cands, key=lambda c: abs(angle_diff(c, reference)))
+            self.std = 0.0
+        elif reference is not None and motion is not None:
+            heading = reference
+            # The direction of a velocity known to +-s at speed |v| is known to about s/|v| rad.
+            self.std = velocity_std / math.hypot(v[0], v[1])
+        else:
+            return None
+        self.heading = angle_diff(heading, 0.0)
+        return self.heading

@@ -1,0 +1,165 @@
+"""From a robot's cluster to its published pose: model-aware centre, heading, motion filter, smoothing.
+
+One :class:`RobotEstimator` per robot. :meth:`~RobotEstimator.measure` runs once per frame in which the
+robot was found; live use publishes what it returns (the forward filter). For a recording,
+:meth:`~RobotEstimator.smoothed` runs the RTS smoother over everything measured and re-derives the
+headings from the smoothed velocities, which no longer lag the motion.
+
+The ``paper`` profile switches all of it off: the pose is then the refined box's centre and yaw.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from rptrack.config import TrackerConfig
+from rptrack.pipeline.model_fit import HeadingConfig, HeadingEstimator, place_model, view_direction
+from rptrack.tracking import motion
+from rptrack.tracking.errors import static_error
+from rptrack.types import Cluster, Pose, RobotModel
+
+__all__ = ["RobotEstimator"]
+
+FloorFn = Callable[[np.ndarray, np.ndarray, RobotModel], "np.ndarray | None"]
+
+
+@dataclass
+class _Measured:
+    """What one frame measured, kept for the offline smoother."""
+
+    pose: Pose
+    box_yaw: float
+    box_dims: np.ndarray
+
+
+def motion_config(config: TrackerConfig) -> motion.MotionConfig:
+    m = config.motion
+    return motion.MotionConfig(accel_std=m.accel_std, base_std=m.base_std, point_std=m.point_std,
+                               fit_std=m.fit_std, gate_probability=m.gate_probability, max_rejects=m.max_rejects,
+                               max_gap=m.max_gap, init_velocity_std=m.init_velocity_std,
+                               yaw_accel_std=m.yaw_accel_std)
+
+
+def heading_config(config: TrackerConfig) -> HeadingConfig:
+    m = config.motion
+    return HeadingConfig(min_speed=m.min_speed, rectangular_ratio=m.rectangular_ratio,
+                         trust_threshold=m.trust_threshold)
+
+
+class RobotEstimator:
+    """One robot's pose estimation after clustering (see the module docstring)."""
+
+    def __init__(self, model: RobotModel, config: TrackerConfig):
+        self.model = model
+        self.config = config
+        self._motion = motion_config(config)
+        self.heading = HeadingEstimator(model, heading_config(config))
+        self.filter = motion.MotionFilter(self._motion) if config.motion.filter else None
+        self.yaw_filter = motion.YawFilter(self._motion) if config.motion.filter else None
+        self.measured: list[_Measured] = []
+        self._last_stamp: float | None = None
+
+    def reset(self):
+        self.heading.reset()
+        if self.filter is not None:
+            self.filter.reset()
+            self.yaw_filter.reset()
+        self.measured = []
+        self._last_stamp = None
+
+    def measure(self, stamp: float, cluster: Cluster, track_id: int, on_floor: FloorFn,
+                viewpoints=None) -> Pose:
+        """The pose published for this frame's ``cluster`` of the robot (the refined one)."""
+        cfg = self.config
+        center = np.asarray(cluster.center, np.float64)
+        dims = np.asarray(cluster.dims, np.float64)
+        if self._last_stamp is not None and stamp - self._last_stamp > cfg.motion.max_gap:
+            self.heading.heading = None  # unseen for a while: it may have turned
+        self._last_stamp = stamp
+        position = center
+        if cfg.refine.centring == "model":
+            extents = self.heading.model_extents(float(cluster.yaw))
+            position = place_model(center, dims, float(cluster.yaw), extents, view_direction(center, viewpoints),
+                                   cfg.refine.full_shift_angle)
+        floor = on_floor(center, dims, self.model)
+        if floor is not None:
+            position = np.array([position[0], position[1], floor])
+        raw = position
+        velocity, velocity_std = None, 0.0
+        extra: dict = {"raw_position": raw}
+        if self.filter is not None:
+            fit = float(static_error(dims, self.model.dims, cfg.tracking.min_box_dim))
+            std = motion.measurement_std(int(cluster.n_points), fit, self._motion)
+            step = self.filter.update(stamp, raw, std)
+            position, velocity, velocity_std = step.position, step.velocity, _horizontal_std(step.covariance)
+            extra.update(accepted=step.accepted, std=std, segment=step.segment)
+        yaw = self._yaw(stamp, float(cluster.yaw), dims, velocity, velocity_std)
+        pose = Pose(stamp=stamp, robot=self.model.name, position=np.asarray(position, np.float64), yaw=yaw,
+                    dims=dims, track_id=track_id, n_points=int(cluster.n_points), velocity=velocity, extra=extra)
+        self.measured.append(_Measured(pose, float(cluster.yaw), dims))
+        return pose
+
+    def _yaw(self, stamp: float, box_yaw: float, dims, velocity, velocity_std: float) -> float:
+        if self.config.motion.heading == "box":
+            return box_yaw
+        heading = self.heading.update(box_yaw, dims, velocity, velocity_std)
+        if self.yaw_filter is None:
+            return box_yaw if heading is None else heading
+        step = _yaw_step(self.yaw_filter, stamp, heading, self._heading_std(self.heading))
+        return box_yaw if step is None else float(step.yaw)
+
+    def _heading_std(self, heading: HeadingEstimator) -> float:
+        return float(np.hypot(self.config.motion.yaw_std, heading.std))
+
+    def smoothed(self) -> list[Pose]:
+        """The poses measured so far, smoothed forward and backward (the forward ones without a filter)."""
+        if self.filter is None or not self.config.motion.smooth or not self.measured:
+            return [m.pose for m in self.measured]
+        steps = self.filter.smooth()
+        yaws = [m.pose.yaw for m in self.measured]
+        if self.config.motion.heading == "model":
+            yaws = self._smoothed_yaws(steps, yaws)
+        return [replace(m.pose, position=np.asarray(s.position, np.float64), velocity=np.asarray(s.velocity),
+                        yaw=float(y)) for m, s, y in zip(self.measured, steps, yaws, strict=True)]
+
+    def _smoothed_yaws(self, steps, yaws: list[float]) -> list[float]:
+        """Headings again, from the smoothed velocities (which neither lag the motion nor jitter as much).
+
+        Frames with a heading (the robot clearly moves, or its box's axes are trusted) are smoothed by the
+        yaw filter; in between (a round robot turning in place, stopped) the heading is interpolated
+        linearly in time, which is what a robot turning at a constant rate does.
+        """
+        heading = HeadingEstimator(self.model, heading_config(self.config))
+        heading.learn_from(self.heading)  # what the whole run learned about the box's axes
+        yaw_filter = motion.YawFilter(self._motion)
+        used, last = [], None
+        for i, (m, s) in enumerate(zip(self.measured, steps, strict=True)):
+            if last is not None and m.pose.stamp - last > self.config.motion.max_gap:
+                heading.heading = None
+            last = m.pose.stamp
+            h = heading.update(m.box_yaw, m.box_dims, s.velocity, _horizontal_std(s.covariance), learn=False)
+            if h is not None:
+                yaw_filter.update(m.pose.stamp, h, self._heading_std(heading))
+                used.append(i)
+        if not used:
+            return list(yaws)
+        smoothed = np.unwrap([st.yaw for st in yaw_filter.smooth()])
+        stamps = np.array([m.pose.stamp for m in self.measured])
+        out = np.interp(stamps, stamps[used], smoothed)
+        return [float(y) for y in np.angle(np.exp(1j * out))]
+
+
+def _horizontal_std(covariance) -> float:
+    """The standard deviation of one horizontal velocity component, from a [position, velocity] covariance."""
+    c = np.asarray(covariance)
+    return float(np.sqrt(max(0.5 * (c[3, 3] + c[4, 4]), 0.0)))
+
+
+def _yaw_step(yaw_filter, stamp: float, heading: float | None, std: float):
+    """Update the yaw filter with a heading, or predict through a frame without one (None before any)."""
+    if heading is not None:
+        return yaw_filter.update(stamp, heading, std)
+    return yaw_filter.skip(stamp) if yaw_filter.initialized else None

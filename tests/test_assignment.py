@@ -1,0 +1,116 @@
+"""Global assignment: the matching kernel against brute force, and the tracker's use of it."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from rptrack.config import TrackingConfig
+from rptrack.tracking.assignment import min_cost_matching
+from rptrack.tracking.tracks import TrackManager, _deferred_acceptance
+from rptrack.types import Cluster, RobotModel
+
+
+def brute_force(cost: np.ndarray, limit: float) -> float:
+    """The best total weight sum(limit - cost) over every partial one-to-one matching of allowed pairs."""
+    n, m = cost.shape
+    best = 0.0
+    for k in range(1, min(n, m) + 1):
+        for rows in itertools.combinations(range(n), k):
+            for cols in itertools.permutations(range(m), k):
+                if all(cost[r, c] < limit for r, c in zip(rows, cols, strict=True)):
+                    best = max(best, sum(limit - cost[r, c] for r, c in zip(rows, cols, strict=True)))
+    return best
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.integers(1, 4), st.integers(1, 4), st.data())
+def test_matching_is_optimal_and_one_to_one(n, m, data):
+    values = data.draw(st.lists(st.floats(0, 1, allow_nan=False), min_size=n * m, max_size=n * m))
+    cost = np.array(values).reshape(n, m)
+    pairs = min_cost_matching(cost, 0.5)
+    rows = [r for r, _ in pairs]
+    cols = [c for _, c in pairs]
+    assert len(set(rows)) == len(rows) and len(set(cols)) == len(cols)
+    assert all(cost[r, c] < 0.5 for r, c in pairs)
+    total = sum(0.5 - cost[r, c] for r, c in pairs)
+    assert math.isclose(total, brute_force(cost, 0.5), abs_tol=1e-9)
+
+
+def test_matching_respects_allowed_and_non_finite():
+    cost = np.array([[0.1, np.nan], [np.inf, 0.2]])
+    assert min_cost_matching(cost, 0.5) == [(0, 0), (1, 1)]
+    assert min_cost_matching(cost, 0.5, allowed=[[False, True], [True, True]]) == [(1, 1)]
+    assert min_cost_matching(np.zeros((0, 3)), 0.5) == []
+
+
+def test_global_differs_from_stable_matching_where_the_sum_is_better():
+    # Cluster 0 is nearest track 0, but taking it pushes cluster 1 onto a poor track (0.45): stable
+    # matching does that (0.1 + 0.45), the global one gives 0.2 + 0.15.
+    err = np.array([[0.1, 0.2], [0.15, 0.45]])
+    allowed = err < 0.5
+    assert _deferred_acceptance(err, allowed, [0, 1]) == [0, 1]  # holder per track
+    assert min_cost_matching(err, 0.5, allowed) == [(0, 1), (1, 0)]
+
+
+class _StubTrack:
+    def __init__(self, tid, errors):
+        self.id, self.errors, self.valid = tid, errors, True
+
+    def mean_model_error(self, model):
+        return self.errors[model.name]
+
+
+A, B = RobotModel("a", 0.4, 0.4, 0.4), RobotModel("b", 1.2, 0.5, 0.4)
+
+
+def test_global_selection_minimises_the_summed_model_error():
+    t1 = _StubTrack(1, {"a": 0.10, "b": 0.15})
+    t2 = _StubTrack(2, {"a": 0.20, "b": 0.45})
+    greedy = TrackManager(TrackingConfig(assignment="stable"))
+    greedy.tracks = [t1, t2]
+    assert {k: v.id for k, v in greedy._select([A, B]).items()} == {"a": 1, "b": 2}
+    glob = TrackManager(TrackingConfig(assignment="global"))
+    glob.tracks = [t1, t2]
+    assert {k: v.id for k, v in glob._select([A, B]).items()} == {"a": 2, "b": 1}
+
+
+def test_global_selection_keeps_the_robot_on_its_track_between_near_equal_ones():
+    t1 = _StubTrack(1, {"a": 0.12})
+    t2 = _StubTrack(2, {"a": 0.10})
+    mgr = TrackManager(TrackingConfig(assignment="global", keep_bonus=0.05))
+    mgr.tracks = [t1, t2]
+    mgr.selected = {"a": t1}
+    assert mgr._select([A])["a"] is t1  # 0.12 - 0.05 beats 0.10
+    t2.errors["a"] = 0.05
+    assert mgr._select([A])["a"] is t2  # clearly better: the identity moves
+    t1.errors["a"] = 0.6
+    mgr.selected = {}
+    assert mgr._select([A])["a"] is t2
+
+
+def _box(x, y, dims, n=200):
+    return Cluster(center=np.array([x, y, dims[2] / 2]), dims=np.array(dims, float), yaw=0.0, n_points=n)
+
+
+def test_two_robots_crossing_keep_their_tracks():
+    """A small and a long robot drive past each other 0.45 m apart; each keeps its track and identity."""
+    small, big = (0.36, 0.35, 0.35), (0.48, 0.43, 1.2)
+    for assignment in ("stable", "global"):
+        mgr = TrackManager(TrackingConfig(assignment=assignment, validation_time=0.5))
+        models = [RobotModel("small", *small), RobotModel("big", *big)]
+        ids = {}
+        for k in range(60):
+            t = 0.1 * k
+            x = -1.5 + 0.05 * k
+            found = mgr.update([_box(x, 0.0, small), _box(-x, 0.45, big)], t, models)
+            for name, (track, cluster) in found.items():
+                ids.setdefault(name, track.id)
+                assert track.id == ids[name], (assignment, name, k)
+                want_x = x if name == "small" else -x
+                assert abs(cluster.center[0] - want_x) < 1e-9
+        assert set(ids) == {"small", "big"}
