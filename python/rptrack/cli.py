@@ -111,6 +111,8 @@ def track(
     duration: Annotated[float | None, typer.Option(help="Track only S seconds.")] = None,
     tolerance: Annotated[float, typer.Option(help="Stamp tolerance for matching sensors (s).")] = 0.05,
     progress: Annotated[bool, typer.Option(help="Show a progress bar.")] = True,
+    velocity: Annotated[str, typer.Option(help="Velocity side output beside each TUM file (OUT.velocity.csv): "
+                                          "csv, json or none. Needs the motion filter (default profile).")] = "csv",
 ):
     """Track robots through a recording and write their trajectories as TUM files (for evo)."""
     from pydantic import ValidationError
@@ -125,6 +127,8 @@ def track(
         fail(f"--profile must be 'paper' or 'default', got {profile!r}")
     if integrate is not None and not integrate > 0:
         fail(f"--integrate must be a positive number of seconds, got {integrate}")
+    if velocity not in ("csv", "json", "none"):
+        fail(f"--velocity must be csv, json or none, got {velocity!r}")
     try:
         models = [parse_model(m) for m in model]
     except ValueError as e:
@@ -147,7 +151,8 @@ def track(
         summary = track_recording(input, models, out, topics=topic, all_topics=all_topics, integrate=integrate,
                                   extrinsics=extrinsics, save_extrinsics=save_extrinsics, config=cfg, start=start,
                                   duration=duration, tolerance=tolerance,
-                                  progress=progress and sys.stderr.isatty())
+                                  progress=progress and sys.stderr.isatty(),
+                                  velocity=None if velocity == "none" else velocity)
     except (RecordingError, SetupError, ExtrinsicsError) as e:
         fail(str(e))
     for line in summary.lines():
@@ -179,8 +184,9 @@ def live(
     """Track a live stream (or a recording replayed in real time), reporting latency and dropped frames."""
     from rptrack import Tracker, TrackerConfig
     from rptrack.io import RecordingError
+    from rptrack.io.velocity import velocity_path
     from rptrack.live import LiveTracker, ReplaySource
-    from rptrack.live.sinks import FoxgloveSink, RerunSink, Ros2PoseSink, TumSink
+    from rptrack.live.sinks import FoxgloveSink, RerunSink, Ros2PoseSink, TumSink, VelocitySink
     from rptrack.models import parse_model
     from rptrack.offline import SetupError, output_paths
     from rptrack.sensors.extrinsics import Extrinsics, ExtrinsicsError
@@ -209,7 +215,10 @@ def live(
         else:
             src, topics, poses, frame = ReplaySource.open(source, rate, topic, all_topics, ext)
         if out is not None:
-            sinks.append(TumSink(output_paths(out, models), header=f"rptrack {__version__} live, frame {frame}"))
+            tum_paths = output_paths(out, models)
+            sinks.append(TumSink(tum_paths, header=f"rptrack {__version__} live, frame {frame}"))
+            if TrackerConfig(profile=profile or "default").motion.filter:
+                sinks.append(VelocitySink({n: velocity_path(p, "csv") for n, p in tum_paths.items()}, frame))
         if view:
             sinks.append(RerunSink())
         if ros2_publish:
@@ -222,7 +231,10 @@ def live(
         fail(str(e))
     except ImportError as e:
         fail(f"{e}: install rerun-sdk for --view")
-    tracker = Tracker(models, TrackerConfig(profile=profile or "default"))
+    if len({m.name for m in models}) != len(models):
+        fail("each --model needs its own name: use NAME=L,W,H for custom dimensions")
+    viewpoints = [p[:3, 3] for p in poses.values()] or None
+    tracker = Tracker(models, TrackerConfig(profile=profile or "default"), viewpoints=viewpoints, history=False)
     how = "live" if source.startswith("ros2:") else f"replay at {rate:g}x"
     typer.echo(f"tracking {', '.join(topics)} ({how}), poses in frame {frame}; Ctrl-C to stop")
 

@@ -1,7 +1,10 @@
 """Tracking a whole recording: reader -> sensor poses -> integration -> merging -> tracker -> TUM files.
 
 The CLI's `rptrack track` only parses options and calls :func:`track_recording`. Poses are written as
-they come (one TUM file per robot, flushed per line), so an interrupted run keeps what it computed.
+they come (one TUM file per robot, flushed per line), so an interrupted run keeps what it computed. With
+the motion filter on (``default`` profile) those are the forward filter's poses; once the whole recording
+is tracked, each file is replaced (atomically) by the RTS-smoothed trajectory, and the velocities go to a
+side file beside it (``OUT.velocity.csv`` or ``.json``).
 """
 
 from __future__ import annotations
@@ -16,7 +19,8 @@ import numpy as np
 
 from rptrack import __version__
 from rptrack.config import TrackerConfig
-from rptrack.io.tum import TumWriter
+from rptrack.io.tum import TumWriter, write_poses
+from rptrack.io.velocity import VelocityWriter, velocity_path, write_velocities
 from rptrack.sensors.extrinsics import Extrinsics, ExtrinsicsError
 from rptrack.sensors.floor import floor_alignment
 from rptrack.sensors.integration import ScanIntegrator
@@ -44,6 +48,8 @@ class TrackSummary:
     refinements: list[Refinement] = field(default_factory=list)
     recording_span: float = 0.0
     first_pose: dict[str, float] = field(default_factory=dict)
+    velocities: dict[str, Path] = field(default_factory=dict)
+    smoothed: bool = False
 
     def tracked_fraction(self, robot: str) -> float:
         return self.poses.get(robot, 0) / self.merged_frames if self.merged_frames else 0.0
@@ -57,8 +63,11 @@ class TrackSummary:
         for robot, n in self.poses.items():
             first = self.first_pose.get(robot)
             when = f", first at +{first:.1f} s" if first is not None else ""
+            vel = f" (velocities: {self.velocities[robot]})" if robot in self.velocities else ""
             out.append(f"{robot}: {n} poses, tracked in {100 * self.tracked_fraction(robot):.1f}% of frames{when} "
-                       f"-> {self.outputs[robot]}")
+                       f"-> {self.outputs[robot]}{vel}")
+        if self.smoothed:
+            out.append("trajectories are smoothed forward and backward (RTS); --profile paper gives raw boxes")
         return out
 
 
@@ -127,13 +136,23 @@ def track_recording(
     duration: float | None = None,
     tolerance: float = 0.05,
     progress: bool = False,
+    velocity: str | None = "csv",
 ) -> TrackSummary:
+    """Tracks ``models`` through the recording at ``path``; see the module docstring for the outputs.
+
+    ``velocity`` is the side output's format ("csv" or "json"), or None for none; there is one only where
+    the configuration filters motion.
+    """
     from rptrack.io import open_recording
 
     ext = Extrinsics.load(extrinsics) if extrinsics is not None else None
     summary = TrackSummary()
     tracker = Tracker(list(models), config)
+    cfg = tracker.config
     paths = output_paths(Path(out), models)
+    vel_paths = {n: velocity_path(p, velocity) for n, p in paths.items()} if velocity and cfg.motion.filter else {}
+    vel_writers: dict[str, VelocityWriter] = {}
+    finished = False
     t_begin = time.perf_counter()
     with open_recording(path, topics=list(topics) if topics else None, all_topics=all_topics, start=start,
                         duration=duration) as rec:
@@ -161,6 +180,8 @@ def track_recording(
             poses, summary.frame_id, summary.frame_name = sensor_poses(rec, {t: first[t] for t in order}, ext)
             for w in writers.values():
                 w.comment(f"frame {summary.frame_name}")
+            vel_writers = {n: VelocityWriter(p, velocity, n, summary.frame_name) for n, p in vel_paths.items()}
+            tracker.viewpoints = np.array([poses[t][:3, 3] for t in order])
             rig = SensorRig(order, poses, tolerance=tolerance)
             integrators = {t: ScanIntegrator(integrate) for t in order} if integrate else {}
             bar = _progress(progress, rec.message_count)
@@ -172,6 +193,8 @@ def track_recording(
                 summary.recording_span = stamp - t0
                 for pose in tracker.process(cloud, stamp):
                     writers[pose.robot].write(pose)
+                    if pose.robot in vel_writers:
+                        vel_writers[pose.robot].write(pose)
                     summary.poses[pose.robot] = summary.poses.get(pose.robot, 0) + 1
                     summary.first_pose.setdefault(pose.robot, stamp - t0)
                 return t0
@@ -200,9 +223,18 @@ def track_recording(
             summary.refinements = rig.refinements
             if save_extrinsics is not None:
                 _save_extrinsics(save_extrinsics, rig, first, summary)
+            finished = True
         finally:
-            for w in writers.values():
+            for w in [*writers.values(), *vel_writers.values()]:
                 w.close()
+    if finished and cfg.motion.filter and cfg.motion.smooth:
+        summary.smoothed = True
+        for name, w in writers.items():
+            smoothed = tracker.smoothed(name)
+            write_poses(w.path, smoothed, [*w.comments, "RTS-smoothed constant-velocity trajectory"])
+            if name in vel_paths:
+                write_velocities(vel_paths[name], velocity, name, smoothed, summary.frame_name)
+    summary.velocities = vel_paths
     summary.seconds = time.perf_counter() - t_begin
     for m in models:
         summary.poses.setdefault(m.name, 0)

@@ -52,10 +52,12 @@ class Tracker:
 
     ``viewpoints`` are the sensors' positions in the same frame ((K,3), optional): with them the ``default``
     profile lays each robot's model against the faces the sensors see (:mod:`rptrack.pipeline.model_fit`).
-    Offline, :meth:`smoothed` gives every robot's poses once more, smoothed forward and backward.
+    Offline, :meth:`smoothed` gives every robot's poses once more, smoothed forward and backward; a live run
+    that never asks for it passes ``history=False``, so that memory stays flat however long it runs.
     """
 
-    def __init__(self, models: Sequence[RobotModel], config: TrackerConfig | None = None, viewpoints=None):
+    def __init__(self, models: Sequence[RobotModel], config: TrackerConfig | None = None, viewpoints=None,
+                 history: bool = True):
         models = list(models)
         if not models:
             raise ValueError("give at least one robot model to track")
@@ -69,7 +71,7 @@ class Tracker:
         self.background = BackgroundRemoval(cfg.background)
         self.clusters = ClusterDetection(cfg.clusters)
         self.tracks = TrackManager(cfg.tracking)
-        self.estimators = {m.name: RobotEstimator(m, cfg) for m in models}
+        self.estimators = {m.name: RobotEstimator(m, cfg, history=history) for m in models}
         self.viewpoints = None if viewpoints is None else np.asarray(viewpoints, np.float64).reshape(-1, 3)
         self.last_stamp: float | None = None
         self.timings: dict[str, float] = dict.fromkeys(STAGES, 0.0)

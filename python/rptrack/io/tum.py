@@ -32,9 +32,11 @@ class TumWriter:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._fh = open(self.path, "w", encoding="ascii")  # noqa: SIM115 - closed in close()
         self.count = 0
+        self.comments: list[str] = []
 
     def comment(self, text: str):
         """A '#' line (evo and read_tum skip them): what the file is, which frame its poses are in."""
+        self.comments.append(text)
         self._fh.write(f"# {text}\n")
         self._fh.flush()
 
@@ -84,3 +86,14 @@ def write_tum(path: str | Path, rows: np.ndarray):
                 fh.write(format_line(r[0], r[1:4], r[4]))
             else:
                 fh.write(f"{float(r[0])!r} " + " ".join(f"{v:.9f}" for v in r[1:]) + "\n")
+
+
+def write_poses(path: str | Path, poses, comments=()):
+    """A whole TUM file of :class:`~rptrack.types.Pose` objects, replacing ``path`` atomically (a reader never
+    sees half of it, and an interrupted rewrite leaves the old file)."""
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w", encoding="ascii") as fh:
+        fh.writelines(f"# {c}\n" for c in comments)
+        fh.writelines(format_line(p.stamp, p.position, p.yaw) for p in poses)
+    tmp.replace(path)

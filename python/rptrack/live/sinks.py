@@ -30,6 +30,24 @@ class TumSink:
             w.close()
 
 
+class VelocitySink:
+    """One velocity CSV per robot (the forward filter's estimates), written as poses come."""
+
+    def __init__(self, paths: dict[str, Path], frame: str = ""):
+        from rptrack.io.velocity import VelocityWriter
+
+        self.writers = {name: VelocityWriter(p, "csv", name, frame) for name, p in paths.items()}
+
+    def __call__(self, stamp, tracker, poses):
+        for p in poses:
+            if p.velocity is not None:
+                self.writers[p.robot].write(p)
+
+    def close(self):
+        for w in self.writers.values():
+            w.close()
+
+
 class RerunSink:
     """The live 3-D view (points, foreground, boxes, tracks, labels)."""
 

@@ -52,13 +52,15 @@ def heading_config(config: TrackerConfig) -> HeadingConfig:
 class RobotEstimator:
     """One robot's pose estimation after clustering (see the module docstring)."""
 
-    def __init__(self, model: RobotModel, config: TrackerConfig):
+    def __init__(self, model: RobotModel, config: TrackerConfig, history: bool = True):
         self.model = model
         self.config = config
+        self.history = history
         self._motion = motion_config(config)
         self.heading = HeadingEstimator(model, heading_config(config))
-        self.filter = motion.MotionFilter(self._motion) if config.motion.filter else None
-        self.yaw_filter = motion.YawFilter(self._motion) if config.motion.filter else None
+        on = config.motion.filter
+        self.filter = motion.MotionFilter(self._motion, keep_history=history) if on else None
+        self.yaw_filter = motion.YawFilter(self._motion, keep_history=history) if on else None
         self.measured: list[_Measured] = []
         self._last_stamp: float | None = None
 
@@ -99,7 +101,8 @@ class RobotEstimator:
         yaw = self._yaw(stamp, float(cluster.yaw), dims, velocity, velocity_std)
         pose = Pose(stamp=stamp, robot=self.model.name, position=np.asarray(position, np.float64), yaw=yaw,
                     dims=dims, track_id=track_id, n_points=int(cluster.n_points), velocity=velocity, extra=extra)
-        self.measured.append(_Measured(pose, float(cluster.yaw), dims))
+        if self.history:
+            self.measured.append(_Measured(pose, float(cluster.yaw), dims))
         return pose
 
     def _yaw(self, stamp: float, box_yaw: float, dims, velocity, velocity_std: float) -> float:
@@ -115,7 +118,8 @@ class RobotEstimator:
         return float(np.hypot(self.config.motion.yaw_std, heading.std))
 
     def smoothed(self) -> list[Pose]:
-        """The poses measured so far, smoothed forward and backward (the forward ones without a filter)."""
+        """The poses measured so far, smoothed forward and backward (the forward ones without a filter; none
+        when the estimator keeps no history)."""
         if self.filter is None or not self.config.motion.smooth or not self.measured:
             return [m.pose for m in self.measured]
         steps = self.filter.smooth()
