@@ -12,6 +12,7 @@ figures the multi-robot/motion issue asks for, computed from the same run.
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 from pathlib import Path
@@ -26,6 +27,7 @@ from rptrack.sim.scene import Actor
 SETTLE = 4.0  # s after which every frame with the robot in view counts
 DEFAULT_SET = ("tof_turtlebot_square", "tof_dual_turtlebot", "avia_tello_flight", "avia_x500_flight",
                "spinning_turtlebot_circle", "tof_person_distractor", "tof_stop_and_go", "tof_two_robots")
+START_DISTANCE = 0.05  # m from its first position: the robot has started to move
 SWAP_DISTANCE = 0.3  # m: a pose this much closer to another robot's truth than to its own is a swap
 
 
@@ -57,7 +59,7 @@ def rms(x) -> float:
     return float(np.sqrt(np.mean(x**2))) if len(x) else float("nan")
 
 
-def run(scenario, profile: str) -> tuple[list[dict], float, int]:
+def run(scenario, profile: str, overrides: dict | None = None) -> tuple[list[dict], float, int]:
     """Tracks one scenario with every robot in it; one stats dict per robot.
 
     Errors are taken against each robot's truth at the pose's own stamp (for integrated LiDAR clouds, the
@@ -68,7 +70,7 @@ def run(scenario, profile: str) -> tuple[list[dict], float, int]:
     pairs = actors_of(scenario)
     models = [m for _, m in pairs]
     viewpoints = [np.asarray(c.position, np.float64) for c in scenario.cameras]
-    tracker = Tracker(models, TrackerConfig(profile=profile), viewpoints=viewpoints)
+    tracker = Tracker(models, TrackerConfig(profile=profile, **(overrides or {})), viewpoints=viewpoints)
     window = getattr(scenario, "integrate", None)
     integ = ScanIntegrator(window) if window else None
     frame_of = {m.name: [] for m in models}  # frame stamps of each robot's poses, in order
@@ -100,8 +102,11 @@ def run(scenario, profile: str) -> tuple[list[dict], float, int]:
             if j != i and len(at):
                 other = ground_truth(scenario, at, robot=j)[:, 1:4]
                 swaps += int(np.sum(np.linalg.norm(est - other, axis=1) + SWAP_DISTANCE < e))
-        moving = actor.path.moving(stamps - scenario.start_stamp)
-        start = stamps[np.argmax(moving)] if moving.any() else stamps[0]
+        # The robot starts to move when it has left its first position by START_DISTANCE (a motion-capture
+        # flight's first centimetre of jitter on the ground is not a start).
+        path = ground_truth(scenario, stamps, robot=i)[:, 1:4] if len(pairs) > 1 else ground_truth(scenario)[:, 1:4]
+        left = np.linalg.norm(path - path[0], axis=1) > START_DISTANCE
+        start = stamps[np.argmax(left)] if left.any() else stamps[0]
         flying = bool(getattr(actor.robot, "flying", False))
         yaw_e = yaw_error([p.yaw for p in poses], truth[:, 4], yaw_symmetry(model)) if len(poses) else np.zeros(0)
         results.append({
@@ -120,7 +125,15 @@ def main():
     ap.add_argument("--duration", type=float, default=40.0)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--scenarios", nargs="*")
+    ap.add_argument("--profiles", nargs="*", default=["paper", "default"])
+    ap.add_argument("--set", nargs="*", default=[], metavar="SECTION.KEY=VALUE",
+                    help="override the default profile, e.g. tracking.validation_time=1.0 (for experiments)")
     args = ap.parse_args()
+    overrides: dict = {}
+    for item in args.set:
+        key, value = item.split("=", 1)
+        section, field_ = key.split(".", 1)
+        overrides.setdefault(section, {})[field_] = json.loads(value) if value[:1] in "-0123456789tfn[{" else value
     scenarios = scenario_set()
     names = args.scenarios or [n for n in DEFAULT_SET if n in scenarios] or list(scenarios)
     lines = [
@@ -131,7 +144,8 @@ def main():
         "Errors are 3-D distances between the published position (for `default`, the smoothed offline "
         "trajectory) and the robot's true geometric centre. Yaw: RMS heading error of ground robots modulo the "
         "model's symmetry (90 degrees for a square footprint, 180 for a rectangular one). Swaps: poses nearer "
-        f"another robot's truth than their own by more than {100 * SWAP_DISTANCE:.0f} cm.",
+        f"another robot's truth than their own by more than {100 * SWAP_DISTANCE:.0f} cm. First pose: seconds "
+        f"from the robot leaving its first position by {100 * START_DISTANCE:.0f} cm to its first pose.",
         "",
         "| scenario | robot | profile | tracked | RMSE (cm) | horizontal RMSE (cm) | mean (cm) | max (cm) | yaw RMS "
         "(deg) | swaps | first pose after start (s) |",
@@ -142,8 +156,9 @@ def main():
         if name not in scenarios:
             sys.exit(f"unknown scenario {name!r}; choose from {', '.join(scenarios)}")
         factory, desc = scenarios[name]
-        for profile in ("paper", "default"):
-            per_robot, seconds, n = run(factory(args.duration, args.seed), profile)
+        for profile in args.profiles:
+            per_robot, seconds, n = run(factory(args.duration, args.seed), profile,
+                                        overrides if profile == "default" else None)
             for st in per_robot:
                 results[(name, st["robot"], profile)] = st
                 yaw = "-" if st["flying"] else f"{st['yaw']:.1f}"

@@ -212,7 +212,9 @@ PROFILES: dict[str, dict[str, dict]] = {
         "ground": {"floor_sigmas": 4.0},
         # Floor noise left by the lower cut makes single-point clusters, whose clamped box matches a
         # cube-like robot's aspect ratio: they must not pull the robot's track away.
-        "tracking": {"sparse_max_distance": 0.25, "assignment": "global"},
+        # Global assignment keeps identities where several robots (or a robot and a person) meet; with the
+        # model error and the motion gate guarding selection, one second of validation is enough.
+        "tracking": {"sparse_max_distance": 0.25, "assignment": "global", "validation_time": 1.0},
         "refine": {"floor_contact": 0.1, "centring": "model"},
         # Ground truth wants positions without frame-to-frame noise and jumps, a heading and velocities.
         "motion": {"filter": True, "heading": "model"},

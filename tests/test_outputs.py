@@ -1,0 +1,77 @@
+"""What a recording run leaves on disk with the motion filter: the smoothed TUM file, velocities, headings."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from rptrack.cli import app
+from rptrack.eval import associate
+from rptrack.io.tum import read_tum
+from rptrack.io.velocity import read_velocities
+from rptrack.sim import turtlebot_scenario
+from rptrack.sim.bag import write_bag
+
+runner = CliRunner()
+
+
+def run(*args):
+    return runner.invoke(app, [str(a) for a in args], catch_exceptions=False)
+
+
+@pytest.fixture(scope="module")
+def square_bag(tmp_path_factory):
+    root = tmp_path_factory.mktemp("square")
+    sc = turtlebot_scenario("square", duration=24.0, seed=3)
+    info = write_bag(sc, root / "square", "mcap")
+    return root / "square", info, sc
+
+
+def truth_velocity(sc, stamps, h=0.01):
+    """The true velocity by central differences of the ground-truth path."""
+    from rptrack.sim import ground_truth
+
+    return (ground_truth(sc, stamps + h)[:, 1:4] - ground_truth(sc, stamps - h)[:, 1:4]) / (2 * h)
+
+
+def test_default_run_writes_a_smoothed_trajectory_and_its_velocities(square_bag, tmp_path):
+    bag, info, sc = square_bag
+    out = tmp_path / "est.tum"
+    res = run("track", bag, "-m", "turtlebot", "-o", out)
+    assert res.exit_code == 0, res.output + res.stderr
+    assert "smoothed forward and backward" in res.output
+    assert "RTS-smoothed" in out.read_text()
+    est, gt = read_tum(out), read_tum(info["ground_truth"])
+    vel = read_velocities(tmp_path / "est.velocity.csv")
+    assert len(vel) == len(est) > 50
+    np.testing.assert_allclose(vel[:, :4], est[:, :4], atol=2e-6)  # same stamps and positions
+    np.testing.assert_allclose(vel[:, 7], np.linalg.norm(vel[:, 4:7], axis=1), atol=2e-6)
+    ei, gi = associate(est[:, 0], gt[:, 0], 1e-3)
+    err = np.linalg.norm(est[ei, 1:4] - gt[gi, 1:4], axis=1)
+    assert np.sqrt(np.mean(err**2)) < 0.03
+    # Velocities against the truth: the robot drives at 0.25 m/s; their error is a fraction of that.
+    dv = np.linalg.norm(vel[:, 4:6] - truth_velocity(sc, vel[:, 0])[:, :2], axis=1)
+    assert np.median(dv) < 0.05 and np.sqrt(np.mean(dv**2)) < 0.1
+    # The TUM quaternion is the robot's heading (modulo 90 degrees for the round Turtlebot's square model).
+    yaw, true_yaw = 2 * np.arctan2(est[ei, 6], est[ei, 7]), 2 * np.arctan2(gt[gi, 6], gt[gi, 7])
+    e = np.angle(np.exp(4j * (yaw - true_yaw))) / 4
+    assert np.degrees(np.sqrt(np.mean(e**2))) < 12.0
+
+
+def test_json_velocities_and_the_paper_profile(square_bag, tmp_path):
+    bag, _, _ = square_bag
+    res = run("track", bag, "-m", "turtlebot", "-o", tmp_path / "a.tum", "--velocity", "json", "--duration", "12")
+    assert res.exit_code == 0, res.output + res.stderr
+    doc = json.loads((tmp_path / "a.velocity.json").read_text())
+    assert doc["robot"] == "turtlebot" and doc["columns"][:4] == ["stamp", "x", "y", "z"]
+    assert len(doc["rows"]) == len(read_tum(tmp_path / "a.tum")) > 10
+    # The reference publishes raw boxes: no smoothing, no velocity file.
+    res = run("track", bag, "-m", "turtlebot", "-o", tmp_path / "p.tum", "--profile", "paper", "--duration", "12")
+    assert res.exit_code == 0, res.output + res.stderr
+    assert "RTS" not in (tmp_path / "p.tum").read_text()
+    assert not (tmp_path / "p.velocity.csv").exists()
+    res = run("track", bag, "-m", "turtlebot", "-o", tmp_path / "n.tum", "--velocity", "xml")
+    assert res.exit_code != 0 and "--velocity must be csv, json or none" in res.stderr
