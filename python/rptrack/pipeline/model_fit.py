@@ -89,7 +89,7 @@ class HeadingConfig:
     min_speed: float = 0.05  # m/s: slower motion says nothing about the heading
     speed_sigmas: float = 1.5  # and neither does motion within this many velocity standard deviations of 0
     rectangular_ratio: float = 1.1  # length/width above which the model tells its long side from its short
-    complete_share: float = 0.8  # the seen box's shorter side must reach this share of the model's width
+    complete_share: float = 0.8  # the seen box's sides must reach this share of the model's length and width
     reverse_angle: float = 45.0  # deg: motion this close to the reverse of the heading is driving backward
     trust_frames: int = 10  # moving frames needed before the box's axes can be trusted
     trust_threshold: float = 0.6  # mean cos(4 (box yaw - motion)) above which the box's axes are used
@@ -129,16 +129,26 @@ class HeadingEstimator:
     def box_trusted(self) -> bool:
         return self._agree_n >= self.config.trust_frames and self.trust > self.config.trust_threshold
 
-    def model_extents(self, box_yaw: float) -> np.ndarray:
-        """The model's extents along the box's axes (yaw, across, up), given the current heading.
+    def model_extents(self, box_yaw: float, dims=None) -> np.ndarray:
+        """The model's extents along the box's axes (yaw, across, up).
 
-        The model's length lies along the box axis nearest the heading (its long side when no heading is
-        known yet); with a square or round model the order does not matter.
+        The seen box decides where it can: a side longer than the model's width must be its length. A
+        partial box that fits either way takes the length along the axis nearest the current heading (its
+        long side when no heading is known yet); with a square or round model the order does not matter.
         """
         ln, w, h = float(self.model.length), float(self.model.width), float(self.model.height)
+        along, across = np.array([ln, w, h]), np.array([w, ln, h])
+        if dims is not None:
+            a, b = float(dims[0]), float(dims[1])
+            over_along = max(a - ln, 0.0) + max(b - w, 0.0)
+            over_across = max(a - w, 0.0) + max(b - ln, 0.0)
+            if abs(over_along - over_across) > 0.1 * w:
+                return along if over_along < over_across else across
+            if self.heading is None:
+                return along if a >= b else across
         if self.heading is None or abs(math.cos(angle_diff(self.heading, box_yaw))) >= math.sqrt(0.5):
-            return np.array([ln, w, h])
-        return np.array([w, ln, h])
+            return along
+        return across
 
     def _axis_candidates(self, box_yaw: float, dims) -> list[float]:
         """The headings a box allows: its four axis directions, or two when the model tells long from short."""
@@ -147,7 +157,8 @@ class HeadingEstimator:
             return cands
         a, b = float(dims[0]), float(dims[1])
         ln, w = float(self.model.length), float(self.model.width)
-        if min(a, b) < self.config.complete_share * min(ln, w):
+        share = self.config.complete_share
+        if max(a, b) < share * max(ln, w) or min(a, b) < share * min(ln, w):
             return cands  # too little seen to tell the long side from the short one
         along_first = abs(a - ln) + abs(b - w) <= abs(a - w) + abs(b - ln)
         return cands[0::2] if along_first else cands[1::2]

@@ -83,7 +83,7 @@ class RobotEstimator:
         self._last_stamp = stamp
         position = center
         if cfg.refine.centring == "model":
-            extents = self.heading.model_extents(float(cluster.yaw))
+            extents = self.heading.model_extents(float(cluster.yaw), dims)
             position = place_model(center, dims, float(cluster.yaw), extents, view_direction(center, viewpoints),
                                    cfg.refine.full_shift_angle)
         floor = on_floor(center, dims, self.model)
