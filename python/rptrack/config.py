@@ -210,6 +210,9 @@ PROFILES: dict[str, dict[str, dict]] = {
         # Cut the floor just above its noise: a 0.15 m cut removes the lower part of a ground robot and
         # lifts its box centre by several centimetres.
         "ground": {"floor_sigmas": 4.0},
+        # The minimum-area rectangle's sides follow a rectangular robot's sides (PCA axes tilt toward the
+        # longer seen face), which is what its heading is read from.
+        "clusters": {"box_method": "min_area"},
         # Floor noise left by the lower cut makes single-point clusters, whose clamped box matches a
         # cube-like robot's aspect ratio: they must not pull the robot's track away.
         # Global assignment keeps identities where several robots (or a robot and a person) meet; with the

@@ -1,0 +1,101 @@
+"""The default profile's pose estimation on simulated recordings: model-aware centre, heading, motion filter."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rptrack import Tracker, TrackerConfig
+from rptrack.sim import ground_truth, iter_frames
+from rptrack.sim.paths import PATHS
+from rptrack.sim.recording import Scenario, corner_camera
+from rptrack.sim.scene import Robot, Room
+from rptrack.tracking.estimate import RobotEstimator
+from rptrack.types import Cluster, RobotModel
+
+CART = (0.7, 0.4, 0.3)
+
+
+def cart_scenario(path: str) -> Scenario:
+    """A 0.7 x 0.4 m cart seen by a ToF camera 1 m high in the lab's corner: the far side is hidden when it
+    drives toward and away from the camera."""
+    cam = corner_camera(resolution=(176, 144), position=(0.1, 0.1, 1.0), target=(1.9, 1.9, 0.1))
+    return Scenario(room=Room(), cameras=[cam], robot=Robot.box(CART, "cart"), path=PATHS[path](), rate_hz=5.0,
+                    duration=24.0, seed=1, name=f"cart_{path}")
+
+
+def track(sc: Scenario, **overrides):
+    tracker = Tracker([sc.robot.model], TrackerConfig(**overrides), viewpoints=[c.position for c in sc.cameras])
+    for points, stamp in iter_frames(sc):
+        tracker.process(points, stamp)
+    return tracker
+
+
+def errors(sc, poses):
+    at = np.array([p.stamp for p in poses])
+    gt = ground_truth(sc, at)
+    d = np.array([p.position for p in poses]) - gt[:, 1:4]
+    yaw = np.angle(np.exp(1j * (np.array([p.yaw for p in poses]) - gt[:, 4])))
+    return np.sqrt(np.mean(np.sum(d[:, :2] ** 2, axis=1))), np.degrees(np.sqrt(np.mean(yaw**2)))
+
+
+@pytest.fixture(scope="module")
+def forward_backward():
+    sc = cart_scenario("forward_backward")
+    return sc, track(sc), track(sc, refine={"centring": "box"})
+
+
+def test_model_centring_removes_the_pull_toward_the_sensor(forward_backward):
+    sc, model, box = forward_backward
+    err_model, _ = errors(sc, model.smoothed("cart"))
+    err_box, _ = errors(sc, box.smoothed("cart"))
+    assert len(model.smoothed("cart")) > 80
+    assert err_model < 0.045 and err_model < 0.6 * err_box, (err_model, err_box)
+
+
+def test_heading_of_a_rectangular_robot_driving_forward_and_backward(forward_backward):
+    # It backs up on the way back: the heading is not the motion direction then, and must not flip.
+    sc, model, _ = forward_backward
+    _, yaw_rms = errors(sc, model.smoothed("cart"))
+    assert yaw_rms < 5.0
+    assert model.estimators["cart"].heading.box_trusted
+
+
+def test_square_path_heading_and_smoothing():
+    sc = cart_scenario("square")
+    tracker = track(sc)
+    est = tracker.estimators["cart"]
+    forward = [m.pose for m in est.measured]
+    smoothed = tracker.smoothed("cart")
+    assert [p.stamp for p in forward] == [p.stamp for p in smoothed]
+    err_fwd, _ = errors(sc, forward)
+    err_s, yaw_rms = errors(sc, smoothed)
+    assert err_s <= err_fwd and err_s < 0.03
+    assert yaw_rms < 5.0  # full heading, not modulo 180: the direction of motion decided the side
+    assert all(p.velocity is not None and p.velocity.shape == (3,) for p in smoothed)
+
+
+def test_paper_profile_publishes_raw_boxes():
+    sc = cart_scenario("square")
+    tracker = track(sc, profile="paper")
+    poses = tracker.smoothed("cart")
+    assert poses and all(p.velocity is None for p in poses)
+    assert all(p.position[0] == p.extra["raw_position"][0] for p in poses)
+
+
+def _cluster(x, y, n=200):
+    return Cluster(center=np.array([x, y, 0.2]), dims=np.array([0.36, 0.35, 0.35]), yaw=0.0, n_points=n)
+
+
+def test_a_jump_is_gated_and_a_real_move_restarts_the_filter():
+    model = RobotModel("r", 0.36, 0.35, 0.35)
+    est = RobotEstimator(model, TrackerConfig())
+    no_floor = lambda *a: None  # noqa: E731
+    for k in range(30):
+        est.measure(0.1 * k, _cluster(0.03 * k, 0.0), 0, no_floor)
+    pose = est.measure(3.0, _cluster(0.9 + 0.8, 0.0), 0, no_floor)  # a merge with a person: 0.8 m off
+    assert not pose.extra["accepted"]
+    assert abs(pose.position[0] - 0.9) < 0.02  # the prediction is published, not the jump
+    rejects = [est.measure(3.0 + 0.1 * k, _cluster(3.0, 0.0), 0, no_floor) for k in range(1, 8)]
+    assert any(p.extra["segment"] == 1 for p in rejects)  # it stays there: the filter restarts on it
+    assert abs(rejects[-1].position[0] - 3.0) < 0.02
