@@ -38,7 +38,8 @@ def demo(
     """Simulate a Turtlebot in a ToF-camera lab, track it and compare with the ground truth."""
     from rptrack import RobotModel, Tracker, TrackerConfig
     from rptrack.eval import evaluate
-    from rptrack.io.tum import TumWriter, write_tum
+    from rptrack.io.tum import TumWriter, write_poses, write_tum
+    from rptrack.io.velocity import write_velocities
     from rptrack.plot import plot_trajectory
     from rptrack.sim import iter_frames, turtlebot_scenario
 
@@ -55,7 +56,8 @@ def demo(
             fail(str(e))
     out.mkdir(parents=True, exist_ok=True)
     model = RobotModel("turtlebot", 0.36, 0.354, 0.354)
-    tracker = Tracker([model], TrackerConfig(profile=profile))
+    cfg = TrackerConfig(profile=profile)
+    tracker = Tracker([model], cfg, viewpoints=[c.position for c in scenario.cameras])
     typer.echo(f"rptrack {__version__} demo: a Turtlebot driving a square, seen by a 352x287 ToF camera at 5 Hz "
                f"for {duration:g} s (profile {profile})")
     est, times, n_points = [], [], []
@@ -71,7 +73,12 @@ def demo(
                 viewer.frame(stamp, tracker, poses, truth=frame.pose)
             for pose in poses:
                 writer.write(pose)
-                est.append([pose.stamp, *pose.position, pose.yaw])
+        comments = writer.comments
+    smoothed = tracker.smoothed(model.name)  # the forward filter's poses, smoothed (default profile)
+    if cfg.motion.filter and cfg.motion.smooth:
+        write_poses(out / "estimate.tum", smoothed, [*comments, "RTS-smoothed constant-velocity trajectory"])
+        write_velocities(out / "estimate.velocity.csv", "csv", model.name, smoothed, "world")
+    est = [[p.stamp, *p.position, p.yaw] for p in smoothed]
     from rptrack.sim import ground_truth
 
     gt = ground_truth(scenario)
@@ -84,8 +91,9 @@ def demo(
     typer.echo(f"accuracy: {acc.summary()}")
     if len(est):
         typer.echo(f"first pose {est[0, 0] - gt[0, 0]:.1f} s into the recording (the robot must move, then be "
-                   "seen for 2 s)")
-    typer.echo(f"wrote {out}/estimate.tum, {out}/ground_truth.tum, {out}/trajectory.png")
+                   f"seen for {cfg.tracking.validation_time:g} s)")
+    vel = f", {out}/estimate.velocity.csv" if (out / "estimate.velocity.csv").exists() and cfg.motion.filter else ""
+    typer.echo(f"wrote {out}/estimate.tum{vel}, {out}/ground_truth.tum, {out}/trajectory.png")
 
 
 @app.command()
