@@ -6,6 +6,7 @@ import itertools
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -61,7 +62,7 @@ class _StubTrack:
     def __init__(self, tid, errors):
         self.id, self.errors, self.valid = tid, errors, True
 
-    def mean_model_error(self, model):
+    def mean_model_error(self, model, last=None):
         return self.errors[model.name]
 
 
@@ -114,3 +115,18 @@ def test_two_robots_crossing_keep_their_tracks():
                 want_x = x if name == "small" else -x
                 assert abs(cluster.center[0] - want_x) < 1e-9
         assert set(ids) == {"small", "big"}
+
+
+@pytest.mark.parametrize("weight, follows", [(0.0, "person"), (1.0, "robot")])
+def test_after_a_split_the_robot_track_follows_the_robot_shaped_cluster(weight, follows):
+    """A person walked past the robot; in the frame they split, the person's half is nearer the track."""
+    pepper = RobotModel("pepper", 0.43, 0.48, 1.21)
+    mgr = TrackManager(TrackingConfig(assignment="global", validation_time=0.5, robot_shape_weight=weight))
+    for k in range(10):
+        mgr.update([_box(0.0, 0.0, (0.43, 0.48, 1.21))], 0.1 * k, [pepper])
+    robot_track = mgr.selected["pepper"]
+    person, robot = _box(0.02, 0.0, (0.5, 0.4, 1.45)), _box(-0.38, 0.0, (0.42, 0.46, 1.2))
+    found = mgr.update([person, robot], 1.0, [pepper])
+    track, cluster = found["pepper"]
+    assert track is robot_track
+    assert cluster.center[0] == pytest.approx(0.02 if follows == "person" else -0.38)

@@ -88,6 +88,16 @@ class TrackingConfig(_Section):
         0.05, ge=0, description="With 'global': the model error of a robot's current track is lowered by this when "
         "robots are assigned, so that two tracks of about equal error do not swap the robot from frame to frame.",
     )
+    robot_shape_weight: float = Field(
+        0.0, ge=0, description="A robot's track prefers clusters shaped like its model: this times a cluster's model "
+        "error is added to its error against the robot's track when clusters are assigned (0: reference). Where a "
+        "robot and a person split after walking past each other, the robot's track then follows the robot.",
+    )
+    selection_history: int | None = Field(
+        None, ge=1, description="Robots are selected on the mean model error of a track's last this many clusters "
+        "(None: all of model_error_history, reference). A short window lets a track that has become something "
+        "else (it followed a person after a merge) lose the robot within seconds.",
+    )
     min_box_dim: float = Field(0.05, gt=0, description="Box dimensions are clamped to at least this (m).")
     max_model_error: float = Field(0.5, gt=0, description="A track is the robot only below this mean model error.")
     max_continuous_error: float = Field(0.5, gt=0, description="A cluster joins a track only below this error.")
@@ -217,7 +227,8 @@ PROFILES: dict[str, dict[str, dict]] = {
         # cube-like robot's aspect ratio: they must not pull the robot's track away.
         # Global assignment keeps identities where several robots (or a robot and a person) meet; with the
         # model error and the motion gate guarding selection, one second of validation is enough.
-        "tracking": {"sparse_max_distance": 0.25, "assignment": "global", "validation_time": 1.0},
+        "tracking": {"sparse_max_distance": 0.25, "assignment": "global", "validation_time": 1.0,
+                     "robot_shape_weight": 1.0, "selection_history": 10},
         "refine": {"floor_contact": 0.1, "centring": "model"},
         # Ground truth wants positions without frame-to-frame noise and jumps, a heading and velocities.
         "motion": {"filter": True, "heading": "model"},

@@ -107,12 +107,16 @@ class Track:
         self.assigned_error = None if error is None else float(error)
         self.refound = refound
 
-    def mean_model_error(self, model: RobotModel | np.ndarray) -> float:
-        """Mean static error (Equation 5's ``E_s``) of the kept cluster dimensions against ``model``."""
+    def mean_model_error(self, model: RobotModel | np.ndarray, last: int | None = None) -> float:
+        """Mean static error (Equation 5's ``E_s``) of the kept cluster dimensions against ``model`` (of the
+        ``last`` ones only, where given)."""
         model_dims = model.dims if isinstance(model, RobotModel) else np.asarray(model, dtype=np.float64)
         if not self.dims_history:
             return math.inf
-        return float(np.mean(static_error(np.stack(self.dims_history), model_dims, self.min_dim)))
+        dims = np.stack(self.dims_history)
+        if last is not None:
+            dims = dims[-last:]
+        return float(np.mean(static_error(dims, model_dims, self.min_dim)))
 
     def _begin_frame(self):
         self.updated = False
@@ -201,7 +205,7 @@ class TrackManager:
         # The canonical order makes new-track ids and tie-breaks independent of the input order.
         frame = sorted((c for c in clusters if _finite_cluster(c)), key=_content_key)
 
-        self._assign(frame, stamp)
+        self._assign(frame, stamp, models)
         self._bookkeeping(stamp)
         self.selected = self._select(models)
 
@@ -222,7 +226,7 @@ class TrackManager:
 
     # --- 1. assignment -------------------------------------------------------------------------------
 
-    def _assign(self, frame: list[Cluster], stamp: float):
+    def _assign(self, frame: list[Cluster], stamp: float, models: Sequence[RobotModel] = ()):
         cfg = self.config
         tracks = self.tracks
         robot_ids = self.selected_ids  # selection of the previous frame
@@ -239,11 +243,12 @@ class TrackManager:
             for ci, c in enumerate(frame):
                 if c.n_points < cfg.sparse_points:
                     allowed[ci] &= [t.id in robot_ids and self._sparse_near(c, t) for t in tracks]
+            cost = self._robot_shape_cost(err, c_dims[:, 0, :], models)
             if cfg.assignment == "global":
-                for ci, ti in min_cost_matching(err, cfg.max_continuous_error, allowed):
+                for ci, ti in min_cost_matching(cost, cfg.max_continuous_error + cfg.robot_shape_weight, allowed):
                     holder[ti] = ci
             else:
-                holder = _deferred_acceptance(err, allowed, [t.id for t in tracks])
+                holder = _deferred_acceptance(cost, allowed, [t.id for t in tracks])
             for ti, ci in enumerate(holder):
                 if ci is not None:
                     tracks[ti].apply(frame[ci], stamp, error=float(err[ci, ti]))
@@ -254,6 +259,22 @@ class TrackManager:
                 continue  # sparse clusters never start a track
             self.tracks.append(Track.start(self._next_id, c, stamp, cfg.model_error_history, cfg.min_box_dim))
             self._next_id += 1
+
+    def _robot_shape_cost(self, err: np.ndarray, c_dims: np.ndarray, models: Sequence[RobotModel]) -> np.ndarray:
+        """``err`` plus, in the columns of tracks selected as robots, ``robot_shape_weight`` times each
+        cluster's model error against that robot. Pairs are allowed by ``err`` alone, but the global matching
+        only takes costs below ``max_continuous_error + robot_shape_weight``: a robot's track does not take a
+        cluster that is far from the robot's shape (a merge with a person, a wall) unless it is very close."""
+        w = self.config.robot_shape_weight
+        if w == 0 or not self.selected:
+            return err
+        cost = err.copy()
+        column = {t.id: ti for ti, t in enumerate(self.tracks)}
+        for model in models:
+            track = self.selected.get(model.name)
+            if track is not None and track.id in column:
+                cost[:, column[track.id]] += w * static_error(c_dims, model.dims, self.config.min_box_dim)
+        return cost
 
     def _sparse_near(self, cluster: Cluster, track: Track) -> bool:
         """Whether a sparse cluster is close enough to the robot's track to update it (no limit: paper)."""
@@ -292,7 +313,7 @@ class TrackManager:
             for t in valid:  # tracks are in id order, so ties go to the oldest track
                 if t.id in used:
                     continue
-                e = t.mean_model_error(model)
+                e = t.mean_model_error(model, self.config.selection_history)
                 if e < best_err:
                     best, best_err = t, e
             if best is not None:
@@ -309,7 +330,8 @@ class TrackManager:
         if not valid or not models:
             return {}
         cfg = self.config
-        cost = np.array([[t.mean_model_error(m) for t in valid] for m in models])
+        last = cfg.selection_history
+        cost = np.array([[t.mean_model_error(m, last) for t in valid] for m in models])
         allowed = cost < cfg.max_model_error
         for mi, m in enumerate(models):
             prev = self.selected.get(m.name)
