@@ -109,11 +109,20 @@ def run(scenario, profile: str, overrides: dict | None = None) -> tuple[list[dic
         start = stamps[np.argmax(left)] if left.any() else stamps[0]
         flying = bool(getattr(actor.robot, "flying", False))
         yaw_e = yaw_error([p.yaw for p in poses], truth[:, 4], yaw_symmetry(model)) if len(poses) else np.zeros(0)
+        # While the robot drives (not standing or turning in place): a round robot's heading is visible only then.
+        if len(at):
+            h = 0.02
+            ahead = ground_truth(scenario, at + h, robot=i) if len(pairs) > 1 else ground_truth(scenario, at + h)
+            behind = ground_truth(scenario, at - h, robot=i) if len(pairs) > 1 else ground_truth(scenario, at - h)
+            driving = np.linalg.norm((ahead - behind)[:, 1:3], axis=1) / (2 * h) > 0.05
+        else:
+            driving = np.zeros(0, bool)
         results.append({
             "robot": model.name, "tracked": (got & considered).sum() / max(considered.sum(), 1),
             "rmse": rms(e), "rmse_xy": rms(np.linalg.norm(d[:, :2], axis=1)),
             "mean": float(e.mean()) if len(e) else float("nan"), "max": float(e.max()) if len(e) else float("nan"),
             "yaw": float(np.degrees(rms(yaw_e))) if not flying else float("nan"),
+            "yaw_driving": float(np.degrees(rms(yaw_e[driving]))) if not flying else float("nan"),
             "delay": float(keys[0] - start) if len(keys) else float("nan"), "swaps": swaps, "flying": flying,
         })
     return results, seconds, len(stamps)
@@ -143,12 +152,14 @@ def main():
         f"Tracked: share of the frames with the robot in view (after the first {SETTLE:g} s) that got a pose.",
         "Errors are 3-D distances between the published position (for `default`, the smoothed offline "
         "trajectory) and the robot's true geometric centre. Yaw: RMS heading error of ground robots modulo the "
-        "model's symmetry (90 degrees for a square footprint, 180 for a rectangular one). Swaps: poses nearer "
+        "model's symmetry (90 degrees for a square footprint, 180 for a rectangular one), over all poses and "
+        "over those where the robot drives (a round robot's heading cannot be seen while it stands or turns in "
+        "place). Swaps: poses nearer "
         f"another robot's truth than their own by more than {100 * SWAP_DISTANCE:.0f} cm. First pose: seconds "
         f"from the robot leaving its first position by {100 * START_DISTANCE:.0f} cm to its first pose.",
         "",
         "| scenario | robot | profile | tracked | RMSE (cm) | horizontal RMSE (cm) | mean (cm) | max (cm) | yaw RMS "
-        "(deg) | swaps | first pose after start (s) |",
+        "(deg): all / driving | swaps | first pose after start (s) |",
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     results = {}
@@ -161,7 +172,7 @@ def main():
                                         overrides if profile == "default" else None)
             for st in per_robot:
                 results[(name, st["robot"], profile)] = st
-                yaw = "-" if st["flying"] else f"{st['yaw']:.1f}"
+                yaw = "-" if st["flying"] else f"{st['yaw']:.1f} / {st['yaw_driving']:.1f}"
                 row = (f"| {name} | {st['robot']} | {profile} | {100 * st['tracked']:.1f}% | {100 * st['rmse']:.2f} "
                        f"| {100 * st['rmse_xy']:.2f} | {100 * st['mean']:.2f} | {100 * st['max']:.2f} | {yaw} "
                        f"| {st['swaps']} | {st['delay']:.1f} |")
@@ -195,11 +206,13 @@ def verdict(results: dict) -> list[str]:
     if worse:
         ratio, key = max(worse)
         out.append(f"- Worst default/paper RMSE ratio: {ratio:.2f} ({key[0]}, {key[1]}).")
-    yaws = [(st["yaw"], key) for key, st in default.items() if not st["flying"] and np.isfinite(st["yaw"])]
-    if yaws:
-        worst, key = max(yaws)
-        out.append(f"- Yaw RMS of ground robots, default: at most {worst:.1f} deg ({key[0]}, {key[1]}); "
-                   f"mean {np.mean([y for y, _ in yaws]):.1f} deg.")
+    for field, what in (("yaw", "all poses"), ("yaw_driving", "while driving")):
+        yaws = [(st[field], key) for key, st in default.items() if not st["flying"] and np.isfinite(st[field])]
+        if yaws:
+            worst, key = max(yaws)
+            within = sum(y <= 5.0 for y, _ in yaws)
+            out.append(f"- Yaw RMS of ground robots, default, {what}: {within}/{len(yaws)} within 5 deg, at most "
+                       f"{worst:.1f} deg ({key[0]}, {key[1]}), mean {np.mean([y for y, _ in yaws]):.1f} deg.")
     multi = {k: st for k, st in default.items() if k[0] == "tof_two_robots"}
     for (n, r), st in sorted(multi.items()):
         out.append(f"- {n}, {r}: tracked {100 * st['tracked']:.1f}%, {st['swaps']} swapped poses.")

@@ -98,3 +98,15 @@ def test_a_partial_box_does_not_resolve_the_90_degree_ambiguity():
     # Only a 0.15 m sliver is seen: the box could be either side; continuity picks the axis nearest 85 deg.
     h = est.update(0.0, [0.6, 0.15, 0.3], None)
     assert h == pytest.approx(math.pi / 2)
+
+
+def test_a_round_robot_backs_up_after_a_short_stop_and_turned_around_after_a_long_one():
+    for pause, expected in ((1.0, 0.0), (3.0, math.pi)):
+        est = HeadingEstimator(ROUND)
+        t = 0.0
+        for _ in range(10):
+            t += 0.2
+            est.update(0.3, [0.36, 0.35, 0.35], [0.3, 0.0, 0.0], stamp=t)
+        t += pause
+        h = est.update(0.3, [0.36, 0.35, 0.35], [-0.3, 0.0, 0.0], stamp=t)
+        assert abs(angle_diff(h, expected)) < 1e-9, pause

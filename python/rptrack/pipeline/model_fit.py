@@ -90,7 +90,8 @@ class HeadingConfig:
     speed_sigmas: float = 1.5  # and neither does motion within this many velocity standard deviations of 0
     rectangular_ratio: float = 1.1  # length/width above which the model tells its long side from its short
     complete_share: float = 0.8  # the seen box's sides must reach this share of the model's length and width
-    reverse_angle: float = 45.0  # deg: motion this close to the reverse of the heading is driving backward
+    reverse_angle: float = 45.0  # deg: motion this close to the reverse of the heading is driving backward ...
+    reverse_window: float = 2.0  # s: ... when it follows earlier motion this closely (else it turned around)
     trust_frames: int = 10  # moving frames needed before the box's axes can be trusted
     trust_threshold: float = 0.6  # mean cos(4 (box yaw - motion)) above which the box's axes are used
 
@@ -109,12 +110,14 @@ class HeadingEstimator:
         self.rectangular = max(ln, w) / min(ln, w) >= self.config.rectangular_ratio
         self.heading: float | None = None
         self.std = math.inf  # uncertainty (rad) of the last heading update() returned
+        self._moved_at: float | None = None  # stamp of the last frame with clear motion
         self._agree_sum = 0.0  # sum of cos(4 (box yaw - motion direction)) over the moving frames
         self._agree_n = 0
 
     def reset(self):
         """Forget the heading; what was learned about the robot's box (its trust) is kept."""
         self.heading = None
+        self._moved_at = None
 
     @property
     def trust(self) -> float:
@@ -163,23 +166,29 @@ class HeadingEstimator:
         along_first = abs(a - ln) + abs(b - w) <= abs(a - w) + abs(b - ln)
         return cands[0::2] if along_first else cands[1::2]
 
-    def update(self, box_yaw: float, dims, velocity, velocity_std: float = 0.0, learn: bool = True) -> float | None:
+    def update(self, box_yaw: float, dims, velocity, velocity_std: float = 0.0, learn: bool = True,
+               stamp: float | None = None) -> float | None:
         """The heading measured in this frame (see the class docstring); its uncertainty is then in ``std``
         (rad, 0 for a heading from the box: the caller adds its own noise floor).
 
         ``velocity_std`` is the uncertainty of the horizontal velocity (m/s): motion is only used when it is
-        clearly more than noise. ``learn=False`` leaves the box's trust as it is.
+        clearly more than noise. ``learn=False`` leaves the box's trust as it is. ``stamp`` (s) tells a robot
+        that backs up (it moves opposite its heading soon after moving forward) from one that stood and turned
+        around (it is round, so only its motion shows the heading, and robots mostly drive forward).
         """
         cfg = self.config
         v = None if velocity is None else np.asarray(velocity, dtype=np.float64)
         motion = None
         if v is not None and math.hypot(v[0], v[1]) >= max(cfg.min_speed, cfg.speed_sigmas * velocity_std):
             motion = math.atan2(v[1], v[0])
+            moved_before, self._moved_at = self._moved_at, stamp
             if learn:
                 self._agree_sum += math.cos(4.0 * angle_diff(box_yaw, motion))
                 self._agree_n += 1
         if motion is not None and self.heading is not None:
             backward = abs(angle_diff(motion + math.pi, self.heading)) < math.radians(cfg.reverse_angle)
+            if backward and not self.box_trusted and stamp is not None and moved_before is not None:
+                backward = stamp - moved_before <= cfg.reverse_window
             reference = motion + math.pi if backward else motion
         elif motion is not None:
             reference = motion

@@ -79,7 +79,7 @@ class RobotEstimator:
         center = np.asarray(cluster.center, np.float64)
         dims = np.asarray(cluster.dims, np.float64)
         if self._last_stamp is not None and stamp - self._last_stamp > cfg.motion.max_gap:
-            self.heading.heading = None  # unseen for a while: it may have turned
+            self.heading.reset()  # unseen for a while: it may have turned
         self._last_stamp = stamp
         position = center
         if cfg.refine.centring == "model":
@@ -108,7 +108,7 @@ class RobotEstimator:
     def _yaw(self, stamp: float, box_yaw: float, dims, velocity, velocity_std: float) -> float:
         if self.config.motion.heading == "box":
             return box_yaw
-        heading = self.heading.update(box_yaw, dims, velocity, velocity_std)
+        heading = self.heading.update(box_yaw, dims, velocity, velocity_std, stamp=stamp)
         if self.yaw_filter is None:
             return box_yaw if heading is None else heading
         step = _yaw_step(self.yaw_filter, stamp, heading, self._heading_std(self.heading))
@@ -142,9 +142,10 @@ class RobotEstimator:
         used, last = [], None
         for i, (m, s) in enumerate(zip(self.measured, steps, strict=True)):
             if last is not None and m.pose.stamp - last > self.config.motion.max_gap:
-                heading.heading = None
+                heading.reset()
             last = m.pose.stamp
-            h = heading.update(m.box_yaw, m.box_dims, s.velocity, _horizontal_std(s.covariance), learn=False)
+            h = heading.update(m.box_yaw, m.box_dims, s.velocity, _horizontal_std(s.covariance), learn=False,
+                               stamp=m.pose.stamp)
             if h is not None:
                 yaw_filter.update(m.pose.stamp, h, self._heading_std(heading))
                 used.append(i)
