@@ -273,7 +273,7 @@ def simulate(
     """Write a simulated recording (PointCloud2 per sensor, /tf_static, ground truth as TUM)."""
     import json
 
-    from rptrack.sim.bag import FORMATS, write_bag
+    from rptrack.sim.bag import FORMATS, ground_truth_names, write_bag
     from rptrack.sim.scenarios import SCENARIOS, describe, make_scenario
 
     if list_ or scenario is None:
@@ -295,18 +295,25 @@ def simulate(
         fail(f"{bag} exists already; choose another --out")
     t0 = time.perf_counter()
     info = write_bag(sc, bag, format)
-    gt = out / "ground_truth.tum"
-    info["ground_truth"].replace(gt)
-    m = sc.robot.model
+    # Beside the bag: ground_truth.tum for one robot, ground_truth_<name>.tum per robot for several.
+    gts = [out / f"{stem}.tum" for stem in ground_truth_names(sc)]
+    for src, gt in zip(info["ground_truths"].values(), gts, strict=True):
+        src.replace(gt)
+    models = sc.models
+    robots = [{"name": m.name, "length": m.length, "width": m.width, "height": m.height, "ground_truth": str(gt)}
+              for m, gt in zip(models, gts, strict=True)]
     integrate = getattr(sc, "integrate", None)
-    cmd = (f"rptrack track {bag} --all-topics --model {m.length:g},{m.width:g},{m.height:g}"
+    if len(models) == 1:
+        model_args = f"--model {models[0].length:g},{models[0].width:g},{models[0].height:g}"
+    else:  # one named model per robot; track then writes OUT_<name>.tum for each
+        model_args = " ".join(f"--model {m.name}={m.length:g},{m.width:g},{m.height:g}" for m in models)
+    cmd = (f"rptrack track {bag} --all-topics {model_args}"
            + (f" --integrate {integrate:g}" if integrate else "") + f" --out {out / 'estimate.tum'}")
     desc = {
         "scenario": scenario, "description": describe(scenario), "seed": seed, "duration_s": sc.duration,
         "frames": int(sc.n_frames), "rate_hz": sc.rate_hz, "format": format, "recording": str(bag),
-        "ground_truth": str(gt), "robot": {"name": m.name, "length": m.length, "width": m.width,
-                                           "height": m.height},
-        "integrate_s": integrate, "world_frame": info["world_frame"],
+        "ground_truth": str(gts[0]), "robot": {k: v for k, v in robots[0].items() if k != "ground_truth"},
+        "robots": robots, "integrate_s": integrate, "world_frame": info["world_frame"],
         "sensors": [{"topic": t, "frame_id": f, "kind": type(c).__name__,
                      "world_T_sensor": np.round(p, 9).tolist()}
                     for t, f, c, p in zip(info["topics"], info["frame_ids"], sc.cameras, info["true_poses"],
@@ -315,7 +322,7 @@ def simulate(
     }
     (out / "scenario.json").write_text(json.dumps(desc, indent=2) + "\n", encoding="utf-8")
     typer.echo(f"wrote {bag} ({sc.n_frames} frames, {len(sc.cameras)} sensor(s)) in {time.perf_counter() - t0:.1f} s,"
-               f" {gt} and {out / 'scenario.json'}")
+               f" {', '.join(map(str, gts))} and {out / 'scenario.json'}")
     typer.echo(f"track it with: {cmd}")
 
 

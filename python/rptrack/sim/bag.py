@@ -1,6 +1,6 @@
 """Writing a simulated scenario as a real recording: PointCloud2 per sensor in its own frame, /tf_static,
-and the ground truth as TUM, so that the whole reading path (bags, TF, registration) can be exercised on
-data whose truth is known.
+and the ground truth as TUM (one file per tracked robot), so that the whole reading path (bags, TF,
+registration) can be exercised on data whose truth is known.
 
 The sensor frames are camera optical frames (x right, y down, z forward), as a ToF camera driver
 publishes them. The poses written to /tf_static can be made wrong on purpose (``tf_errors``) to test the
@@ -113,13 +113,31 @@ def camera_pose(camera) -> np.ndarray:
     return t
 
 
+def ground_truth_names(scenario: Scenario) -> list[str]:
+    """The stem of each tracked robot's ground-truth file: ``ground_truth`` for a one-robot scenario (as
+    always), ``ground_truth_<name>`` per robot when there are several."""
+    names = scenario.robot_names
+    return ["ground_truth"] if len(names) == 1 else [f"ground_truth_{name}" for name in names]
+
+
+def ground_truth_paths(scenario: Scenario, out: str | Path, fmt: str = "mcap") -> list[Path]:
+    """Where :func:`write_bag` puts each robot's ground truth, in robot order: inside a ROS 2 bag folder
+    (``out/ground_truth.tum``), beside a ROS 1 bag (``<stem>_ground_truth.tum``); with several robots the
+    names end in ``_<robot name>``."""
+    out = Path(out)
+    if fmt == "ros1":
+        return [out.parent / f"{out.stem}_{stem}.tum" for stem in ground_truth_names(scenario)]
+    return [out / f"{stem}.tum" for stem in ground_truth_names(scenario)]
+
+
 def write_bag(scenario: Scenario, out: str | Path, fmt: str = "mcap", topics: Sequence[str] | None = None,
               frame_ids: Sequence[str] | None = None, tf_errors: dict[int, np.ndarray] | None = None,
               world_frame: str = "world") -> dict:
     """Writes ``scenario`` to ``out`` (a folder for ROS 2 formats, a .bag file for ROS 1).
 
-    Returns a description: topics, frame ids, the true and the written sensor poses, and the path of the
-    ground truth TUM file written beside the recording.
+    Returns a description: topics, frame ids, the true and the written sensor poses, and the ground-truth
+    TUM files written beside the recording (:func:`ground_truth_paths`): ``ground_truth`` is robot 0's,
+    ``ground_truths`` maps every tracked robot's name to its file, in robot order.
     """
     from rptrack.io.tum import write_tum
 
@@ -161,7 +179,9 @@ def write_bag(scenario: Scenario, out: str | Path, fmt: str = "mcap", topics: Se
             for scan, conn, fid, tfield in zip(scans, conns, frame_ids, time_fields, strict=True):
                 msg = pointcloud2(ts, scan.points, stamp, fid, ros1, scan.times, tfield)
                 writer.write(conn, int(round(stamp * 1e9)), serialize(msg, pc_type))
-    gt_path = (out.parent / f"{out.stem}_ground_truth.tum") if ros1 else out / "ground_truth.tum"
-    write_tum(gt_path, truth)
+    gt_paths = ground_truth_paths(scenario, out, fmt)
+    for i, gt_path in enumerate(gt_paths):
+        write_tum(gt_path, truth if i == 0 else ground_truth(scenario, robot=i))
     return {"topics": topics, "frame_ids": frame_ids, "true_poses": true_poses, "written_poses": written,
-            "ground_truth": gt_path, "world_frame": world_frame}
+            "ground_truth": gt_paths[0], "ground_truths": dict(zip(scenario.robot_names, gt_paths, strict=True)),
+            "world_frame": world_frame}

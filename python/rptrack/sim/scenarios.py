@@ -2,8 +2,11 @@
 
 ``make_scenario(name, duration=None, seed=0, **kw)`` builds one by name; ``SCENARIOS`` maps each name to
 its factory and ``describe(name)`` gives its one-line description (the factory's first docstring line).
-Every scenario carries the tracker's model of its robot (``scenario.robot.model``) and, for partial-scan
-LiDARs, the recommended integration window (``scenario.integrate``, seconds; None otherwise).
+Every scenario carries the tracker's model of each robot it tracks (``scenario.models``, in robot order;
+robot 0 is ``scenario.robot``, ``scenario.robot.model`` its model) and, for partial-scan LiDARs, the
+recommended integration window (``scenario.integrate``, seconds; None otherwise). Most scenarios track one
+robot; ``tof_two_robots`` tracks two (a Turtlebot and Pepper on crossing loops), each with its own ground
+truth and visibility (:mod:`.recording`).
 
 Two labs are used: the ToF lab (:class:`~rptrack.sim.scene.Room`, 6 x 5 x 2.8 m, a pico Monstar high in
 its south-west corner looking across a work area around (1.7, 1.7)) and a flight lab (8 x 6 x 3.5 m, a
@@ -16,13 +19,24 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
+import numpy as np
+
 from rptrack.sim.camera import PICO_MONSTAR_RESOLUTION, ToFCamera
 from rptrack.sim.distractors import MovedObject, WalkingPerson, person_path
 from rptrack.sim.lidar import RosetteLidar, SpinningLidar
-from rptrack.sim.paths import PATHS, Path3D, mocap_flight_path, mocap_flights, random_flight_path
-from rptrack.sim.recording import CAMERA_HEIGHT, Scenario
+from rptrack.sim.paths import (
+    PATHS,
+    TURTLEBOT_SPEED,
+    Path,
+    Path3D,
+    PathBuilder,
+    mocap_flight_path,
+    mocap_flights,
+    random_flight_path,
+)
+from rptrack.sim.recording import CAMERA_HEIGHT, WORK_AREA_CENTER, Scenario
 from rptrack.sim.robots import pepper, tello, x500
-from rptrack.sim.scene import Door, Furniture, Robot, Room, default_furniture
+from rptrack.sim.scene import Actor, Door, Furniture, Robot, Room, default_furniture
 
 TOF_MIXED_PIXELS = 0.05  # probability that a pixel on a depth edge returns a mixed range (after the
 # driver's flying-pixel filter, which pmd's Royale applies by default; raw data has many more)
@@ -34,6 +48,8 @@ AVIA_TARGET = (4.5, 3.0, 1.0)
 AVIA_INTEGRATE = 0.2  # s: two Avia messages cover about 60 % of the field of view
 TELLO_FLIGHT = "tello_track_1"
 X500_FLIGHT = "HolybroStdn02"
+TWO_ROBOT_RADII = (0.6, 0.45)  # m: the Turtlebot's loop and Pepper's (driven twice per Turtlebot lap)
+TWO_ROBOT_SEPARATION = 0.8  # m between the loops' centres: they cross, and the robots pass 0.65 m apart
 
 
 def pico_monstar(position, target, resolution=PICO_MONSTAR_RESOLUTION, name: str = "tof", rate_hz: float = 5.0,
@@ -153,6 +169,57 @@ def tof_chair_moved(duration=None, seed: int = 0, resolution=PICO_MONSTAR_RESOLU
                           distractors=(chair,), **path_kwargs)
 
 
+def circle_lap(center, radius: float, start_angle: float, ccw: bool, speed: float, initial_wait: float,
+               name: str = "circle") -> Path:
+    """Laps of a circle from its point at ``start_angle`` (rad about the centre), facing along the tangent;
+    unlike :func:`~rptrack.sim.paths.circle_path` the start can be anywhere, which sets a robot's phase."""
+    cx, cy = map(float, center)
+    turn = 1.0 if ccw else -1.0
+    b = PathBuilder(cx + radius * np.cos(start_angle), cy + radius * np.sin(start_angle),
+                    start_angle + turn * np.pi / 2, speed)
+    b.arc(cx, cy, turn * 2 * np.pi)
+    return b.build(initial_wait, loop=True, name=name)
+
+
+def crossing_loops(center=WORK_AREA_CENTER, separation: float = TWO_ROBOT_SEPARATION,
+                   direction: float = -np.pi / 2, radii=TWO_ROBOT_RADII, speed: float = TURTLEBOT_SPEED,
+                   initial_wait: float = 1.0) -> tuple[Path, Path]:
+    """Two crossing circular loops that two robots drive without ever meeting: (first's path, second's).
+
+    The first robot drives the larger loop (``radii[0]``) counter-clockwise at ``speed``; the second the
+    smaller one clockwise, twice per lap of the first, its centre ``separation`` m away in ``direction``.
+    The loops cross at two points, and because the second laps exactly twice as often in the opposite sense,
+    the pair's relative motion repeats every lap of the first, so what holds over one lap (no collision)
+    holds for any duration. With the defaults the robots pass each other three times a lap, each time
+    0.65 m apart (centres; ``separation + radii[1] - radii[0]``), and are within 0.8 m about a third of the time.
+    Both stand ``initial_wait`` s first, as far apart as they ever get (1.85 m). The loops' joint extent
+    along ``direction`` is centred on ``center``.
+    """
+    big, small = (float(r) for r in radii)
+    u = np.array([np.cos(direction), np.sin(direction)])
+    first = np.asarray(center, dtype=np.float64) - (separation + small - big) / 2 * u
+    second = first + separation * u
+    small_speed = 2 * speed / big * small  # twice the first's angular rate
+    return (circle_lap(first, big, direction + np.pi, True, speed, initial_wait, "crossing_loop_ccw"),
+            circle_lap(second, small, direction, False, small_speed, initial_wait, "crossing_loop_cw"))
+
+
+def tof_two_robots(duration=None, seed: int = 0, resolution=PICO_MONSTAR_RESOLUTION, rate_hz: float = 5.0,
+                   **loop_kwargs) -> Scenario:
+    """A Turtlebot 2 and a Pepper-like humanoid crossing paths in the ToF lab, seen by the corner pico Monstar (5 Hz).
+
+    Robot 0, the Turtlebot, drives a 0.6 m-radius loop counter-clockwise at 0.25 m/s; robot 1, Pepper,
+    a 0.45 m-radius loop 0.8 m south of it, clockwise at 0.375 m/s (see :func:`crossing_loops`, whose
+    parameters ``loop_kwargs`` set). Pepper, nearer the camera on its loop, sometimes hides the Turtlebot.
+    ``duration`` defaults to one Turtlebot lap after the initial wait, plus 2 s.
+    """
+    turtlebot_path, pepper_path = crossing_loops(**loop_kwargs)
+    return Scenario(room=Room(), cameras=[tof_corner(resolution, rate_hz=rate_hz)], robot=Robot.turtlebot(),
+                    path=turtlebot_path, others=(Actor(pepper(), pepper_path),), rate_hz=rate_hz,
+                    duration=_ground_duration(turtlebot_path, duration), seed=seed, name="tof_two_robots",
+                    description=describe("tof_two_robots"))
+
+
 def spinning_turtlebot_circle(duration=None, seed: int = 0, rate_hz: float = 10.0, **path_kwargs) -> Scenario:
     """Turtlebot 2 driving 0.6 m circles around a spinning 32-beam LiDAR on a 0.55 m stand (10 Hz, 1024 columns)."""
     path = PATHS["circle"](**path_kwargs)
@@ -222,6 +289,7 @@ SCENARIOS: dict[str, Callable[..., Scenario]] = {
     "tof_slalom": tof_slalom,
     "tof_person_distractor": tof_person_distractor,
     "tof_chair_moved": tof_chair_moved,
+    "tof_two_robots": tof_two_robots,
     "spinning_turtlebot_circle": spinning_turtlebot_circle,
     "tof_spinning_mixed": tof_spinning_mixed,
     "avia_tello_flight": avia_tello_flight,
