@@ -26,7 +26,8 @@ from rptrack.sim.scene import Actor
 
 SETTLE = 4.0  # s after which every frame with the robot in view counts
 DEFAULT_SET = ("tof_turtlebot_square", "tof_dual_turtlebot", "avia_tello_flight", "avia_x500_flight",
-               "spinning_turtlebot_circle", "tof_person_distractor", "tof_stop_and_go", "tof_two_robots")
+               "spinning_turtlebot_circle", "tof_person_distractor", "tof_stop_and_go", "tof_two_robots",
+               "tof_pepper_person", "tof_cart_square")
 START_DISTANCE = 0.05  # m from its first position: the robot has started to move
 SWAP_DISTANCE = 0.3  # m: a pose this much closer to another robot's truth than to its own is a swap
 

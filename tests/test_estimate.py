@@ -45,12 +45,25 @@ def forward_backward():
     return sc, track(sc), track(sc, refine={"centring": "box"})
 
 
+def toward_sensor(sc, poses) -> float:
+    """Mean horizontal error along the direction from the robot to the camera (> 0: pulled toward it)."""
+    at = np.array([p.stamp for p in poses])
+    gt = ground_truth(sc, at)
+    ray = np.asarray(sc.cameras[0].position)[:2] - gt[:, 1:3]
+    ray /= np.linalg.norm(ray, axis=1, keepdims=True)
+    d = np.array([p.position for p in poses])[:, :2] - gt[:, 1:3]
+    return float(np.mean(np.sum(d * ray, axis=1)))
+
+
 def test_model_centring_removes_the_pull_toward_the_sensor(forward_backward):
     sc, model, box = forward_backward
     err_model, _ = errors(sc, model.smoothed("cart"))
     err_box, _ = errors(sc, box.smoothed("cart"))
     assert len(model.smoothed("cart")) > 80
-    assert err_model < 0.045 and err_model < 0.6 * err_box, (err_model, err_box)
+    assert err_model < 0.04 and err_model < 0.8 * err_box, (err_model, err_box)
+    pull_model, pull_box = toward_sensor(sc, model.smoothed("cart")), toward_sensor(sc, box.smoothed("cart"))
+    # What remains (about 3 cm) is range noise on the near face, which widens the seen box toward the camera.
+    assert pull_box > 0.03 and abs(pull_model) < 0.75 * pull_box, (pull_model, pull_box)
 
 
 def test_heading_of_a_rectangular_robot_driving_forward_and_backward(forward_backward):

@@ -154,7 +154,8 @@ class MotionConfig(_Section):
     accel_std: float = Field(0.3, gt=0, description="White-noise acceleration of the motion model (m/s^2).")
     base_std: float = Field(0.01, gt=0, description="Measurement noise floor of a position (m).")
     point_std: float = Field(0.1, ge=0, description="Measurement noise per point: point_std / sqrt(points) (m).")
-    fit_std: float = Field(0.1, ge=0, description="Measurement noise per unit model error of the box (m).")
+    fit_std: float = Field(0.6, ge=0, description="Measurement noise per unit of model error above the robot's "
+                           "usual (m): a box that suddenly fits much worse (a merge, an occlusion) counts less.")
     gate_probability: float = Field(0.999, gt=0, lt=1, description="Chi-square gate on the innovation: "
                                     "measurements outside are rejected as jumps.")
     max_rejects: int = Field(5, ge=1, description="Consecutive rejected measurements after which the filter "
@@ -228,7 +229,7 @@ PROFILES: dict[str, dict[str, dict]] = {
         # Global assignment keeps identities where several robots (or a robot and a person) meet; with the
         # model error and the motion gate guarding selection, one second of validation is enough.
         "tracking": {"sparse_max_distance": 0.25, "assignment": "global", "validation_time": 1.0,
-                     "robot_shape_weight": 1.0, "selection_history": 10},
+                     "robot_shape_weight": 1.0},
         "refine": {"floor_contact": 0.1, "centring": "model"},
         # Ground truth wants positions without frame-to-frame noise and jumps, a heading and velocities.
         "motion": {"filter": True, "heading": "model"},

@@ -41,6 +41,7 @@ from rptrack.sim.scene import Actor, Door, Furniture, Robot, Room, default_furni
 TOF_MIXED_PIXELS = 0.05  # probability that a pixel on a depth edge returns a mixed range (after the
 # driver's flying-pixel filter, which pmd's Royale applies by default; raw data has many more)
 TOF_DROPOUT = 0.01
+CART_DIMS = (0.7, 0.4, 0.3)  # a rectangular ground robot: length, width, height (m)
 FLIGHT_ROOM_SIZE = (8.0, 6.0, 3.5)
 FLIGHT_AREA = ((2.5, 1.5, 0.0), (6.5, 4.5, 2.5))  # x, y of the flight area and heights of the drone's bottom
 AVIA_POSITION = (0.25, 3.0, 1.6)
@@ -204,6 +205,22 @@ def crossing_loops(center=WORK_AREA_CENTER, separation: float = TWO_ROBOT_SEPARA
             circle_lap(second, small, direction, False, small_speed, initial_wait, "crossing_loop_cw"))
 
 
+def tof_pepper_person(duration=None, seed: int = 0, resolution=PICO_MONSTAR_RESOLUTION, rate_hz: float = 5.0,
+                      person_speed: float = 1.2, path_seed: int | None = None, **path_kwargs) -> Scenario:
+    """A Pepper-like humanoid on a random loop while a person, taller but of similar build, walks past it."""
+    path = PATHS["random"](seed=seed if path_seed is None else path_seed, **path_kwargs)
+    person = WalkingPerson(person_path(speed=person_speed))
+    return _tof_turtlebot("tof_pepper_person", "random", duration, seed, resolution, rate_hz, robot=pepper(),
+                          path=path, distractors=(person,))
+
+
+def tof_cart_square(duration=None, seed: int = 0, resolution=PICO_MONSTAR_RESOLUTION, rate_hz: float = 5.0,
+                    **path_kwargs) -> Scenario:
+    """A 0.7 x 0.4 x 0.3 m cart (a rectangular robot, whose box shows its heading) driving 1 m squares."""
+    return _tof_turtlebot("tof_cart_square", "square", duration, seed, resolution, rate_hz,
+                          robot=Robot.box(CART_DIMS, "cart"), **path_kwargs)
+
+
 def tof_two_robots(duration=None, seed: int = 0, resolution=PICO_MONSTAR_RESOLUTION, rate_hz: float = 5.0,
                    **loop_kwargs) -> Scenario:
     """A Turtlebot 2 and a Pepper-like humanoid crossing paths in the ToF lab, seen by the corner pico Monstar (5 Hz).
@@ -290,6 +307,8 @@ SCENARIOS: dict[str, Callable[..., Scenario]] = {
     "tof_person_distractor": tof_person_distractor,
     "tof_chair_moved": tof_chair_moved,
     "tof_two_robots": tof_two_robots,
+    "tof_pepper_person": tof_pepper_person,
+    "tof_cart_square": tof_cart_square,
     "spinning_turtlebot_circle": spinning_turtlebot_circle,
     "tof_spinning_mixed": tof_spinning_mixed,
     "avia_tello_flight": avia_tello_flight,

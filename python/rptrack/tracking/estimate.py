@@ -23,6 +23,7 @@ from rptrack.types import Cluster, Pose, RobotModel
 
 __all__ = ["RobotEstimator"]
 
+FIT_RATE = 0.05  # weight of each frame in the running mean of a robot's model error
 FloorFn = Callable[[np.ndarray, np.ndarray, RobotModel], "np.ndarray | None"]
 
 
@@ -63,6 +64,7 @@ class RobotEstimator:
         self.yaw_filter = motion.YawFilter(self._motion, keep_history=history) if on else None
         self.measured: list[_Measured] = []
         self._last_stamp: float | None = None
+        self._usual_fit: float | None = None  # running mean of this robot's model error
 
     def reset(self):
         self.heading.reset()
@@ -71,6 +73,7 @@ class RobotEstimator:
             self.yaw_filter.reset()
         self.measured = []
         self._last_stamp = None
+        self._usual_fit = None
 
     def measure(self, stamp: float, cluster: Cluster, track_id: int, on_floor: FloorFn,
                 viewpoints=None) -> Pose:
@@ -93,8 +96,7 @@ class RobotEstimator:
         velocity, velocity_std = None, 0.0
         extra: dict = {"raw_position": raw}
         if self.filter is not None:
-            fit = float(static_error(dims, self.model.dims, cfg.tracking.min_box_dim))
-            std = motion.measurement_std(int(cluster.n_points), fit, self._motion)
+            std = motion.measurement_std(int(cluster.n_points), self._excess_fit(dims), self._motion)
             step = self.filter.update(stamp, raw, std)
             position, velocity, velocity_std = step.position, step.velocity, _horizontal_std(step.covariance)
             extra.update(accepted=step.accepted, std=std, segment=step.segment)
@@ -104,6 +106,19 @@ class RobotEstimator:
         if self.history:
             self.measured.append(_Measured(pose, float(cluster.yaw), dims))
         return pose
+
+    def _excess_fit(self, dims) -> float:
+        """How much worse than usual this box fits the robot's model: the fit error of the noise model.
+
+        A robot's boxes differ from its datasheet by a steady amount that depends on the sensor (a small
+        drone's integrated cloud is always flat and partial); that says little about a single measurement,
+        so it counts for a sixth. A box that suddenly fits much worse (a merge with a person walking past, a
+        half-occluded robot) says much, and its excess over the usual counts fully.
+        """
+        fit = float(static_error(dims, self.model.dims, self.config.tracking.min_box_dim))
+        usual = fit if self._usual_fit is None else self._usual_fit
+        self._usual_fit = usual + FIT_RATE * (min(fit, usual + 1.0) - usual)
+        return float(np.hypot(max(fit - usual, 0.0), fit / 6.0))
 
     def _yaw(self, stamp: float, box_yaw: float, dims, velocity, velocity_std: float) -> float:
         if self.config.motion.heading == "box":
