@@ -93,7 +93,7 @@ def test_a_rectangular_robot_resolves_90_degrees_by_its_model_and_180_by_motion(
 
 def test_a_partial_box_does_not_resolve_the_90_degree_ambiguity():
     est = HeadingEstimator(LONG)
-    est._agree_sum, est._agree_n = 20.0, 20  # learned: the box's axes follow the robot
+    est._agree.extend([1.0] * 20)  # learned: the box's axes follow the robot
     est.heading = math.radians(85)
     # Only a 0.15 m sliver is seen: the box could be either side; continuity picks the axis nearest 85 deg.
     h = est.update(0.0, [0.6, 0.15, 0.3], None)

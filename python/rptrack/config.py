@@ -171,7 +171,7 @@ class MotionConfig(_Section):
     min_speed: float = Field(0.05, ge=0, description="Slower motion says nothing about the heading (m/s).")
     rectangular_ratio: float = Field(1.1, ge=1, description="Model length/width from which the box's long side "
                                      "gives the heading's axis.")
-    trust_threshold: float = Field(0.6, ge=-1, le=1, description="Mean agreement cos(4 (box yaw - motion)) above "
+    trust_threshold: float = Field(0.6, ge=-1, le=1, description="Median agreement cos(4 (box yaw - motion)) above "
                                    "which the box's axes are used for the heading (never for round robots).")
 
 
@@ -227,8 +227,8 @@ PROFILES: dict[str, dict[str, dict]] = {
         # Floor noise left by the lower cut makes single-point clusters, whose clamped box matches a
         # cube-like robot's aspect ratio: they must not pull the robot's track away.
         # Global assignment keeps identities where several robots (or a robot and a person) meet; with the
-        # model error and the motion gate guarding selection, one second of validation is enough.
-        "tracking": {"sparse_max_distance": 0.25, "assignment": "global", "validation_time": 1.0,
+        # model error and the motion gate guarding selection, 0.6 s of validation (3 ToF frames) is enough.
+        "tracking": {"sparse_max_distance": 0.25, "assignment": "global", "validation_time": 0.6,
                      "robot_shape_weight": 1.0},
         "refine": {"floor_contact": 0.1, "centring": "model"},
         # Ground truth wants positions without frame-to-frame noise and jumps, a heading and velocities.

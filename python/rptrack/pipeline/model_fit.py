@@ -18,13 +18,14 @@ not at all. :class:`HeadingEstimator` turns it into a heading:
   moves along a box axis faces that way, unless it clearly drives backward (its motion is opposite to the
   heading it already has);
 * whether the box's axes say anything at all is learned per robot: while the robot moves, the box yaw is
-  compared with the motion direction modulo 90 degrees; for a round robot they agree only by chance, and
-  the box is then ignored for the heading.
+  compared with the motion direction modulo 90 degrees (the median agreement over the latest moving
+  frames); for a round robot they agree only by chance, and the box is then ignored for the heading.
 """
 
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -34,6 +35,7 @@ from rptrack.types import RobotModel
 __all__ = ["HeadingEstimator", "HeadingConfig", "angle_diff", "place_model", "view_direction"]
 
 TAU = 2.0 * math.pi
+TRUST_FRAMES_KEPT = 200  # moving frames the box/motion agreement is taken over
 
 
 def angle_diff(a: float, b: float) -> float:
@@ -93,7 +95,7 @@ class HeadingConfig:
     reverse_angle: float = 45.0  # deg: motion this close to the reverse of the heading is driving backward ...
     reverse_window: float = 2.0  # s: ... when it follows earlier motion this closely (else it turned around)
     trust_frames: int = 10  # moving frames needed before the box's axes can be trusted
-    trust_threshold: float = 0.6  # mean cos(4 (box yaw - motion)) above which the box's axes are used
+    trust_threshold: float = 0.6  # median cos(4 (box yaw - motion)) above which the box's axes are used
 
 
 class HeadingEstimator:
@@ -111,8 +113,8 @@ class HeadingEstimator:
         self.heading: float | None = None
         self.std = math.inf  # uncertainty (rad) of the last heading update() returned
         self._moved_at: float | None = None  # stamp of the last frame with clear motion
-        self._agree_sum = 0.0  # sum of cos(4 (box yaw - motion direction)) over the moving frames
-        self._agree_n = 0
+        # cos(4 (box yaw - motion direction)) of the latest moving frames
+        self._agree: deque[float] = deque(maxlen=TRUST_FRAMES_KEPT)
 
     def reset(self):
         """Forget the heading; what was learned about the robot's box (its trust) is kept."""
@@ -121,16 +123,18 @@ class HeadingEstimator:
 
     @property
     def trust(self) -> float:
-        """Mean agreement of the box's axes with the motion direction (1: always along; ~0 for a round robot)."""
-        return self._agree_sum / self._agree_n if self._agree_n else 0.0
+        """Median agreement of the box's axes with the motion direction over the latest moving frames (1: always
+        along; about 0 for a round robot). The median ignores the frames where the motion direction itself is
+        off (starting, stopping, at corners)."""
+        return float(np.median(self._agree)) if self._agree else 0.0
 
     def learn_from(self, other: HeadingEstimator):
         """Start with what ``other`` learned about the box's axes (the offline pass reuses the live one's)."""
-        self._agree_sum, self._agree_n = other._agree_sum, other._agree_n
+        self._agree = deque(other._agree, maxlen=TRUST_FRAMES_KEPT)
 
     @property
     def box_trusted(self) -> bool:
-        return self._agree_n >= self.config.trust_frames and self.trust > self.config.trust_threshold
+        return len(self._agree) >= self.config.trust_frames and self.trust > self.config.trust_threshold
 
     def model_extents(self, box_yaw: float, dims=None) -> np.ndarray:
         """The model's extents along the box's axes (yaw, across, up).
@@ -183,8 +187,7 @@ class HeadingEstimator:
             motion = math.atan2(v[1], v[0])
             moved_before, self._moved_at = self._moved_at, stamp
             if learn:
-                self._agree_sum += math.cos(4.0 * angle_diff(box_yaw, motion))
-                self._agree_n += 1
+                self._agree.append(math.cos(4.0 * angle_diff(box_yaw, motion)))
         if motion is not None and self.heading is not None:
             backward = abs(angle_diff(motion + math.pi, self.heading)) < math.radians(cfg.reverse_angle)
             if backward and not self.box_trusted and stamp is not None and moved_before is not None:
