@@ -75,3 +75,27 @@ def test_json_velocities_and_the_paper_profile(square_bag, tmp_path):
     assert not (tmp_path / "p.velocity.csv").exists()
     res = run("track", bag, "-m", "turtlebot", "-o", tmp_path / "n.tum", "--velocity", "xml")
     assert res.exit_code != 0 and "--velocity must be csv, json or none" in res.stderr
+
+
+def test_two_robots_from_simulate_to_two_trajectories(tmp_path):
+    """`rptrack simulate tof_two_robots`, then the command it suggests: one file per robot, each following
+    its own robot's ground truth (no swap where they pass each other), and its velocities."""
+    res = run("simulate", "tof_two_robots", "--out", tmp_path, "--duration", "20")
+    assert res.exit_code == 0, res.output + res.stderr
+    doc = json.loads((tmp_path / "scenario.json").read_text())
+    assert [r["name"] for r in doc["robots"]] == ["turtlebot", "pepper"]
+    args = doc["track_with"].split()[1:]
+    res = runner.invoke(app, args, catch_exceptions=False)
+    assert res.exit_code == 0, res.output + res.stderr
+    truths = {r["name"]: read_tum(r["ground_truth"]) for r in doc["robots"]}
+    for name, gt in truths.items():
+        est = read_tum(tmp_path / f"estimate_{name}.tum")
+        assert (tmp_path / f"estimate_{name}.velocity.csv").exists()
+        ei, gi = associate(est[:, 0], gt[:, 0], 1e-3)
+        assert len(ei) > 0.8 * (len(gt) - 10), name  # tracked after the first second or two
+        own = np.linalg.norm(est[ei, 1:4] - gt[gi, 1:4], axis=1)
+        other_name = next(n for n in truths if n != name)
+        oi, gj = associate(est[:, 0], truths[other_name][:, 0], 1e-3)
+        other = np.linalg.norm(est[oi, 1:4] - truths[other_name][gj, 1:4], axis=1)
+        assert np.sqrt(np.mean(own**2)) < 0.05, name
+        assert np.all(own[: len(other)] < other[: len(own)]), name  # every pose is nearer its own robot

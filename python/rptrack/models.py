@@ -11,7 +11,9 @@ from rptrack.types import RobotModel
 _LIBRARY: dict[str, tuple[float, float, float, str]] = {
     # name: (length, width, height, what it is)
     "turtlebot": (0.360, 0.354, 0.354, "TurtleBot 2 (Kobuki base), reference model"),
-    "pepper": (1.208, 0.48, 0.424, "SoftBank Pepper, reference model (as the reference lists it)"),
+    # The reference lists Pepper as 1.208, 0.48, 0.424: its height first. Its errors compare sorted
+    # dimensions, so the order is ours to fix; model-aware centring needs the height as the height.
+    "pepper": (0.424, 0.48, 1.208, "SoftBank Pepper, reference model (reordered to L, W, H)"),
     "tello": (0.176, 0.17, 0.043, "DJI/Ryze Tello quadrotor, reference model"),
     "holybro_x500": (0.5, 0.5, 0.5, "Holybro X500 quadrotor, reference model"),
     "autel_evo": (0.373, 0.282, 0.084, "Autel EVO II, reference model"),
