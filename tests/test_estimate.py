@@ -112,3 +112,33 @@ def test_a_jump_is_gated_and_a_real_move_restarts_the_filter():
     rejects = [est.measure(3.0 + 0.1 * k, _cluster(3.0, 0.0), 0, no_floor) for k in range(1, 8)]
     assert any(p.extra["segment"] == 1 for p in rejects)  # it stays there: the filter restarts on it
     assert abs(rejects[-1].position[0] - 3.0) < 0.02
+
+
+def test_a_robot_seen_only_from_above_is_matched_as_if_it_stood_on_the_floor():
+    """A spinning LiDAR 0.55 m high sees only the top of a Turtlebot driving close by: the flat box matches
+    the model only when extended down to the floor (the reference loses the robot there)."""
+    from rptrack.sim import make_scenario
+
+    sc = make_scenario("spinning_turtlebot_circle", duration=16)
+    default = track(sc)
+    paper = track(sc, profile="paper")
+    n_default, n_paper = len(default.smoothed("turtlebot")), len(paper.smoothed("turtlebot"))
+    assert n_default > 0.8 * sc.n_frames and n_paper < 0.1 * sc.n_frames, (n_default, n_paper)
+    err, _ = errors(sc, default.smoothed("turtlebot"))
+    assert err < 0.06
+    # Its height comes from the model laid against the seen top, not from the flat box of the top.
+    poses = default.smoothed("turtlebot")
+    z = np.array([p.position[2] for p in poses]) - ground_truth(sc, [p.stamp for p in poses])[:, 3]
+    assert np.sqrt(np.mean(z**2)) < 0.05
+
+
+def test_floor_extended_dims_count_with_the_better_fit():
+    from rptrack.tracking.tracks import Track
+
+    model = RobotModel("r", 0.36, 0.35, 0.35)
+    top = Cluster(center=np.array([0, 0, 0.34]), dims=np.array([0.36, 0.35, 0.02]), yaw=0.0, n_points=50)
+    plain = Track.start(0, top, 0.0, 8)
+    assert plain.mean_model_error(model) > 0.5
+    top.floor_dims = np.array([0.36, 0.35, 0.35])
+    extended = Track.start(1, top, 0.0, 8)
+    assert extended.mean_model_error(model) < 0.05

@@ -98,6 +98,10 @@ class TrackingConfig(_Section):
         "(None: all of model_error_history, reference). A short window lets a track that has become something "
         "else (it followed a person after a merge) lose the robot within seconds.",
     )
+    floor_match: bool = Field(
+        False, description="A cluster is also compared with the robot models as if its box reached down to the "
+        "floor, and the better fit counts: a sensor close above a ground robot sees only its top (reference: off).",
+    )
     min_box_dim: float = Field(0.05, gt=0, description="Box dimensions are clamped to at least this (m).")
     max_model_error: float = Field(0.5, gt=0, description="A track is the robot only below this mean model error.")
     max_continuous_error: float = Field(0.5, gt=0, description="A cluster joins a track only below this error.")
@@ -229,7 +233,7 @@ PROFILES: dict[str, dict[str, dict]] = {
         # Global assignment keeps identities where several robots (or a robot and a person) meet; with the
         # model error and the motion gate guarding selection, 0.6 s of validation (3 ToF frames) is enough.
         "tracking": {"sparse_max_distance": 0.25, "assignment": "global", "validation_time": 0.6,
-                     "robot_shape_weight": 1.0},
+                     "robot_shape_weight": 1.0, "floor_match": True},
         "refine": {"floor_contact": 0.1, "centring": "model"},
         # Ground truth wants positions without frame-to-frame noise and jumps, a heading and velocities.
         "motion": {"filter": True, "heading": "model"},

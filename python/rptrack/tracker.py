@@ -103,6 +103,19 @@ class Tracker:
         floor_z = -(normal[0] * center[0] + normal[1] * center[1] + offset) / normal[2]
         return float(floor_z + 0.5 * model.height)
 
+    def _add_floor_dims(self, clusters):
+        """Each cluster's dims with its box reaching down to the floor under it (see ``tracking.floor_match``)."""
+        plane = self.ground.plane
+        if plane is None or not clusters:
+            return
+        normal, offset = plane
+        if normal[2] < 0.5:
+            return
+        for c in clusters:
+            floor_z = -(normal[0] * c.center[0] + normal[1] * c.center[1] + offset) / normal[2]
+            top = c.center[2] + 0.5 * c.dims[2]
+            c.floor_dims = np.array([c.dims[0], c.dims[1], max(top - floor_z, c.dims[2])])
+
     def process(self, points, stamp: float) -> list[Pose]:
         """Runs one frame; returns the poses of the robots found in it (possibly none)."""
         stamp = float(stamp)
@@ -123,6 +136,8 @@ class Tracker:
         fg = self.background.process(no_ground, stamp)
         t3 = time.perf_counter()
         clusters = self.clusters.process(no_ground, fg, stamp)
+        if cfg.tracking.floor_match:
+            self._add_floor_dims(clusters)
         t4 = time.perf_counter()
         method = cfg.clusters.box_method
 

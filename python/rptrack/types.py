@@ -43,6 +43,8 @@ class Cluster:
     n_points: int
     centroid: np.ndarray | None = None  # (3,) mean of the points
     stamp: float = 0.0
+    floor_dims: np.ndarray | None = None  # (3,) dims with the box reaching down to the floor (ground robots
+    # seen only from above); set where the pipeline knows the floor and is asked to
 
 
 @dataclass

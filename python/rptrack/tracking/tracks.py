@@ -69,13 +69,14 @@ class Track:
     assigned: Cluster | None = None  # the cluster it got this frame
     assigned_error: float | None = None  # its continuous error (None for the creating cluster)
     refound: bool = False  # this frame's cluster came from re-finding
+    floor_history: deque | None = None  # the clusters' floor-extended dims, beside dims_history
 
     @classmethod
     def start(cls, track_id: int, cluster: Cluster, stamp: float, history: int,
               min_dim: float = DEFAULT_MIN_DIM) -> Track:
         track = cls(id=track_id, cluster=cluster, first_seen=stamp, last_update=stamp,
-                    dims_history=deque(maxlen=history), min_dim=min_dim)
-        track.dims_history.append(np.array(cluster.dims, dtype=np.float64, copy=True))
+                    dims_history=deque(maxlen=history), min_dim=min_dim, floor_history=deque(maxlen=history))
+        track._remember(cluster)
         track.updated = True
         track.assigned = cluster
         return track
@@ -101,22 +102,36 @@ class Track:
         """Make ``cluster`` the track's current cluster at ``stamp`` and add its dimensions to the history."""
         self.cluster = cluster
         self.last_update = stamp
-        self.dims_history.append(np.array(cluster.dims, dtype=np.float64, copy=True))
+        self._remember(cluster)
         self.updated = True
         self.assigned = cluster
         self.assigned_error = None if error is None else float(error)
         self.refound = refound
 
+    def _remember(self, cluster: Cluster):
+        dims = np.array(cluster.dims, dtype=np.float64, copy=True)
+        self.dims_history.append(dims)
+        if self.floor_history is not None:
+            floor = cluster.floor_dims
+            self.floor_history.append(dims if floor is None else np.array(floor, dtype=np.float64, copy=True))
+
     def mean_model_error(self, model: RobotModel | np.ndarray, last: int | None = None) -> float:
         """Mean static error (Equation 5's ``E_s``) of the kept cluster dimensions against ``model`` (of the
-        ``last`` ones only, where given)."""
+        ``last`` ones only, where given).
+
+        Where clusters carry floor-extended dims (a ground robot seen only from above: its box reaches down
+        to the floor), each cluster counts with the better fitting of its two boxes.
+        """
         model_dims = model.dims if isinstance(model, RobotModel) else np.asarray(model, dtype=np.float64)
         if not self.dims_history:
             return math.inf
         dims = np.stack(self.dims_history)
+        err = static_error(dims, model_dims, self.min_dim)
+        if self.floor_history is not None and len(self.floor_history) == len(self.dims_history):
+            err = np.minimum(err, static_error(np.stack(self.floor_history), model_dims, self.min_dim))
         if last is not None:
-            dims = dims[-last:]
-        return float(np.mean(static_error(dims, model_dims, self.min_dim)))
+            err = err[-last:]
+        return float(np.mean(err))
 
     def _begin_frame(self):
         self.updated = False
