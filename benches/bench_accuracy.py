@@ -193,12 +193,15 @@ def verdict(results: dict) -> list[str]:
 
     paper, default = of("paper"), of("default")
     out = []
-    pv = [st["rmse"] for st in paper.values() if np.isfinite(st["rmse"])]
-    dv = [st["rmse"] for st in default.values() if np.isfinite(st["rmse"])]
-    if pv and dv:
-        out.append(f"- Mean RMSE: paper {100 * np.mean(pv):.2f} cm, default {100 * np.mean(dv):.2f} cm "
-                   f"({100 * (1 - np.mean(dv) / np.mean(pv)):.0f}% lower; the mean is over the rows each profile "
-                   "tracks at all).")
+    common = [k for k in default if k in paper and np.isfinite(paper[k]["rmse"]) and np.isfinite(default[k]["rmse"])]
+    if common:
+        pm, dm = (np.mean([prof[k]["rmse"] for k in common]) for prof in (paper, default))
+        out.append(f"- Mean RMSE over the {len(common)} rows both profiles track: paper {100 * pm:.2f} cm, default "
+                   f"{100 * dm:.2f} cm ({100 * (1 - dm / pm):.0f}% lower).")
+    lost = [k for k in default if k in paper and not np.isfinite(paper[k]["rmse"]) and np.isfinite(default[k]["rmse"])]
+    for name, robot in lost:
+        out.append(f"- {name}, {robot}: the paper profile never tracks it; default RMSE "
+                   f"{100 * default[(name, robot)]['rmse']:.2f} cm.")
     worse = []
     for key, st in default.items():
         p = paper.get(key)
