@@ -130,3 +130,33 @@ def test_after_a_split_the_robot_track_follows_the_robot_shaped_cluster(weight, 
     track, cluster = found["pepper"]
     assert track is robot_track
     assert cluster.center[0] == pytest.approx(0.02 if follows == "person" else -0.38)
+
+
+def _validated(cfg: TrackingConfig, model: RobotModel, dims, n=200):
+    mgr = TrackManager(cfg)
+    for k in range(10):
+        mgr.update([_box(0.03 * k, 0.0, dims, n)], 0.1 * k, [model])
+    return mgr
+
+
+def test_a_robot_track_takes_no_wall_grown_from_it_and_no_stray_points():
+    """The robot leaves through a door: region growing runs into the wall beside it, then only stray points
+    are left. Neither carries the robot's track away; it stays where the robot was last seen."""
+    bot = RobotModel("bot", 0.36, 0.35, 0.35)
+    cfg = TrackingConfig(assignment="global", validation_time=0.5, robot_shape_weight=1.0,
+                         robot_max_shape_error=0.8, robot_min_point_share=0.1)
+    mgr = _validated(cfg, bot, (0.36, 0.35, 0.35))
+    track = mgr.selected["bot"]
+    last = track.center.copy()
+    wall = Cluster(center=np.array([0.6, 0.1, 0.75]), dims=np.array([1.3, 0.02, 1.5]), yaw=0.0, n_points=900)
+    found = mgr.update([wall], 1.0, [bot], refind=lambda t: wall)
+    assert "bot" not in found and mgr.tracks[0] is track
+    np.testing.assert_allclose(track.center, last)
+    stray = _box(0.4, 0.05, (0.0, 0.0, 0.0), n=3)
+    found = mgr.update([stray], 1.1, [bot], refind=lambda t: stray)
+    assert "bot" not in found and track.last_update == 1.1  # kept alive, not moved
+    np.testing.assert_allclose(track.center, last)
+    # The reference takes both.
+    ref = _validated(TrackingConfig(validation_time=0.5), bot, (0.36, 0.35, 0.35))
+    found = ref.update([wall], 1.0, [bot], refind=lambda t: wall)
+    assert found["bot"][1] is wall

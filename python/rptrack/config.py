@@ -93,6 +93,11 @@ class TrackingConfig(_Section):
         "error is added to its error against the robot's track when clusters are assigned (0: reference). Where a "
         "robot and a person split after walking past each other, the robot's track then follows the robot.",
     )
+    robot_max_shape_error: float | None = Field(
+        None, gt=0, description="A robot's track takes no cluster whose model error against the robot reaches this "
+        "(None: any, reference): a merge with a person, or a wall grown from the robot as it leaves through a door, "
+        "then starts a track of its own instead of carrying the robot's away.",
+    )
     selection_history: int | None = Field(
         None, ge=1, description="Robots are selected on the mean model error of a track's last this many clusters "
         "(None: all of model_error_history, reference). A short window lets a track that has become something "
@@ -110,6 +115,12 @@ class TrackingConfig(_Section):
     sparse_max_distance: float | None = Field(
         None, gt=0, description="A sparse cluster updates the robot only this close to it (m); None: anywhere "
         "within the continuous error (reference). A single noise point matches any cube-like robot's aspect.",
+    )
+    robot_min_point_share: float | None = Field(
+        None, gt=0, le=1, description="A cluster with fewer points than this share of the robot track's usual count "
+        "(median) is not the robot: given to the robot's track it only keeps the track alive where it is, and it is "
+        "not taken when re-finding (None: any, reference). Stray points where a robot left the view through a door "
+        "then cannot walk its track away.",
     )
     drop_after: float = Field(5.0, gt=0, description="A track not updated for this long (s) is dropped.")
     validation_time: float = Field(2.0, ge=0, description="A track is valid after being seen this long (s).")
@@ -233,7 +244,8 @@ PROFILES: dict[str, dict[str, dict]] = {
         # Global assignment keeps identities where several robots (or a robot and a person) meet; with the
         # model error and the motion gate guarding selection, 0.6 s of validation (3 ToF frames) is enough.
         "tracking": {"sparse_max_distance": 0.25, "assignment": "global", "validation_time": 0.6,
-                     "robot_shape_weight": 1.0, "floor_match": True},
+                     "robot_shape_weight": 1.0, "robot_max_shape_error": 0.8, "floor_match": True,
+                     "robot_min_point_share": 0.1},
         "refine": {"floor_contact": 0.1, "centring": "model"},
         # Ground truth wants positions without frame-to-frame noise and jumps, a heading and velocities.
         "motion": {"filter": True, "heading": "model"},

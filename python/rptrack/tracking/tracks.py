@@ -70,12 +70,14 @@ class Track:
     assigned_error: float | None = None  # its continuous error (None for the creating cluster)
     refound: bool = False  # this frame's cluster came from re-finding
     floor_history: deque | None = None  # the clusters' floor-extended dims, beside dims_history
+    points_history: deque | None = None  # the clusters' point counts, beside dims_history
 
     @classmethod
     def start(cls, track_id: int, cluster: Cluster, stamp: float, history: int,
               min_dim: float = DEFAULT_MIN_DIM) -> Track:
         track = cls(id=track_id, cluster=cluster, first_seen=stamp, last_update=stamp,
-                    dims_history=deque(maxlen=history), min_dim=min_dim, floor_history=deque(maxlen=history))
+                    dims_history=deque(maxlen=history), min_dim=min_dim, floor_history=deque(maxlen=history),
+                    points_history=deque(maxlen=history))
         track._remember(cluster)
         track.updated = True
         track.assigned = cluster
@@ -111,9 +113,16 @@ class Track:
     def _remember(self, cluster: Cluster):
         dims = np.array(cluster.dims, dtype=np.float64, copy=True)
         self.dims_history.append(dims)
+        if self.points_history is not None:
+            self.points_history.append(int(cluster.n_points))
         if self.floor_history is not None:
             floor = cluster.floor_dims
             self.floor_history.append(dims if floor is None else np.array(floor, dtype=np.float64, copy=True))
+
+    @property
+    def usual_points(self) -> float:
+        """The median point count of the track's clusters (0 before any)."""
+        return float(np.median(self.points_history)) if self.points_history else 0.0
 
     def mean_model_error(self, model: RobotModel | np.ndarray, last: int | None = None) -> float:
         """Mean static error (Equation 5's ``E_s``) of the kept cluster dimensions against ``model`` (of the
@@ -231,6 +240,8 @@ class TrackManager:
                 continue
             if not track.updated and refind is not None:
                 found = refind(track)
+                if found is not None and (self._too_few_points(found, track) or not self._fits_robot(found, model)):
+                    found = None  # what the crop grew into is not the robot (a wall, a merge, stray points)
                 if found is not None:
                     error = continuous_error(found.dims, found.center, track.dims, track.center,
                                              cfg.min_box_dim)
@@ -258,15 +269,19 @@ class TrackManager:
             for ci, c in enumerate(frame):
                 if c.n_points < cfg.sparse_points:
                     allowed[ci] &= [t.id in robot_ids and self._sparse_near(c, t) for t in tracks]
-            cost = self._robot_shape_cost(err, c_dims[:, 0, :], models)
+            cost = self._robot_shape_cost(err, allowed, frame, models)
             if cfg.assignment == "global":
                 for ci, ti in min_cost_matching(cost, cfg.max_continuous_error + cfg.robot_shape_weight, allowed):
                     holder[ti] = ci
             else:
                 holder = _deferred_acceptance(cost, allowed, [t.id for t in tracks])
             for ti, ci in enumerate(holder):
-                if ci is not None:
-                    tracks[ti].apply(frame[ci], stamp, error=float(err[ci, ti]))
+                if ci is None:
+                    continue
+                if tracks[ti].id in robot_ids and self._too_few_points(frame[ci], tracks[ti]):
+                    tracks[ti].last_update = stamp  # kept alive where it is; re-finding looks for the robot
+                    continue
+                tracks[ti].apply(frame[ci], stamp, error=float(err[ci, ti]))
 
         taken = {ci for ci in holder if ci is not None}
         for ci, c in enumerate(frame):
@@ -275,21 +290,51 @@ class TrackManager:
             self.tracks.append(Track.start(self._next_id, c, stamp, cfg.model_error_history, cfg.min_box_dim))
             self._next_id += 1
 
-    def _robot_shape_cost(self, err: np.ndarray, c_dims: np.ndarray, models: Sequence[RobotModel]) -> np.ndarray:
+    def _robot_shape_cost(self, err: np.ndarray, allowed: np.ndarray, frame: list[Cluster],
+                          models: Sequence[RobotModel]) -> np.ndarray:
         """``err`` plus, in the columns of tracks selected as robots, ``robot_shape_weight`` times each
-        cluster's model error against that robot. Pairs are allowed by ``err`` alone, but the global matching
-        only takes costs below ``max_continuous_error + robot_shape_weight``: a robot's track does not take a
-        cluster that is far from the robot's shape (a merge with a person, a wall) unless it is very close."""
-        w = self.config.robot_shape_weight
-        if w == 0 or not self.selected:
+        cluster's model error against that robot (the better of its box and its floor-extended box).
+
+        Clusters whose model error reaches ``robot_max_shape_error`` are not allowed for a robot's track at all
+        (``allowed`` is changed in place): a merge with a person, or a wall that region growing ran into when
+        the robot left through a door, must not carry the robot's track away; the robot is re-found instead.
+        """
+        cfg = self.config
+        w, limit = cfg.robot_shape_weight, cfg.robot_max_shape_error
+        if (w == 0 and limit is None) or not self.selected or not frame:
             return err
+        dims = np.stack([np.asarray(c.dims, dtype=np.float64) for c in frame])
+        floor = np.stack([np.asarray(c.dims if c.floor_dims is None else c.floor_dims, dtype=np.float64)
+                          for c in frame])
         cost = err.copy()
         column = {t.id: ti for ti, t in enumerate(self.tracks)}
         for model in models:
             track = self.selected.get(model.name)
-            if track is not None and track.id in column:
-                cost[:, column[track.id]] += w * static_error(c_dims, model.dims, self.config.min_box_dim)
+            if track is None or track.id not in column:
+                continue
+            shape = np.minimum(static_error(dims, model.dims, cfg.min_box_dim),
+                               static_error(floor, model.dims, cfg.min_box_dim))
+            ti = column[track.id]
+            cost[:, ti] += w * shape
+            if limit is not None:
+                allowed[:, ti] &= shape < limit
         return cost
+
+    def _too_few_points(self, cluster: Cluster, track: Track) -> bool:
+        """Whether ``cluster`` has too few points, for the robot ``track`` usually has, to be that robot: a few
+        stray points near where a robot left the view (``robot_min_point_share`` of its usual count)."""
+        share = self.config.robot_min_point_share
+        return share is not None and cluster.n_points < share * track.usual_points
+
+    def _fits_robot(self, cluster: Cluster, model: RobotModel) -> bool:
+        """Whether a re-found ``cluster`` is shaped enough like ``model`` to be the robot (always, without a
+        limit)."""
+        cfg = self.config
+        limit = cfg.robot_max_shape_error
+        if limit is None:
+            return True
+        dims = [cluster.dims] if cluster.floor_dims is None else [cluster.dims, cluster.floor_dims]
+        return bool(min(static_error(d, model.dims, self.config.min_box_dim) for d in dims) < limit)
 
     def _sparse_near(self, cluster: Cluster, track: Track) -> bool:
         """Whether a sparse cluster is close enough to the robot's track to update it (no limit: paper)."""
