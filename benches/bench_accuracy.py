@@ -27,7 +27,7 @@ from rptrack.sim.scene import Actor
 SETTLE = 4.0  # s after which every frame with the robot in view counts
 DEFAULT_SET = ("tof_turtlebot_square", "tof_dual_turtlebot", "avia_tello_flight", "avia_x500_flight",
                "spinning_turtlebot_circle", "tof_person_distractor", "tof_stop_and_go", "tof_two_robots",
-               "tof_pepper_person", "tof_cart_square")
+               "tof_pepper_person", "tof_cart_square", "tof_leave_reenter", "tof_slalom")
 START_DISTANCE = 0.05  # m from its first position: the robot has started to move
 SWAP_DISTANCE = 0.3  # m: a pose this much closer to another robot's truth than to its own is a swap
 
@@ -143,7 +143,14 @@ def main():
     for item in args.set:
         key, value = item.split("=", 1)
         section, field_ = key.split(".", 1)
-        overrides.setdefault(section, {})[field_] = json.loads(value) if value[:1] in "-0123456789tfn[{" else value
+        if value.lower() in ("none", "null"):
+            parsed = None
+        else:
+            try:
+                parsed = json.loads(value)
+            except json.JSONDecodeError:
+                parsed = value  # a bare string, e.g. clusters.box_method=pca
+        overrides.setdefault(section, {})[field_] = parsed
     scenarios = scenario_set()
     names = args.scenarios or [n for n in DEFAULT_SET if n in scenarios] or list(scenarios)
     lines = [

@@ -16,15 +16,17 @@ from rptrack.tracking.tracks import TrackManager, _deferred_acceptance
 from rptrack.types import Cluster, RobotModel
 
 
-def brute_force(cost: np.ndarray, limit: float) -> float:
+def brute_force(cost: np.ndarray, limit) -> float:
     """The best total weight sum(limit - cost) over every partial one-to-one matching of allowed pairs."""
     n, m = cost.shape
+    lim = np.broadcast_to(np.asarray(limit, dtype=float), cost.shape)
     best = 0.0
     for k in range(1, min(n, m) + 1):
         for rows in itertools.combinations(range(n), k):
             for cols in itertools.permutations(range(m), k):
-                if all(cost[r, c] < limit for r, c in zip(rows, cols, strict=True)):
-                    best = max(best, sum(limit - cost[r, c] for r, c in zip(rows, cols, strict=True)))
+                pairs = list(zip(rows, cols, strict=True))
+                if all(cost[r, c] < lim[r, c] for r, c in pairs):
+                    best = max(best, sum(lim[r, c] - cost[r, c] for r, c in pairs))
     return best
 
 
@@ -40,6 +42,18 @@ def test_matching_is_optimal_and_one_to_one(n, m, data):
     assert all(cost[r, c] < 0.5 for r, c in pairs)
     total = sum(0.5 - cost[r, c] for r, c in pairs)
     assert math.isclose(total, brute_force(cost, 0.5), abs_tol=1e-9)
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.integers(1, 4), st.integers(1, 4), st.data())
+def test_matching_with_a_limit_per_column_is_optimal(n, m, data):
+    values = data.draw(st.lists(st.floats(0, 1.5, allow_nan=False), min_size=n * m, max_size=n * m))
+    limits = np.array(data.draw(st.lists(st.sampled_from([0.5, 1.5]), min_size=m, max_size=m)))
+    cost = np.array(values).reshape(n, m)
+    pairs = min_cost_matching(cost, limits[None, :])
+    assert all(cost[r, c] < limits[c] for r, c in pairs)
+    total = sum(limits[c] - cost[r, c] for r, c in pairs)
+    assert math.isclose(total, brute_force(cost, limits[None, :]), abs_tol=1e-9)
 
 
 def test_matching_respects_allowed_and_non_finite():

@@ -142,3 +142,21 @@ def test_floor_extended_dims_count_with_the_better_fit():
     top.floor_dims = np.array([0.36, 0.35, 0.35])
     extended = Track.start(1, top, 0.0, 8)
     assert extended.mean_model_error(model) < 0.05
+
+
+def test_live_heading_is_held_while_a_round_robot_stands_still():
+    """Live, frames without a heading (a round robot standing) keep the last one: the filter must not run on
+    with its last turn rate."""
+    model = RobotModel("r", 0.36, 0.35, 0.35)
+    est = RobotEstimator(model, TrackerConfig(), history=False)
+    no_floor = lambda *a: None  # noqa: E731
+    t, x, y = 0.0, 0.0, 0.0
+    for k in range(40):  # drive along a gentle left curve, then stop for 10 s
+        t = 0.2 * k
+        heading = 0.02 * k
+        x, y = x + 0.05 * np.cos(heading), y + 0.05 * np.sin(heading)
+        pose = est.measure(t, _cluster(x, y), 0, no_floor)
+    moving_yaw = pose.yaw
+    yaws = [est.measure(t + 0.2 * k, _cluster(x, y), 0, no_floor).yaw for k in range(1, 50)]
+    assert max(abs(y - moving_yaw) for y in yaws[10:]) < 1e-9  # held once the robot has clearly stopped
+    assert est.measured == []  # history=False keeps nothing

@@ -99,3 +99,16 @@ def test_two_robots_from_simulate_to_two_trajectories(tmp_path):
         other = np.linalg.norm(est[oi, 1:4] - truths[other_name][gj, 1:4], axis=1)
         assert np.sqrt(np.mean(own**2)) < 0.05, name
         assert np.all(own[: len(other)] < other[: len(own)]), name  # every pose is nearer its own robot
+
+
+def test_live_writes_velocities_and_checks_names_before_opening_outputs(square_bag, tmp_path):
+    bag, _, _ = square_bag
+    res = run("live", bag, "-m", "turtlebot", "-m", "turtlebot", "--out", tmp_path / "dup.tum")
+    assert res.exit_code != 0 and "its own name" in res.stderr
+    assert not list(tmp_path.iterdir())  # nothing created or truncated
+    res = run("live", bag, "-m", "turtlebot", "--rate", "20", "--out", tmp_path / "live.tum")
+    assert res.exit_code == 0, res.output + res.stderr
+    vel = read_velocities(tmp_path / "live.velocity.csv")
+    est = read_tum(tmp_path / "live.tum")
+    assert len(vel) == len(est) > 20
+    np.testing.assert_allclose(vel[:, :4], est[:, :4], atol=2e-6)

@@ -173,7 +173,8 @@ def live(
                                           "ros2:/TOPIC for a live ROS 2 PointCloud2 topic.", show_default=False)],
     model: Annotated[list[str], typer.Option("--model", "-m", help="Robot(s) to track, as for `track`.",
                                              show_default=False)],
-    out: Annotated[Path | None, typer.Option("--out", "-o", help="TUM file(s) written as poses come.")] = None,
+    out: Annotated[Path | None, typer.Option("--out", "-o", help="TUM file(s) written as poses come, with the "
+                                             "forward filter's velocities beside them (OUT.velocity.csv).")] = None,
     rate: Annotated[float, typer.Option(help="Replay speed: 1.0 is real time, 5 five times faster.")] = 1.0,
     topic: Annotated[list[str] | None, typer.Option("--topic", "-t", help="PointCloud2 topic(s) of the "
                                                     "recording.")] = None,
@@ -208,6 +209,8 @@ def live(
         ext = Extrinsics.load(extrinsics) if extrinsics is not None else None
     except (ValueError, ExtrinsicsError) as e:
         fail(str(e))
+    if len({m.name for m in models}) != len(models):
+        fail("each --model needs its own name: use NAME=L,W,H for custom dimensions")
     sinks = []
     try:
         if source.startswith("ros2:"):
@@ -239,8 +242,6 @@ def live(
         fail(str(e))
     except ImportError as e:
         fail(f"{e}: install rerun-sdk for --view")
-    if len({m.name for m in models}) != len(models):
-        fail("each --model needs its own name: use NAME=L,W,H for custom dimensions")
     viewpoints = [p[:3, 3] for p in poses.values()] or None
     tracker = Tracker(models, TrackerConfig(profile=profile or "default"), viewpoints=viewpoints, history=False)
     how = "live" if source.startswith("ros2:") else f"replay at {rate:g}x"

@@ -6,7 +6,11 @@ Dimensions are datasheet length, width and height in metres. The first six are t
 
 from __future__ import annotations
 
+import re
+
 from rptrack.types import RobotModel
+
+_NAME = re.compile(r"[A-Za-z0-9_.-]+")
 
 _LIBRARY: dict[str, tuple[float, float, float, str]] = {
     # name: (length, width, height, what it is)
@@ -46,6 +50,9 @@ def parse_model(spec: str) -> RobotModel:
     name = None
     if "=" in text:
         name, text = (s.strip() for s in text.split("=", 1))
+        if not _NAME.fullmatch(name):
+            raise ValueError(f"model {spec!r}: a robot's name names its output files; use letters, digits, '_', "
+                             "'-' and '.'")
     if "," in text:
         parts = [p.strip() for p in text.split(",")]
         try:

@@ -50,6 +50,7 @@ class TrackSummary:
     first_pose: dict[str, float] = field(default_factory=dict)
     velocities: dict[str, Path] = field(default_factory=dict)
     smoothed: bool = False
+    no_velocity: str = ""
 
     def tracked_fraction(self, robot: str) -> float:
         return self.poses.get(robot, 0) / self.merged_frames if self.merged_frames else 0.0
@@ -68,6 +69,8 @@ class TrackSummary:
                        f"-> {self.outputs[robot]}{vel}")
         if self.smoothed:
             out.append("trajectories are smoothed forward and backward (RTS); --profile paper gives raw boxes")
+        if self.no_velocity:
+            out.append(f"no velocities: {self.no_velocity}")
         return out
 
 
@@ -231,10 +234,17 @@ def track_recording(
         summary.smoothed = True
         for name, w in writers.items():
             smoothed = tracker.smoothed(name)
+            if len(smoothed) != w.count:  # stamps went backwards and the tracker started anew: keep them all
+                log.warning("%s: the recording's stamps go backwards; %s keeps the forward filter's poses",
+                            name, w.path)
+                summary.smoothed = False
+                continue
             write_poses(w.path, smoothed, [*w.comments, "RTS-smoothed constant-velocity trajectory"])
             if name in vel_paths:
                 write_velocities(vel_paths[name], velocity, name, smoothed, summary.frame_name)
     summary.velocities = vel_paths
+    if velocity and not cfg.motion.filter:
+        summary.no_velocity = "this configuration does not filter motion (motion.filter; the paper profile)"
     summary.seconds = time.perf_counter() - t_begin
     for m in models:
         summary.poses.setdefault(m.name, 0)

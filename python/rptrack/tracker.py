@@ -142,7 +142,10 @@ class Tracker:
         method = cfg.clusters.box_method
 
         def _refind(track: Track):
-            return refind(no_ground, track.cluster, cfg.tracking, cfg.clusters.radius, method, stamp)
+            found = refind(no_ground, track.cluster, cfg.tracking, cfg.clusters.radius, method, stamp)
+            if found is not None and cfg.tracking.floor_match:
+                self._add_floor_dims([found])
+            return found
 
         found = self.tracks.update(clusters, stamp, self.models, refind=_refind)
         t5 = time.perf_counter()

@@ -11,8 +11,8 @@ import numpy as np
 class RobotModel:
     """A robot as its datasheet gives it: length, width and height in metres.
 
-    Only the three dimensions are used (the paper's model); their order does not matter to the errors,
-    which compare sorted dimensions.
+    The paper's errors compare sorted dimensions, so for them the order does not matter; the ``default``
+    profile's centring, heading and floor height read them as length (forward), width and height.
     """
 
     name: str

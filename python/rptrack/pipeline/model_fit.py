@@ -140,8 +140,9 @@ class HeadingEstimator:
         """The model's extents along the box's axes (yaw, across, up).
 
         The seen box decides where it can: a side longer than the model's width must be its length. A
-        partial box that fits either way takes the length along the axis nearest the current heading (its
-        long side when no heading is known yet); with a square or round model the order does not matter.
+        partial box that fits either way takes the length along the axis nearest the current heading (the
+        model's longer side along its longer side when no heading is known yet); with a square or round model
+        the order does not matter.
         """
         ln, w, h = float(self.model.length), float(self.model.width), float(self.model.height)
         along, across = np.array([ln, w, h]), np.array([w, ln, h])
@@ -151,8 +152,8 @@ class HeadingEstimator:
             over_across = max(a - w, 0.0) + max(b - ln, 0.0)
             if abs(over_along - over_across) > 0.1 * w:
                 return along if over_along < over_across else across
-            if self.heading is None:
-                return along if a >= b else across
+            if self.heading is None:  # the model's longer side along the seen box's longer side
+                return along if (a >= b) == (ln >= w) else across
         if self.heading is None or abs(math.cos(angle_diff(self.heading, box_yaw))) >= math.sqrt(0.5):
             return along
         return across

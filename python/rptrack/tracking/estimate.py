@@ -65,6 +65,7 @@ class RobotEstimator:
         self.measured: list[_Measured] = []
         self._last_stamp: float | None = None
         self._usual_fit: float | None = None  # running mean of this robot's model error
+        self._last_yaw: float | None = None  # the last heading published live
 
     def reset(self):
         self.heading.reset()
@@ -74,6 +75,7 @@ class RobotEstimator:
         self.measured = []
         self._last_stamp = None
         self._usual_fit = None
+        self._last_yaw = None
 
     def measure(self, stamp: float, cluster: Cluster, track_id: int, on_floor: FloorFn,
                 viewpoints=None) -> Pose:
@@ -126,8 +128,12 @@ class RobotEstimator:
         heading = self.heading.update(box_yaw, dims, velocity, velocity_std, stamp=stamp)
         if self.yaw_filter is None:
             return box_yaw if heading is None else heading
-        step = _yaw_step(self.yaw_filter, stamp, heading, self._heading_std(self.heading))
-        return box_yaw if step is None else float(step.yaw)
+        if heading is None:
+            # Nothing shows the heading this frame (a round robot standing or turning in place): hold the last
+            # one rather than let the filter run on with its last rate. The offline pass interpolates instead.
+            return box_yaw if self._last_yaw is None else self._last_yaw
+        self._last_yaw = float(self.yaw_filter.update(stamp, heading, self._heading_std(self.heading)).yaw)
+        return self._last_yaw
 
     def _heading_std(self, heading: HeadingEstimator) -> float:
         return float(np.hypot(self.config.motion.yaw_std, heading.std))
@@ -176,10 +182,3 @@ def _horizontal_std(covariance) -> float:
     """The standard deviation of one horizontal velocity component, from a [position, velocity] covariance."""
     c = np.asarray(covariance)
     return float(np.sqrt(max(0.5 * (c[3, 3] + c[4, 4]), 0.0)))
-
-
-def _yaw_step(yaw_filter, stamp: float, heading: float | None, std: float):
-    """Update the yaw filter with a heading, or predict through a frame without one (None before any)."""
-    if heading is not None:
-        return yaw_filter.update(stamp, heading, std)
-    return yaw_filter.skip(stamp) if yaw_filter.initialized else None

@@ -138,8 +138,8 @@ class FilterStep:
     smoothed one); the covariance is over ``[position, velocity]``. ``accepted`` is False when the measurement
     was gated out (the state is then the prediction). ``restarted``: the filter (re)started on this
     measurement (first one, after a gap, or after ``max_rejects``). ``segment``: index of the continuous
-    segment. ``distance2``: squared Mahalanobis distance of the innovation (nan on a restart), the value the
-    gate compared.
+    segment. ``distance2``: squared Mahalanobis distance of the innovation, the value the gate compared (nan on
+    a first start or a restart after a gap; a restart after ``max_rejects`` keeps the distance that failed).
     """
 
     stamp: float

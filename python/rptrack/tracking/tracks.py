@@ -5,7 +5,8 @@ One :meth:`TrackManager.update` call per frame does, in this order:
 1. **Assignment** of the frame's clusters to the tracks (Algorithm 2 with displacement, or globally).
 2. **Bookkeeping**: missed frames of tracks still being validated, validation, dropping stale tracks.
 3. **Robot selection**: per model, the valid track with the lowest mean model error below a maximum (or, with
-   ``assignment="global"``, all robots to tracks at once by minimum summed error, keeping identities).
+   ``assignment="global"``, all robots to tracks at once by the largest summed margin below the maximum,
+   keeping identities).
 4. **Re-find** of a selected robot whose track got no cluster (it stopped and faded into the background).
 5. The robots whose track was updated this frame are returned with the cluster used.
 
@@ -20,10 +21,11 @@ with ties broken by content (never by input position), its result is the unique 
 matching, whatever the input order. Nothing is applied during the walk, so "reverting" is free: the final
 matching is applied once, with the errors all computed against the tracks' state at the start of the frame.
 
-With ``assignment="global"`` (the ``default`` profile) the matching instead minimises the summed error of
-all pairs below the maximum (:mod:`.assignment`), and robots are assigned to tracks the same way: the stable
-matching can give the robot's track to a closer wrong cluster when that pushes the right one to a worse
-track, and the per-model greedy selection can give the first model the track the second model needs.
+With ``assignment="global"`` (the ``default`` profile) the matching instead maximises the summed margin
+(maximum minus error) of all pairs below the maximum (:mod:`.assignment`), and robots are assigned to
+tracks the same way: the stable matching can give the robot's track to a closer wrong cluster when that
+pushes the right one to a worse track, and the per-model greedy selection can give the first model the
+track the second model needs.
 """
 
 from __future__ import annotations
@@ -74,10 +76,13 @@ class Track:
 
     @classmethod
     def start(cls, track_id: int, cluster: Cluster, stamp: float, history: int,
-              min_dim: float = DEFAULT_MIN_DIM) -> Track:
+              min_dim: float = DEFAULT_MIN_DIM, floor: bool = True, points: bool = True) -> Track:
+        """A new track from its first cluster; ``floor``/``points`` keep the floor-extended dims and the
+        point counts beside the dims (for ``tracking.floor_match`` and ``robot_min_point_share``)."""
         track = cls(id=track_id, cluster=cluster, first_seen=stamp, last_update=stamp,
-                    dims_history=deque(maxlen=history), min_dim=min_dim, floor_history=deque(maxlen=history),
-                    points_history=deque(maxlen=history))
+                    dims_history=deque(maxlen=history), min_dim=min_dim,
+                    floor_history=deque(maxlen=history) if floor else None,
+                    points_history=deque(maxlen=history) if points else None)
         track._remember(cluster)
         track.updated = True
         track.assigned = cluster
@@ -269,9 +274,9 @@ class TrackManager:
             for ci, c in enumerate(frame):
                 if c.n_points < cfg.sparse_points:
                     allowed[ci] &= [t.id in robot_ids and self._sparse_near(c, t) for t in tracks]
-            cost = self._robot_shape_cost(err, allowed, frame, models)
+            cost, limit = self._robot_shape_cost(err, allowed, frame, models)
             if cfg.assignment == "global":
-                for ci, ti in min_cost_matching(cost, cfg.max_continuous_error + cfg.robot_shape_weight, allowed):
+                for ci, ti in min_cost_matching(cost, limit, allowed):
                     holder[ti] = ci
             else:
                 holder = _deferred_acceptance(cost, allowed, [t.id for t in tracks])
@@ -287,13 +292,16 @@ class TrackManager:
         for ci, c in enumerate(frame):
             if ci in taken or c.n_points < cfg.sparse_points:
                 continue  # sparse clusters never start a track
-            self.tracks.append(Track.start(self._next_id, c, stamp, cfg.model_error_history, cfg.min_box_dim))
+            self.tracks.append(Track.start(self._next_id, c, stamp, cfg.model_error_history, cfg.min_box_dim,
+                                           floor=cfg.floor_match, points=cfg.robot_min_point_share is not None))
             self._next_id += 1
 
     def _robot_shape_cost(self, err: np.ndarray, allowed: np.ndarray, frame: list[Cluster],
-                          models: Sequence[RobotModel]) -> np.ndarray:
+                          models: Sequence[RobotModel]) -> tuple[np.ndarray, np.ndarray]:
         """``err`` plus, in the columns of tracks selected as robots, ``robot_shape_weight`` times each
-        cluster's model error against that robot (the better of its box and its floor-extended box).
+        cluster's model error against that robot (the better of its box and its floor-extended box), and the
+        per-column limit of the global matching (``max_continuous_error``, raised by the weight for those
+        columns).
 
         Clusters whose model error reaches ``robot_max_shape_error`` are not allowed for a robot's track at all
         (``allowed`` is changed in place): a merge with a person, or a wall that region growing ran into when
@@ -301,8 +309,9 @@ class TrackManager:
         """
         cfg = self.config
         w, limit = cfg.robot_shape_weight, cfg.robot_max_shape_error
+        limits = np.full((1, err.shape[1]), cfg.max_continuous_error)
         if (w == 0 and limit is None) or not self.selected or not frame:
-            return err
+            return err, limits
         dims = np.stack([np.asarray(c.dims, dtype=np.float64) for c in frame])
         floor = np.stack([np.asarray(c.dims if c.floor_dims is None else c.floor_dims, dtype=np.float64)
                           for c in frame])
@@ -316,9 +325,10 @@ class TrackManager:
                                static_error(floor, model.dims, cfg.min_box_dim))
             ti = column[track.id]
             cost[:, ti] += w * shape
+            limits[0, ti] += w
             if limit is not None:
                 allowed[:, ti] &= shape < limit
-        return cost
+        return cost, limits
 
     def _too_few_points(self, cluster: Cluster, track: Track) -> bool:
         """Whether ``cluster`` has too few points, for the robot ``track`` usually has, to be that robot: a few
@@ -382,7 +392,7 @@ class TrackManager:
         return chosen
 
     def _select_global(self, models: Sequence[RobotModel], valid: list[Track]) -> dict[str, Track]:
-        """Robots to valid tracks by minimum summed mean model error (each below ``max_model_error``).
+        """Robots to valid tracks by the largest summed margin ``max_model_error - mean model error``.
 
         The track a robot had in the last frame has its error lowered by ``keep_bonus``: identities change
         only when another track fits the model clearly better, never on noise between two similar ones.
