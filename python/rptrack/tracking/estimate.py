@@ -23,6 +23,7 @@ from rptrack.types import Cluster, Pose, RobotModel
 
 __all__ = ["RobotEstimator"]
 
+HEADING_RUN_GAP = 0.5  # s without a heading that ends a stretch of driving (offline heading smoothing)
 FIT_RATE = 0.05  # weight of each frame in the running mean of a robot's model error
 FloorFn = Callable[[np.ndarray, np.ndarray, RobotModel], "np.ndarray | None"]
 
@@ -154,25 +155,32 @@ class RobotEstimator:
         """Headings again, from the smoothed velocities (which neither lag the motion nor jitter as much).
 
         Frames with a heading (the robot clearly moves, or its box's axes are trusted) are smoothed by the
-        yaw filter; in between (a round robot turning in place, stopped) the heading is interpolated
+        yaw filter, one stretch of driving at a time (smoothing across a stop would start the turn made during
+        the stop early); in between (a round robot turning in place, stopped) the heading is interpolated
         linearly in time, which is what a robot turning at a constant rate does.
         """
         heading = HeadingEstimator(self.model, heading_config(self.config))
         heading.learn_from(self.heading)  # what the whole run learned about the box's axes
-        yaw_filter = motion.YawFilter(self._motion)
-        used, last = [], None
+        runs: list[tuple[list[int], motion.YawFilter]] = []
+        last, last_heading = None, None
         for i, (m, s) in enumerate(zip(self.measured, steps, strict=True)):
-            if last is not None and m.pose.stamp - last > self.config.motion.max_gap:
+            stamp = m.pose.stamp
+            if last is not None and stamp - last > self.config.motion.max_gap:
                 heading.reset()
-            last = m.pose.stamp
+            last = stamp
             h = heading.update(m.box_yaw, m.box_dims, s.velocity, _horizontal_std(s.covariance), learn=False,
-                               stamp=m.pose.stamp)
-            if h is not None:
-                yaw_filter.update(m.pose.stamp, h, self._heading_std(heading))
-                used.append(i)
-        if not used:
+                               stamp=stamp)
+            if h is None:
+                continue
+            if last_heading is None or stamp - last_heading > HEADING_RUN_GAP:
+                runs.append(([], motion.YawFilter(self._motion)))  # a new stretch of driving
+            last_heading = stamp
+            runs[-1][0].append(i)
+            runs[-1][1].update(stamp, h, self._heading_std(heading))
+        if not runs:
             return list(yaws)
-        smoothed = np.unwrap([st.yaw for st in yaw_filter.smooth()])
+        used = [i for idx, _ in runs for i in idx]
+        smoothed = np.unwrap([st.yaw for _, f in runs for st in f.smooth()])
         stamps = np.array([m.pose.stamp for m in self.measured])
         out = np.interp(stamps, stamps[used], smoothed)
         return [float(y) for y in np.angle(np.exp(1j * out))]
