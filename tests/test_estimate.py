@@ -89,11 +89,12 @@ def test_square_path_heading_and_smoothing():
 
 
 def test_paper_profile_publishes_raw_boxes():
+    """No filter, no velocity, no smoothing and the box's own yaw (tests/test_paper_profile.py pins the values)."""
     sc = cart_scenario("square")
     tracker = track(sc, profile="paper")
     poses = tracker.smoothed("cart")
     assert poses and all(p.velocity is None for p in poses)
-    assert all(p.position[0] == p.extra["raw_position"][0] for p in poses)
+    assert [p.yaw for p in poses] == [m.box_yaw for m in tracker.estimators["cart"].measured]
 
 
 def _cluster(x, y, n=200):
