@@ -95,7 +95,46 @@ def _transforms(msgs: Iterable[Any]) -> list[StaticTransform]:
     return list(out.values())
 
 
-class BagRecording(Recording):
+class _MessageRecording(Recording):
+    """What both bag readers do once they yield ``(channel, log time ns, message)`` from ``_messages``:
+    frames in the --start/--duration window, the first frame_id of a topic, and /tf_static."""
+
+    topic_types: dict[str, str]
+    _warned: set[str]
+
+    def _messages(self, topics, start_ns=None, stop_ns=None) -> Iterator[tuple[Any, int, Any]]:
+        raise NotImplementedError
+
+    def _first_ns(self) -> int:
+        """The log time (ns) the --start window counts from."""
+        raise NotImplementedError
+
+    def _frames(self) -> Iterator[Frame]:
+        start_ns, stop_ns = self._window_ns(self._first_ns())
+        for channel, t, msg in self._messages(self.topics, start_ns, stop_ns):
+            try:
+                frame = _frame(self.path, channel.topic, msg, t, self._warned)
+            except SkipFrame as err:
+                self.skipped += 1
+                warn(f"{err}; frame skipped")
+                continue
+            yield frame
+
+    def _peek_frame_id(self, topic: str) -> str:
+        for _, _, msg in self._messages([topic]):
+            return normalize_frame_id(str(msg.header.frame_id))
+        return ""
+
+    def static_transforms(self) -> list[StaticTransform]:
+        if self.topic_types.get(TF_STATIC) not in TFMESSAGE:
+            return []
+        try:
+            return _transforms(msg for _, _, msg in self._messages([TF_STATIC]))
+        except AttributeError as err:
+            raise RecordingError(f"{where(self.path, TF_STATIC)}: not a tf2_msgs/TFMessage ({err})") from None
+
+
+class BagRecording(_MessageRecording):
     """A ROS 1 bag, a ROS 2 bag folder, or a standalone .db3 / ros2-profile .mcap, via rosbags."""
 
     def __init__(self, path: Path, topics: str | Iterable[str] | None = None, start: float | None = None,
@@ -163,29 +202,8 @@ class BagRecording(Recording):
                 continue
             yield conn, t, msg
 
-    def _frames(self) -> Iterator[Frame]:
-        start_ns, stop_ns = self._window_ns(self._open_reader().start_time)
-        for conn, t, msg in self._messages(self.topics, start_ns, stop_ns):
-            try:
-                frame = _frame(self.path, conn.topic, msg, t, self._warned)
-            except SkipFrame as err:
-                self.skipped += 1
-                warn(f"{err}; frame skipped")
-                continue
-            yield frame
-
-    def _peek_frame_id(self, topic: str) -> str:
-        for _, _, msg in self._messages([topic]):
-            return normalize_frame_id(str(msg.header.frame_id))
-        return ""
-
-    def static_transforms(self) -> list[StaticTransform]:
-        if self.topic_types.get(TF_STATIC) not in TFMESSAGE:
-            return []
-        try:
-            return _transforms(msg for _, _, msg in self._messages([TF_STATIC]))
-        except AttributeError as err:
-            raise RecordingError(f"{where(self.path, TF_STATIC)}: not a tf2_msgs/TFMessage ({err})") from None
+    def _first_ns(self) -> int:
+        return self._open_reader().start_time
 
 
 def _hint(path: Path, err: BaseException) -> str:
@@ -201,7 +219,7 @@ def _hint(path: Path, err: BaseException) -> str:
     return text
 
 
-class McapRos1Recording(Recording):
+class McapRos1Recording(_MessageRecording):
     """A standalone .mcap file with the ros1 profile, via mcap and mcap-ros1-support.
 
     A file without its summary section (cut off while recording) is read linearly up to its last complete
@@ -322,26 +340,5 @@ class McapRos1Recording(Recording):
                 continue
             yield channel, t, msg
 
-    def _frames(self) -> Iterator[Frame]:
-        start_ns, stop_ns = self._window_ns(self.start_ns or 0)
-        for channel, t, msg in self._messages(self.topics, start_ns, stop_ns):
-            try:
-                frame = _frame(self.path, channel.topic, msg, t, self._warned)
-            except SkipFrame as err:
-                self.skipped += 1
-                warn(f"{err}; frame skipped")
-                continue
-            yield frame
-
-    def _peek_frame_id(self, topic: str) -> str:
-        for _, _, msg in self._messages([topic]):
-            return normalize_frame_id(str(msg.header.frame_id))
-        return ""
-
-    def static_transforms(self) -> list[StaticTransform]:
-        if self.topic_types.get(TF_STATIC) not in TFMESSAGE:
-            return []
-        try:
-            return _transforms(msg for _, _, msg in self._messages([TF_STATIC]))
-        except AttributeError as err:
-            raise RecordingError(f"{where(self.path, TF_STATIC)}: not a tf2_msgs/TFMessage ({err})") from None
+    def _first_ns(self) -> int:
+        return self.start_ns or 0
