@@ -77,13 +77,35 @@ def grow_baseline(vox, is_fg, radius=0.2):
     return labels
 
 
+def baseline_two_stages(frames, tracker, n: int = 3) -> float:
+    """Median time of the two per-point stages done with cKDTree on the first ``n`` frames after the first
+    (whose voxelised no-ground cloud starts the background), on the tracker's own no-ground clouds."""
+    from rptrack import _core
+
+    ng = tracker.ground
+    bg = _core.voxel_downsample(ng.process(frames[0][0]), 0.2)
+    prob = np.full(len(bg), 0.6)
+    last = frames[0][1]
+    times = []
+    for points, stamp in frames[1:1 + n]:
+        cloud = ng.process(points)
+        t0 = time.perf_counter()
+        fg, bg, prob = background_baseline(bg, prob, cloud, stamp - last)
+        keep = prob > 0
+        bg, prob = bg[keep], prob[keep]
+        vox, is_fg = _core.voxel_downsample_labeled(cloud, fg, 0.05)
+        grow_baseline(vox, is_fg)
+        times.append(time.perf_counter() - t0)
+        last = stamp
+    return float(np.median(times))
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--points", type=int, nargs="+", default=[100_000])
     ap.add_argument("--frames", type=int, default=40)
     ap.add_argument("--baseline-frames", type=int, default=4)
     args = ap.parse_args()
-    from rptrack import _core
 
     for n in args.points:
         frames, res = frames_with(n, args.frames)
@@ -105,23 +127,8 @@ def main():
             print(f"    {s:<11}{1000 * np.median([t[s] for t in stages[warm]]):7.3f} ms")
 
         # Baseline: the two per-point stages with cKDTree, on the same no-ground clouds.
-        ng = tracker.ground
-        base = []
-        bg_pts = _core.voxel_downsample(ng.process(frames[0][0]), 0.2)
-        bg_prob = np.full(len(bg_pts), 0.6)
-        last = frames[0][1]
-        for points, stamp in frames[1:1 + args.baseline_frames]:
-            cloud = ng.process(points)
-            t0 = time.perf_counter()
-            fg, bg_pts, bg_prob = background_baseline(bg_pts, bg_prob, cloud, stamp - last)
-            keep = bg_prob > 0
-            bg_pts, bg_prob = bg_pts[keep], bg_prob[keep]
-            vox, is_fg = _core.voxel_downsample_labeled(cloud, fg, 0.05)
-            grow_baseline(vox, is_fg)
-            base.append(time.perf_counter() - t0)
-            last = stamp
+        b = baseline_two_stages(frames, tracker, args.baseline_frames)
         ours_two = np.median([t["background"] + t["clusters"] for t in stages[warm]])
-        b = np.median(base)
         print(f"  baseline (cKDTree background + region growing only): median {1000 * b:7.1f} ms;  "
               f"ours for the same two stages {1000 * ours_two:6.2f} ms  ->  {b / ours_two:5.1f}x, "
               f"whole frame {b / np.median(total[warm]):5.1f}x faster than the baseline's two stages")

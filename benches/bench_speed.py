@@ -27,8 +27,8 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).parent))
-from bench_frame import background_baseline, grow_baseline  # noqa: E402
-from rptrack import Tracker, TrackerConfig, _core  # noqa: E402
+from bench_frame import baseline_two_stages  # noqa: E402
+from rptrack import Tracker, TrackerConfig  # noqa: E402
 from rptrack.sensors.integration import ScanIntegrator  # noqa: E402
 from rptrack.sim import iter_frames, turtlebot_scenario  # noqa: E402
 from rptrack.sim.scenarios import make_scenario  # noqa: E402
@@ -59,26 +59,6 @@ def time_tracker(clouds, model):
     return np.array(total[2:]), stages[2:], tracker
 
 
-def baseline(clouds, tracker, n=3):
-    """The two per-point stages with cKDTree on the same no-ground clouds."""
-    ng = tracker.ground
-    bg = _core.voxel_downsample(ng.process(clouds[0][0]), 0.2)
-    prob = np.full(len(bg), 0.6)
-    last = clouds[0][1]
-    times = []
-    for pts, st in clouds[1:1 + n]:
-        cloud = ng.process(pts)
-        t0 = time.perf_counter()
-        fg, bg, prob = background_baseline(bg, prob, cloud, st - last)
-        keep = prob > 0
-        bg, prob = bg[keep], prob[keep]
-        vox, is_fg = _core.voxel_downsample_labeled(cloud, fg, 0.05)
-        grow_baseline(vox, is_fg)
-        times.append(time.perf_counter() - t0)
-        last = st
-    return float(np.median(times))
-
-
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--frames", type=int, default=30)
@@ -93,7 +73,7 @@ def main():
         sc = make_scenario(name, duration=args.frames / 5.0 + 2.0)
         clouds = clouds_of(sc, args.frames)
         total, stages, tracker = time_tracker(clouds, sc.robot.model)
-        b = baseline(clouds, tracker)
+        b = baseline_two_stages(clouds, tracker)
         ours_two = np.median([s["background"] + s["clusters"] for s in stages])
         med = 1000 * np.median(total)
         print(f"  {label}: {np.mean([len(p) for p, _ in clouds]):.0f} points/frame, median {med:.2f} ms "
