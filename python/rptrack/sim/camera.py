@@ -80,8 +80,59 @@ class Scan:
     index: np.ndarray
 
 
+class RangeSensor:
+    """What every simulated range sensor shares, whatever its rays: the pose, range gating, dropouts and
+    range noise along the ray, and the frame the points come out in. A subclass (a dataclass) has
+    ``position``, ``rotation`` (world from sensor), ``min_range``/``max_range``, ``dropout``, ``noise_rel``/
+    ``noise_abs`` and provides ``cast`` and ``measure``.
+    """
+
+    @property
+    def origin(self) -> np.ndarray:
+        return np.asarray(self.position, dtype=np.float64)
+
+    def to_sensor(self, points) -> np.ndarray:
+        """World-frame points into this sensor's frame."""
+        return ((np.asarray(points, dtype=np.float64) - self.origin) @ self.rotation).astype(np.float32)
+
+    def _gate_and_noise(self, dist: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        """Indices of the rays that return (in range, not dropped) and their noisy measured ranges."""
+        idx = np.flatnonzero(np.isfinite(dist) & (dist >= self.min_range) & (dist <= self.max_range))
+        if self.dropout > 0 and idx.size:
+            idx = idx[rng.random(idx.size) >= self.dropout]
+        r = dist[idx]
+        if self.noise_rel > 0 or self.noise_abs > 0:
+            r = r + rng.standard_normal(r.size) * (self.noise_rel * r + self.noise_abs)
+        return idx, r
+
+    def _along(self, sensor_dirs: np.ndarray, world_dirs: np.ndarray, idx: np.ndarray, r: np.ndarray,
+               frame: str) -> np.ndarray:
+        """Points at ranges ``r`` along rays ``idx``, in the world or the sensor frame (float32)."""
+        if frame == "world":
+            pts = self.origin + world_dirs[idx] * r[:, None]
+        elif frame == "sensor":
+            pts = sensor_dirs[idx] * r[:, None]
+        else:
+            raise ValueError(f"frame must be 'world' or 'sensor', got {frame!r}")
+        return pts.astype(np.float32)
+
+    def capture(self, objects, rng=None, *, base: Hits | None = None, return_ids: bool = False,
+                frame: str = "world", t: float = 0.0, return_times: bool = False):
+        """Simulate one frame (message) of ``objects`` at scene time ``t``: (N,3) float32 points, in the world
+        frame by default.
+
+        With ``return_ids`` also the (N,) index of the object each point lies on (see ``cast``), with
+        ``return_times`` the (N,) measurement times relative to the frame's start (all 0 for a ToF camera):
+        ``points``, ``(points, ids)``, ``(points, times)`` or ``(points, ids, times)``. ``t`` is used by
+        ``objects`` when it is a callable of time, and by sensors whose rays move.
+        """
+        points, ids, times = self.measure(self.cast(objects, base, t), rng, frame, return_times=True)
+        out = (points,) + ((ids,) if return_ids else ()) + ((times,) if return_times else ())
+        return out if len(out) > 1 else points
+
+
 @dataclass(frozen=True, eq=False)
-class ToFCamera:
+class ToFCamera(RangeSensor):
     """A pinhole ToF camera posed in the world.
 
     ``rotation`` is world-from-camera with the optical axes as columns (x right, y down, z forward).
@@ -140,10 +191,6 @@ class ToFCamera:
         """A pmd pico Monstar (100 x 85 degrees, 0.5-6 m); a lower ``resolution`` keeps the field of view."""
         width, height = resolution
         return cls.looking_at(position, target, width=int(width), height=int(height), **kwargs)
-
-    @property
-    def origin(self) -> np.ndarray:
-        return np.asarray(self.position, dtype=np.float64)
 
     @property
     def n_pixels(self) -> int:
@@ -241,23 +288,10 @@ class ToFCamera:
     def _returns(self, hits: Hits, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
         """Indices of the pixels that return and their measured ranges."""
         dist = self._mix_edges(hits.dist, rng) if self.mixed_pixels > 0 else hits.dist
-        valid = np.isfinite(dist) & (dist >= self.min_range) & (dist <= self.max_range)
-        idx = np.flatnonzero(valid)
-        if self.dropout > 0 and idx.size:
-            idx = idx[rng.random(idx.size) >= self.dropout]
-        r = dist[idx]
-        if self.noise_rel > 0 or self.noise_abs > 0:
-            r = r + rng.standard_normal(r.size) * (self.noise_rel * r + self.noise_abs)
-        return idx, r
+        return self._gate_and_noise(dist, rng)
 
     def _points(self, idx: np.ndarray, r: np.ndarray, frame: str) -> np.ndarray:
-        if frame == "world":
-            pts = self.origin + self.rays_world[idx] * r[:, None]
-        elif frame == "sensor":
-            pts = self.rays_camera[idx] * r[:, None]
-        else:
-            raise ValueError(f"frame must be 'world' or 'sensor', got {frame!r}")
-        return pts.astype(np.float32)
+        return self._along(self.rays_camera, self.rays_world, idx, r, frame)
 
     def measure(self, hits: Hits, rng, frame: str = "world", return_times: bool = False):
         """Turn a cast into a frame: mixed pixels, range gate, dropouts, range noise.
@@ -275,23 +309,6 @@ class ToFCamera:
         hits = self.cast(objects, base, t)
         idx, r = self._returns(hits, _as_rng(rng))
         return Scan(self._points(idx, r, frame), hits.ids[idx], np.zeros(idx.size), idx)
-
-    def capture(self, objects: Iterable[Shape], rng=None, *, base: Hits | None = None,
-                return_ids: bool = False, frame: str = "world", t: float = 0.0, return_times: bool = False):
-        """Simulate one frame of ``objects``: (N,3) float32 points of valid returns (world frame default).
-
-        With ``return_ids`` also returns the (N,) index of the object each point lies on (see :meth:`cast`),
-        with ``return_times`` the (N,) measurement times relative to the frame's start (all 0 for a ToF
-        camera): ``points``, ``(points, ids)``, ``(points, times)`` or ``(points, ids, times)``.
-        ``t`` is the scene time of the frame (used by ``objects`` when it is a callable of time).
-        """
-        points, ids, times = self.measure(self.cast(objects, base, t), rng, frame, return_times=True)
-        out = (points,) + ((ids,) if return_ids else ()) + ((times,) if return_times else ())
-        return out if len(out) > 1 else points
-
-    def to_sensor(self, points) -> np.ndarray:
-        """World-frame points into this camera's optical frame."""
-        return ((np.asarray(points, dtype=np.float64) - self.origin) @ self.rotation).astype(np.float32)
 
     def sees(self, points) -> np.ndarray:
         """Whether world points lie in the field of view and range (ignoring occlusion)."""

@@ -26,7 +26,7 @@ from functools import cached_property
 
 import numpy as np
 
-from rptrack.sim.camera import Hits, Scan, _as_rng
+from rptrack.sim.camera import Hits, RangeSensor, Scan, _as_rng
 from rptrack.sim.shapes import cone_candidates, native_nearest_hits
 
 AVIA_FOV_DEG = (70.4, 77.2)
@@ -58,7 +58,7 @@ def yaw_rotation(yaw: float) -> np.ndarray:
 
 
 @dataclass(frozen=True, eq=False)
-class ScanningLidar:
+class ScanningLidar(RangeSensor):
     """What the scanning sensors share; subclasses define the ray :meth:`pattern`.
 
     Range noise has ``sigma = noise_rel * range + noise_abs``; ``dropout`` is the fraction of valid returns
@@ -95,10 +95,6 @@ class ScanningLidar:
         if int(self.motion_slices) < 1:
             raise ValueError("motion_slices must be at least 1")
         self.__dict__["_ray_cache"] = {}
-
-    @property
-    def origin(self) -> np.ndarray:
-        return np.asarray(self.position, dtype=np.float64)
 
     @property
     def message_duration(self) -> float:
@@ -191,24 +187,11 @@ class ScanningLidar:
                 ids[lo + rows[closer]] = offset + i
 
     def _returns(self, hits: Hits, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-        dist = hits.dist
-        idx = np.flatnonzero(np.isfinite(dist) & (dist >= self.min_range) & (dist <= self.max_range))
-        if self.dropout > 0 and idx.size:
-            idx = idx[rng.random(idx.size) >= self.dropout]
-        r = dist[idx]
-        if self.noise_rel > 0 or self.noise_abs > 0:
-            r = r + rng.standard_normal(r.size) * (self.noise_rel * r + self.noise_abs)
-        return idx, r
+        return self._gate_and_noise(hits.dist, rng)
 
     def _points(self, t: float, idx: np.ndarray, r: np.ndarray, frame: str) -> np.ndarray:
         dirs, world, _ = self._rays(t)
-        if frame == "world":
-            pts = self.origin + world[idx] * r[:, None]
-        elif frame == "sensor":
-            pts = dirs[idx] * r[:, None]
-        else:
-            raise ValueError(f"frame must be 'world' or 'sensor', got {frame!r}")
-        return pts.astype(np.float32)
+        return self._along(dirs, world, idx, r, frame)
 
     def measure(self, hits: Hits, rng, frame: str = "world", return_times: bool = False):
         """Turn a cast into a message: range gate, dropouts, range noise along the ray.
@@ -228,21 +211,6 @@ class ScanningLidar:
         hits = self.cast(objects, base, t)
         idx, r = self._returns(hits, _as_rng(rng))
         return Scan(self._points(hits.t, idx, r, frame), hits.ids[idx], self._rays(hits.t)[2][idx], idx)
-
-    def capture(self, objects, rng=None, *, base: Hits | None = None, return_ids: bool = False,
-                frame: str = "world", t: float = 0.0, return_times: bool = False):
-        """Simulate the message starting at scene time ``t``: (N,3) float32 points (world frame default).
-
-        Returns ``points``, ``(points, ids)``, ``(points, times)`` or ``(points, ids, times)`` as
-        ``return_ids`` and ``return_times`` ask; points are in firing order, so times are non-decreasing.
-        """
-        points, ids, times = self.measure(self.cast(objects, base, t), rng, frame, return_times=True)
-        out = (points,) + ((ids,) if return_ids else ()) + ((times,) if return_times else ())
-        return out if len(out) > 1 else points
-
-    def to_sensor(self, points) -> np.ndarray:
-        """World-frame points into this sensor's frame."""
-        return ((np.asarray(points, dtype=np.float64) - self.origin) @ self.rotation).astype(np.float32)
 
     def in_fov(self, dirs_sensor) -> np.ndarray:
         """Whether sensor-frame directions lie inside the field of view."""
