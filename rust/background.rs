@@ -18,7 +18,9 @@
 //! Phase 2 walks the input in order and only looks at the points added so far in this frame, and only
 //! where one was added nearby: usually a few hundred points, so it costs one table look-up per point.
 
-use crate::grid::{assign_slots_of_cells, cell_coords, dist2, CellBox, CellTable, Grid, P3};
+use crate::grid::{
+    assign_slots_of_cells, block_around, cell_coords, dist2, CellBox, CellTable, Grid, P3,
+};
 
 const NONE: u32 = u32::MAX;
 use crate::voxel::voxel_downsample;
@@ -138,17 +140,8 @@ impl BackgroundModel {
                 added.insert(*q);
                 self.prob.push((p.fade_in * dt).min(1.0));
                 used.push(false);
-                for dz in -1..=1 {
-                    for dy in -1..=1 {
-                        for dx in -1..=1 {
-                            let cell = [
-                                c[0].saturating_add(dx),
-                                c[1].saturating_add(dy),
-                                c[2].saturating_add(dz),
-                            ];
-                            dirty.set_within_bounds(cell, 1); // queries never leave the bounds
-                        }
-                    }
+                for cell in block_around(c) {
+                    dirty.set_within_bounds(cell, 1); // queries never leave the bounds
                 }
                 fg.push(true);
             }

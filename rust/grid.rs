@@ -219,6 +219,27 @@ pub fn assign_slots_of_cells(cells: &[[i32; 3]], bounds: Option<CellBox>) -> (Ve
     }
 }
 
+/// The 3x3x3 block of cells around cell `c` (z slowest, x fastest); coordinates saturate at the `i32`
+/// range, where the grid's own cell computation saturates too.
+#[inline]
+pub fn block_around(c: [i32; 3]) -> [[i32; 3]; 27] {
+    let mut out = [[0i32; 3]; 27];
+    let mut k = 0;
+    for dz in -1..=1 {
+        for dy in -1..=1 {
+            for dx in -1..=1 {
+                out[k] = [
+                    c[0].saturating_add(dx),
+                    c[1].saturating_add(dy),
+                    c[2].saturating_add(dz),
+                ];
+                k += 1;
+            }
+        }
+    }
+    out
+}
+
 pub fn assign_slots_two_level(cells: &[[i32; 3]], bounds: CellBox) -> (Vec<u32>, usize) {
     let block = |c: [i32; 3]| [c[0] >> 2, c[1] >> 2, c[2] >> 2];
     let coarse = CellBox {
@@ -348,20 +369,11 @@ impl Grid {
     /// Calls `f(index)` for every point in the 3x3x3 block of cells around cell `c`.
     #[inline]
     pub fn for_each_in_block(&self, c: [i32; 3], mut f: impl FnMut(u32)) {
-        for dz in -1..=1 {
-            for dy in -1..=1 {
-                for dx in -1..=1 {
-                    let cell = [
-                        c[0].saturating_add(dx),
-                        c[1].saturating_add(dy),
-                        c[2].saturating_add(dz),
-                    ];
-                    let mut i = self.heads.get(cell);
-                    while i != NIL {
-                        f(i);
-                        i = self.next[i as usize];
-                    }
-                }
+        for cell in block_around(c) {
+            let mut i = self.heads.get(cell);
+            while i != NIL {
+                f(i);
+                i = self.next[i as usize];
             }
         }
     }
