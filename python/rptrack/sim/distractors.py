@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rptrack.sim.paths import Path, PathBuilder, wrap_angle
+from rptrack.sim.paths import Path, polygon_path, wrap_angle
 from rptrack.sim.shapes import Box, Capsule, Compound, Cylinder, Shape, Sphere
 
 PERSON_SPEED = 1.2  # m/s, a usual indoor walking speed
@@ -26,15 +26,7 @@ def person_path(waypoints=((3.55, -0.8), (3.55, 0.6), (0.7, 0.7), (0.7, 3.0), (2
     camera's work area, round its west and north sides and back out through the door (about 20 s a lap
     with a 3 s stop outside)."""
     pts = [tuple(map(float, p)) for p in waypoints]
-    pauses = {0: 3.0} if pauses is None else pauses
-    b = PathBuilder(*pts[0], float(np.arctan2(pts[1][1] - pts[0][1], pts[1][0] - pts[0][0])), speed, turn_rate)
-    if 0 in pauses:
-        b.wait(pauses[0])
-    for i, p in enumerate([*pts[1:], pts[0]], start=1):
-        b.line_to(*p)
-        if i in pauses:
-            b.wait(pauses[i])
-    return b.build(initial_wait, loop=True, name="person")
+    return polygon_path(pts, speed, initial_wait, turn_rate, {0: 3.0} if pauses is None else pauses, "person")
 
 
 @dataclass(frozen=True, eq=False)

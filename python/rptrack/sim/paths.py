@@ -249,7 +249,7 @@ def static_path(x: float, y: float, yaw: float = 0.0) -> Path:
 def square_path(center=(1.7, 1.7), side: float = 1.0, speed: float = TURTLEBOT_SPEED,
                 initial_wait: float = 1.0, turn_rate: float | None = TURN_RATE, ccw: bool = True) -> Path:
     """Laps of a square of ``side`` metres about ``center``, starting at its (-x, -y) corner."""
-    return _polygon(_square_corners(center, side, ccw), speed, initial_wait, turn_rate, {}, "square")
+    return polygon_path(_square_corners(center, side, ccw), speed, initial_wait, turn_rate, {}, "square")
 
 
 def circle_path(center=(1.7, 1.7), radius: float = 0.6, speed: float = TURTLEBOT_SPEED,
@@ -272,7 +272,7 @@ def stop_and_go_path(center=(1.7, 1.7), side: float = 1.0, stop_duration: float 
     """
     c = _square_corners(center, side, True)
     mid = ((c[0][0] + c[1][0]) / 2, (c[0][1] + c[1][1]) / 2)
-    return _polygon([c[0], mid, *c[1:]], speed, initial_wait, turn_rate, {1: stop_duration}, "stop_and_go")
+    return polygon_path([c[0], mid, *c[1:]], speed, initial_wait, turn_rate, {1: stop_duration}, "stop_and_go")
 
 
 def leave_reenter_path(inside=((1.3, 1.4), (2.5, 1.4), (3.55, 0.9)), exit_to=(3.55, -1.2),
@@ -283,7 +283,7 @@ def leave_reenter_path(inside=((1.3, 1.4), (2.5, 1.4), (3.55, 0.9)), exit_to=(3.
     """
     pts = [tuple(p) for p in inside]
     loop = [*pts, tuple(exit_to), *reversed(pts[1:])]  # back through the door, then home
-    return _polygon(loop, speed, initial_wait, turn_rate, {len(pts): away_duration}, "leave_reenter")
+    return polygon_path(loop, speed, initial_wait, turn_rate, {len(pts): away_duration}, "leave_reenter")
 
 
 def waypoint_path(points, speed: float = TURTLEBOT_SPEED, pauses: dict[int, float] | None = None,
@@ -297,7 +297,7 @@ def waypoint_path(points, speed: float = TURTLEBOT_SPEED, pauses: dict[int, floa
     if len(pts) < 2:
         raise ValueError("a waypoint path needs at least two points")
     if loop:
-        return _polygon(pts, speed, initial_wait, turn_rate, dict(pauses or {}), name)
+        return polygon_path(pts, speed, initial_wait, turn_rate, dict(pauses or {}), name)
     b = PathBuilder(*pts[0], _heading(pts[0], pts[1]), speed, turn_rate)
     for i, p in enumerate(pts):
         b.line_to(*p)
@@ -317,8 +317,9 @@ def _square_corners(center, side, ccw):
     return corners if ccw else [corners[0], corners[3], corners[2], corners[1]]
 
 
-def _polygon(pts, speed, initial_wait, turn_rate, pauses, name) -> Path:
-    """A closed loop through ``pts`` (back to the first), standing ``pauses[i]`` s at point i."""
+def polygon_path(pts, speed, initial_wait, turn_rate, pauses, name) -> Path:
+    """A closed loop through ``pts`` (back to the first) at ``speed``, turning in place at ``turn_rate``,
+    standing ``pauses[i]`` s at point i; looped after ``initial_wait`` s."""
     b = PathBuilder(*pts[0], _heading(pts[0], pts[1]), speed, turn_rate)
     if 0 in pauses:
         b.wait(pauses[0])
