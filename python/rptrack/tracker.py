@@ -94,25 +94,18 @@ class Tracker:
     def _on_floor(self, center: np.ndarray, dims: np.ndarray, model: RobotModel) -> float | None:
         """The centre height of a robot standing on the floor (the floor under it plus half its height), or
         None when it does not stand on it (a drone in the air) or the option is off."""
-        plane, cut, contact = self.ground.plane, self.ground.ground_height, self.config.refine.floor_contact
-        if plane is None or cut is None or contact is None:
-            return None
-        normal, offset = plane
-        if normal[2] < 0.5 or center[2] - 0.5 * dims[2] > cut + contact:
-            return None  # no horizontal floor, or the robot is in the air
-        floor_z = -(normal[0] * center[0] + normal[1] * center[1] + offset) / normal[2]
-        return float(floor_z + 0.5 * model.height)
+        cut, contact = self.ground.ground_height, self.config.refine.floor_contact
+        if cut is None or contact is None or center[2] - 0.5 * dims[2] > cut + contact:
+            return None  # no floor cut yet, or the robot is in the air
+        floor_z = self.ground.floor_z(center[0], center[1])
+        return None if floor_z is None else floor_z + 0.5 * model.height
 
     def _add_floor_dims(self, clusters):
         """Each cluster's dims with its box reaching down to the floor under it (see ``tracking.floor_match``)."""
-        plane = self.ground.plane
-        if plane is None or not clusters:
-            return
-        normal, offset = plane
-        if normal[2] < 0.5:
-            return
         for c in clusters:
-            floor_z = -(normal[0] * c.center[0] + normal[1] * c.center[1] + offset) / normal[2]
+            floor_z = self.ground.floor_z(c.center[0], c.center[1])
+            if floor_z is None:
+                return
             top = c.center[2] + 0.5 * c.dims[2]
             c.floor_dims = np.array([c.dims[0], c.dims[1], max(top - floor_z, c.dims[2])])
 

@@ -82,6 +82,16 @@ class GroundRemoval:
         log.debug("ground plane n=%s d=%.4f from %d of %d low points", normal, offset, inliers, len(low))
         return True
 
+    def floor_z(self, x: float, y: float) -> float | None:
+        """The floor's height under (x, y), or None without a fitted plane or where it is no floor (steeper
+        than 60 degrees: the cloud is not z-up)."""
+        if self.plane is None:
+            return None
+        normal, offset = self.plane
+        if normal[2] < 0.5:
+            return None
+        return float(-(normal[0] * x + normal[1] * y + offset) / normal[2])
+
     def process(self, points: np.ndarray) -> np.ndarray:
         """The frame without its floor points (the frame unchanged until a plane could be fitted), and
         without isolated points when the outlier filter is on."""
