@@ -140,9 +140,10 @@ class Track:
         if not self.dims_history:
             return math.inf
         dims = np.stack(self.dims_history)
-        err = static_error(dims, model_dims, self.min_dim)
         if self.floor_history is not None and len(self.floor_history) == len(self.dims_history):
-            err = np.minimum(err, static_error(np.stack(self.floor_history), model_dims, self.min_dim))
+            err = shape_error(dims, np.stack(self.floor_history), model_dims, self.min_dim)
+        else:
+            err = static_error(dims, model_dims, self.min_dim)
         if last is not None:
             err = err[-last:]
         return float(np.mean(err))
@@ -152,6 +153,16 @@ class Track:
         self.assigned = None
         self.assigned_error = None
         self.refound = False
+
+
+def shape_error(dims, floor_dims, model_dims, min_dim: float = DEFAULT_MIN_DIM):
+    """The static error of boxes against a model, each box counting with the better fit of itself and its
+    floor-extended version (the same dims where there is none): a ground robot seen only from above."""
+    return np.minimum(static_error(dims, model_dims, min_dim), static_error(floor_dims, model_dims, min_dim))
+
+
+def _floor_or_own(c: Cluster) -> np.ndarray:
+    return np.asarray(c.dims if c.floor_dims is None else c.floor_dims, dtype=np.float64)
 
 
 def _finite_cluster(c: Cluster) -> bool:
@@ -313,16 +324,14 @@ class TrackManager:
         if (w == 0 and limit is None) or not self.selected or not frame:
             return err, limits
         dims = np.stack([np.asarray(c.dims, dtype=np.float64) for c in frame])
-        floor = np.stack([np.asarray(c.dims if c.floor_dims is None else c.floor_dims, dtype=np.float64)
-                          for c in frame])
+        floor = np.stack([_floor_or_own(c) for c in frame])
         cost = err.copy()
         column = {t.id: ti for ti, t in enumerate(self.tracks)}
         for model in models:
             track = self.selected.get(model.name)
             if track is None or track.id not in column:
                 continue
-            shape = np.minimum(static_error(dims, model.dims, cfg.min_box_dim),
-                               static_error(floor, model.dims, cfg.min_box_dim))
+            shape = shape_error(dims, floor, model.dims, cfg.min_box_dim)
             ti = column[track.id]
             cost[:, ti] += w * shape
             limits[0, ti] += w
@@ -339,12 +348,11 @@ class TrackManager:
     def _fits_robot(self, cluster: Cluster, model: RobotModel) -> bool:
         """Whether a re-found ``cluster`` is shaped enough like ``model`` to be the robot (always, without a
         limit)."""
-        cfg = self.config
-        limit = cfg.robot_max_shape_error
+        limit = self.config.robot_max_shape_error
         if limit is None:
             return True
-        dims = [cluster.dims] if cluster.floor_dims is None else [cluster.dims, cluster.floor_dims]
-        return bool(min(static_error(d, model.dims, self.config.min_box_dim) for d in dims) < limit)
+        err = shape_error(cluster.dims, _floor_or_own(cluster), model.dims, self.config.min_box_dim)
+        return bool(err < limit)
 
     def _sparse_near(self, cluster: Cluster, track: Track) -> bool:
         """Whether a sparse cluster is close enough to the robot's track to update it (no limit: paper)."""
