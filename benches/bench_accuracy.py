@@ -22,7 +22,6 @@ import numpy as np
 from rptrack import Tracker, TrackerConfig
 from rptrack.sensors.integration import ScanIntegrator
 from rptrack.sim import iter_frames
-from rptrack.sim.scene import Actor
 
 SETTLE = 4.0  # s after which every frame with the robot in view counts
 DEFAULT_SET = ("tof_turtlebot_square", "tof_dual_turtlebot", "avia_tello_flight", "avia_x500_flight",
@@ -41,8 +40,7 @@ def scenario_set():
 
 def actors_of(scenario):
     """The tracked robots of a scenario: (actor, model) pairs, robot 0 first."""
-    actors = getattr(scenario, "actors", None) or [Actor(scenario.robot, scenario.path)]
-    return [(a, a.robot.model) for a in actors]
+    return [(a, a.robot.model) for a in scenario.actors]
 
 
 def yaw_symmetry(model) -> int:
@@ -83,7 +81,7 @@ def run(scenario, profile: str, overrides: dict | None = None) -> tuple[list[dic
             pts, stamp = integ.push(pts, stamp, frame.stamp + frame.times)
         for pose in tracker.process(pts, stamp):
             frame_of[pose.robot].append(frame.stamp)
-        visible.append(getattr(frame, "visible_robots", np.array([frame.visible])))
+        visible.append(frame.visible_robots)
         stamps.append(frame.stamp)
     seconds = time.perf_counter() - t0
     stamps, visible = np.array(stamps), np.array(visible).reshape(len(stamps), -1)
@@ -95,7 +93,7 @@ def run(scenario, profile: str, overrides: dict | None = None) -> tuple[list[dic
         got = np.isin(stamps, keys)
         at = np.array([p.stamp for p in poses])
         est = np.array([p.position for p in poses]).reshape(-1, 3)
-        truth = ground_truth(scenario, at, robot=i) if len(pairs) > 1 else ground_truth(scenario, at)
+        truth = ground_truth(scenario, at, robot=i)
         d = est - truth[:, 1:4]
         e = np.linalg.norm(d, axis=1)
         swaps = 0
@@ -105,7 +103,7 @@ def run(scenario, profile: str, overrides: dict | None = None) -> tuple[list[dic
                 swaps += int(np.sum(np.linalg.norm(est - other, axis=1) + SWAP_DISTANCE < e))
         # The robot starts to move when it has left its first position by START_DISTANCE (a motion-capture
         # flight's first centimetre of jitter on the ground is not a start).
-        path = ground_truth(scenario, stamps, robot=i)[:, 1:4] if len(pairs) > 1 else ground_truth(scenario)[:, 1:4]
+        path = ground_truth(scenario, stamps, robot=i)[:, 1:4]
         left = np.linalg.norm(path - path[0], axis=1) > START_DISTANCE
         start = stamps[np.argmax(left)] if left.any() else stamps[0]
         flying = bool(getattr(actor.robot, "flying", False))
@@ -113,8 +111,7 @@ def run(scenario, profile: str, overrides: dict | None = None) -> tuple[list[dic
         # While the robot drives (not standing or turning in place): a round robot's heading is visible only then.
         if len(at):
             h = 0.02
-            ahead = ground_truth(scenario, at + h, robot=i) if len(pairs) > 1 else ground_truth(scenario, at + h)
-            behind = ground_truth(scenario, at - h, robot=i) if len(pairs) > 1 else ground_truth(scenario, at - h)
+            ahead, behind = ground_truth(scenario, at + h, robot=i), ground_truth(scenario, at - h, robot=i)
             driving = np.linalg.norm((ahead - behind)[:, 1:3], axis=1) / (2 * h) > 0.05
         else:
             driving = np.zeros(0, bool)
