@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from rptrack.io.files import atomic_text
 from rptrack.types import Pose
 
 
@@ -91,9 +92,6 @@ def write_tum(path: str | Path, rows: np.ndarray):
 def write_poses(path: str | Path, poses, comments=()):
     """A whole TUM file of :class:`~rptrack.types.Pose` objects, replacing ``path`` atomically (a reader never
     sees half of it, and an interrupted rewrite leaves the old file)."""
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w", encoding="ascii") as fh:
+    with atomic_text(path) as fh:
         fh.writelines(f"# {c}\n" for c in comments)
         fh.writelines(format_line(p.stamp, p.position, p.yaw) for p in poses)
-    tmp.replace(path)

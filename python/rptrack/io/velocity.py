@@ -12,6 +12,7 @@ import math
 from collections.abc import Iterable
 from pathlib import Path
 
+from rptrack.io.files import atomic_text
 from rptrack.types import Pose
 
 FORMATS = ("csv", "json")
@@ -46,7 +47,7 @@ class VelocityWriter:
         if fmt == "csv":
             self.path.parent.mkdir(parents=True, exist_ok=True)
             self._fh = open(self.path, "w", encoding="ascii")  # noqa: SIM115 - closed in close()
-            self._fh.write(f"# robot {robot}; frame {frame}; m, m/s, rad\n" + ",".join(COLUMNS) + "\n")
+            self._fh.write(_csv_header(robot, frame))
             self._fh.flush()
 
     def write(self, pose: Pose):
@@ -62,24 +63,27 @@ class VelocityWriter:
             self._fh.close()
             self._fh = None
         elif self.fmt == "json":
-            write_velocities(self.path, "json", self.robot, [], self.frame, rows=self.rows)
+            _write_rows(self.path, "json", self.robot, self.frame, self.rows)
 
 
-def write_velocities(path: str | Path, fmt: str, robot: str, poses: Iterable[Pose], frame: str = "",
-                     rows: list[list[float]] | None = None):
+def write_velocities(path: str | Path, fmt: str, robot: str, poses: Iterable[Pose], frame: str = ""):
     """The whole file at once (the smoothed trajectory at the end of a recording), replaced atomically."""
-    path = Path(path)
-    rows = [_row(p) for p in poses] if rows is None else rows
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w", encoding="ascii") as fh:
+    _write_rows(path, fmt, robot, frame, [_row(p) for p in poses])
+
+
+def _csv_header(robot: str, frame: str) -> str:
+    return f"# robot {robot}; frame {frame}; m, m/s, rad\n" + ",".join(COLUMNS) + "\n"
+
+
+def _write_rows(path, fmt: str, robot: str, frame: str, rows: list[list[float]]):
+    with atomic_text(path) as fh:
         if fmt == "csv":
-            fh.write(f"# robot {robot}; frame {frame}; m, m/s, rad\n" + ",".join(COLUMNS) + "\n")
+            fh.write(_csv_header(robot, frame))
             fh.writelines(_csv_line(r) for r in rows)
         else:
             clean = [[None if isinstance(c, float) and not math.isfinite(c) else c for c in r] for r in rows]
             json.dump({"robot": robot, "frame": frame, "units": "m, m/s, rad", "columns": list(COLUMNS),
                        "rows": clean}, fh)
-    tmp.replace(path)
 
 
 def read_velocities(path: str | Path):
