@@ -38,8 +38,8 @@ def demo(
     """Simulate a Turtlebot in a ToF-camera lab, track it and compare with the ground truth."""
     from rptrack import RobotModel, Tracker, TrackerConfig
     from rptrack.eval import evaluate
-    from rptrack.io.tum import TumWriter, write_poses, write_tum
-    from rptrack.io.velocity import write_velocities
+    from rptrack.io.tum import TumWriter, write_tum
+    from rptrack.offline import write_smoothed
     from rptrack.plot import plot_trajectory
     from rptrack.sim import iter_frames, turtlebot_scenario
 
@@ -73,11 +73,9 @@ def demo(
                 viewer.frame(stamp, tracker, poses, truth=frame.pose)
             for pose in poses:
                 writer.write(pose)
-        comments = writer.comments
     smoothed = tracker.smoothed(model.name)  # the forward filter's poses, smoothed (default profile)
     if cfg.motion.filter and cfg.motion.smooth:
-        write_poses(out / "estimate.tum", smoothed, [*comments, "RTS-smoothed constant-velocity trajectory"])
-        write_velocities(out / "estimate.velocity.csv", "csv", model.name, smoothed, "world")
+        write_smoothed(writer, model.name, smoothed, out / "estimate.velocity.csv", "csv", "world")
     est = [[p.stamp, *p.position, p.yaw] for p in smoothed]
     from rptrack.sim import ground_truth
 

@@ -239,9 +239,7 @@ def track_recording(
                             name, w.path)
                 summary.smoothed = False
                 continue
-            write_poses(w.path, smoothed, [*w.comments, "RTS-smoothed constant-velocity trajectory"])
-            if name in vel_paths:
-                write_velocities(vel_paths[name], velocity, name, smoothed, summary.frame_name)
+            write_smoothed(w, name, smoothed, vel_paths.get(name), velocity, summary.frame_name)
     summary.velocities = vel_paths
     if velocity and not cfg.motion.filter:
         summary.no_velocity = "this configuration does not filter motion (motion.filter; the paper profile)"
@@ -250,6 +248,15 @@ def track_recording(
         summary.poses.setdefault(m.name, 0)
     summary.outputs = paths
     return summary
+
+
+def write_smoothed(writer: TumWriter, robot: str, poses, velocity_file: Path | None = None, fmt: str = "csv",
+                   frame: str = ""):
+    """Replace the forward trajectory ``writer`` wrote (keeping its comments) by the smoothed ``poses``, and
+    write their velocities to ``velocity_file`` (in format ``fmt``) when given."""
+    write_poses(writer.path, poses, [*writer.comments, "RTS-smoothed constant-velocity trajectory"])
+    if velocity_file is not None:
+        write_velocities(velocity_file, fmt, robot, poses, frame)
 
 
 def _save_extrinsics(path, rig: SensorRig, first: dict, summary: TrackSummary):
