@@ -11,7 +11,7 @@ The ``paper`` profile switches all of it off: the pose is then the refined box's
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
@@ -37,18 +37,19 @@ class _Measured:
     box_dims: np.ndarray
 
 
+def _from_section(cls, section):
+    """``cls`` (a dataclass of constants) with every field the pydantic ``section`` also has taken from it:
+    a constant exposed in the configuration is set there, the others keep their dataclass default."""
+    names = {f.name for f in fields(cls)}
+    return cls(**{k: v for k, v in section.model_dump().items() if k in names})
+
+
 def motion_config(config: TrackerConfig) -> motion.MotionConfig:
-    m = config.motion
-    return motion.MotionConfig(accel_std=m.accel_std, base_std=m.base_std, point_std=m.point_std,
-                               fit_std=m.fit_std, gate_probability=m.gate_probability, max_rejects=m.max_rejects,
-                               max_gap=m.max_gap, init_velocity_std=m.init_velocity_std,
-                               yaw_accel_std=m.yaw_accel_std)
+    return _from_section(motion.MotionConfig, config.motion)
 
 
 def heading_config(config: TrackerConfig) -> HeadingConfig:
-    m = config.motion
-    return HeadingConfig(min_speed=m.min_speed, rectangular_ratio=m.rectangular_ratio,
-                         trust_threshold=m.trust_threshold)
+    return _from_section(HeadingConfig, config.motion)
 
 
 class RobotEstimator:
