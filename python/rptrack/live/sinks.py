@@ -12,7 +12,25 @@ from pathlib import Path
 from rptrack.io.tum import TumWriter, yaw_to_quaternion
 
 
-class TumSink:
+class _FileSink:
+    """One file writer per robot (``self.writers``), written and flushed as poses come."""
+
+    writers: dict
+
+    def __call__(self, stamp, tracker, poses):
+        for p in poses:
+            if self._wanted(p):
+                self.writers[p.robot].write(p)
+
+    def _wanted(self, pose) -> bool:
+        return True
+
+    def close(self):
+        for w in self.writers.values():
+            w.close()
+
+
+class TumSink(_FileSink):
     """One TUM file per robot, written (and flushed) as poses come."""
 
     def __init__(self, paths: dict[str, Path], header: str = ""):
@@ -21,16 +39,8 @@ class TumSink:
             if header:
                 w.comment(header)
 
-    def __call__(self, stamp, tracker, poses):
-        for p in poses:
-            self.writers[p.robot].write(p)
 
-    def close(self):
-        for w in self.writers.values():
-            w.close()
-
-
-class VelocitySink:
+class VelocitySink(_FileSink):
     """One velocity CSV per robot (the forward filter's estimates), written as poses come."""
 
     def __init__(self, paths: dict[str, Path], frame: str = ""):
@@ -38,14 +48,8 @@ class VelocitySink:
 
         self.writers = {name: VelocityWriter(p, "csv", name, frame) for name, p in paths.items()}
 
-    def __call__(self, stamp, tracker, poses):
-        for p in poses:
-            if p.velocity is not None:
-                self.writers[p.robot].write(p)
-
-    def close(self):
-        for w in self.writers.values():
-            w.close()
+    def _wanted(self, pose) -> bool:
+        return pose.velocity is not None
 
 
 class RerunSink:
