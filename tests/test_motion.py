@@ -506,3 +506,14 @@ def test_yaw_gap_restarts_and_no_gate():
     smoothed = f.smooth()
     assert [s.segment for s in smoothed] == [0, 0, 0, 0, 1]
     assert smoothed[-1].yaw == pytest.approx(-3.0)
+
+
+def test_chi2_quantile_matches_scipy():
+    from scipy.stats import chi2
+
+    from rptrack.tracking.motion import chi2_3dof_quantile
+
+    for p in (1e-6, 0.01, 0.5, 0.9, 0.99, 0.999, 1 - 1e-9):
+        assert chi2_3dof_quantile(p) == pytest.approx(chi2.ppf(p, 3), rel=1e-12)
+    with pytest.raises(ValueError):
+        chi2_3dof_quantile(1.0)

@@ -13,7 +13,6 @@ both unmatched, so :func:`scipy.optimize.linear_sum_assignment` on the weights s
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
 __all__ = ["min_cost_matching"]
 
@@ -38,6 +37,8 @@ def min_cost_matching(cost, limit, allowed=None) -> list[tuple[int, int]]:
         ok &= np.asarray(allowed, dtype=bool)
     if not ok.any():
         return []
+    from scipy.optimize import linear_sum_assignment  # imported on first use: the paper profile never needs it
+
     weight = np.where(ok, lim - np.where(ok, c, 0.0), 0.0)
     rows, cols = linear_sum_assignment(weight, maximize=True)
     return [(int(r), int(k)) for r, k in zip(rows, cols, strict=True) if ok[r, k]]

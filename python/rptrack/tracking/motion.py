@@ -52,7 +52,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.stats import chi2
 
 __all__ = [
     "FilterStep",
@@ -94,6 +93,34 @@ class MotionConfig:
             raise ValueError(f"gate_probability must be in (0, 1), got {self.gate_probability}")
         if self.max_rejects < 0:
             raise ValueError(f"max_rejects must be >= 0, got {self.max_rejects}")
+
+
+def chi2_3dof_quantile(p: float) -> float:
+    """The ``p`` quantile of the chi-square distribution with 3 degrees of freedom (the position gate).
+
+    Its CDF has the closed form ``erf(sqrt(x/2)) - sqrt(2x/pi) exp(-x/2)`` (for p above 1/2 compared through
+    its complement, ``erfc(sqrt(x/2)) + sqrt(2x/pi) exp(-x/2)``, so the far tail keeps its digits), which is
+    increasing, so bisection finds the quantile to double precision; ``scipy.stats`` would cost a quarter of
+    a second and 20 MiB at start-up for this one number.
+    """
+    if not 0 < p < 1:
+        raise ValueError(f"a probability in (0, 1) is needed, got {p!r}")
+
+    def below(x: float) -> bool:  # CDF(x) < p, on the side of the distribution that keeps its digits
+        tail = math.sqrt(2 * x / math.pi) * math.exp(-x / 2)
+        if p <= 0.5:
+            return math.erf(math.sqrt(x / 2)) - tail < p
+        return math.erfc(math.sqrt(x / 2)) + tail > 1.0 - p
+
+    lo, hi = 0.0, 1.0
+    while below(hi):
+        hi *= 2
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if mid in (lo, hi):
+            break
+        lo, hi = (mid, hi) if below(mid) else (lo, mid)
+    return 0.5 * (lo + hi)
 
 
 def measurement_std(n_points, fit_error, config: MotionConfig | None = None):
@@ -346,14 +373,15 @@ class MotionFilter:
 
     def __init__(self, config: MotionConfig | None = None, *, keep_history: bool = True):
         self.config = config or MotionConfig()
-        gate = float(chi2.ppf(self.config.gate_probability, 3))
+        gate = chi2_3dof_quantile(self.config.gate_probability)
         self._kf = _CVFilter(3, self.config.accel_std**2, self.config.init_velocity_std**2, gate, self.config,
                              keep_history)
         self._steps: list[FilterStep] = []
 
     @property
     def gate(self) -> float:
-        """Threshold on the squared Mahalanobis distance of the innovation: ``chi2.ppf(gate_probability, 3)``."""
+        """Threshold on the squared Mahalanobis distance of the innovation: the chi-square (3 dof) quantile of
+        ``gate_probability``."""
         return self._kf._gate
 
     @property
