@@ -41,7 +41,10 @@ def clouds_of(scenario, n_frames: int):
     out = []
     for points, stamp in iter_frames(scenario):
         if integ is not None:
-            points, _ = integ.push(points, stamp)
+            merged = integ.push(points, stamp)
+            if merged is None:
+                continue  # the first message is held until the period is known
+            points = merged[0]
         out.append((points, stamp))
         if len(out) >= n_frames:
             break

@@ -214,9 +214,17 @@ def track_recording(
                     bar.update(1)
                 pts, stamp = frame.points, frame.stamp
                 if frame.topic in integrators:
-                    pts, stamp = integrators[frame.topic].push(pts, stamp, frame.times)
+                    merged = integrators[frame.topic].push(pts, stamp, frame.times)
+                    if merged is None:
+                        continue  # held until the message period is known (sensors.integration)
+                    pts, stamp = merged
                 for cloud, when in rig.push(frame.topic, pts, stamp):
                     t0 = track(cloud, when, t0)
+            for topic, integrator in integrators.items():
+                held = integrator.flush()
+                if held is not None:
+                    for cloud, when in rig.push(topic, *held):
+                        t0 = track(cloud, when, t0)
                 if bar is not None and summary.merged_frames % 10 == 0:
                     bar.set_postfix_str(f"poses {sum(summary.poses.values())}")
             for cloud, when in rig.flush():

@@ -6,6 +6,7 @@ per-stage times of the last frame (``timings``), which the benchmarks and the CL
 
 from __future__ import annotations
 
+import logging
 import time
 from collections.abc import Sequence
 
@@ -22,6 +23,8 @@ from rptrack.tracking.tracks import Track, TrackManager
 from rptrack.types import Pose, RobotModel
 
 STAGES = ("input", "ground", "background", "clusters", "tracking", "refine")
+
+log = logging.getLogger("rptrack")
 
 
 def as_cloud(points) -> np.ndarray:
@@ -47,8 +50,10 @@ class Tracker:
     >>> poses = tracker.process(points, stamp)   # doctest: +SKIP
 
     ``points`` are (N,3) in a z-up frame (the floor roughly horizontal); ``stamp`` in seconds. A stamp
-    earlier than the previous one starts the background model and the tracks anew (a replayed or looped
-    recording); the floor plane is kept.
+    ``config.restart_after`` seconds or more earlier than the previous one starts the background model and
+    the tracks anew (a replayed or looped recording; the floor plane is kept); a smaller step back is taken
+    as simultaneous with the previous frame (its poses carry the previous stamp) and counted in
+    ``stamps_back``.
 
     ``viewpoints`` are the sensors' positions in the same frame ((K,3), optional): with them the ``default``
     profile lays each robot's model against the faces the sensors see (:mod:`rptrack.pipeline.model_fit`).
@@ -78,6 +83,8 @@ class Tracker:
         self.last_no_ground: np.ndarray | None = None
         self.last_foreground: np.ndarray | None = None
         self.frames = 0
+        self.stamps_back = 0  # frames stamped a little earlier than their predecessor (taken as simultaneous)
+        self.restarts = 0  # times the stamps jumped back by restart_after or more and the tracker started anew
 
     def reset(self):
         """Forget the background and the tracks (the floor plane is kept)."""
@@ -120,7 +127,15 @@ class Tracker:
         if cfg.ground.input_voxel:
             pts = _core.voxel_downsample(pts, cfg.ground.input_voxel)
         if self.last_stamp is not None and stamp < self.last_stamp:
-            self.reset()
+            if stamp <= self.last_stamp - cfg.restart_after:
+                self.restarts += 1
+                self.reset()
+            else:
+                self.stamps_back += 1
+                if self.stamps_back == 1 or self.stamps_back % 100 == 0:
+                    log.warning("frame stamped %.3f s before the previous one: taken as simultaneous with it "
+                                "(%d such frame(s) so far)", self.last_stamp - stamp, self.stamps_back)
+                stamp = self.last_stamp
         self.last_stamp = stamp
         self.frames += 1
         t1 = time.perf_counter()

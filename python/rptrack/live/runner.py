@@ -23,14 +23,26 @@ from rptrack.tracker import Tracker
 Sink = Callable[[float, Tracker, list], None]  # (stamp, tracker, poses of the frame)
 
 
+LATENCY_WINDOW = 3000  # frames the latency percentiles are taken over (5 min at 10 Hz)
+
+
 @dataclass
 class LiveStats:
+    """Counts of a live run and its latencies: the percentiles over the last ``LATENCY_WINDOW`` frames (a run
+    of days must not grow a list per frame), the maximum over the whole run."""
+
     received: int = 0  # merged frames offered to the tracker
     processed: int = 0
     dropped: int = 0
     poses: int = 0
-    latencies: list = field(default_factory=list)  # seconds, per processed frame
+    latencies: deque = field(default_factory=lambda: deque(maxlen=LATENCY_WINDOW))  # seconds, newest last
+    worst: float = float("nan")  # the largest latency of the whole run (s)
     started: float = field(default_factory=time.monotonic)
+
+    def add_latency(self, seconds: float):
+        self.latencies.append(seconds)
+        if not seconds <= self.worst:  # also replaces the initial NaN
+            self.worst = seconds
 
     def percentile(self, q: float) -> float:
         return float(np.percentile(self.latencies, q)) if self.latencies else float("nan")
@@ -38,8 +50,7 @@ class LiveStats:
     def line(self) -> str:
         elapsed = time.monotonic() - self.started
         fps = self.processed / elapsed if elapsed > 0 else 0.0
-        lat = np.asarray(self.latencies) * 1000
-        worst = f"{lat.max():.1f}" if len(lat) else "nan"
+        worst = f"{1000 * self.worst:.1f}" if self.latencies else "nan"
         return (f"{self.processed} frames ({fps:.1f}/s), {self.poses} poses, {self.dropped} dropped; latency p50 "
                 f"{1000 * self.percentile(50):.1f} ms, p99 {1000 * self.percentile(99):.1f} ms, max {worst} ms")
 
@@ -91,11 +102,19 @@ class LiveTracker:
                     continue
                 pts, stamp = f.points, f.stamp
                 if f.topic in self.integrators:
-                    pts, stamp = self.integrators[f.topic].push(pts, stamp, f.times)
+                    merged = self.integrators[f.topic].push(pts, stamp, f.times)
+                    if merged is None:
+                        continue  # held until the message period is known (sensors.integration)
+                    pts, stamp = merged
                 if f.topic == self.rig.main:
                     due_of[stamp] = f.received
                 for cloud, when in self.rig.push(f.topic, pts, stamp):
                     self._offer(cloud, when, due_of.pop(when, time.monotonic()))
+            for topic, integrator in self.integrators.items():
+                held = integrator.flush()
+                if held is not None:
+                    for cloud, when in self.rig.push(topic, *held):
+                        self._offer(cloud, when, due_of.pop(when, time.monotonic()))
             for cloud, when in self.rig.flush():
                 self._offer(cloud, when, due_of.pop(when, time.monotonic()))
         except BaseException as e:  # reported by run() in the main thread
@@ -126,7 +145,7 @@ class LiveTracker:
                     sink(stamp, self.tracker, poses)
                 self.stats.processed += 1
                 self.stats.poses += len(poses)
-                self.stats.latencies.append(time.monotonic() - due)
+                self.stats.add_latency(time.monotonic() - due)
                 if self.on_status is not None and time.monotonic() - last_status >= self.status_every:
                     last_status = time.monotonic()
                     self.on_status(self.stats)

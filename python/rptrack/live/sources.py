@@ -9,6 +9,7 @@ sensor message, as they arrive, from its own thread; ``stop()`` ends it.
 
 from __future__ import annotations
 
+import logging
 import queue
 import threading
 import time
@@ -16,6 +17,10 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
+
+from rptrack.io.frames import RecordingError, SkipFrame
+
+log = logging.getLogger("rptrack")
 
 
 @dataclass
@@ -99,6 +104,7 @@ class DriverSource:
         self.topic, self.frame_id, self.clock = topic, frame_id, clock
         self._q: queue.Queue = queue.Queue(maxsize=maxsize)
         self._closed = threading.Event()
+        self._error: BaseException | None = None
 
     def push(self, points, stamp: float, times: np.ndarray | None = None) -> bool:
         """Offers one cloud; returns False (and drops it) when the stream is closed or its buffer full."""
@@ -117,12 +123,21 @@ class DriverSource:
 
     stop = close
 
+    def fail(self, error: BaseException):
+        """Ends the stream with ``error``: :meth:`frames` raises it once the clouds pushed before are read
+        (a producer thread that cannot go on must not leave the consumer waiting forever)."""
+        if self._error is None:
+            self._error = error
+        self._closed.set()
+
     def frames(self) -> Iterator[StreamFrame]:
         while True:
             try:
                 yield self._q.get(timeout=0.05)
             except queue.Empty:
                 if self._closed.is_set():
+                    if self._error is not None:
+                        raise self._error
                     return
 
 
@@ -139,6 +154,7 @@ class Ros2Source:
         self.topic, self.node_name = topic, node_name
         self._driver = DriverSource(topic=topic, clock=self._now)
         self._node = None
+        self.skipped = 0  # clouds with nothing to track (empty, all NaN)
 
     def _now(self) -> float:
         return self._node.get_clock().now().nanoseconds * 1e-9 if self._node is not None else time.time()
@@ -148,25 +164,46 @@ class Ros2Source:
         from rclpy.qos import qos_profile_sensor_data
         from sensor_msgs.msg import PointCloud2
 
-        from rptrack.io.pointcloud2 import decode_pointcloud2
-
         rclpy.init()
         self._node = rclpy.create_node(self.node_name)
-
-        def on_cloud(msg):
-            stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-            points, times = decode_pointcloud2(msg, stamp=stamp)
-            self._driver.frame_id = msg.header.frame_id
-            self._driver.push(points, stamp, times)
-
-        self._node.create_subscription(PointCloud2, self.topic, on_cloud, qos_profile_sensor_data)
-        spin = threading.Thread(target=rclpy.spin, args=(self._node,), daemon=True)
+        self._node.create_subscription(PointCloud2, self.topic, self.on_cloud, qos_profile_sensor_data)
+        spin = threading.Thread(target=self._spin, args=(rclpy.spin,), daemon=True)
         spin.start()
         try:
             yield from self._driver.frames()
         finally:
             self._node.destroy_node()
             rclpy.shutdown()
+
+    def on_cloud(self, msg):
+        """The subscription's callback: decodes one PointCloud2 and pushes it to the stream.
+
+        It must never raise: rclpy's executor re-raises a callback's exception in the spin thread, which
+        then dies and leaves the stream waiting forever. A cloud with nothing to track (empty, all NaN: a
+        ToF camera that sees nothing) is counted and warned about; any other error ends the stream with a
+        one-line message, which the live run reports after completing its outputs.
+        """
+        from rptrack.io.pointcloud2 import decode_pointcloud2
+
+        try:
+            stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+            points, times = decode_pointcloud2(msg, stamp=stamp)
+        except SkipFrame as e:
+            self.skipped += 1
+            if self.skipped == 1 or self.skipped % 100 == 0:
+                log.warning("%s: skipped %d cloud(s) with nothing to track (latest: %s)", self.topic, self.skipped, e)
+            return
+        except Exception as e:  # noqa: BLE001 - any decoding failure ends the run with its message
+            self._driver.fail(RecordingError(f"{self.topic}: cannot decode a PointCloud2 message: {e}"))
+            return
+        self._driver.frame_id = msg.header.frame_id
+        self._driver.push(points, stamp, times)
+
+    def _spin(self, spin):
+        try:
+            spin(self._node)
+        except Exception as e:  # noqa: BLE001 - the executor died: end the stream instead of hanging
+            self._driver.fail(RecordingError(f"{self.topic}: the ROS 2 executor stopped: {e}"))
 
     def stop(self):
         self._driver.close()

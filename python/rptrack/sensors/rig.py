@@ -49,10 +49,12 @@ class SensorRig:
     poses: dict[str, np.ndarray]  # topic -> 4x4 common_T_sensor
     tolerance: float = 0.05
     refine: bool = True
+    max_lag: float = 1.0  # s: how much later than its partners a main message may arrive (live, arrival order)
     registration: RegistrationSettings = field(default_factory=RegistrationSettings)
     refinements: list[Refinement] = field(default_factory=list)
     _recent: dict[str, deque] = field(default_factory=dict)
     _pending: deque = field(default_factory=deque)
+    _last_main: float | None = None
     _refined: bool = False
 
     @property
@@ -68,6 +70,7 @@ class SensorRig:
         """
         if topic == self.main:
             self._pending.append((points, stamp))
+            self._last_main = stamp if self._last_main is None else max(self._last_main, stamp)
         else:
             self._recent.setdefault(topic, deque()).append((points, stamp))
         out = []
@@ -107,10 +110,20 @@ class SensorRig:
         return (clouds[0] if len(clouds) == 1 else np.concatenate(clouds)), stamp
 
     def _prune(self):
-        """Drops other sensors' messages too old to match any waiting or future main message."""
-        horizon = (self._pending[0][1] if self._pending else max(
-            (q[-1][1] for q in self._recent.values() if q), default=0.0)) - 2 * self.tolerance
+        """Drops other sensors' messages too old to match any waiting or future main message.
+
+        The horizon is the oldest waiting main message, else the newest main message seen (later main
+        messages are not older): never the other sensors' own newest stamps, which run ahead of the main
+        sensor's when its messages arrive later (a live source delivering in arrival order). Before any main
+        message, and to bound memory, a sensor keeps ``max_lag`` seconds of its own messages.
+        """
+        ref = self._pending[0][1] if self._pending else self._last_main
         for q in self._recent.values():
+            if not q:
+                continue
+            horizon = q[-1][1] - self.max_lag
+            if ref is not None:
+                horizon = max(horizon, ref - 2 * self.tolerance)
             while len(q) > 1 and q[0][1] < horizon:
                 q.popleft()
 

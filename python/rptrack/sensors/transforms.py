@@ -28,12 +28,16 @@ def quaternion_of(transform: np.ndarray) -> np.ndarray:
 
 
 def apply(transform: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """Transforms (N,3) points; float32 in, float32 out (the arithmetic in float64 for the translation)."""
+    """Transforms (N,3) points; float32 out, the arithmetic in float64 and rounded once at the end.
+
+    A float32 rotation and translation would add their own rounding to every point's: a sensor 10 m from the
+    common frame's origin would scatter its points by up to a few micrometres more than the storage needs.
+    """
     if transform is None or np.array_equal(transform, np.eye(4)):
         return points
-    r = transform[:3, :3].astype(np.float32)
-    t = transform[:3, 3].astype(np.float32)
-    return np.ascontiguousarray(points @ r.T + t, dtype=np.float32)
+    transform = np.asarray(transform, dtype=np.float64)
+    pts = np.asarray(points, dtype=np.float64)
+    return np.ascontiguousarray(pts @ transform[:3, :3].T + transform[:3, 3], dtype=np.float32)
 
 
 def rotation_angle_deg(transform: np.ndarray) -> float:
