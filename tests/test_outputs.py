@@ -112,3 +112,91 @@ def test_live_writes_velocities_and_checks_names_before_opening_outputs(square_b
     est = read_tum(tmp_path / "live.tum")
     assert len(vel) == len(est) > 20
     np.testing.assert_allclose(vel[:, :4], est[:, :4], atol=2e-6)
+
+
+@pytest.mark.filterwarnings("ignore:.*no returns")
+def test_a_failed_run_leaves_earlier_results_byte_for_byte(square_bag, tmp_path):
+    """A good run, then runs that produce nothing (clouds all NaN, a model nothing looks like): the good
+    trajectory and its velocities stay exactly as they were, and no temporary file is left beside them."""
+    bag, _, _ = square_bag
+    out = tmp_path / "est.tum"
+    res = run("track", bag, "-m", "turtlebot", "-o", out, "--duration", "8")
+    assert res.exit_code == 0, res.output + res.stderr
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    assert set(before) == {"est.tum", "est.velocity.csv"}
+    nan_frames = tmp_path / "nan_frames"
+    nan_frames.mkdir()
+    for k in range(4):
+        np.save(nan_frames / f"frame_{k:03d}.npy", np.full((50, 3), np.nan, np.float32))
+    res = run("track", nan_frames, "-m", "turtlebot", "-o", out)
+    assert res.exit_code != 0 and "no point cloud frames" in res.stderr
+    res = run("track", bag, "-m", "long=1.0,0.2,0.1", "-o", out, "--duration", "8")
+    assert res.exit_code == 0, res.output + res.stderr
+    assert "long: 0 poses" in res.output and "nothing written" in res.output
+    after = {p.name: p.read_bytes() for p in tmp_path.iterdir() if p.is_file()}
+    assert after == before
+
+
+def test_forward_poses_are_staged_beside_the_target_and_ctrl_c_keeps_them(square_bag, tmp_path, monkeypatch):
+    """While the run goes, poses stream into OUT.partial and the old OUT is untouched; Ctrl-C puts the
+    forward poses in place, says they are the unsmoothed forward filter's and exits 130."""
+    from rptrack.tracker import Tracker
+
+    bag, _, _ = square_bag
+    out = tmp_path / "est.tum"
+    out.write_text("# an earlier result\n0.0 0 0 0 0 0 0 1\n")
+    partial = tmp_path / "est.tum.partial"
+    seen = {}
+    process = Tracker.process
+
+    def interrupted_after_some_poses(self, points, stamp):
+        poses = process(self, points, stamp)
+        if self.frames == 40:
+            seen["old"] = out.read_text()
+            seen["partial"] = len(read_tum(partial))
+            raise KeyboardInterrupt
+        return poses
+
+    monkeypatch.setattr(Tracker, "process", interrupted_after_some_poses)
+    res = run("track", bag, "-m", "turtlebot", "-o", out)
+    assert res.exit_code == 130
+    assert "unsmoothed forward-filter poses" in res.stderr and str(out) in res.stderr
+    assert seen["old"] == "# an earlier result\n0.0 0 0 0 0 0 0 1\n" and seen["partial"] > 10
+    text = out.read_text()
+    assert "interrupted (Ctrl-C): unsmoothed forward-filter poses" in text and "RTS" not in text
+    assert len(read_tum(out)) == seen["partial"]  # every pose of frames 1-39; frame 40's were never returned
+    assert not partial.exists()
+    vel = read_velocities(tmp_path / "est.velocity.csv")
+    assert len(vel) == seen["partial"]
+
+
+def test_an_error_mid_run_keeps_the_poses_before_it_and_says_so(tmp_path):
+    """A folder whose last frame is corrupt: one line on stderr naming the file, and the trajectory keeps the
+    poses tracked before it, marked in the file as the forward filter's."""
+    from rptrack.sim import iter_frames
+
+    frames = tmp_path / "frames"
+    frames.mkdir()
+    stamps = []
+    for k, (points, stamp) in enumerate(iter_frames(turtlebot_scenario("square", duration=8.0, seed=2))):
+        np.save(frames / f"frame_{k:04d}.npy", points)
+        stamps.append(stamp)
+    (frames / f"frame_{len(stamps):04d}.npy").write_bytes(b"\x93NUMPY broken")
+    (frames / "times.txt").write_text("\n".join(repr(s) for s in [*stamps, stamps[-1] + 0.2]) + "\n")
+    res = run("track", frames, "-m", "turtlebot", "-o", tmp_path / "e.tum")
+    assert res.exit_code != 0 and len(res.stderr.strip().splitlines()) == 1, res.stderr
+    assert f"frame_{len(stamps):04d}.npy" in res.stderr
+    assert "keeps the" in res.output and "unsmoothed" in res.output
+    assert "stopped by an error" in (tmp_path / "e.tum").read_text()
+    assert len(read_tum(tmp_path / "e.tum")) > 10
+
+
+def test_a_live_run_without_poses_leaves_the_earlier_file(square_bag, tmp_path):
+    bag, _, _ = square_bag
+    out = tmp_path / "live.tum"
+    out.write_text("# earlier\n")
+    res = run("live", bag, "-m", "long=1.0,0.2,0.1", "--rate", "50", "--out", out)
+    assert res.exit_code == 0, res.output + res.stderr
+    assert f"long: 0 poses -> nothing written ({out} is left as it was)" in res.output
+    assert "why: " in res.output
+    assert out.read_text() == "# earlier\n" and sorted(p.name for p in tmp_path.iterdir()) == ["live.tum"]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from pathlib import Path
@@ -37,14 +38,17 @@ def demo(
 ):
     """Simulate a Turtlebot in a ToF-camera lab, track it and compare with the ground truth."""
     from rptrack import RobotModel, Tracker, TrackerConfig
+    from rptrack.diagnostics import RunDiagnostics
     from rptrack.eval import evaluate
     from rptrack.io.tum import TumWriter, write_tum
-    from rptrack.offline import write_smoothed
+    from rptrack.offline import FORWARD_NOTE, write_smoothed
     from rptrack.plot import plot_trajectory
-    from rptrack.sim import iter_frames, turtlebot_scenario
+    from rptrack.sim import ground_truth, iter_frames, turtlebot_scenario
 
     if profile not in ("paper", "default"):
         fail(f"--profile must be 'paper' or 'default', got {profile!r}")
+    if not (math.isfinite(duration) and duration > 0):
+        fail(f"--duration must be a positive number of seconds, got {duration:g}")
     scenario = turtlebot_scenario("square", duration=duration, resolution=(352, 287), seed=seed)
     viewer = None
     if view or save_view is not None:
@@ -54,44 +58,61 @@ def demo(
             viewer = RerunView("rptrack demo", save=save_view)
         except ViewUnavailable as e:
             fail(str(e))
-    out.mkdir(parents=True, exist_ok=True)
     model = RobotModel("turtlebot", 0.36, 0.354, 0.354)
     cfg = TrackerConfig(profile=profile)
     tracker = Tracker([model], cfg, viewpoints=[c.position for c in scenario.cameras])
+    diag = RunDiagnostics([model], cfg)
     typer.echo(f"rptrack {__version__} demo: a Turtlebot driving a square, seen by a 352x287 ToF camera at 5 Hz "
                f"for {duration:g} s (profile {profile})")
-    est, times, n_points = [], [], []
+    times, n_points = [], []
     t_start = time.perf_counter()
-    with TumWriter(out / "estimate.tum") as writer:
+    writer = TumWriter(out / "estimate.tum", title=f"rptrack {__version__} demo: robot turtlebot, frame world")
+    try:
         for frame in iter_frames(scenario, info=True):
             points, stamp = frame.points, frame.stamp
             t0 = time.perf_counter()
             poses = tracker.process(points, stamp)
             times.append(time.perf_counter() - t0)
             n_points.append(len(points))
+            diag(stamp, tracker, poses)
             if viewer is not None:
                 viewer.frame(stamp, tracker, poses, truth=frame.pose)
             for pose in poses:
                 writer.write(pose)
-    smoothed = tracker.smoothed(model.name)  # the forward filter's poses, smoothed (default profile)
-    if cfg.motion.filter and cfg.motion.smooth:
-        write_smoothed(writer, model.name, smoothed, out / "estimate.velocity.csv", "csv", "world")
-    est = [[p.stamp, *p.position, p.yaw] for p in smoothed]
-    from rptrack.sim import ground_truth
-
-    gt = ground_truth(scenario)
-    write_tum(out / "ground_truth.tum", gt)
-    est = np.array(est).reshape(-1, 5)
-    acc = evaluate(est, gt, tolerance=1e-3)
-    plot_trajectory(est, gt, acc.stamps, acc.errors, out / "trajectory.png", title="rptrack demo: Turtlebot, square")
+    except KeyboardInterrupt:
+        kept = writer.close(note=f"interrupted (Ctrl-C): {FORWARD_NOTE} up to here")
+        where = f"{writer.path} keeps the {writer.count} {FORWARD_NOTE}" if kept else "nothing written"
+        typer.echo(f"rptrack: interrupted; {where}", err=True)
+        raise typer.Exit(130) from None
     typer.echo(f"frames: {len(times)} ({np.mean(n_points):.0f} points each), tracking {1000 * np.median(times):.1f} ms "
                f"per frame (median), {time.perf_counter() - t_start:.1f} s in all with the simulation")
+    if not writer.count:
+        writer.discard()
+        typer.echo("accuracy: no pose to compare (nothing written)")
+        for line in diag.reasons(model.name, 0):
+            typer.echo(f"  why: {line}")
+        return
+    smoothed = tracker.smoothed(model.name)  # the forward filter's poses, smoothed (default profile)
+    written = [writer.path]
+    if cfg.motion.filter and cfg.motion.smooth:
+        write_smoothed(writer, model.name, smoothed, out / "estimate.velocity.csv", "csv", "world")
+        written.append(out / "estimate.velocity.csv")
+    else:
+        writer.close()
+    est = np.array([[p.stamp, *p.position, p.yaw] for p in smoothed]).reshape(-1, 5)
+    gt = ground_truth(scenario)
+    write_tum(out / "ground_truth.tum", gt)
+    acc = evaluate(est, gt, tolerance=1e-3)
+    figures = f"RMSE {100 * acc.rmse:.2f} cm, tracked {100 * acc.tracked_fraction:.0f}%"
+    plot_trajectory(est, gt, acc.stamps, acc.errors, out / "trajectory.png", title="rptrack demo: Turtlebot, square",
+                    robot="turtlebot", summary=figures)
+    written += [out / "ground_truth.tum", out / "trajectory.png"]
     typer.echo(f"accuracy: {acc.summary()}")
-    if len(est):
-        typer.echo(f"first pose {est[0, 0] - gt[0, 0]:.1f} s into the recording (the robot must move, then be "
-                   f"seen for {cfg.tracking.validation_time:g} s)")
-    vel = f", {out}/estimate.velocity.csv" if (out / "estimate.velocity.csv").exists() and cfg.motion.filter else ""
-    typer.echo(f"wrote {out}/estimate.tum{vel}, {out}/ground_truth.tum, {out}/trajectory.png")
+    typer.echo(f"first pose {est[0, 0] - gt[0, 0]:.1f} s into the recording (the robot must move, then be "
+               f"seen for {cfg.tracking.validation_time:g} s)")
+    for line in diag.reasons(model.name, len(est)):
+        typer.echo(f"  why: {line}")
+    typer.echo(f"wrote {', '.join(map(str, written))}")
 
 
 @app.command()
@@ -126,11 +147,15 @@ def track(
     from rptrack import TrackerConfig
     from rptrack.io import RecordingError
     from rptrack.models import parse_model
-    from rptrack.offline import SetupError, track_recording
+    from rptrack.offline import SetupError, TrackSummary, track_recording
     from rptrack.sensors.extrinsics import ExtrinsicsError
 
     if profile is not None and profile not in ("paper", "default"):
         fail(f"--profile must be 'paper' or 'default', got {profile!r}")
+    check_tolerance(tolerance, "between the sensors' stamps")
+    for name, value in (("--start", start), ("--duration", duration)):
+        if value is not None and not (math.isfinite(value) and value >= 0):
+            fail(f"{name} must be 0 or more seconds, got {value}")
     if integrate is not None and not integrate > 0:
         fail(f"--integrate must be a positive number of seconds, got {integrate}")
     if velocity not in ("csv", "json", "none"):
@@ -153,13 +178,18 @@ def track(
         fail(f"{config}: {'.'.join(str(p) for p in first['loc'])}: {first['msg']}")
     except (OSError, ValueError) as e:
         fail(f"{config}: {e}")
+    summary = TrackSummary()
     try:
-        summary = track_recording(input, models, out, topics=topic, all_topics=all_topics, integrate=integrate,
-                                  extrinsics=extrinsics, save_extrinsics=save_extrinsics, config=cfg, start=start,
-                                  duration=duration, tolerance=tolerance,
-                                  progress=progress and sys.stderr.isatty(),
-                                  velocity=None if velocity == "none" else velocity)
+        track_recording(input, models, out, topics=topic, all_topics=all_topics, integrate=integrate,
+                        extrinsics=extrinsics, save_extrinsics=save_extrinsics, config=cfg, start=start,
+                        duration=duration, tolerance=tolerance, progress=progress and sys.stderr.isatty(),
+                        velocity=None if velocity == "none" else velocity, summary=summary)
+    except KeyboardInterrupt:
+        typer.echo("rptrack: interrupted; " + "; ".join(summary.kept_lines()), err=True)
+        raise typer.Exit(130) from None
     except (RecordingError, SetupError, ExtrinsicsError) as e:
+        for line in summary.kept_lines() if any(summary.written.values()) else []:
+            typer.echo(line)  # stdout: the error stays the one line on stderr
         fail(str(e))
     for line in summary.lines():
         typer.echo(line)
@@ -225,7 +255,7 @@ def live(
             src, topics, poses, frame = ReplaySource.open(source, rate, topic, all_topics, ext)
         if out is not None:
             tum_paths = output_paths(out, models)
-            sinks.append(TumSink(tum_paths, header=f"rptrack {__version__} live, frame {frame}"))
+            sinks.append(TumSink(tum_paths, header=f"rptrack {__version__} live", frame=frame))
             if TrackerConfig(profile=profile or "default").motion.filter:
                 sinks.append(VelocitySink({n: velocity_path(p, "csv") for n, p in tum_paths.items()}, frame))
         if view:
@@ -242,6 +272,10 @@ def live(
         fail(f"{e}: install rerun-sdk for --view")
     viewpoints = [p[:3, 3] for p in poses.values()] or None
     tracker = Tracker(models, TrackerConfig(profile=profile or "default"), viewpoints=viewpoints, history=False)
+    from rptrack.diagnostics import RunDiagnostics, plural
+
+    diag = RunDiagnostics(models, tracker.config)
+    sinks.append(diag)
     how = "live" if source.startswith("ros2:") else f"replay at {rate:g}x"
     typer.echo(f"tracking {', '.join(topics)} ({how}), poses in frame {frame}; Ctrl-C to stop")
 
@@ -254,10 +288,23 @@ def live(
         stats = runner.run()
     except KeyboardInterrupt:
         stats = runner.stats
-        typer.echo("stopped; outputs are complete", err=True)
+        typer.echo("stopped (Ctrl-C); the files below are complete", err=True)
     except RecordingError as e:
         fail(str(e))
     typer.echo("summary: " + stats.line())
+    files = {s.__class__.__name__: s for s in sinks if isinstance(s, (TumSink, VelocitySink))}
+    tum, vel = files.get("TumSink"), files.get("VelocitySink")
+    for m in models:
+        n = diag.poses[m.name]
+        line = f"{m.name}: {plural(n, 'pose')}"
+        if tum is not None:
+            path = tum.writers[m.name].path
+            line += f" -> {path}" if tum.writers[m.name].count else f" -> nothing written ({path} is left as it was)"
+            if vel is not None and vel.writers[m.name].count:
+                line += f" (velocities: {vel.writers[m.name].path})"
+        typer.echo(line)
+        for why in diag.reasons(m.name, n):
+            typer.echo(f"  why: {why}")
 
 
 @app.command()
@@ -336,6 +383,21 @@ def models():
     typer.echo("\nUse --model NAME, or --model L,W,H (metres) for any other robot.")
 
 
+def check_tolerance(tolerance: float, what: str):
+    """A stamp tolerance must be a finite number of seconds, zero (exact stamps) or more."""
+    if not (math.isfinite(tolerance) and tolerance >= 0):
+        fail(f"--tolerance must be 0 or more seconds ({what}), got {tolerance}")
+
+
+def check_plot_path(plot: Path):
+    """The plot's suffix picks its format: refuse one matplotlib cannot write before any work is done."""
+    if plot.suffix.lower().lstrip(".") not in PLOT_FORMATS:
+        fail(f"--plot {plot}: give a file ending in {', '.join('.' + f for f in PLOT_FORMATS)}")
+
+
+PLOT_FORMATS = ("png", "pdf", "svg", "jpg", "jpeg")
+
+
 @app.command("eval")
 def eval_cmd(
     estimate: Annotated[Path, typer.Argument(help="Estimated trajectory (TUM).")],
@@ -343,12 +405,25 @@ def eval_cmd(
     tolerance: Annotated[float, typer.Option(help="Largest stamp difference for a match (s).")] = 0.02,
     align: Annotated[bool, typer.Option("--align", "-a", help="Fit the estimate to the ground truth by a rigid "
                                         "transform first (as evo_ape -a).")] = False,
-    plot: Annotated[Path | None, typer.Option(help="Write a PNG plot here.")] = None,
+    symmetry: Annotated[float, typer.Option(help="Heading errors modulo this many degrees: 360 (default) "
+                                            "compares full headings, 180 forgives a box's front/back, 90 a "
+                                            "square's sides.", metavar="DEG")] = 360.0,
+    plot: Annotated[Path | None, typer.Option(help="Write a plot here (.png, .pdf, .svg).")] = None,
 ):
-    """Compare an estimated trajectory with ground truth: RMSE, mean, max, tracked fraction."""
-    from rptrack.eval import evaluate
-    from rptrack.io.tum import read_tum
+    """Compare an estimated trajectory with ground truth: RMSE, mean, max, heading, tracked fraction.
 
+    The tracked fraction is over the time the ground truth covers (an estimate stands for its own frame),
+    so 100 Hz motion capture against a 5 Hz estimate is fair; poses are matched to ground-truth stamps
+    within --tolerance for the errors, as evo_ape does.
+    """
+    from rptrack.eval import evaluate, identity_rotations
+    from rptrack.io.tum import read_comments, read_tum
+
+    check_tolerance(tolerance, "between an estimate and a ground-truth stamp")
+    if not (math.isfinite(symmetry) and 0 < symmetry <= 360):
+        fail(f"--symmetry must be in (0, 360] degrees, got {symmetry}")
+    if plot is not None:
+        check_plot_path(plot)
     for p in (estimate, ground_truth):
         if not p.is_file():
             fail(f"{p}: no such file")
@@ -356,16 +431,29 @@ def eval_cmd(
         est, gt = read_tum(estimate), read_tum(ground_truth)
     except (ValueError, UnicodeDecodeError) as e:
         fail(str(e))
-    if len(gt) == 0:
-        fail(f"{ground_truth}: no poses in the file")
-    acc = evaluate(est, gt, tolerance=tolerance, align=align)
+    for path, rows in ((estimate, est), (ground_truth, gt)):
+        if len(rows) == 0:
+            fail(f"{path}: the file has no poses (only comments or nothing)")
+    comments = read_comments(estimate)
+    # rptrack marks a heading it did not observe with the identity quaternion, and says so in the header.
+    marked = any(c.startswith("quaternion: the heading") for c in comments)
+    observed = ~identity_rotations(est) if marked else None
+    acc = evaluate(est, gt, tolerance=tolerance, align=align, heading_symmetry=symmetry, heading_mask=observed)
     if acc.n_matched == 0:
-        fail(f"no estimate within {tolerance} s of a ground-truth stamp: are both in the same time base?")
+        span = f"{est[:, 0].min():.3f}-{est[:, 0].max():.3f} s vs {gt[:, 0].min():.3f}-{gt[:, 0].max():.3f} s"
+        fail(f"no estimate within {tolerance:g} s of a ground-truth stamp ({span}): are both in the same time base?")
     typer.echo(acc.summary())
+    if not acc.heading_n and observed is not None and not observed.any():
+        typer.echo(f"heading: not observed in {estimate} (identity quaternions; see its header)")
     if plot is not None:
         from rptrack.plot import plot_trajectory
 
-        plot_trajectory(est, gt, acc.stamps, acc.errors, plot)
+        robot = next((c.split("robot ", 1)[1].split(",")[0] for c in comments if "robot " in c), "")
+        rmse = f"RMSE {100 * acc.rmse:.2f} cm, tracked {100 * acc.tracked_fraction:.0f}%"
+        if acc.heading_n:
+            rmse += f", heading RMSE {math.degrees(acc.heading_rmse):.1f} deg"
+        plot_trajectory(est, gt, acc.stamps, acc.errors, plot, title=f"{estimate.name} vs {ground_truth.name}",
+                        robot=robot, summary=rmse)
         typer.echo(f"wrote {plot}")
 
 

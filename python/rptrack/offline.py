@@ -1,10 +1,14 @@
 """Tracking a whole recording: reader -> sensor poses -> integration -> merging -> tracker -> TUM files.
 
 The CLI's `rptrack track` only parses options and calls :func:`track_recording`. Poses are written as
-they come (one TUM file per robot, flushed per line), so an interrupted run keeps what it computed. With
-the motion filter on (``default`` profile) those are the forward filter's poses; once the whole recording
-is tracked, each file is replaced (atomically) by the RTS-smoothed trajectory, and the velocities go to a
-side file beside it (``OUT.velocity.csv`` or ``.json``).
+they come (one TUM file per robot, flushed per line) into ``OUT.partial`` beside the target, so a long
+run can be watched and an interrupted one keeps what it computed. With the motion filter on (``default``
+profile) those are the forward filter's poses; once the whole recording is tracked, the target is
+replaced (atomically) by the RTS-smoothed trajectory, and the velocities go to a side file beside it
+(``OUT.velocity.csv`` or ``.json``). A run interrupted (Ctrl-C) or stopped by an error puts the forward
+poses it has in place, saying so in the file; a robot with no pose leaves an existing file as it was, so
+a failed run never destroys an earlier result. :class:`~rptrack.diagnostics.RunDiagnostics` says why a
+robot got few or no poses.
 """
 
 from __future__ import annotations
@@ -19,7 +23,9 @@ import numpy as np
 
 from rptrack import __version__
 from rptrack.config import TrackerConfig
-from rptrack.io.tum import TumWriter, write_poses
+from rptrack.diagnostics import RunDiagnostics, plural
+from rptrack.io.files import replacing
+from rptrack.io.tum import TumWriter
 from rptrack.io.velocity import VelocityWriter, velocity_path, write_velocities
 from rptrack.sensors.extrinsics import Extrinsics, ExtrinsicsError
 from rptrack.sensors.floor import floor_alignment
@@ -36,8 +42,14 @@ class SetupError(ValueError):
     """The recording cannot be tracked as asked (no pose for a sensor, ...): a one-line message."""
 
 
+FORWARD_NOTE = "unsmoothed forward-filter poses"
+
+
 @dataclass
 class TrackSummary:
+    """What a run did, filled in as it goes (a caller that passes one in still has it after an error or
+    Ctrl-C: ``written`` then says which files kept the poses computed so far)."""
+
     frames: int = 0
     merged_frames: int = 0
     seconds: float = 0.0
@@ -51,26 +63,44 @@ class TrackSummary:
     velocities: dict[str, Path] = field(default_factory=dict)
     smoothed: bool = False
     no_velocity: str = ""
+    written: dict[str, bool] = field(default_factory=dict)  # per robot: its TUM file was written
+    diagnostics: RunDiagnostics | None = None
 
     def tracked_fraction(self, robot: str) -> float:
         return self.poses.get(robot, 0) / self.merged_frames if self.merged_frames else 0.0
 
     def lines(self) -> list[str]:
         fps = self.merged_frames / self.seconds if self.seconds > 0 else float("nan")
-        out = [f"{self.frames} messages -> {self.merged_frames} frames in {self.seconds:.1f} s ({fps:.1f} frames/s), "
-               f"{self.recording_span:.1f} s of recording; poses are in frame {self.frame_name}"]
+        out = [f"{plural(self.frames, 'message')} -> {plural(self.merged_frames, 'frame')} in {self.seconds:.1f} s "
+               f"({fps:.1f} frames/s), {self.recording_span:.1f} s of recording; poses are in frame {self.frame_name}"]
         for r in self.refinements:
             out.append("registration: " + r.describe())
         for robot, n in self.poses.items():
             first = self.first_pose.get(robot)
             when = f", first at +{first:.1f} s" if first is not None else ""
             vel = f" (velocities: {self.velocities[robot]})" if robot in self.velocities else ""
-            out.append(f"{robot}: {n} poses, tracked in {100 * self.tracked_fraction(robot):.1f}% of frames{when} "
-                       f"-> {self.outputs[robot]}{vel}")
-        if self.smoothed:
+            where = (f"-> {self.outputs[robot]}{vel}" if self.written.get(robot) else
+                     f"-> nothing written ({self.outputs[robot]} is left as it was)")
+            out.append(f"{robot}: {plural(n, 'pose')}, tracked in {100 * self.tracked_fraction(robot):.1f}% of "
+                       f"frames{when} {where}")
+            if self.diagnostics is not None:
+                out.extend(f"  why: {line}" for line in self.diagnostics.reasons(robot, n))
+        if self.smoothed and any(self.written.values()):
             out.append("trajectories are smoothed forward and backward (RTS); --profile paper gives raw boxes")
         if self.no_velocity:
             out.append(f"no velocities: {self.no_velocity}")
+        return out
+
+    def kept_lines(self) -> list[str]:
+        """After Ctrl-C or an error: which files keep the poses computed so far (unsmoothed)."""
+        out = []
+        for robot, path in self.outputs.items():
+            n = self.poses.get(robot, 0)
+            if self.written.get(robot):
+                out.append(f"{path} keeps the {plural(n, 'pose')} tracked so far: the {FORWARD_NOTE} "
+                           "(the RTS smoothing runs only when the whole recording is tracked)")
+            else:
+                out.append(f"{path}: no pose yet, nothing written (an existing file is left as it was)")
         return out
 
 
@@ -140,29 +170,30 @@ def track_recording(
     tolerance: float = 0.05,
     progress: bool = False,
     velocity: str | None = "csv",
+    summary: TrackSummary | None = None,
 ) -> TrackSummary:
     """Tracks ``models`` through the recording at ``path``; see the module docstring for the outputs.
 
     ``velocity`` is the side output's format ("csv" or "json"), or None for none; there is one only where
-    the configuration filters motion.
+    the configuration filters motion. ``summary`` is filled in and returned (a new one when not given).
     """
     from rptrack.io import open_recording
 
     ext = Extrinsics.load(extrinsics) if extrinsics is not None else None
-    summary = TrackSummary()
+    summary = TrackSummary() if summary is None else summary
     tracker = Tracker(list(models), config)
     cfg = tracker.config
+    summary.diagnostics = diag = RunDiagnostics(models, cfg)
     paths = output_paths(Path(out), models)
+    summary.outputs = paths
     vel_paths = {n: velocity_path(p, velocity) for n, p in paths.items()} if velocity and cfg.motion.filter else {}
     vel_writers: dict[str, VelocityWriter] = {}
-    finished = False
     t_begin = time.perf_counter()
     with open_recording(path, topics=list(topics) if topics else None, all_topics=all_topics, start=start,
                         duration=duration) as rec:
         chosen = list(rec.topics)
-        writers = {name: TumWriter(p) for name, p in paths.items()}
-        for name, w in writers.items():
-            w.comment(f"rptrack {__version__}: robot {name}, recording {Path(path).name}")
+        writers = {name: TumWriter(p, title=f"rptrack {__version__}: robot {name}, recording {Path(path).name}")
+                   for name, p in paths.items()}
         try:
             frames = iter(rec)
             pending: list = []
@@ -194,7 +225,9 @@ def track_recording(
                 t0 = stamp if t0 is None else t0
                 summary.merged_frames += 1
                 summary.recording_span = stamp - t0
-                for pose in tracker.process(cloud, stamp):
+                poses = tracker.process(cloud, stamp)
+                diag(stamp, tracker, poses)
+                for pose in poses:
                     writers[pose.robot].write(pose)
                     if pose.robot in vel_writers:
                         vel_writers[pose.robot].write(pose)
@@ -234,35 +267,59 @@ def track_recording(
             summary.refinements = rig.refinements
             if save_extrinsics is not None:
                 _save_extrinsics(save_extrinsics, rig, first, summary)
-            finished = True
-        finally:
-            for w in [*writers.values(), *vel_writers.values()]:
-                w.close()
-    if finished and cfg.motion.filter and cfg.motion.smooth:
-        summary.smoothed = True
-        for name, w in writers.items():
-            smoothed = tracker.smoothed(name)
-            if len(smoothed) != w.count:  # stamps went backwards and the tracker started anew: keep them all
+        except KeyboardInterrupt:
+            _keep_forward(writers, vel_writers, summary, "interrupted (Ctrl-C)")
+            raise
+        except BaseException as e:
+            _keep_forward(writers, vel_writers, summary, f"stopped by an error ({type(e).__name__})")
+            raise
+    smooth = cfg.motion.filter and cfg.motion.smooth
+    summary.smoothed = smooth
+    for name, w in writers.items():
+        vel = vel_writers.get(name)
+        if not w.count:  # nothing to show: an earlier result stays as it was
+            w.discard()
+            if vel is not None:
+                vel.discard()
+            summary.written[name] = False
+            continue
+        smoothed = tracker.smoothed(name) if smooth else []
+        if smooth and len(smoothed) == w.count:
+            if vel is not None:
+                vel.discard()
+            write_smoothed(w, name, smoothed, vel_paths.get(name), velocity, summary.frame_name)
+        else:
+            if smooth:  # stamps went backwards and the tracker started anew: keep every forward pose
                 log.warning("%s: the recording's stamps go backwards; %s keeps the forward filter's poses",
                             name, w.path)
                 summary.smoothed = False
-                continue
-            write_smoothed(w, name, smoothed, vel_paths.get(name), velocity, summary.frame_name)
-    summary.velocities = vel_paths
+            w.close()
+            if vel is not None:
+                vel.close()
+        summary.written[name] = True
+    summary.velocities = {n: p for n, p in vel_paths.items() if summary.written.get(n)}
     if velocity and not cfg.motion.filter:
         summary.no_velocity = "this configuration does not filter motion (motion.filter; the paper profile)"
     summary.seconds = time.perf_counter() - t_begin
     for m in models:
         summary.poses.setdefault(m.name, 0)
-    summary.outputs = paths
     return summary
+
+
+def _keep_forward(writers: dict, vel_writers: dict, summary: TrackSummary, why: str):
+    """A run that stops early: each robot's forward poses so far go in place, marked as such (a robot with
+    none leaves its file as it was)."""
+    for name, w in writers.items():
+        summary.written[name] = w.close(note=f"{why}: {FORWARD_NOTE} up to here")
+        if name in vel_writers:
+            vel_writers[name].close()
 
 
 def write_smoothed(writer: TumWriter, robot: str, poses, velocity_file: Path | None = None, fmt: str = "csv",
                    frame: str = ""):
-    """Replace the forward trajectory ``writer`` wrote (keeping its comments) by the smoothed ``poses``, and
-    write their velocities to ``velocity_file`` (in format ``fmt``) when given."""
-    write_poses(writer.path, poses, [*writer.comments, "RTS-smoothed constant-velocity trajectory"])
+    """Put the smoothed ``poses`` in place of the forward trajectory ``writer`` wrote (keeping its comments),
+    and write their velocities to ``velocity_file`` (in format ``fmt``) when given."""
+    writer.replace(poses, [*writer.comments, "RTS-smoothed constant-velocity trajectory"])
     if velocity_file is not None:
         write_velocities(velocity_file, fmt, robot, poses, frame)
 
@@ -274,7 +331,8 @@ def _save_extrinsics(path, rig: SensorRig, first: dict, summary: TrackSummary):
         ext.poses[fid] = rig.poses[topic]
     for r in rig.refinements:
         ext.notes[first[r.topic].frame_id.lstrip("/")] = f"refined by registration: {r.describe()}"
-    ext.save(path)
+    with replacing(path) as tmp:
+        ext.save(tmp)
 
 
 def _progress(enabled: bool, total: int | None):

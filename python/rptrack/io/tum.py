@@ -1,7 +1,10 @@
 """TUM trajectory files (``t x y z qx qy qz qw``), the format ``evo`` reads.
 
 Stamps are written with full double precision (``repr``), so nanosecond-stamped recordings survive the
-round trip. The writer flushes every line: an interrupted run keeps every pose already computed.
+round trip. Nothing here truncates an existing file before there is something to replace it with
+(:mod:`rptrack.io.files`): the writer streams to ``PATH.partial`` (flushed every line, so an interrupted
+run keeps every pose already computed) and moves it into place at the end; whole files are replaced
+atomically.
 """
 
 from __future__ import annotations
@@ -10,12 +13,19 @@ from pathlib import Path
 
 import numpy as np
 
-from rptrack.io.files import atomic_text
+from rptrack.io.files import StagedText, atomic_text
 from rptrack.types import Pose
+
+HEADING_NOTE = ("quaternion: the heading (a yaw about z; roll and pitch are not estimated); the identity "
+                "quaternion 0 0 0 1 where the heading was not observed (yaw nan in the velocity file)")
 
 
 def yaw_to_quaternion(yaw: float) -> tuple[float, float, float, float]:
-    """(qx, qy, qz, qw) of a rotation by ``yaw`` about z."""
+    """(qx, qy, qz, qw) of a rotation by ``yaw`` about z; the identity for a heading that was not observed
+    (``yaw`` nan), which the file's header note (:data:`HEADING_NOTE`) says."""
+    yaw = float(yaw)
+    if not np.isfinite(yaw):
+        return 0.0, 0.0, 0.0, 1.0
     return 0.0, 0.0, float(np.sin(yaw / 2.0)), float(np.cos(yaw / 2.0))
 
 
@@ -26,28 +36,61 @@ def format_line(stamp: float, position, yaw: float) -> str:
 
 
 class TumWriter:
-    """Appends poses to a TUM file as they come."""
+    """Writes poses to a TUM file as they come, without touching an existing file until there is a result.
 
-    def __init__(self, path: str | Path):
-        self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._fh = open(self.path, "w", encoding="ascii")  # noqa: SIM115 - closed in close()
+    Lines go (flushed) to ``PATH.partial`` beside the target (:class:`~rptrack.io.files.StagedText`), so a
+    long run can be watched and a crash keeps them. :meth:`close` moves them onto ``PATH`` when at least one
+    pose was written and otherwise drops them: a run that produced nothing leaves an earlier result as it
+    was. :meth:`replace` puts a whole new trajectory in place instead (the smoothed one, at the end of a
+    recording). The first comments are ``title`` (what the file is), when given, and :data:`HEADING_NOTE`,
+    what the quaternions mean.
+    """
+
+    def __init__(self, path: str | Path, title: str | None = None):
+        self._out = StagedText(path)
+        self.path = self._out.path
         self.count = 0
         self.comments: list[str] = []
+        if title:
+            self.comment(title)
+        self.comment(HEADING_NOTE)
+
+    @property
+    def staging(self) -> Path:
+        """Where the poses are while the run goes (``PATH.partial``)."""
+        return self._out.staging
 
     def comment(self, text: str):
         """A '#' line (evo and read_tum skip them): what the file is, which frame its poses are in."""
         self.comments.append(text)
-        self._fh.write(f"# {text}\n")
-        self._fh.flush()
+        self._out.write(f"# {text}\n")
 
     def write(self, pose: Pose):
-        self._fh.write(format_line(pose.stamp, pose.position, pose.yaw))
-        self._fh.flush()
+        self._out.write(format_line(pose.stamp, pose.position, pose.yaw))
         self.count += 1
 
-    def close(self):
-        self._fh.close()
+    def close(self, note: str | None = None) -> bool:
+        """Put the poses written in place (with a last comment ``note``, e.g. why the run stopped) when there
+        is at least one, else drop them. True when ``path`` was written."""
+        if self._out.closed:
+            return False
+        if not self.count:
+            self._out.discard()
+            return False
+        if note:
+            self.comment(note)
+        return self._out.commit()
+
+    def discard(self):
+        """Drop what was written; ``path`` stays as it was."""
+        self._out.discard()
+
+    def replace(self, poses, comments=None) -> bool:
+        """Write ``poses`` as the whole file (after ``comments``, by default this writer's), atomically, in
+        place of the poses streamed so far."""
+        comments = self.comments if comments is None else comments
+        lines = [*(f"# {c}\n" for c in comments), *(format_line(p.stamp, p.position, p.yaw) for p in poses)]
+        return self._out.replace(lines)
 
     def __enter__(self):
         return self
@@ -81,7 +124,7 @@ def read_tum(path: str | Path) -> np.ndarray:
 def write_tum(path: str | Path, rows: np.ndarray):
     """Writes (T,8) rows, or (T,5) rows of t, x, y, z, yaw."""
     rows = np.asarray(rows, dtype=np.float64)
-    with open(path, "w", encoding="ascii") as fh:
+    with atomic_text(path) as fh:
         for r in rows:
             if rows.shape[1] == 5:
                 fh.write(format_line(r[0], r[1:4], r[4]))
@@ -95,3 +138,17 @@ def write_poses(path: str | Path, poses, comments=()):
     with atomic_text(path) as fh:
         fh.writelines(f"# {c}\n" for c in comments)
         fh.writelines(format_line(p.stamp, p.position, p.yaw) for p in poses)
+
+
+def read_comments(path: str | Path) -> list[str]:
+    """The '#' lines at the top of a TUM file, without the '#' (what rptrack says the file is: its frame,
+    what its quaternions mean)."""
+    out = []
+    with open(path, encoding="utf-8", errors="replace") as fh:
+        for line in fh:
+            line = line.strip()
+            if line and not line.startswith("#"):
+                break
+            if line:
+                out.append(line[1:].strip())
+    return out

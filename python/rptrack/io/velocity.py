@@ -1,8 +1,10 @@
 """The velocity side output: per robot, stamp, position, velocity, speed and heading, as CSV or JSON.
 
 TUM files have no room for velocities, which a filtered track has; labs want them to check a controller
-or a speed limit. CSV streams (a line per pose, flushed, like the TUM writer); JSON is one document with
-the columns named once, written when the run ends.
+or a speed limit. CSV streams (a line per pose, flushed, like the TUM writer, into ``PATH.partial`` moved
+into place at the end); JSON is one document with the columns named once, written when the run ends. Either replaces an
+existing file only when there is at least one row (:mod:`rptrack.io.files`). ``yaw`` is nan where the
+heading was not observed (a drone in the air, a round robot before it first moved).
 """
 
 from __future__ import annotations
@@ -12,7 +14,7 @@ import math
 from collections.abc import Iterable
 from pathlib import Path
 
-from rptrack.io.files import atomic_text
+from rptrack.io.files import StagedText, atomic_text
 from rptrack.types import Pose
 
 FORMATS = ("csv", "json")
@@ -36,34 +38,47 @@ def _csv_line(row: list[float]) -> str:
 
 
 class VelocityWriter:
-    """Writes one robot's velocities: streamed line by line for CSV, as a whole on :meth:`close` for JSON."""
+    """Writes one robot's velocities: streamed line by line for CSV, as a whole on :meth:`close` for JSON;
+    :meth:`close` leaves an existing file alone when no row was written, as :meth:`discard` always does."""
 
     def __init__(self, path: str | Path, fmt: str, robot: str, frame: str = ""):
         if fmt not in FORMATS:
             raise ValueError(f"velocity format must be one of {', '.join(FORMATS)}, got {fmt!r}")
         self.path, self.fmt, self.robot, self.frame = Path(path), fmt, robot, frame
         self.rows: list[list[float]] = []
-        self._fh = None
+        self.count = 0
+        self._out = None
+        self._closed = False
         if fmt == "csv":
-            self.path.parent.mkdir(parents=True, exist_ok=True)
-            self._fh = open(self.path, "w", encoding="ascii")  # noqa: SIM115 - closed in close()
-            self._fh.write(_csv_header(robot, frame))
-            self._fh.flush()
+            self._out = StagedText(self.path)
+            self._out.write(_csv_header(robot, frame))
 
     def write(self, pose: Pose):
         row = _row(pose)
-        if self._fh is not None:
-            self._fh.write(_csv_line(row))
-            self._fh.flush()
+        self.count += 1
+        if self._out is not None:
+            self._out.write(_csv_line(row))
         else:
             self.rows.append(row)
 
-    def close(self):
-        if self._fh is not None:
-            self._fh.close()
-            self._fh = None
-        elif self.fmt == "json":
-            _write_rows(self.path, "json", self.robot, self.frame, self.rows)
+    def close(self) -> bool:
+        """Put the rows in place when there are any; True when ``path`` was written."""
+        if self._closed:
+            return False
+        self._closed = True
+        if not self.count:
+            self.discard()
+            return False
+        if self._out is not None:
+            return self._out.commit()
+        _write_rows(self.path, "json", self.robot, self.frame, self.rows)
+        return True
+
+    def discard(self):
+        """Drop what was written; ``path`` stays as it was."""
+        self._closed = True
+        if self._out is not None:
+            self._out.discard()
 
 
 def write_velocities(path: str | Path, fmt: str, robot: str, poses: Iterable[Pose], frame: str = ""):
@@ -72,7 +87,8 @@ def write_velocities(path: str | Path, fmt: str, robot: str, poses: Iterable[Pos
 
 
 def _csv_header(robot: str, frame: str) -> str:
-    return f"# robot {robot}; frame {frame}; m, m/s, rad\n" + ",".join(COLUMNS) + "\n"
+    return (f"# robot {robot}; frame {frame}; m, m/s, rad; yaw nan where the heading was not observed\n"
+            + ",".join(COLUMNS) + "\n")
 
 
 def _write_rows(path, fmt: str, robot: str, frame: str, rows: list[list[float]]):

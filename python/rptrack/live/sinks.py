@@ -13,7 +13,11 @@ from rptrack.io.tum import TumWriter, yaw_to_quaternion
 
 
 class _FileSink:
-    """One file writer per robot (``self.writers``), written and flushed as poses come."""
+    """One file writer per robot (``self.writers``), written and flushed as poses come.
+
+    They write beside their targets (``PATH.partial``) and :meth:`close` puts each file in place only when
+    it got at least one pose: a live run that saw nothing leaves an earlier result as it was.
+    """
 
     writers: dict
 
@@ -29,15 +33,21 @@ class _FileSink:
         for w in self.writers.values():
             w.close()
 
+    def counts(self) -> dict[str, int]:
+        """Lines written per robot so far."""
+        return {name: w.count for name, w in self.writers.items()}
+
 
 class TumSink(_FileSink):
     """One TUM file per robot, written (and flushed) as poses come."""
 
-    def __init__(self, paths: dict[str, Path], header: str = ""):
-        self.writers = {name: TumWriter(p) for name, p in paths.items()}
+    def __init__(self, paths: dict[str, Path], header: str = "", frame: str = ""):
+        self.writers = {name: TumWriter(p, title=f"{header}: robot {name}" if header else None)
+                        for name, p in paths.items()}
         for w in self.writers.values():
-            if header:
-                w.comment(header)
+            if frame:
+                w.comment(f"frame {frame}")
+            w.comment("forward-filter poses as published live (a live run does not smooth)")
 
 
 class VelocitySink(_FileSink):
