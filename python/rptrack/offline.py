@@ -253,13 +253,13 @@ def track_recording(
                     pts, stamp = merged
                 for cloud, when in rig.push(frame.topic, pts, stamp):
                     t0 = track(cloud, when, t0)
+                if bar is not None and summary.merged_frames % 10 == 0:
+                    bar.set_postfix_str(f"poses {sum(summary.poses.values())}")
             for topic, integrator in integrators.items():
                 held = integrator.flush()
                 if held is not None:
                     for cloud, when in rig.push(topic, *held):
                         t0 = track(cloud, when, t0)
-                if bar is not None and summary.merged_frames % 10 == 0:
-                    bar.set_postfix_str(f"poses {sum(summary.poses.values())}")
             for cloud, when in rig.flush():
                 t0 = track(cloud, when, t0)
             if bar is not None:
