@@ -31,12 +31,17 @@ def track(sc: Scenario, **overrides):
     return tracker
 
 
-def errors(sc, poses):
+def errors(sc, poses, max_unobserved: int = 5):
+    """Horizontal RMSE (m) and heading RMSE (deg) over the poses with a heading; at most ``max_unobserved``
+    poses may have none (those before the robot moved in a steady direction)."""
     at = np.array([p.stamp for p in poses])
     gt = ground_truth(sc, at)
     d = np.array([p.position for p in poses]) - gt[:, 1:4]
-    yaw = np.angle(np.exp(1j * (np.array([p.yaw for p in poses]) - gt[:, 4])))
-    return np.sqrt(np.mean(np.sum(d[:, :2] ** 2, axis=1))), np.degrees(np.sqrt(np.mean(yaw**2)))
+    yaw = np.array([p.yaw for p in poses])
+    seen = np.isfinite(yaw)
+    assert np.count_nonzero(~seen) <= max_unobserved, np.flatnonzero(~seen)
+    e = np.angle(np.exp(1j * (yaw[seen] - gt[seen, 4])))
+    return np.sqrt(np.mean(np.sum(d[:, :2] ** 2, axis=1))), np.degrees(np.sqrt(np.mean(e**2)))
 
 
 @pytest.fixture(scope="module")
@@ -81,7 +86,7 @@ def test_square_path_heading_and_smoothing():
     forward = [m.pose for m in est.measured]
     smoothed = tracker.smoothed("cart")
     assert [p.stamp for p in forward] == [p.stamp for p in smoothed]
-    err_fwd, _ = errors(sc, forward)
+    err_fwd, _ = errors(sc, forward, max_unobserved=len(forward) // 10)  # live: also after each gap
     err_s, yaw_rms = errors(sc, smoothed)
     assert err_s <= err_fwd and err_s < 0.03
     assert yaw_rms < 5.0  # full heading, not modulo 180: the direction of motion decided the side
@@ -97,8 +102,14 @@ def test_paper_profile_publishes_raw_boxes():
     assert [p.yaw for p in poses] == [m.box_yaw for m in tracker.estimators["cart"].measured]
 
 
-def _cluster(x, y, n=200):
-    return Cluster(center=np.array([x, y, 0.2]), dims=np.array([0.36, 0.35, 0.35]), yaw=0.0, n_points=n)
+def _cluster(x, y, n=200, z=0.2, yaw=0.0):
+    return Cluster(center=np.array([x, y, z]), dims=np.array([0.36, 0.35, 0.35]), yaw=yaw, n_points=n)
+
+
+def floor_at_zero(center, dims, model):
+    """The tracker's floor rule with the floor at z = 0 and 0.1 m of contact: the centre height of a robot
+    whose box reaches down to the floor, None for one in the air."""
+    return 0.5 * model.height if center[2] - 0.5 * dims[2] <= 0.1 else None
 
 
 def test_a_jump_is_gated_and_a_real_move_restarts_the_filter():
@@ -150,14 +161,78 @@ def test_live_heading_is_held_while_a_round_robot_stands_still():
     with its last turn rate."""
     model = RobotModel("r", 0.36, 0.35, 0.35)
     est = RobotEstimator(model, TrackerConfig(), history=False)
-    no_floor = lambda *a: None  # noqa: E731
     t, x, y = 0.0, 0.0, 0.0
     for k in range(40):  # drive along a gentle left curve, then stop for 10 s
         t = 0.2 * k
         heading = 0.02 * k
         x, y = x + 0.05 * np.cos(heading), y + 0.05 * np.sin(heading)
-        pose = est.measure(t, _cluster(x, y), 0, no_floor)
+        pose = est.measure(t, _cluster(x, y), 0, floor_at_zero)
     moving_yaw = pose.yaw
-    yaws = [est.measure(t + 0.2 * k, _cluster(x, y), 0, no_floor).yaw for k in range(1, 50)]
+    assert abs(moving_yaw - heading) < 0.1
+    yaws = [est.measure(t + 0.2 * k, _cluster(x, y), 0, floor_at_zero).yaw for k in range(1, 50)]
     assert max(abs(y - moving_yaw) for y in yaws[10:]) < 1e-9  # held once the robot has clearly stopped
     assert est.measured == []  # history=False keeps nothing
+
+
+def test_a_heading_is_never_guessed_before_the_robot_moves():
+    """A round robot standing with its box's axis at 57 degrees, then driving north: no heading while it
+    stands (the box's axis says nothing), none in the first moving frames either (the filter's first
+    velocities are two positions apart), then the direction it drives."""
+    model = RobotModel("r", 0.36, 0.35, 0.35)
+    est = RobotEstimator(model, TrackerConfig(), history=False)
+    standing = [est.measure(0.2 * k, _cluster(1.0, 1.0, yaw=1.0), 0, floor_at_zero).yaw for k in range(10)]
+    assert all(np.isnan(y) for y in standing)
+    driving = [est.measure(2.0 + 0.2 * k, _cluster(1.0, 1.0 + 0.05 * k, yaw=1.0), 0, floor_at_zero).yaw
+               for k in range(1, 20)]
+    assert np.isnan(driving[0])  # one step is no evidence
+    seen = np.isfinite(driving)
+    assert seen[6:].all()
+    assert np.abs(np.array(driving)[seen] - np.pi / 2).max() < np.radians(3)
+
+
+def test_the_first_live_heading_of_a_simulated_drive_waits_for_steady_motion():
+    """Live (forward filter, no history) on a simulated Turtlebot starting a square: the first pose used to
+    publish its box's axis, 60 degrees off while the robot drove straight; now the first poses carry no
+    heading, and every heading published on the first side is within a few degrees of the truth."""
+    from rptrack.sim import make_scenario
+
+    sc = make_scenario("tof_turtlebot_square", duration=5.0, seed=0)
+    tracker = Tracker(sc.models, TrackerConfig(), viewpoints=[c.position for c in sc.cameras], history=False)
+    poses = [p for points, stamp in iter_frames(sc) for p in tracker.process(points, stamp)]
+    assert len(poses) > 8
+    yaw = np.array([p.yaw for p in poses])
+    truth = ground_truth(sc, [p.stamp for p in poses])[:, 4]
+    assert np.isnan(yaw[0]) and np.isfinite(yaw[4:]).all()
+    seen = np.isfinite(yaw)
+    assert np.degrees(np.abs(np.angle(np.exp(1j * (yaw[seen] - truth[seen]))))).max() < 6.0
+
+
+def test_a_drone_in_the_air_has_no_heading_in_its_files(tmp_path):
+    """A Tello flying east: its box says nothing about its yaw and it need not face where it flies, so every
+    pose, live and smoothed, has no heading: the identity quaternion in the TUM file, which says so in its
+    header, and nan in the velocity file (where its direction of travel is)."""
+    from rptrack.io.tum import TumWriter, read_comments, read_tum
+    from rptrack.io.velocity import read_velocities, write_velocities
+
+    model = RobotModel("tello", 0.176, 0.17, 0.043)
+    est = RobotEstimator(model, TrackerConfig())
+    drone = [Cluster(center=np.array([0.04 * k, 0.0, 1.2]), dims=np.array([0.17, 0.17, 0.04]), yaw=0.3,
+                     n_points=40) for k in range(30)]
+    live = [est.measure(0.1 * k, c, 0, floor_at_zero) for k, c in enumerate(drone)]
+    smoothed = est.smoothed()
+    assert all(np.isnan(p.yaw) for p in live + smoothed)
+    assert np.allclose([p.velocity[0] for p in smoothed[5:-5]], 0.4, atol=0.05)  # flying east at 0.4 m/s
+    with TumWriter(tmp_path / "d.tum", title="drone") as w:
+        for p in live:
+            w.write(p)
+    rows = read_tum(tmp_path / "d.tum")
+    assert len(rows) == 30 and (rows[:, 4:] == [0, 0, 0, 1]).all()
+    header = " ".join(read_comments(tmp_path / "d.tum"))
+    assert "identity quaternion 0 0 0 1 where the heading was not observed" in header
+    assert "heading not observed in 30 of 30 poses" in (tmp_path / "d.tum").read_text()
+    write_velocities(tmp_path / "d.velocity.csv", "csv", "tello", smoothed)
+    vel = read_velocities(tmp_path / "d.velocity.csv")
+    assert np.isnan(vel[:, 8]).all() and np.allclose(vel[5:-5, 4], 0.4, atol=0.05)
+    # The same drone standing on the floor before take-off is a ground robot that has not moved yet.
+    assert np.isnan(est.measure(5.0, Cluster(center=np.array([0, 0, 0.02]), dims=np.array([0.17, 0.17, 0.04]),
+                                             yaw=0.3, n_points=40), 0, floor_at_zero).yaw)

@@ -20,6 +20,15 @@ HEADING_NOTE = ("quaternion: the heading (a yaw about z; roll and pitch are not 
                 "quaternion 0 0 0 1 where the heading was not observed (yaw nan in the velocity file)")
 
 
+def unobserved_note(n_unobserved: int, n: int) -> str | None:
+    """The header line saying how many poses have no observed heading (None when all have one)."""
+    if not n_unobserved:
+        return None
+    return (f"heading not observed in {n_unobserved} of {n} poses (identity quaternion): a robot in the air shows "
+            "no yaw and need not fly where it faces (its direction of travel is in the velocity file), and a "
+            "robot's heading is known only once it has moved")
+
+
 def yaw_to_quaternion(yaw: float) -> tuple[float, float, float, float]:
     """(qx, qy, qz, qw) of a rotation by ``yaw`` about z; the identity for a heading that was not observed
     (``yaw`` nan), which the file's header note (:data:`HEADING_NOTE`) says."""
@@ -50,6 +59,7 @@ class TumWriter:
         self._out = StagedText(path)
         self.path = self._out.path
         self.count = 0
+        self.unobserved = 0  # poses written without an observed heading
         self.comments: list[str] = []
         if title:
             self.comment(title)
@@ -68,6 +78,7 @@ class TumWriter:
     def write(self, pose: Pose):
         self._out.write(format_line(pose.stamp, pose.position, pose.yaw))
         self.count += 1
+        self.unobserved += not np.isfinite(pose.yaw)
 
     def close(self, note: str | None = None) -> bool:
         """Put the poses written in place (with a last comment ``note``, e.g. why the run stopped) when there
@@ -77,8 +88,9 @@ class TumWriter:
         if not self.count:
             self._out.discard()
             return False
-        if note:
-            self.comment(note)
+        for text in (unobserved_note(self.unobserved, self.count), note):
+            if text:
+                self.comment(text)
         return self._out.commit()
 
     def discard(self):
@@ -88,8 +100,11 @@ class TumWriter:
     def replace(self, poses, comments=None) -> bool:
         """Write ``poses`` as the whole file (after ``comments``, by default this writer's), atomically, in
         place of the poses streamed so far."""
-        comments = self.comments if comments is None else comments
-        lines = [*(f"# {c}\n" for c in comments), *(format_line(p.stamp, p.position, p.yaw) for p in poses)]
+        poses = list(poses)
+        comments = list(self.comments if comments is None else comments)
+        note = unobserved_note(sum(not np.isfinite(p.yaw) for p in poses), len(poses))
+        lines = [*(f"# {c}\n" for c in [*comments, *([note] if note else [])]),
+                 *(format_line(p.stamp, p.position, p.yaw) for p in poses)]
         return self._out.replace(lines)
 
     def __enter__(self):

@@ -6,17 +6,31 @@ robot was found; live use publishes what it returns (the forward filter). For a 
 headings from the smoothed velocities, which no longer lag the motion.
 
 The ``paper`` profile switches all of it off: the pose is then the refined box's centre and yaw.
+
+A heading that nothing shows is not guessed: the pose's ``yaw`` is then nan (the TUM writer puts the
+identity quaternion and says so in the file's header, the velocity file has nan). That is the case
+
+* for a robot in the air (its box does not reach down to the floor): a drone's box shows no yaw, and it
+  need not fly where it faces, so the direction of travel (which the velocity file has) is not its heading;
+* before a robot's first clear motion (a round robot's box says nothing; a rectangular one's leaves front
+  and back open), live and offline: the first heading of a stretch is published only once the robot moves
+  in a steady direction (:class:`_FirstHeading`; the first live pose must not be a box's random axis).
+
+Once a ground robot has a heading, frames that show none (standing, turning in place) hold it live; the
+offline pass interpolates between stretches of driving.
 """
 
 from __future__ import annotations
 
+import math
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
 from rptrack.config import TrackerConfig
-from rptrack.pipeline.model_fit import HeadingConfig, HeadingEstimator, place_model, view_direction
+from rptrack.pipeline.model_fit import HeadingConfig, HeadingEstimator, angle_diff, place_model, view_direction
 from rptrack.tracking import motion
 from rptrack.tracking.errors import static_error
 from rptrack.types import Cluster, Pose, RobotModel
@@ -25,6 +39,9 @@ __all__ = ["RobotEstimator"]
 
 HEADING_RUN_GAP = 0.5  # s without a heading that ends a stretch of driving (offline heading smoothing)
 FIT_RATE = 0.05  # weight of each frame in the running mean of a robot's model error
+FIRST_HEADING_FRAMES = 3  # moving frames in a steady direction before a stretch's first heading is taken
+FIRST_HEADING_SPREAD = math.radians(20.0)  # how far their directions of motion may lie from the latest
+UNOBSERVED = float("nan")  # the yaw of a pose whose heading was not observed
 FloorFn = Callable[[np.ndarray, np.ndarray, RobotModel], "np.ndarray | None"]
 
 
@@ -35,6 +52,7 @@ class _Measured:
     pose: Pose
     box_yaw: float
     box_dims: np.ndarray
+    airborne: bool = False
 
 
 def _from_section(cls, section):
@@ -68,6 +86,7 @@ class RobotEstimator:
         self._last_stamp: float | None = None
         self._usual_fit: float | None = None  # running mean of this robot's model error
         self._last_yaw: float | None = None  # the last heading published live
+        self._first_heading = _FirstHeading()
 
     def reset(self):
         self.heading.reset()
@@ -78,6 +97,7 @@ class RobotEstimator:
         self._last_stamp = None
         self._usual_fit = None
         self._last_yaw = None
+        self._first_heading = _FirstHeading()
 
     def measure(self, stamp: float, cluster: Cluster, track_id: int, on_floor: FloorFn,
                 viewpoints=None) -> Pose:
@@ -87,6 +107,7 @@ class RobotEstimator:
         dims = np.asarray(cluster.dims, np.float64)
         if self._last_stamp is not None and stamp - self._last_stamp > cfg.motion.max_gap:
             self.heading.reset()  # unseen for a while: it may have turned
+            self._last_yaw = None
         self._last_stamp = stamp
         position = center
         if cfg.refine.centring == "model":
@@ -96,6 +117,7 @@ class RobotEstimator:
         floor = on_floor(center, dims, self.model)
         if floor is not None:
             position = np.array([position[0], position[1], floor])
+        airborne = floor is None and cfg.refine.floor_contact is not None and self._airborne(center, dims, on_floor)
         raw = position
         velocity, velocity_std = None, 0.0
         extra: dict = {"raw_position": raw}
@@ -104,12 +126,21 @@ class RobotEstimator:
             step = self.filter.update(stamp, raw, std)
             position, velocity, velocity_std = step.position, step.velocity, _horizontal_std(step.covariance)
             extra.update(accepted=step.accepted, std=std, segment=step.segment)
-        yaw = self._yaw(stamp, float(cluster.yaw), dims, velocity, velocity_std)
+        yaw = self._yaw(stamp, float(cluster.yaw), dims, velocity, velocity_std, airborne)
         pose = Pose(stamp=stamp, robot=self.model.name, position=np.asarray(position, np.float64), yaw=yaw,
                     dims=dims, track_id=track_id, n_points=int(cluster.n_points), velocity=velocity, extra=extra)
         if self.history:
-            self.measured.append(_Measured(pose, float(cluster.yaw), dims))
+            self.measured.append(_Measured(pose, float(cluster.yaw), dims, airborne))
         return pose
+
+    def _airborne(self, center, dims, on_floor: FloorFn) -> bool:
+        """Whether a box that does not reach the floor is a robot in the air (nothing then shows which way it
+        faces, module docstring) rather than a ground robot seen only from above: the model's box hung from
+        the seen top would not stand on the floor either."""
+        h = float(self.model.height)
+        top = float(center[2]) + 0.5 * float(dims[2])
+        hung = np.array([float(center[0]), float(center[1]), top - 0.5 * h])
+        return on_floor(hung, np.array([float(dims[0]), float(dims[1]), h]), self.model) is None
 
     def _excess_fit(self, dims) -> float:
         """How much worse than usual this box fits the robot's model: the fit error of the noise model.
@@ -124,17 +155,23 @@ class RobotEstimator:
         self._usual_fit = usual + FIT_RATE * (min(fit, usual + 1.0) - usual)
         return float(np.hypot(max(fit - usual, 0.0), fit / 6.0))
 
-    def _yaw(self, stamp: float, box_yaw: float, dims, velocity, velocity_std: float) -> float:
+    def _yaw(self, stamp: float, box_yaw: float, dims, velocity, velocity_std: float, airborne: bool) -> float:
+        """The published heading of this frame, or :data:`UNOBSERVED` (module docstring)."""
         if self.config.motion.heading == "box":
             return box_yaw
-        heading = self.heading.update(box_yaw, dims, velocity, velocity_std, stamp=stamp)
-        if self.yaw_filter is None:
-            return box_yaw if heading is None else heading
+        if airborne:
+            return UNOBSERVED
+        heading = self._first_heading(self.heading, box_yaw, dims, velocity, velocity_std, stamp, learn=True,
+                                      first=self._last_yaw is None)
         if heading is None:
             # Nothing shows the heading this frame (a round robot standing or turning in place): hold the last
-            # one rather than let the filter run on with its last rate. The offline pass interpolates instead.
-            return box_yaw if self._last_yaw is None else self._last_yaw
-        self._last_yaw = float(self.yaw_filter.update(stamp, heading, self._heading_std(self.heading)).yaw)
+            # one rather than let the filter run on with its last rate (the offline pass interpolates instead);
+            # before the first one there is nothing to hold.
+            return UNOBSERVED if self._last_yaw is None else self._last_yaw
+        if self.yaw_filter is None:
+            self._last_yaw = heading
+        else:
+            self._last_yaw = float(self.yaw_filter.update(stamp, heading, self._heading_std(self.heading)).yaw)
         return self._last_yaw
 
     def _heading_std(self, heading: HeadingEstimator) -> float:
@@ -162,6 +199,7 @@ class RobotEstimator:
         """
         heading = HeadingEstimator(self.model, heading_config(self.config))
         heading.learn_from(self.heading)  # what the whole run learned about the box's axes
+        first_heading = _FirstHeading()
         runs: list[tuple[list[int], motion.YawFilter]] = []
         last, last_heading = None, None
         for i, (m, s) in enumerate(zip(self.measured, steps, strict=True)):
@@ -169,8 +207,10 @@ class RobotEstimator:
             if last is not None and stamp - last > self.config.motion.max_gap:
                 heading.reset()
             last = stamp
-            h = heading.update(m.box_yaw, m.box_dims, s.velocity, _horizontal_std(s.covariance), learn=False,
-                               stamp=stamp)
+            if m.airborne:
+                continue
+            h = first_heading(heading, m.box_yaw, m.box_dims, s.velocity, _horizontal_std(s.covariance), stamp,
+                              learn=False, first=heading.heading is None)
             if h is None:
                 continue
             if last_heading is None or stamp - last_heading > HEADING_RUN_GAP:
@@ -179,12 +219,53 @@ class RobotEstimator:
             runs[-1][0].append(i)
             runs[-1][1].update(stamp, h, self._heading_std(heading))
         if not runs:
-            return list(yaws)
+            return [UNOBSERVED] * len(yaws)
         used = [i for idx, _ in runs for i in idx]
         smoothed = np.unwrap([st.yaw for _, f in runs for st in f.smooth()])
         stamps = np.array([m.pose.stamp for m in self.measured])
-        out = np.interp(stamps, stamps[used], smoothed)
-        return [float(y) for y in np.angle(np.exp(1j * out))]
+        out = np.angle(np.exp(1j * np.interp(stamps, stamps[used], smoothed)))
+        # Nothing showed the heading before the first stretch of driving, nor while in the air.
+        out[: used[0]] = UNOBSERVED
+        out[[m.airborne for m in self.measured]] = UNOBSERVED
+        return [float(y) for y in out]
+
+
+class _FirstHeading:
+    """Lets the first heading of a stretch through only on evidence; later ones pass as they are.
+
+    The heading estimator answers as soon as it can: with the box's first axis when it trusts the box but
+    nothing tells front from back yet, and with the direction of a velocity the filter has only begun to
+    estimate (two positions apart). Either can be far off (60 degrees on a robot driving straight), and the
+    yaw filter would start from it. So the first heading is taken only once the robot clearly moves: where
+    the box's axes are trusted (they give the heading's axis; the motion only has to tell front from back)
+    in one frame, else in a steady direction, ``FIRST_HEADING_FRAMES`` successive moving frames whose
+    directions of motion lie within ``FIRST_HEADING_SPREAD`` of the latest. Until then the frame has no
+    heading, and what the estimator answered is forgotten (``reset``), so that its continuity does not
+    build on a guess.
+    """
+
+    def __init__(self):
+        self.directions: deque[float] = deque(maxlen=FIRST_HEADING_FRAMES)
+
+    def __call__(self, heading: HeadingEstimator, box_yaw: float, dims, velocity, velocity_std: float,
+                 stamp: float, learn: bool, first: bool) -> float | None:
+        h = heading.update(box_yaw, dims, velocity, velocity_std, learn=learn, stamp=stamp)
+        if not first:
+            self.directions.clear()
+            return h
+        cfg = heading.config
+        speed = 0.0 if velocity is None else math.hypot(float(velocity[0]), float(velocity[1]))
+        if h is None or speed < max(cfg.min_speed, cfg.speed_sigmas * velocity_std):
+            self.directions.clear()
+            heading.reset()
+            return None
+        self.directions.append(math.atan2(float(velocity[1]), float(velocity[0])))
+        latest = self.directions[-1]
+        steady = all(abs(angle_diff(d, latest)) <= FIRST_HEADING_SPREAD for d in self.directions)
+        if not heading.box_trusted and (len(self.directions) < FIRST_HEADING_FRAMES or not steady):
+            heading.reset()
+            return None
+        return h
 
 
 def _horizontal_std(covariance) -> float:
