@@ -8,7 +8,7 @@ import yaml
 from typer.testing import CliRunner
 
 from rptrack.cli import app
-from rptrack.io.tum import read_tum, write_tum
+from rptrack.io.tum import TumWriter, read_tum, write_tum
 from rptrack.sensors.extrinsics import Extrinsics
 from rptrack.sensors.transforms import rotation_angle_deg
 from rptrack.sim import turtlebot_scenario
@@ -143,3 +143,78 @@ def test_poses_written_before_a_broken_frame_stay_on_disk(tmp_path):
     res = run("track", frames, "-m", "turtlebot", "-o", out)
     one_line_error(res, f"frame_{len(stamps):04d}.npy")
     assert len(read_tum(out)) > 10
+
+
+def test_rough_edges_get_one_line_errors(dual_bag, tmp_path):
+    bag, _ = dual_bag
+    one_line_error(run("demo", "--out", tmp_path / "d", "--duration", "-5"), "--duration", "-5")
+    one_line_error(run("demo", "--out", tmp_path / "d", "--duration", "0"), "--duration")
+    assert not (tmp_path / "d").exists()
+    one_line_error(run("track", bag, "-t", "/sensor0/points", "-m", "turtlebot", "-o", tmp_path / "x.tum",
+                       "--tolerance", "-1"), "--tolerance")
+    t = np.linspace(0, 4, 21)
+    write_tum(tmp_path / "gt.tum", np.column_stack([t, t, t, t, t]))
+    (tmp_path / "empty.tum").write_text("# rptrack: robot r\n")
+    one_line_error(run("eval", tmp_path / "empty.tum", tmp_path / "gt.tum"), "empty.tum", "no poses")
+    one_line_error(run("eval", tmp_path / "gt.tum", tmp_path / "gt.tum", "--tolerance", "-1"), "--tolerance")
+    one_line_error(run("eval", tmp_path / "gt.tum", tmp_path / "gt.tum", "--symmetry", "0"), "--symmetry")
+    one_line_error(run("eval", tmp_path / "gt.tum", tmp_path / "gt.tum", "--plot", tmp_path / "p.txt"), "p.txt")
+    assert not (tmp_path / "p.txt").exists()
+
+
+def test_eval_against_fast_motion_capture_and_unobserved_headings(tmp_path):
+    """100 Hz ground truth with quaternions against a 5 Hz rptrack estimate that has every frame: tracked
+    100 %, not 5 %; the heading error skips the poses rptrack marked as having no heading."""
+    from rptrack.types import Pose
+
+    t = np.round(np.arange(0, 1001) * 0.01, 2)
+    write_tum(tmp_path / "mocap.tum", np.column_stack([t, np.cos(t), np.sin(t), np.zeros_like(t), t + np.pi / 2]))
+    with TumWriter(tmp_path / "est.tum", title="rptrack: robot bot, recording r") as w:
+        for k, s in enumerate(np.round(np.arange(0, 51) * 0.2, 1)):
+            yaw = np.nan if k < 3 else s + np.pi / 2 + np.radians(2.0)  # no heading before it moved
+            w.write(Pose(stamp=float(s), robot="bot", position=np.array([np.cos(s), np.sin(s), 0.0]), yaw=yaw,
+                         dims=np.ones(3)))
+    res = run("eval", tmp_path / "est.tum", tmp_path / "mocap.tum", "--plot", tmp_path / "p.png")
+    assert res.exit_code == 0, res.output + res.stderr
+    assert "51 of 51 poses matched" in res.output and "tracked 100.0% of the 10.0 s it covers" in res.output
+    assert "heading RMSE 2.0 deg, max 2.0 deg over 48 poses" in res.output
+    assert (tmp_path / "p.png").stat().st_size > 1000
+
+
+def _still_frames(root, n):
+    """``n`` copies of one simulated ToF frame (nothing moves), with their stamps at 5 Hz, and the
+    extrinsics file that places them (a frame at the camera, axes along the room's; the frame_id is the
+    folder's name)."""
+    from rptrack.sim import iter_frames
+
+    sc = turtlebot_scenario("square", duration=1.0, seed=1)
+    points, _ = next(iter(iter_frames(sc)))
+    at = np.asarray(sc.cameras[0].position, np.float64)
+    root.mkdir()
+    for k in range(n):
+        np.save(root / f"frame_{k:03d}.npy", (points - at).astype(np.float32))
+    (root / "times.txt").write_text("".join(f"{0.2 * k!r}\n" for k in range(n)))
+    ext = root.with_name(root.name + ".yaml")
+    ext.write_text(yaml.safe_dump({"frame": "room", "sensors": {root.name: {"translation": at.tolist(),
+                                                                             "rpy_deg": [0, 0, 0]}}}))
+    return [root, "--extrinsics", ext]
+
+
+def test_zero_poses_are_explained(dual_bag, tmp_path):
+    """Why a run has no pose, in one line: too short, nothing moved, or the closest cluster against the model."""
+    one = run("track", *_still_frames(tmp_path / "one", 1), "-m", "turtlebot", "-o", tmp_path / "a.tum")
+    assert one.exit_code == 0, one.output + one.stderr
+    assert "1 message -> 1 frame in" in one.output
+    assert "turtlebot: 0 poses" in one.output and "why: too short: the recording covers 0.00 s (1 frame)" in one.output
+    still = run("track", *_still_frames(tmp_path / "still", 12), "-m", "turtlebot", "-o", tmp_path / "a.tum")
+    assert "12 messages -> 12 frames" in still.output and "why: nothing moved" in still.output
+    bag, _ = dual_bag
+    res = run("track", bag, "-t", "/sensor0/points", "-m", "long=1.0,0.2,0.1", "-o", tmp_path / "b.tum",
+              "--duration", "6")
+    assert res.exit_code == 0, res.output + res.stderr
+    why = [line for line in res.output.splitlines() if "why:" in line]
+    assert len(why) == 1 and "no cluster had the model's shape: the closest was" in why[0], res.output
+    assert "vs model 1.00 x 0.20 x 0.10 m" in why[0]
+    dims = [float(v) for v in why[0].split("the closest was ")[1].split(" m")[0].split(" x ")]
+    assert sorted(dims)[-1] == pytest.approx(0.36, abs=0.06)  # the Turtlebot is the closest, 0.36 m across
+    assert not list(tmp_path.glob("*.tum*"))  # no run had a pose: nothing written

@@ -111,6 +111,9 @@ def test_live_writes_velocities_and_checks_names_before_opening_outputs(square_b
     vel = read_velocities(tmp_path / "live.velocity.csv")
     est = read_tum(tmp_path / "live.tum")
     assert len(vel) == len(est) > 20
+    # The summary names each robot's files and pose count.
+    assert (f"turtlebot: {len(est)} poses -> {tmp_path / 'live.tum'} (velocities: {tmp_path / 'live.velocity.csv'})"
+            in res.output)
     np.testing.assert_allclose(vel[:, :4], est[:, :4], atol=2e-6)
 
 
