@@ -174,3 +174,85 @@ def test_a_robot_track_takes_no_wall_grown_from_it_and_no_stray_points():
     ref = _validated(TrackingConfig(validation_time=0.5), bot, (0.36, 0.35, 0.35))
     found = ref.update([wall], 1.0, [bot], refind=lambda t: wall)
     assert found["bot"][1] is wall
+
+
+def _robot_and_box(t: float, robot_visible: bool = True, box_x: float = 0.6) -> list[Cluster]:
+    """A Turtlebot at the origin and a robot-sized object (a 0.45 x 0.40 x 0.30 m crate) ``box_x`` beside it."""
+    crate = Cluster(center=np.array([box_x, 0.0, 0.15]), dims=np.array([0.45, 0.40, 0.30]), yaw=0.0, n_points=200,
+                    stamp=t)
+    bot = Cluster(center=np.array([0.0, 0.0, 0.18]), dims=np.array([0.36, 0.354, 0.354]), yaw=0.0, n_points=200,
+                  stamp=t)
+    return [crate, bot] if robot_visible else [crate]
+
+
+def test_the_robot_shape_bonus_never_moves_a_cluster_off_its_own_track():
+    """Hand-computed margins (limit minus cost). The crate's model error against the Turtlebot is 0.297 and
+    its continuous error against the robot's track 0.427 (0 against its own). On the robot's column its
+    margin is 0.5 - 0.427 + 1.0 * (1 - 0.297) = 0.776; alone, that beat the 0.5 of its own track and the
+    crate took the robot's track. Its own track's margin is raised by the same bonus, to 1.203."""
+    from rptrack.tracking.errors import continuous_error, static_error
+
+    bot = RobotModel("turtlebot", 0.36, 0.354, 0.354)
+    crate_dims, crate_c = np.array([0.45, 0.40, 0.30]), np.array([0.6, 0.0, 0.15])
+    shape = float(static_error(crate_dims, bot.dims))
+    err = float(continuous_error(crate_dims, crate_c, bot.dims, np.array([0.0, 0.0, 0.18])))
+    assert shape == pytest.approx(0.297, abs=1e-3) and err == pytest.approx(0.427, abs=1e-3)
+    cfg = TrackingConfig(assignment="global", validation_time=0.5, robot_shape_weight=1.0, robot_max_shape_error=0.8)
+    mgr = TrackManager(cfg)
+    for k in range(10):
+        mgr.update(_robot_and_box(0.1 * k), 0.1 * k, [bot])
+    track = mgr.selected["turtlebot"]
+    frame = _robot_and_box(1.0, robot_visible=False)
+    errs = np.array([[err if t is track else 0.0 for t in mgr.tracks]])
+    allowed = np.ones_like(errs, dtype=bool)
+    cost, limits = mgr._robot_shape_cost(errs, allowed, frame, [bot])
+    margins = (limits - cost)[0]
+    col = mgr.tracks.index(track)
+    assert margins[col] == pytest.approx(0.5 - err + (1 - shape))
+    assert margins[1 - col] == pytest.approx(0.5 + (1 - shape))
+    assert min_cost_matching(cost, limits, allowed) == [(0, 1 - col)]
+
+
+@pytest.mark.parametrize("weight, wins", [(1.0, "robot"), (0.0, "odd")])
+def test_the_robot_shape_bonus_still_picks_the_robot_among_clusters_near_its_track(weight, wins):
+    """Two new clusters near the robot's track: an odd-shaped one where the robot was (continuous error
+    0.13, model error 0.23) and a robot-shaped one 0.45 m away (0.19, 0). With the shape weight the robot's
+    track takes the robot-shaped one (margin 0.5 - 0.19 + 1 against 0.5 - 0.13 + 0.77), without it the nearer."""
+    bot = RobotModel("turtlebot", 0.36, 0.354, 0.354)
+    cfg = TrackingConfig(assignment="global", validation_time=0.5, robot_shape_weight=weight)
+    mgr = TrackManager(cfg)
+    for k in range(10):
+        mgr.update([_box(0.0, 0.0, (0.36, 0.354, 0.354))], 0.1 * k, [bot])
+    odd, robot = _box(0.0, 0.0, (0.42, 0.30, 0.354)), _box(-0.45, 0.0, (0.36, 0.354, 0.354))
+    found = mgr.update([odd, robot], 1.0, [bot])
+    assert found["turtlebot"][1] is (robot if wins == "robot" else odd)
+
+
+@pytest.mark.parametrize("profile", ["paper", "default"])
+def test_an_occluded_robot_is_never_replaced_by_a_robot_sized_object_beside_it(profile):
+    """The robot is missed for 1 s (occluded) while a crate 0.6 m away stays in view: nothing is published
+    for the robot meanwhile, the crate keeps its own track, and the robot's track resumes on the robot.
+    In the default profile re-finding is also given the crate (a crop around the robot's last box that grew
+    into it) and must not take it; the paper profile re-finds whatever the crop holds, as the reference."""
+    from rptrack import TrackerConfig
+
+    bot = RobotModel("turtlebot", 0.36, 0.354, 0.354)
+    mgr = TrackManager(TrackerConfig(profile=profile).tracking)
+    t = 0.0
+    for _ in range(30):
+        mgr.update(_robot_and_box(t), t, [bot])
+        t += 0.1
+    robot_track = mgr.selected["turtlebot"]
+    crate_track = next(tr for tr in mgr.tracks if tr is not robot_track)
+    for k in range(20):
+        visible = k >= 10
+        refind = None if profile == "paper" else (lambda tr, t=t: _robot_and_box(t)[0])
+        found = mgr.update(_robot_and_box(t, visible), t, [bot], refind=refind)
+        if not visible:
+            assert "turtlebot" not in found, (profile, k)
+            assert crate_track.updated and crate_track.center[0] == pytest.approx(0.6)
+        else:
+            track, cluster = found["turtlebot"]
+            assert track is robot_track and cluster.center[0] == pytest.approx(0.0)
+        np.testing.assert_allclose(robot_track.center, [0.0, 0.0, 0.18])
+        t += 0.1

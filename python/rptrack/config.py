@@ -93,14 +93,6 @@ class TrackingConfig(_Section):
         "error is added to its error against the robot's track when clusters are assigned (0: reference). Where a "
         "robot and a person split after walking past each other, the robot's track then follows the robot.",
     )
-    robot_shape_slack: float = Field(
-        0.3, ge=0, description="With robot_shape_weight: how much worse than the robot track's usual model error (its "
-        "mean over selection_history) a cluster may fit before it pays for it. The robot's track gives a margin "
-        "bonus only to clusters that fit better than usual plus this, and a penalty to worse ones, so that a "
-        "robot-sized object next to a missed (occluded) robot keeps its own track instead of taking the robot's. "
-        "Partial views of the robot (at the edge of the view, half occluded) fit about 0.3-0.4 worse than a full "
-        "one: a smaller slack drops them (0.1: 4-7% fewer tracked frames on the accuracy bench).",
-    )
     robot_max_shape_error: float | None = Field(
         None, gt=0, description="A robot's track takes no cluster whose model error against the robot reaches this "
         "(None: any, reference): a merge with a person, or a wall grown from the robot as it leaves through a door, "

@@ -48,11 +48,13 @@ class ReplaySource:
         self.t0_stamp: float | None = None
 
     @classmethod
-    def open(cls, path, rate: float = 1.0, topics=None, all_topics: bool = False, extrinsics=None):
+    def open(cls, path, rate: float = 1.0, topics=None, all_topics: bool = False, extrinsics=None, up=None,
+             report=None):
         """A replay of the recording at ``path`` with its sensors placed as `rptrack track` places them
         (extrinsics, /tf_static or the floor, then registration of the other sensors on their first
         messages, done here so that it does not delay the stream): returns (source, topics, poses, frame
-        description)."""
+        description). ``up``: the main sensor's up axis where its floor is found; ``report``: called with
+        each sensor's line (height above the floor, tilt)."""
         from rptrack.io import open_recording
         from rptrack.offline import first_frames, sensor_poses
         from rptrack.sensors.rig import SensorRig
@@ -60,7 +62,7 @@ class ReplaySource:
         with open_recording(path, topics, all_topics=all_topics) as rec:
             first = first_frames(rec)
             chosen = [t for t in rec.topics if t in first]
-            poses, _, frame = sensor_poses(rec, {t: first[t] for t in chosen}, extrinsics)
+            poses, _, frame = sensor_poses(rec, {t: first[t] for t in chosen}, extrinsics, up=up, report=report)
         if len(chosen) > 1:
             rig = SensorRig(chosen, poses, tolerance=float("inf"))
             for t in chosen[1:]:
@@ -137,7 +139,7 @@ class DriverSource:
             except queue.Empty:
                 if self._closed.is_set():
                     if self._error is not None:
-                        raise self._error
+                        raise self._error from None
                     return
 
 

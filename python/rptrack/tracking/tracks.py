@@ -259,9 +259,10 @@ class TrackManager:
                 if found is not None and (self._too_few_points(found, track) or not self._fits_robot(found, model)):
                     found = None  # what the crop grew into is not the robot (a wall, a merge, stray points)
                 if found is not None:
-                    error = continuous_error(found.dims, found.center, track.dims, track.center,
-                                             cfg.min_box_dim)
-                    track.apply(found, stamp, error=float(error), refound=True)
+                    error = float(continuous_error(found.dims, found.center, track.dims, track.center,
+                                                   cfg.min_box_dim))
+                    if not self._claimed(found, track):
+                        track.apply(found, stamp, error=error, refound=True)
             if track.updated:
                 result[model.name] = (track, track.assigned)
         return result
@@ -311,8 +312,17 @@ class TrackManager:
                           models: Sequence[RobotModel]) -> tuple[np.ndarray, np.ndarray]:
         """``err`` plus, in the columns of tracks selected as robots, ``robot_shape_weight`` times each
         cluster's model error against that robot (the better of its box and its floor-extended box), and the
-        per-column limit of the global matching (``max_continuous_error``, raised by the weight for those
-        columns).
+        per-pair limits of the global matching.
+
+        A pair's margin is its limit minus its cost. In a robot's column it is ``max_continuous_error - err +
+        w * (1 - shape)``: among the clusters near a robot's track, the one shaped like the robot wins (a
+        robot and a person splitting after a pass: the track follows the robot). The same bonus must not
+        make a cluster leave its own track for the robot's: a robot-sized object next to an occluded robot
+        would then be published as the robot. So each cluster's margin on every other *valid* track is
+        raised by the largest robot bonus it has: between a robot's track and an established object's, a
+        cluster chooses by continuous error alone. Young tracks (a partial view of the robot that started
+        one of its own a frame ago) get no raise, so the robot's track still wins the robot's clusters from
+        them. (Which pairs may match at all stays ``allowed``: the raise widens no gate.)
 
         Clusters whose model error reaches ``robot_max_shape_error`` are not allowed for a robot's track at all
         (``allowed`` is changed in place): a merge with a person, or a wall that region growing ran into when
@@ -320,23 +330,29 @@ class TrackManager:
         """
         cfg = self.config
         w, limit = cfg.robot_shape_weight, cfg.robot_max_shape_error
-        limits = np.full((1, err.shape[1]), cfg.max_continuous_error)
+        limits = np.full(err.shape, cfg.max_continuous_error)
         if (w == 0 and limit is None) or not self.selected or not frame:
             return err, limits
         dims = np.stack([np.asarray(c.dims, dtype=np.float64) for c in frame])
         floor = np.stack([_floor_or_own(c) for c in frame])
         cost = err.copy()
         column = {t.id: ti for ti, t in enumerate(self.tracks)}
+        robot_cols: list[int] = []
+        best_bonus = np.zeros(len(frame))
         for model in models:
             track = self.selected.get(model.name)
             if track is None or track.id not in column:
                 continue
             shape = shape_error(dims, floor, model.dims, cfg.min_box_dim)
             ti = column[track.id]
+            robot_cols.append(ti)
             cost[:, ti] += w * shape
-            limits[0, ti] += w
+            limits[:, ti] += w
             if limit is not None:
                 allowed[:, ti] &= shape < limit
+            best_bonus = np.maximum(best_bonus, np.where(allowed[:, ti], w * (1.0 - shape), 0.0))
+        others = [ti for ti, t in enumerate(self.tracks) if t.valid and ti not in robot_cols]
+        limits[:, others] += best_bonus[:, None]
         return cost, limits
 
     def _too_few_points(self, cluster: Cluster, track: Track) -> bool:
@@ -344,6 +360,24 @@ class TrackManager:
         stray points near where a robot left the view (``robot_min_point_share`` of its usual count)."""
         share = self.config.robot_min_point_share
         return share is not None and cluster.n_points < share * track.usual_points
+
+    def _claimed(self, cluster: Cluster, track: Track) -> bool:
+        """Whether a re-found ``cluster`` is an object another valid track holds this frame (its centre inside
+        that track's current box), with a shape weight (default profile): the crop around an occluded robot
+        grew into a tracked object beside it, and that object must not become the robot. A crop that merged
+        the robot with part of a person stays the robot's: its centre lies outside the person's box."""
+        if self.config.robot_shape_weight == 0:
+            return False  # reference: re-finding takes what the crop holds
+        for other in self.tracks:
+            if other is track or not other.valid or not other.updated or other.assigned is None:
+                continue
+            box = other.assigned
+            c, s = math.cos(box.yaw), math.sin(box.yaw)
+            d = np.asarray(cluster.center, dtype=np.float64) - np.asarray(box.center, dtype=np.float64)
+            local = np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1], d[2]])
+            if np.all(np.abs(local) <= 0.5 * np.asarray(box.dims, dtype=np.float64)):
+                return True
+        return False
 
     def _fits_robot(self, cluster: Cluster, model: RobotModel) -> bool:
         """Whether a re-found ``cluster`` is shaped enough like ``model`` to be the robot (always, without a
