@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import numpy as np
 import pytest
 import yaml
@@ -218,3 +221,33 @@ def test_zero_poses_are_explained(dual_bag, tmp_path):
     dims = [float(v) for v in why[0].split("the closest was ")[1].split(" m")[0].split(" x ")]
     assert sorted(dims)[-1] == pytest.approx(0.36, abs=0.06)  # the Turtlebot is the closest, 0.36 m across
     assert not list(tmp_path.glob("*.tum*"))  # no run had a pose: nothing written
+
+
+def test_help_has_no_typer_type_placeholders():
+    for command in ("track", "live", "eval", "demo", "simulate"):
+        res = run(command, "--help")
+        assert res.exit_code == 0
+        assert "<bool>" not in res.output and "list[str]" not in res.output, command
+    assert "-m, --model MODEL" in run("track", "--help").output
+
+
+REALDATA = Path(__file__).parents[1].parent / "shared" / "realdata"
+
+
+def test_simulated_flight_says_which_path_it_flies(tmp_path, monkeypatch):
+    """Without motion-capture data the flight scenario flies a random path, and says so (stdout, a warning,
+    scenario.json); with it, it names the flight it replays."""
+    monkeypatch.delenv("RPTRACK_REALDATA", raising=False)
+    empty = tmp_path / "nothing"
+    empty.mkdir()
+    res = run("simulate", "avia_tello_flight", "--out", tmp_path / "a", "--duration", "1", "--realdata", empty)
+    assert res.exit_code == 0, res.output + res.stderr
+    assert "flying a seeded random path instead" in res.output and "--realdata" in res.stderr
+    assert "random path" in json.loads((tmp_path / "a" / "scenario.json").read_text())["description"]
+    one_line_error(run("simulate", "tof_turtlebot_square", "--out", tmp_path / "b", "--realdata", empty),
+                   "--realdata")
+    if not (REALDATA / "tiers_mocap_gt").is_dir():
+        pytest.skip("../shared/realdata/tiers_mocap_gt is absent")
+    res = run("simulate", "avia_tello_flight", "--out", tmp_path / "c", "--duration", "1", "--realdata", REALDATA)
+    assert res.exit_code == 0, res.output + res.stderr
+    assert "[tello_track_1.csv, scaled" in res.output and not res.stderr

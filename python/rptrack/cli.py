@@ -18,6 +18,7 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    rich_markup_mode=None,  # plain click help: typer's rich panels label every flag (and --help) "<bool>"
 )
 
 
@@ -118,14 +119,14 @@ def demo(
 @app.command()
 def track(
     input: Annotated[Path, typer.Argument(help="A ROS 1 .bag, ROS 2 bag folder, .mcap, or a folder of "
-                                          ".pcd/.ply/.npy frames.", show_default=False)],
-    model: Annotated[list[str], typer.Option("--model", "-m", help="Robot to track: a name from `rptrack "
-                                             "models`, or L,W,H in metres (NAME=L,W,H to name it). Repeat "
-                                             "for several robots.", show_default=False)],
+                                          ".pcd/.ply/.npy frames.", show_default=False, metavar="INPUT")],
+    model: Annotated[list[str], typer.Option("--model", "-m", metavar="MODEL", help="Robot to track: a name "
+                                             "from `rptrack models`, or L,W,H in metres (NAME=L,W,H to name "
+                                             "it). Repeat for several robots.", show_default=False)],
     out: Annotated[Path, typer.Option("--out", "-o", help="TUM trajectory to write (one file per robot "
                                       "when several: OUT_name.tum).")] = Path("trajectory.tum"),
-    topic: Annotated[list[str] | None, typer.Option("--topic", "-t", help="PointCloud2 topic; repeat for "
-                                                    "several sensors (the first is the main one).")] = None,
+    topic: Annotated[list[str] | None, typer.Option("--topic", "-t", metavar="TOPIC", help="PointCloud2 topic; "
+                                                    "repeat for several sensors (the first is the main one).")] = None,
     all_topics: Annotated[bool, typer.Option("--all-topics", help="Use every PointCloud2 topic.")] = False,
     integrate: Annotated[float | None, typer.Option(help="Merge each message with the last S seconds of "
                                                     "messages (partial-scan LiDARs, e.g. 0.2 for a "
@@ -198,14 +199,15 @@ def track(
 @app.command()
 def live(
     source: Annotated[str, typer.Argument(help="A recording to replay in real time (any `track` input), or "
-                                          "ros2:/TOPIC for a live ROS 2 PointCloud2 topic.", show_default=False)],
-    model: Annotated[list[str], typer.Option("--model", "-m", help="Robot(s) to track, as for `track`.",
-                                             show_default=False)],
+                                          "ros2:/TOPIC for a live ROS 2 PointCloud2 topic.", show_default=False,
+                                          metavar="SOURCE")],
+    model: Annotated[list[str], typer.Option("--model", "-m", metavar="MODEL", help="Robot(s) to track, as for "
+                                             "`track`.", show_default=False)],
     out: Annotated[Path | None, typer.Option("--out", "-o", help="TUM file(s) written as poses come, with the "
                                              "forward filter's velocities beside them (OUT.velocity.csv).")] = None,
     rate: Annotated[float, typer.Option(help="Replay speed: 1.0 is real time, 5 five times faster.")] = 1.0,
-    topic: Annotated[list[str] | None, typer.Option("--topic", "-t", help="PointCloud2 topic(s) of the "
-                                                    "recording.")] = None,
+    topic: Annotated[list[str] | None, typer.Option("--topic", "-t", metavar="TOPIC", help="PointCloud2 topic(s) "
+                                                    "of the recording.")] = None,
     all_topics: Annotated[bool, typer.Option("--all-topics", help="Use every PointCloud2 topic.")] = False,
     integrate: Annotated[float | None, typer.Option(help="Scan integration window (s).")] = None,
     extrinsics: Annotated[Path | None, typer.Option(help="YAML file with a pose per sensor frame_id.")] = None,
@@ -309,18 +311,23 @@ def live(
 
 @app.command()
 def simulate(
-    scenario: Annotated[str | None, typer.Argument(help="Scenario name (see --list).", show_default=False)] = None,
+    scenario: Annotated[str | None, typer.Argument(help="Scenario name (see --list).", show_default=False,
+                                                   metavar="SCENARIO")] = None,
     out: Annotated[Path, typer.Option("--out", "-o", help="Folder to write into.")] = Path("rptrack-sim"),
     format: Annotated[str, typer.Option("--format", help="mcap or sqlite3 (ROS 2), or ros1 (.bag).")] = "mcap",
     duration: Annotated[float | None, typer.Option(help="Seconds to simulate (default: the scenario's).")] = None,
     seed: Annotated[int, typer.Option(help="Random seed (noise, random paths).")] = 0,
+    realdata: Annotated[Path | None, typer.Option(help="Folder with the motion-capture flights (tiers_mocap_gt/"
+                                                  "*.csv) that the avia_*_flight scenarios replay; default "
+                                                  "$RPTRACK_REALDATA, else shared/realdata beside the checkout "
+                                                  "or the working directory.", metavar="DIR")] = None,
     list_: Annotated[bool, typer.Option("--list", help="List the scenarios and exit.")] = False,
 ):
     """Write a simulated recording (PointCloud2 per sensor, /tf_static, ground truth as TUM)."""
     import json
 
     from rptrack.sim.bag import FORMATS, ground_truth_names, write_bag
-    from rptrack.sim.scenarios import SCENARIOS, describe, make_scenario
+    from rptrack.sim.scenarios import MOCAP_ABSENT, SCENARIOS, describe, make_scenario
 
     if list_ or scenario is None:
         for name in SCENARIOS:
@@ -334,7 +341,16 @@ def simulate(
         fail(f"--format must be one of {', '.join(FORMATS)}, got {format!r}")
     if duration is not None and not duration > 0:
         fail(f"--duration must be positive, got {duration}")
-    sc = make_scenario(scenario, duration=duration, seed=seed)
+    flights = scenario.endswith("_flight") and scenario != "avia_random_flight"
+    if realdata is not None:
+        if not flights:
+            fail(f"--realdata is for the scenarios that replay a motion-capture flight, not {scenario}")
+        if not realdata.is_dir():
+            fail(f"--realdata {realdata}: no such folder")
+    sc = make_scenario(scenario, duration=duration, seed=seed, **({"root": realdata} if realdata else {}))
+    if MOCAP_ABSENT in sc.description:
+        typer.echo(f"rptrack: warning: {sc.description.split('[', 1)[1].rstrip(']')}; give --realdata DIR",
+                   err=True)
     out.mkdir(parents=True, exist_ok=True)
     bag = out / ("recording.bag" if format == "ros1" else "recording")
     if bag.exists():
@@ -356,7 +372,7 @@ def simulate(
     cmd = (f"rptrack track {bag} --all-topics {model_args}"
            + (f" --integrate {integrate:g}" if integrate else "") + f" --out {out / 'estimate.tum'}")
     desc = {
-        "scenario": scenario, "description": describe(scenario), "seed": seed, "duration_s": sc.duration,
+        "scenario": scenario, "description": sc.description, "seed": seed, "duration_s": sc.duration,
         "frames": int(sc.n_frames), "rate_hz": sc.rate_hz, "format": format, "recording": str(bag),
         "ground_truth": str(gts[0]), "robot": {k: v for k, v in robots[0].items() if k != "ground_truth"},
         "robots": robots, "integrate_s": integrate, "world_frame": info["world_frame"],
@@ -367,6 +383,7 @@ def simulate(
         "track_with": cmd,
     }
     (out / "scenario.json").write_text(json.dumps(desc, indent=2) + "\n", encoding="utf-8")
+    typer.echo(f"{scenario}: {sc.description}")
     typer.echo(f"wrote {bag} ({sc.n_frames} frames, {len(sc.cameras)} sensor(s)) in {time.perf_counter() - t0:.1f} s,"
                f" {', '.join(map(str, gts))} and {out / 'scenario.json'}")
     typer.echo(f"track it with: {cmd}")
@@ -400,8 +417,8 @@ PLOT_FORMATS = ("png", "pdf", "svg", "jpg", "jpeg")
 
 @app.command("eval")
 def eval_cmd(
-    estimate: Annotated[Path, typer.Argument(help="Estimated trajectory (TUM).")],
-    ground_truth: Annotated[Path, typer.Argument(help="Ground-truth trajectory (TUM).")],
+    estimate: Annotated[Path, typer.Argument(help="Estimated trajectory (TUM).", metavar="ESTIMATE")],
+    ground_truth: Annotated[Path, typer.Argument(help="Ground-truth trajectory (TUM).", metavar="GROUND_TRUTH")],
     tolerance: Annotated[float, typer.Option(help="Largest stamp difference for a match (s).")] = 0.02,
     align: Annotated[bool, typer.Option("--align", "-a", help="Fit the estimate to the ground truth by a rigid "
                                         "transform first (as evo_ape -a).")] = False,

@@ -11,8 +11,10 @@ truth and visibility (:mod:`.recording`).
 Two labs are used: the ToF lab (:class:`~rptrack.sim.scene.Room`, 6 x 5 x 2.8 m, a pico Monstar high in
 its south-west corner looking across a work area around (1.7, 1.7)) and a flight lab (8 x 6 x 3.5 m, a
 Livox Avia on a tripod at the west wall looking east over a 4 x 3 m flight area). Real flights come from
-``../shared/realdata/tiers_mocap_gt``; where that folder is absent the flight scenarios fall back to a
-seeded random flight and say so in their description.
+``../shared/realdata/tiers_mocap_gt`` (``root=`` names another folder, and ``$RPTRACK_REALDATA`` another
+default; :func:`~rptrack.sim.paths.default_realdata_root`); where no flight is found the flight scenarios
+fall back to a seeded random flight and say so in their description (:data:`MOCAP_ABSENT`), which
+``rptrack simulate`` prints.
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ from rptrack.sim.paths import (
     Path,
     Path3D,
     PathBuilder,
+    default_realdata_root,
     mocap_flight_path,
     mocap_flights,
     random_flight_path,
@@ -51,6 +54,7 @@ TELLO_FLIGHT = "tello_track_1"
 X500_FLIGHT = "HolybroStdn02"
 TWO_ROBOT_RADII = (0.6, 0.45)  # m: the Turtlebot's loop and Pepper's (driven twice per Turtlebot lap)
 TWO_ROBOT_SEPARATION = 0.8  # m between the loops' centres: they cross, and the robots pass 0.65 m apart
+MOCAP_ABSENT = "motion-capture flight not found"  # in the description of a flight scenario that fell back
 
 
 def pico_monstar(position, target, resolution=PICO_MONSTAR_RESOLUTION, name: str = "tof", rate_hz: float = 5.0,
@@ -266,7 +270,9 @@ def _flight(name: str, robot, flight: str | None, duration, seed, rate_hz, root,
     else:
         path = random_flight_path(FLIGHT_AREA, seed=seed, speed=fallback_speed)
         if flight is not None:
-            description += " [motion-capture data absent: a seeded random flight instead]"
+            where = root if root is not None else default_realdata_root()
+            description += (f" [{MOCAP_ABSENT}: no {flight}.csv under {where} (tiers_mocap_gt/); flying a "
+                            f"seeded random path instead]")
     if duration is None:
         duration = path.total_time + 1.0
     return Scenario(room=flight_room(), cameras=[avia(rate_hz=rate_hz)], robot=robot, path=path, rate_hz=rate_hz,
