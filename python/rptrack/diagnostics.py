@@ -93,12 +93,17 @@ class RunDiagnostics:
         self.gap = {m.name: _Stretch() for m in self.models}  # the current stretch without a pose
         self.longest_gap = {m.name: _Stretch() for m in self.models}
         self.poses = {m.name: 0 for m in self.models}  # poses per robot so far
+        self.steps = 0  # intervals between frames
+        self.long_steps = 0  # of them longer than a track survives unseen (tracking.drop_after)
 
     def __call__(self, stamp: float, tracker, poses) -> None:
         cfg = self.config.tracking
         first = self.frames == 0 or stamp < self.last_stamp  # the background model starts on this one
         if not self.frames:
             self.first_stamp = stamp
+        else:
+            self.steps += 1
+            self.long_steps += stamp - self.last_stamp > cfg.drop_after
         self.frames += 1
         self.last_stamp = stamp
         fg = tracker.last_foreground
@@ -180,6 +185,12 @@ class RunDiagnostics:
         if whole and span < need:
             return (f"too short: the recording covers {span:.2f} s ({frames}), less than the {need:g} s a track "
                     "must be followed before it can be a robot (tracking.validation_time)")
+        if whole and self.long_steps > 0.5 * self.steps:
+            return (f"the frames are far apart: {self.long_steps} of {plural(self.steps, 'step')} between them are "
+                    f"longer than the {cfg.drop_after:g} s after which an unseen track is dropped "
+                    "(tracking.drop_after), so no track lasts the "
+                    f"{need:g} s it needs; are these separate scans rather than a recording? (their stamps come "
+                    "from times.txt or the file names)")
         if s.moving_frames == 0:
             first = " after the first cloud, which is the background model," if whole else ""
             return (f"nothing moved: no frame{first} had foreground points (a robot is found only once it moves; "
