@@ -493,7 +493,7 @@ def main():
     try:
         app()
     except KeyboardInterrupt:
-        typer.echo("rptrack: interrupted; poses written so far are on disk", err=True)
+        typer.echo("rptrack: interrupted", err=True)  # track, live and demo say which files they kept
         sys.exit(130)
     except OSError as e:  # an output path that cannot be written, a disk that is full, ...
         where = f"{e.filename}: " if e.filename else ""
