@@ -137,8 +137,10 @@ def test_poses_written_before_a_broken_frame_stay_on_disk(tmp_path):
     frames = tmp_path / "frames"
     frames.mkdir()
     stamps = []
-    for k, (points, stamp) in enumerate(iter_frames(turtlebot_scenario("square", duration=10.0, seed=2))):
-        np.save(frames / f"frame_{k:04d}.npy", points)
+    sc = turtlebot_scenario("square", duration=10.0, seed=2)
+    at = np.asarray(sc.cameras[0].position, np.float32)  # the files hold clouds in a frame at the camera
+    for k, (points, stamp) in enumerate(iter_frames(sc)):
+        np.save(frames / f"frame_{k:04d}.npy", points - at)
         stamps.append(stamp)
     (frames / f"frame_{len(stamps):04d}.npy").write_bytes(b"\x93NUMPY broken")
     (frames / "times.txt").write_text("\n".join(repr(s) for s in [*stamps, stamps[-1] + 0.2]) + "\n")
