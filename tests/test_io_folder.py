@@ -209,3 +209,24 @@ def test_nebula_folder_stamps_and_times():
     assert vlp16.stamp == pytest.approx(1673400472.138016708, abs=1e-6)
     assert len(vlp16.times) == len(vlp16.points)
     assert vlp16.stamp <= vlp16.times.min() and vlp16.times.max() < vlp16.stamp + 0.1
+
+
+def test_frames_name_their_files(tmp_path):
+    folder = make_folder(tmp_path / "named", ["a_1700000000000000000", "b_1700000000100000000"])
+    _, frames = frames_of(folder)
+    assert [Path(f.source).name for f in frames] == ["a_1700000000000000000.npy", "b_1700000000100000000.npy"]
+    assert all(Path(f.source).parent == folder for f in frames)
+
+
+def test_readers_do_not_import_the_module_that_chooses_them():
+    """bag and folder derive from io.base; only io.recording imports them (no import circle)."""
+    import ast
+
+    import rptrack.io as io
+
+    root = Path(io.__file__).parent
+    for name in ("base", "bag", "folder", "frames", "pcd", "pointcloud2"):
+        tree = ast.parse((root / f"{name}.py").read_text(encoding="utf-8"))
+        imported = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
+        imported |= {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
+        assert "rptrack.io.recording" not in imported, name

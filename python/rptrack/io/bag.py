@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from rptrack.io.base import Recording, choose_topics
 from rptrack.io.frames import (
     Frame,
     RecordingError,
@@ -26,7 +27,6 @@ from rptrack.io.frames import (
     where,
 )
 from rptrack.io.pointcloud2 import decode_pointcloud2, stamp_of
-from rptrack.io.recording import Recording, choose_topics
 
 POINTCLOUD2 = ("sensor_msgs/msg/PointCloud2", "sensor_msgs/PointCloud2")
 TFMESSAGE = ("tf2_msgs/msg/TFMessage", "tf2_msgs/TFMessage")

@@ -23,9 +23,9 @@ from collections.abc import Iterable, Iterator
 from datetime import datetime, timezone
 from pathlib import Path
 
+from rptrack.io.base import Recording
 from rptrack.io.frames import Frame, RecordingError, SkipFrame, ns_to_seconds, point_times, warn
 from rptrack.io.pcd import CLOUD_SUFFIXES, read_cloud
-from rptrack.io.recording import Recording
 
 STAMP_FILES = ("times.txt", "stamps.txt", "timestamps.txt")
 INDEX_RATE_HZ = 10.0
@@ -188,4 +188,4 @@ class FolderRecording(Recording):
                 times = point_times(cloud.time_values, stamp)
                 if times is None:
                     warn(f"{f}: per-point {cloud.time_field!r} values do not fit the stamp {stamp!r}; ignored")
-            yield Frame(cloud.points, float(stamp), self.name, self.name, times)
+            yield Frame(cloud.points, float(stamp), self.name, self.name, times, source=str(f))

@@ -55,6 +55,8 @@ class Frame:
     ``stamp``: seconds (the message's header stamp; for files, from a times file or the file name).
     ``times``: per-point absolute times in seconds (float64, one per point) where the cloud carries them,
     else None (see :func:`point_times`).
+    ``source``: the file the frame was read from, where it has one of its own (a folder's frames), so that a
+    message about one frame can name it; "" for messages of a bag.
     """
 
     points: np.ndarray
@@ -62,6 +64,7 @@ class Frame:
     frame_id: str = ""
     topic: str = ""
     times: np.ndarray | None = field(default=None, repr=False)
+    source: str = field(default="", repr=False)
 
     def __post_init__(self):
         if self.times is not None and len(self.times) != len(self.points):
