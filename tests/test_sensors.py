@@ -69,7 +69,7 @@ def _room_cloud(camera):
 def test_floor_alignment_recovers_the_camera_height_and_tilt():
     cam = corner_camera((176, 144))
     pts = _room_cloud(cam)
-    floor_t_sensor = floor_alignment(pts, "cam_optical_frame")
+    floor_t_sensor = floor_alignment(pts)  # no frame id: the floor is found whatever the mounting
     assert floor_t_sensor is not None
     world_t_sensor = camera_pose(cam)
     # Height of the sensor above the floor and the direction of up agree with the truth.
@@ -98,7 +98,8 @@ def test_integration_window_overlaps_and_stamps_at_the_measurement_time():
                                                 0.3 + np.linspace(0, 0.1, 10, endpoint=False)]))
     # Without per-point times: the middle of the span the messages cover (header stamps start sweeps).
     integ = ScanIntegrator(0.2)
-    for i in range(4):
+    assert integ.push(pts[0], 0.0) is None  # held until the message period is known
+    for i in range(1, 4):
         merged, stamp = integ.push(pts[i], 0.1 * i)
     assert stamp == pytest.approx(0.5 * (0.2 + 0.3 + 0.1))
     with pytest.raises(ValueError):

@@ -133,6 +133,10 @@ def track(
                                                     "Livox).")] = None,
     extrinsics: Annotated[Path | None, typer.Option(help="YAML file with a pose per sensor frame_id.")] = None,
     save_extrinsics: Annotated[Path | None, typer.Option(help="Write the (refined) sensor poses here.")] = None,
+    up: Annotated[str | None, typer.Option(help="The main sensor's up axis, x, y, z, -x, -y or -z, where its "
+                                           "floor is found (no --extrinsics, no /tf_static world): replaces the "
+                                           "search, e.g. -y for a camera's optical frame, -z for a sensor "
+                                           "hung upside down.")] = None,
     config: Annotated[Path | None, typer.Option(help="TOML configuration file.")] = None,
     profile: Annotated[str | None, typer.Option(help="paper (the reference) or default.")] = None,
     start: Annotated[float | None, typer.Option(help="Skip the first S seconds.")] = None,
@@ -154,6 +158,7 @@ def track(
     if profile is not None and profile not in ("paper", "default"):
         fail(f"--profile must be 'paper' or 'default', got {profile!r}")
     check_tolerance(tolerance, "between the sensors' stamps")
+    check_up(up, extrinsics)
     for name, value in (("--start", start), ("--duration", duration)):
         if value is not None and not (math.isfinite(value) and value >= 0):
             fail(f"{name} must be 0 or more seconds, got {value}")
@@ -184,7 +189,7 @@ def track(
         track_recording(input, models, out, topics=topic, all_topics=all_topics, integrate=integrate,
                         extrinsics=extrinsics, save_extrinsics=save_extrinsics, config=cfg, start=start,
                         duration=duration, tolerance=tolerance, progress=progress and sys.stderr.isatty(),
-                        velocity=None if velocity == "none" else velocity, summary=summary)
+                        velocity=None if velocity == "none" else velocity, summary=summary, up=up)
     except KeyboardInterrupt:
         typer.echo("rptrack: interrupted; " + "; ".join(summary.kept_lines()), err=True)
         raise typer.Exit(130) from None
@@ -211,6 +216,10 @@ def live(
     all_topics: Annotated[bool, typer.Option("--all-topics", help="Use every PointCloud2 topic.")] = False,
     integrate: Annotated[float | None, typer.Option(help="Scan integration window (s).")] = None,
     extrinsics: Annotated[Path | None, typer.Option(help="YAML file with a pose per sensor frame_id.")] = None,
+    up: Annotated[str | None, typer.Option(help="The main sensor's up axis, x, y, z, -x, -y or -z, where its "
+                                           "floor is found (no --extrinsics, no /tf_static world): replaces the "
+                                           "search, e.g. -y for a camera's optical frame, -z for a sensor "
+                                           "hung upside down.")] = None,
     profile: Annotated[str | None, typer.Option(help="paper or default.")] = None,
     max_pending: Annotated[int, typer.Option(help="Frames allowed to wait for the tracker; older ones are "
                                              "dropped.")] = 2,
@@ -234,6 +243,9 @@ def live(
         fail(f"--profile must be 'paper' or 'default', got {profile!r}")
     if not rate > 0:
         fail(f"--rate must be positive, got {rate}")
+    check_up(up, extrinsics)
+    if up is not None and source.startswith("ros2:"):
+        fail("--up is for finding the floor in a recording; a ros2: stream needs --extrinsics for a z-up frame")
     try:
         models = [parse_model(m) for m in model]
         ext = Extrinsics.load(extrinsics) if extrinsics is not None else None
@@ -254,7 +266,8 @@ def live(
             if ext is not None:
                 poses = {name: next(iter(ext.poses.values()))}
         else:
-            src, topics, poses, frame = ReplaySource.open(source, rate, topic, all_topics, ext)
+            src, topics, poses, frame = ReplaySource.open(source, rate, topic, all_topics, ext, up=up,
+                                                          report=typer.echo)
         if out is not None:
             tum_paths = output_paths(out, models)
             sinks.append(TumSink(tum_paths, header=f"rptrack {__version__} live", frame=frame))
@@ -398,6 +411,18 @@ def models():
     for name, m in library().items():
         typer.echo(f"{name:<20}{m.length:>8.3f}{m.width:>8.3f}{m.height:>8.3f}  {describe(name)}")
     typer.echo("\nUse --model NAME, or --model L,W,H (metres) for any other robot.")
+
+
+def check_up(up: str | None, extrinsics):
+    """--up names one of the six axes, and only where the floor is searched (not with --extrinsics)."""
+    from rptrack.sensors.floor import parse_up
+
+    try:
+        parse_up(up)
+    except ValueError as e:
+        fail(f"--up: {e}")
+    if up is not None and extrinsics is not None:
+        fail("--up is for finding the floor under a sensor without a pose; --extrinsics gives the poses: use one")
 
 
 def check_tolerance(tolerance: float, what: str):

@@ -28,10 +28,10 @@ from rptrack.io.files import replacing
 from rptrack.io.tum import TumWriter
 from rptrack.io.velocity import VelocityWriter, velocity_path, write_velocities
 from rptrack.sensors.extrinsics import Extrinsics, ExtrinsicsError
-from rptrack.sensors.floor import floor_alignment
+from rptrack.sensors.floor import parse_up
 from rptrack.sensors.integration import ScanIntegrator
+from rptrack.sensors.placement import PlacementError, place_sensors
 from rptrack.sensors.rig import Refinement, SensorRig
-from rptrack.sensors.transforms import TfTree
 from rptrack.tracker import Tracker
 from rptrack.types import RobotModel
 
@@ -64,6 +64,7 @@ class TrackSummary:
     smoothed: bool = False
     no_velocity: str = ""
     written: dict[str, bool] = field(default_factory=dict)  # per robot: its TUM file was written
+    sensors: list[str] = field(default_factory=list)  # per sensor: its height above the floor and tilt
     diagnostics: RunDiagnostics | None = None
 
     def tracked_fraction(self, robot: str) -> float:
@@ -73,6 +74,7 @@ class TrackSummary:
         fps = self.merged_frames / self.seconds if self.seconds > 0 else float("nan")
         out = [f"{plural(self.frames, 'message')} -> {plural(self.merged_frames, 'frame')} in {self.seconds:.1f} s "
                f"({fps:.1f} frames/s), {self.recording_span:.1f} s of recording; poses are in frame {self.frame_name}"]
+        out += self.sensors
         for r in self.refinements:
             out.append("registration: " + r.describe())
         for robot, n in self.poses.items():
@@ -121,38 +123,34 @@ def first_frames(recording) -> dict:
     return first
 
 
-def sensor_poses(recording, first_frames: dict, extrinsics: Extrinsics | None) -> tuple[dict, str, str]:
+def sensor_poses(recording, first_frames: dict, extrinsics: Extrinsics | None, up=None, more=None,
+                 report=None) -> tuple[dict, str, str]:
     """The pose of every topic's sensor in one common frame, that frame's name and a description of it.
 
     From the extrinsics file when given; else from /tf_static when it relates every sensor frame to one
-    root; else the main sensor's floor-aligned frame (other sensors then need /tf_static to the main one).
+    root (not a sensor's own frame); else the main sensor's floor-aligned frame, the floor found whatever
+    the sensor's orientation or along ``up`` (other sensors then need /tf_static to the main one); see
+    :mod:`rptrack.sensors.placement`. ``more``: further frames to search for a floor when the first cloud
+    has none; ``report``: called with each sensor's line (height above the floor and tilt).
     """
-    topics = list(first_frames)
-    fids = {t: f.frame_id.lstrip("/") for t, f in first_frames.items()}
-    if extrinsics is not None:
-        missing = [fids[t] for t in topics if fids[t] not in extrinsics.poses]
-        if missing:
-            raise SetupError(f"the extrinsics file has no pose for frame_id {', '.join(sorted(set(missing)))} "
-                             f"(it has {', '.join(sorted(extrinsics.poses)) or 'none'})")
-        return {t: extrinsics.poses[fids[t]] for t in topics}, extrinsics.frame, f"{extrinsics.frame} (extrinsics file)"
-    tree = TfTree(recording.static_transforms())
-    roots = {t: tree.root_of(fids[t]) for t in topics}
-    known = all(fids[t] in tree for t in topics)
-    if known and len(set(roots.values())) == 1 and roots[topics[0]] != fids[topics[0]]:
-        return {t: tree.to_root(fids[t]) for t in topics}, roots[topics[0]], f"{roots[topics[0]]} (/tf_static root)"
-    main = topics[0]
-    align = floor_alignment(first_frames[main].points, fids[main])
-    if align is None:
-        raise SetupError(f"{recording.path} [{main}]: no floor plane found in the first cloud to align the frame; "
-                         "give --extrinsics with the sensor's pose")
-    poses = {main: align}
-    for t in topics[1:]:
-        if roots[t] != roots[main] or fids[t] not in tree:
-            raise SetupError(f"{recording.path} [{t}]: frame '{fids[t]}' has no pose relative to the main sensor "
-                             f"'{fids[main]}'; give --extrinsics with a pose per frame_id")
-        main_t_other = np.linalg.inv(tree.to_root(fids[main])) @ tree.to_root(fids[t])
-        poses[t] = align @ main_t_other
-    return poses, "floor", f"floor (found under {fids[main]}: z up, origin on the floor below the sensor)"
+    placement = placement_of(recording, first_frames, extrinsics, up, more)
+    for line in placement.lines() if report is not None else ():
+        report(line)
+    return placement.poses, placement.frame_id, placement.frame_name
+
+
+def placement_of(recording, first_frames: dict, extrinsics: Extrinsics | None, up=None, more=None):
+    """:func:`rptrack.sensors.placement.place_sensors`, its errors as :class:`SetupError`."""
+    try:
+        parse_up(up)
+    except ValueError as err:
+        raise SetupError(f"--up: {err}") from None
+    try:
+        return place_sensors(recording, first_frames, extrinsics, up=up, more=more)
+    except PlacementError as err:
+        raise SetupError(str(err)) from None
+    except ValueError as err:  # a /tf_static with a cycle
+        raise SetupError(f"{recording.path}: {err}") from None
 
 
 def track_recording(
@@ -171,11 +169,13 @@ def track_recording(
     progress: bool = False,
     velocity: str | None = "csv",
     summary: TrackSummary | None = None,
+    up: str | None = None,
 ) -> TrackSummary:
     """Tracks ``models`` through the recording at ``path``; see the module docstring for the outputs.
 
     ``velocity`` is the side output's format ("csv" or "json"), or None for none; there is one only where
     the configuration filters motion. ``summary`` is filled in and returned (a new one when not given).
+    ``up``: the main sensor's up axis (``"x"``, ``"-y"``, ...) where its floor has to be found.
     """
     from rptrack.io import open_recording
 
@@ -211,7 +211,15 @@ def track_recording(
             missing = [t for t in chosen if t not in first]
             if missing:
                 log.warning("no messages on %s; tracking with %s", ", ".join(missing), ", ".join(order))
-            poses, summary.frame_id, summary.frame_name = sensor_poses(rec, {t: first[t] for t in order}, ext)
+
+            def more_frames():  # read on only when the first cloud shows no floor; tracked all the same
+                for frame in frames:
+                    pending.append(frame)
+                    yield frame
+
+            placement = placement_of(rec, {t: first[t] for t in order}, ext, up, more_frames())
+            poses, summary.frame_id, summary.frame_name = placement.poses, placement.frame_id, placement.frame_name
+            summary.sensors = placement.lines()
             for w in writers.values():
                 w.comment(f"frame {summary.frame_name}")
             vel_writers = {n: VelocityWriter(p, velocity, n, summary.frame_name) for n, p in vel_paths.items()}

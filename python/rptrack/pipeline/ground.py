@@ -13,18 +13,27 @@ log = logging.getLogger(__name__)
 
 _FLOOR_BIN = 0.02  # m, height histogram bin when the floor level has to be found
 _FLOOR_WINDOW = 0.1  # m, band around the level whose spread measures the floor noise
+_NOT_A_FLOOR = 0.5  # normal z below this (steeper than 60 degrees): a wall, not the floor of a z-up cloud
 
 
 def find_floor_height(points: np.ndarray) -> tuple[float, float] | None:
     """Height of the floor in a z-up cloud and the spread of its points: (level, robust sigma).
 
+    See :func:`floor_level`, which this applies to the points' z.
+    """
+    return floor_level(points[:, 2])
+
+
+def floor_level(heights: np.ndarray) -> tuple[float, float] | None:
+    """The floor's level among heights measured along the up direction, and its spread: (level, sigma).
+
     Walls spread their points over all heights while the floor concentrates them in one band, so the floor
     is the lowest bin of the height histogram holding at least a fifth of the fullest bin's points (and 1%
     of all points); this skips a few noise points below the floor and does not depend on where the
     sensor's origin is. The spread (from the median absolute deviation around that level) tells how high
-    floor noise reaches.
+    floor noise reaches. The sensors' floor finder uses it along each candidate up direction too.
     """
-    z = points[:, 2]
+    z = np.asarray(heights)
     if len(z) < 30:
         return None
     lo, hi = np.percentile(z, [0.1, 99.9])
@@ -48,12 +57,18 @@ class GroundRemoval:
     Floor candidates are the points below ``ground_height``; when it is not configured, the floor level is
     found from the first frame and the candidates are the points up to ``ransac_distance`` above it, or
     ``floor_sigmas`` floor-noise sigmas above it (at least 2 cm, at most ``ransac_distance``).
+
+    A frame is usable when its plane is a floor at all: a plane steeper than 60 degrees (a frame of walls
+    and furniture only, its floor out of view or occluded) is no ground to cut from every later frame, so
+    it is passed over, with one warning, and the next frame is tried. A plane tilted less than that but
+    more than ``min_normal_z`` allows is kept with a warning, as the reference does.
     """
 
     def __init__(self, config: GroundConfig):
         self.config = config
         self.plane: tuple[np.ndarray, float] | None = None
         self.ground_height: float | None = config.ground_height
+        self.rejected = 0  # frames whose lowest plane was too steep to be the floor
 
     def fit(self, points: np.ndarray) -> bool:
         cfg = self.config
@@ -74,6 +89,12 @@ class GroundRemoval:
             return False
         normal, offset, inliers = fit
         normal = np.asarray(normal)
+        if abs(normal[2]) < _NOT_A_FLOOR:
+            self.rejected += 1
+            if self.rejected == 1:
+                log.warning("no floor in the first frame (its lowest plane, normal %s, is steeper than 60 degrees); "
+                            "the ground plane is fitted on the next frame that shows the floor", np.round(normal, 3))
+            return False
         if normal[2] < cfg.min_normal_z:
             log.warning("ground plane normal %s is tilted (z %.3f < %.2f): is the cloud in a z-up frame?",
                         np.round(normal, 3), normal[2], cfg.min_normal_z)
