@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rptrack.tracking.tracks import shape_error
+from rptrack.tracking.errors import static_error
 from rptrack.types import RobotModel
 
 __all__ = ["RunDiagnostics", "plural"]
@@ -115,20 +115,22 @@ class RunDiagnostics:
         seen = {p.robot for p in poses}
         for robot in seen:
             self.poses[robot] += 1
-        if tracks:
-            dims = np.stack([np.asarray(t.assigned.dims, np.float64) for t in tracks])
-            floor = np.stack([np.asarray(t.assigned.dims if t.assigned.floor_dims is None else t.assigned.floor_dims,
-                                         np.float64) for t in tracks])
+        n = len(tracks)
+        if n:
+            # Each cluster's box, then (where the pipeline made one) its box extended down to the floor.
+            boxes = [t.assigned.dims for t in tracks]
+            boxes += [t.assigned.floor_dims for t in tracks if t.assigned.floor_dims is not None]
+            owner = list(range(n)) + [i for i, t in enumerate(tracks) if t.assigned.floor_dims is not None]
+            boxes = np.asarray(boxes, np.float64)
             ages = np.array([stamp - t.first_seen for t in tracks])
         for m in self.models:
             best = fit_age = None
-            if tracks:
-                own = shape_error(dims, dims, m.dims, cfg.min_box_dim)
-                ext = shape_error(floor, floor, m.dims, cfg.min_box_dim)
-                err = np.minimum(own, ext)
-                k = int(np.argmin(err))
-                use_floor = bool(ext[k] < own[k])
-                best = (float(err[k]), (floor if use_floor else dims)[k].copy(), use_floor)
+            if n:
+                each = static_error(boxes, m.dims, cfg.min_box_dim)
+                k = int(np.argmin(each))
+                best = (float(each[k]), boxes[k].copy(), k >= n)
+                err = np.full(n, np.inf)
+                np.minimum.at(err, owner, each)
                 fits = err < cfg.max_model_error
                 if fits.any():
                     fit_age = float(ages[fits].max())
