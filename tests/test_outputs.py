@@ -205,3 +205,16 @@ def test_a_live_run_without_poses_leaves_the_earlier_file(square_bag, tmp_path):
     assert f"long: 0 poses -> nothing written ({out} is left as it was)" in res.output
     assert "why: " in res.output
     assert out.read_text() == "# earlier\n" and sorted(p.name for p in tmp_path.iterdir()) == ["live.tum"]
+
+
+def test_a_live_run_that_cannot_start_leaves_no_partial_file(square_bag, tmp_path):
+    """The TUM sink is open when the Foxglove sink fails (foxglove-sdk absent): its OUT.partial is removed."""
+    try:
+        import foxglove  # noqa: F401
+        pytest.skip("foxglove-sdk is installed: the sink would start")
+    except ImportError:
+        pass
+    bag, _, _ = square_bag
+    res = run("live", bag, "-m", "turtlebot", "--out", tmp_path / "l.tum", "--foxglove", "8765")
+    assert res.exit_code != 0 and "foxglove-sdk" in res.stderr
+    assert not list(tmp_path.iterdir())

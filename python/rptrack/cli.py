@@ -281,10 +281,10 @@ def live(
             fox = FoxgloveSink(frame.split(" ")[0], port=foxglove)
             sinks.append(fox)
             typer.echo(f"Foxglove: connect to ws://127.0.0.1:{fox.port}")
-    except (RecordingError, SetupError, ExtrinsicsError, RuntimeError) as e:
-        fail(str(e))
-    except ImportError as e:
-        fail(f"{e}: install rerun-sdk for --view")
+    except (RecordingError, SetupError, ExtrinsicsError, RuntimeError, ImportError) as e:
+        for sink in sinks:  # outputs opened before the failure leave nothing behind
+            getattr(sink, "discard", lambda: None)()
+        fail(f"{e}: install rerun-sdk for --view" if isinstance(e, ImportError) else str(e))
     viewpoints = [p[:3, 3] for p in poses.values()] or None
     tracker = Tracker(models, TrackerConfig(profile=profile or "default"), viewpoints=viewpoints, history=False)
     from rptrack.diagnostics import RunDiagnostics, plural

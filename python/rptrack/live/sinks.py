@@ -33,6 +33,11 @@ class _FileSink:
         for w in self.writers.values():
             w.close()
 
+    def discard(self):
+        """Drop what was written (a run that could not start); the targets stay as they were."""
+        for w in self.writers.values():
+            w.discard()
+
     def counts(self) -> dict[str, int]:
         """Lines written per robot so far."""
         return {name: w.count for name, w in self.writers.items()}
