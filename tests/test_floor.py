@@ -200,3 +200,20 @@ def test_real_scans_without_a_visible_floor(rel):
     """Pandar 40P and 64 on a desk among desks: the floor is hidden; nothing else is taken for it."""
     with pytest.raises(FloorNotFound, match="no floor below the sensor"):
         find_floor(real_cloud(rel).points)
+
+
+def test_tracker_ground_plane_waits_for_a_frame_with_a_floor():
+    """In a z-up frame, a first frame of walls and furniture only (the floor cut away) gives no ground plane
+    (its lowest plane is a wall's foot); the next frame with the floor gives it."""
+    from rptrack.config import GroundConfig
+    from rptrack.pipeline.ground import GroundRemoval
+
+    pts, world_t_sensor = capture(camera((0.1, 0.1, 2.5), 44.5, 45.0))
+    world = apply(world_t_sensor, pts)
+    walls = np.ascontiguousarray(world[world[:, 2] > 0.05])
+    ground = GroundRemoval(GroundConfig())
+    assert ground.process(walls) is walls and ground.plane is None and ground.rejected == 1
+    kept = ground.process(world)
+    normal, offset = ground.plane
+    assert normal[2] > 0.999 and abs(offset) < 0.02
+    assert len(kept) < 0.6 * len(world) and kept[:, 2].min() > 0.1
