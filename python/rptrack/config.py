@@ -122,6 +122,18 @@ class TrackingConfig(_Section):
         "not taken when re-finding (None: any, reference). Stray points where a robot left the view through a door "
         "then cannot walk its track away.",
     )
+    fill_span: float | None = Field(
+        None, gt=0, description="Offline (smoothed) trajectories: a robot is also looked for, from its known box, in "
+        "the frames next to its measurements in which it was not reported, forward while it is found and backward "
+        "over at most this many seconds of kept clouds (None: off, reference). A robot standing in view from the "
+        "start is then reported from the first frame, and a robot hidden for a frame or two keeps its poses "
+        "(rptrack.tracking.fill).",
+    )
+    fill_max_shape_error: float = Field(
+        0.5, gt=0, description="A cluster found while filling must fit the robot's model below this error.")
+    fill_max_speed: float = Field(
+        3.0, gt=0, description="A cluster found while filling lies at most this speed (m/s) times the time from the "
+        "neighbouring measurement away from it.")
     drop_after: float = Field(5.0, gt=0, description="A track not updated for this long (s) is dropped.")
     validation_time: float = Field(2.0, ge=0, description="A track is valid after being seen this long (s).")
     max_missed_frames: int = Field(1, ge=0, description="Frames a track may miss while being validated.")
@@ -250,7 +262,7 @@ PROFILES: dict[str, dict[str, dict]] = {
         # Global assignment keeps identities where several robots (or a robot and a person) meet; with the
         # model error and the motion gate guarding selection, 0.6 s of validation (3 ToF frames) is enough.
         "tracking": {"sparse_max_distance": 0.25, "assignment": "global", "validation_time": 0.6,
-                     "robot_shape_weight": 1.0, "robot_max_shape_error": 0.8, "floor_match": True,
+                     "robot_shape_weight": 1.0, "robot_max_shape_error": 0.8, "floor_match": True, "fill_span": 8.0,
                      "robot_min_point_share": 0.1},
         "refine": {"floor_contact": 0.1, "centring": "model"},
         # Ground truth wants positions without frame-to-frame noise and jumps, a heading and velocities.

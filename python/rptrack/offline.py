@@ -66,6 +66,8 @@ class TrackSummary:
     written: dict[str, bool] = field(default_factory=dict)  # per robot: its TUM file was written
     sensors: list[str] = field(default_factory=list)  # per sensor: its height above the floor and tilt
     diagnostics: RunDiagnostics | None = None
+    filled: dict[str, int] = field(default_factory=dict)  # per robot: poses the offline fill added
+    start_stamp: float | None = None  # the first tracked frame's stamp
 
     def tracked_fraction(self, robot: str) -> float:
         return self.poses.get(robot, 0) / self.merged_frames if self.merged_frames else 0.0
@@ -83,7 +85,9 @@ class TrackSummary:
             vel = f" (velocities: {self.velocities[robot]})" if robot in self.velocities else ""
             where = (f"-> {self.outputs[robot]}{vel}" if self.written.get(robot) else
                      f"-> nothing written ({self.outputs[robot]} is left as it was)")
-            out.append(f"{robot}: {plural(n, 'pose')}, tracked in {100 * self.tracked_fraction(robot):.1f}% of "
+            filled = self.filled.get(robot, 0)
+            extra = f" ({filled} of them filled offline around the track)" if filled > 0 else ""
+            out.append(f"{robot}: {plural(n, 'pose')}{extra}, tracked in {100 * self.tracked_fraction(robot):.1f}% of "
                        f"frames{when} {where}")
             if self.diagnostics is not None:
                 out.extend(f"  why: {line}" for line in self.diagnostics.reasons(robot, n))
@@ -231,6 +235,7 @@ def track_recording(
 
             def track(cloud, stamp, t0):
                 t0 = stamp if t0 is None else t0
+                summary.start_stamp = t0
                 summary.merged_frames += 1
                 summary.recording_span = stamp - t0
                 poses = tracker.process(cloud, stamp)
@@ -291,11 +296,16 @@ def track_recording(
                 vel.discard()
             summary.written[name] = False
             continue
-        smoothed = tracker.smoothed(name) if smooth else []
-        if smooth and len(smoothed) == w.count:
+        smoothed = tracker.smoothed(name) if smooth and not tracker.restarts else []
+        if smoothed:
             if vel is not None:
                 vel.discard()
             write_smoothed(w, name, smoothed, vel_paths.get(name), velocity, summary.frame_name)
+            # The smoothed trajectory also has the frames filled around the track (tracking.fill_span).
+            summary.filled[name] = len(smoothed) - summary.poses.get(name, 0)
+            summary.poses[name] = len(smoothed)
+            if summary.start_stamp is not None:
+                summary.first_pose[name] = smoothed[0].stamp - summary.start_stamp
         else:
             if smooth:  # stamps went backwards and the tracker started anew: keep every forward pose
                 log.warning("%s: the recording's stamps go backwards; %s keeps the forward filter's poses",

@@ -19,8 +19,9 @@ from rptrack.pipeline.clusters import ClusterDetection
 from rptrack.pipeline.ground import GroundRemoval
 from rptrack.pipeline.refine import refind, refine
 from rptrack.tracking.estimate import RobotEstimator
+from rptrack.tracking.fill import TrajectoryFill
 from rptrack.tracking.tracks import Track, TrackManager
-from rptrack.types import Pose, RobotModel
+from rptrack.types import Cluster, Pose, RobotModel
 
 STAGES = ("input", "ground", "background", "clusters", "tracking", "refine")
 
@@ -57,8 +58,10 @@ class Tracker:
 
     ``viewpoints`` are the sensors' positions in the same frame ((K,3), optional): with them the ``default``
     profile lays each robot's model against the faces the sensors see (:mod:`rptrack.pipeline.model_fit`).
-    Offline, :meth:`smoothed` gives every robot's poses once more, smoothed forward and backward; a live run
-    that never asks for it passes ``history=False``, so that memory stays flat however long it runs.
+    Offline, :meth:`smoothed` gives every robot's poses once more, smoothed forward and backward, with the
+    frames around its track in which it was seen but not reported filled in where ``tracking.fill_span`` is
+    set (:mod:`rptrack.tracking.fill`); a live run that never asks for it passes ``history=False``, so that
+    memory stays flat however long it runs.
     """
 
     def __init__(self, models: Sequence[RobotModel], config: TrackerConfig | None = None, viewpoints=None,
@@ -77,12 +80,14 @@ class Tracker:
         self.clusters = ClusterDetection(cfg.clusters)
         self.tracks = TrackManager(cfg.tracking)
         self.estimators = {m.name: RobotEstimator(m, cfg, history=history) for m in models}
+        self.fill = TrajectoryFill(models, cfg, self._fill_find) if history and cfg.tracking.fill_span else None
         self.viewpoints = None if viewpoints is None else np.asarray(viewpoints, np.float64).reshape(-1, 3)
         self.last_stamp: float | None = None
         self.timings: dict[str, float] = dict.fromkeys(STAGES, 0.0)
         self.last_no_ground: np.ndarray | None = None
         self.last_foreground: np.ndarray | None = None
         self.frames = 0
+        self._frame = 0  # frames since the last reset
         self.stamps_back = 0  # frames stamped a little earlier than their predecessor (taken as simultaneous)
         self.restarts = 0  # times the stamps jumped back by restart_after or more and the tracker started anew
 
@@ -92,11 +97,33 @@ class Tracker:
         self.tracks.reset()
         for e in self.estimators.values():
             e.reset()
+        if self.fill is not None:
+            self.fill.reset()
         self.last_stamp = None
+        self._frame = 0
 
     def smoothed(self, robot: str) -> list[Pose]:
-        """Every pose of ``robot`` since the last reset, smoothed over the whole run (offline use)."""
-        return self.estimators[robot].smoothed()
+        """Every pose of ``robot`` since the last reset, smoothed over the whole run (offline use), with the
+        filled frames (see the class docstring) measured in order among the tracked ones."""
+        if self.fill is None or not self.fill.filled[robot]:
+            return self.estimators[robot].smoothed()
+        model = next(m for m in self.models if m.name == robot)
+        estimator = RobotEstimator(model, self.config, history=True)
+        for m in self.fill.measurements(robot):
+            estimator.measure(m.stamp, m.cluster, m.track_id, self._on_floor, self.viewpoints)
+        return estimator.smoothed()
+
+    def _fill_find(self, no_ground: np.ndarray, last: Cluster, stamp: float) -> Cluster | None:
+        """A robot re-found near its box ``last`` and refined, as a tracked measurement is (for the fill)."""
+        cfg = self.config
+        method = cfg.clusters.box_method
+        found = refind(no_ground, last, cfg.tracking, cfg.clusters.radius, method, stamp)
+        if found is None:
+            return None
+        final = refine(no_ground, found, cfg.refine, method)
+        if cfg.tracking.floor_match:
+            self._add_floor_dims([final])
+        return final
 
     def _on_floor(self, center: np.ndarray, dims: np.ndarray, model: RobotModel) -> float | None:
         """The centre height of a robot standing on the floor (the floor under it plus half its height), or
@@ -158,12 +185,17 @@ class Tracker:
         found = self.tracks.update(clusters, stamp, self.models, refind=_refind)
         t5 = time.perf_counter()
         poses = []
+        measured = {}
         for model in self.models:
             if model.name not in found:
                 continue
             track, cluster = found[model.name]
             final = refine(no_ground, cluster, cfg.refine, method)
+            measured[model.name] = (final, track.id)
             poses.append(self.estimators[model.name].measure(stamp, final, track.id, self._on_floor, self.viewpoints))
+        if self.fill is not None:
+            self.fill.frame(self._frame, stamp, no_ground, measured)
+        self._frame += 1
         t6 = time.perf_counter()
         self.timings = dict(zip(STAGES, (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4, t6 - t5), strict=True))
         self.last_no_ground, self.last_foreground = no_ground, fg
