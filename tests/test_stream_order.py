@@ -119,7 +119,7 @@ def test_the_tracker_restarts_only_on_a_real_jump_back(caplog):
     the stamps in order and offline smoothing still has every pose. A jump back of 2 s restarts."""
     bot = RobotModel("turtlebot", 0.36, 0.354, 0.354)
     frames = _square_frames(40)
-    tracker = Tracker([bot], TrackerConfig())
+    tracker = Tracker([bot], TrackerConfig(tracking={"fill_span": None}))  # smoothed = exactly the live poses
     stamps = []
     with caplog.at_level(logging.WARNING, logger="rptrack"):
         for k, (points, stamp) in enumerate(frames):
