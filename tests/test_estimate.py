@@ -31,15 +31,26 @@ def track(sc: Scenario, **overrides):
     return tracker
 
 
-def errors(sc, poses, max_unobserved: int = 5):
-    """Horizontal RMSE (m) and heading RMSE (deg) over the poses with a heading; at most ``max_unobserved``
-    poses may have none (those before the robot moved in a steady direction)."""
+def errors(sc, poses, live: bool = False):
+    """Horizontal RMSE (m) and heading RMSE (deg) over the poses with a heading.
+
+    Offline, a pose has no heading only before the robot first drove: those poses come first, and the first
+    heading comes at most 0.8 s after the truth started to move. Live, the first frames after each gap have
+    none either (at most a tenth of the poses).
+    """
     at = np.array([p.stamp for p in poses])
     gt = ground_truth(sc, at)
     d = np.array([p.position for p in poses]) - gt[:, 1:4]
     yaw = np.array([p.yaw for p in poses])
     seen = np.isfinite(yaw)
-    assert np.count_nonzero(~seen) <= max_unobserved, np.flatnonzero(~seen)
+    if live:
+        assert np.count_nonzero(~seen) <= len(poses) // 10, np.flatnonzero(~seen)
+    else:
+        first = int(np.argmax(seen))
+        assert seen[first:].all(), np.flatnonzero(~seen)
+        moved = np.linalg.norm(gt[:, 1:3] - gt[0, 1:3], axis=1) > 0.02
+        start = at[int(np.argmax(moved))] if moved.any() else at[-1]
+        assert at[first] <= max(start, at[0]) + 0.8, (at[first], start)
     e = np.angle(np.exp(1j * (yaw[seen] - gt[seen, 4])))
     return np.sqrt(np.mean(np.sum(d[:, :2] ** 2, axis=1))), np.degrees(np.sqrt(np.mean(e**2)))
 
@@ -84,11 +95,13 @@ def test_square_path_heading_and_smoothing():
     tracker = track(sc)
     est = tracker.estimators["cart"]
     forward = [m.pose for m in est.measured]
-    smoothed = tracker.smoothed("cart")
-    assert [p.stamp for p in forward] == [p.stamp for p in smoothed]
-    err_fwd, _ = errors(sc, forward, max_unobserved=len(forward) // 10)  # live: also after each gap
+    smoothed = tracker.smoothed("cart")  # also at the frames the offline fill found the robot in
+    at = {p.stamp for p in forward}
+    assert at <= {p.stamp for p in smoothed}
+    err_fwd, _ = errors(sc, forward, live=True)
     err_s, yaw_rms = errors(sc, smoothed)
-    assert err_s <= err_fwd and err_s < 0.03
+    err_same, _ = errors(sc, [p for p in smoothed if p.stamp in at])
+    assert err_same <= err_fwd and err_s < 0.03
     assert yaw_rms < 5.0  # full heading, not modulo 180: the direction of motion decided the side
     assert all(p.velocity is not None and p.velocity.shape == (3,) for p in smoothed)
 
