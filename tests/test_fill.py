@@ -107,9 +107,23 @@ def test_no_pose_while_the_robot_is_out_of_view():
 
 def test_memory_is_bounded_by_the_fill_span():
     """Only the clouds of the last fill_span seconds are kept, however long the run."""
-    scenario = turtlebot_scenario("static", duration=8.0, seed=1)  # never moves: never reported, never filled
-    cfg = TrackerConfig(tracking={"fill_span": 1.0})
+    scenario = turtlebot_scenario("static", duration=8.0, seed=1)  # never moves: without the shape search
+    cfg = TrackerConfig(tracking={"fill_span": 1.0, "shape_search": False})  # never reported, never filled
     tracker, live, stamps, _ = _run(scenario, cfg)
     assert not live and not tracker.smoothed("turtlebot")
     kept = [s for _, s, _ in tracker.fill._store]
     assert kept and max(kept) - min(kept) <= 1.0 + 1e-9
+
+
+def test_a_robot_that_never_moves_is_found_by_its_shape():
+    """Live: reported once the shape search held a clear winner for search_frames frames; offline from the
+    first frame; every pose on the robot."""
+    scenario = turtlebot_scenario("static", duration=6.0, seed=1)
+    tracker, live, stamps, visible = _run(scenario)
+    frames = TrackerConfig().tracking.search_frames
+    assert live and live[0].stamp <= stamps[frames - 1] + 1e-9
+    assert visible.all() and _covered(live, stamps)[frames - 1:].all()  # then every frame, standing still
+    smoothed = tracker.smoothed("turtlebot")
+    assert _covered(smoothed, stamps)[visible].mean() == 1.0
+    assert _errors(scenario, smoothed).max() < 0.05
+    assert tracker.search.adopted == 1

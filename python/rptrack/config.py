@@ -129,6 +129,18 @@ class TrackingConfig(_Section):
         "start is then reported from the first frame, and a robot hidden for a frame or two keeps its poses "
         "(rptrack.tracking.fill).",
     )
+    shape_search: bool = Field(
+        False, description="While a robot has no track, the whole no-ground cloud (not only the foreground) is "
+        "clustered and the clusters matched against its model: a robot standing in view from the start (part of "
+        "the first frame's background) or one that never moves is found by its shape, once one cluster fits the "
+        "model clearly better than every other (search_max_error, search_margin) in search_frames frames in a "
+        "row at the same place (reference: off; a robot is found only once it moves).",
+    )
+    search_max_error: float = Field(0.25, gt=0, description="A cluster found by shape fits the model below this.")
+    search_margin: float = Field(
+        0.1, ge=0, description="... and every other cluster fits it at least this much worse (else it is ambiguous: "
+        "a robot-sized box beside the robot is reported as neither).")
+    search_frames: int = Field(3, ge=1, description="Frames in a row the same cluster must win the shape search.")
     fill_max_shape_error: float = Field(
         0.5, gt=0, description="A cluster found while filling must fit the robot's model below this error.")
     fill_max_speed: float = Field(
@@ -263,6 +275,7 @@ PROFILES: dict[str, dict[str, dict]] = {
         # model error and the motion gate guarding selection, 0.6 s of validation (3 ToF frames) is enough.
         "tracking": {"sparse_max_distance": 0.25, "assignment": "global", "validation_time": 0.6,
                      "robot_shape_weight": 1.0, "robot_max_shape_error": 0.8, "floor_match": True, "fill_span": 8.0,
+                     "shape_search": True,
                      "robot_min_point_share": 0.1},
         "refine": {"floor_contact": 0.1, "centring": "model"},
         # Ground truth wants positions without frame-to-frame noise and jumps, a heading and velocities.

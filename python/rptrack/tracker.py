@@ -20,6 +20,7 @@ from rptrack.pipeline.ground import GroundRemoval
 from rptrack.pipeline.refine import refind, refine
 from rptrack.tracking.estimate import RobotEstimator
 from rptrack.tracking.fill import TrajectoryFill
+from rptrack.tracking.search import ShapeSearch
 from rptrack.tracking.tracks import Track, TrackManager
 from rptrack.types import Cluster, Pose, RobotModel
 
@@ -56,6 +57,9 @@ class Tracker:
     as simultaneous with the previous frame (its poses carry the previous stamp) and counted in
     ``stamps_back``.
 
+    A robot that the foreground never shows (standing in view from the start, never moving) is found by
+    its shape in the whole no-ground cloud where ``tracking.shape_search`` is on (:mod:`rptrack.tracking.search`).
+
     ``viewpoints`` are the sensors' positions in the same frame ((K,3), optional): with them the ``default``
     profile lays each robot's model against the faces the sensors see (:mod:`rptrack.pipeline.model_fit`).
     Offline, :meth:`smoothed` gives every robot's poses once more, smoothed forward and backward, with the
@@ -81,6 +85,8 @@ class Tracker:
         self.tracks = TrackManager(cfg.tracking)
         self.estimators = {m.name: RobotEstimator(m, cfg, history=history) for m in models}
         self.fill = TrajectoryFill(models, cfg, self._fill_find) if history and cfg.tracking.fill_span else None
+        self.search = ShapeSearch(cfg.tracking) if cfg.tracking.shape_search else None
+        self._search_clusters = ClusterDetection(cfg.clusters)  # whole-cloud clustering, apart from the viewer's
         self.viewpoints = None if viewpoints is None else np.asarray(viewpoints, np.float64).reshape(-1, 3)
         self.last_stamp: float | None = None
         self.timings: dict[str, float] = dict.fromkeys(STAGES, 0.0)
@@ -99,6 +105,8 @@ class Tracker:
             e.reset()
         if self.fill is not None:
             self.fill.reset()
+        if self.search is not None:
+            self.search.reset()
         self.last_stamp = None
         self._frame = 0
 
@@ -112,6 +120,21 @@ class Tracker:
         for m in self.fill.measurements(robot):
             estimator.measure(m.stamp, m.cluster, m.track_id, self._on_floor, self.viewpoints)
         return estimator.smoothed()
+
+    def _shape_search(self, no_ground: np.ndarray, stamp: float) -> dict[str, tuple[Track, Cluster]]:
+        """Robots without a track found by their shape in the whole no-ground cloud (tracking.search)."""
+        missing = [m for m in self.models if m.name not in self.tracks.selected]
+        if not missing or not len(no_ground):
+            return {}
+        clusters = self._search_clusters.process(no_ground, np.ones(len(no_ground), bool), stamp)
+        if self.config.tracking.floor_match:
+            self._add_floor_dims(clusters)
+        taken = [t.cluster for t in self.tracks.selected.values()]
+        out = {}
+        for name, cluster in self.search.step(clusters, missing, taken, stamp).items():
+            model = next(m for m in missing if m.name == name)
+            out[name] = (self.tracks.adopt(cluster, stamp, model), cluster)
+        return out
 
     def _fill_find(self, no_ground: np.ndarray, last: Cluster, stamp: float) -> Cluster | None:
         """A robot re-found near its box ``last`` and refined, as a tracked measurement is (for the fill)."""
@@ -183,6 +206,8 @@ class Tracker:
             return found
 
         found = self.tracks.update(clusters, stamp, self.models, refind=_refind)
+        if self.search is not None:
+            found.update(self._shape_search(no_ground, stamp))
         t5 = time.perf_counter()
         poses = []
         measured = {}

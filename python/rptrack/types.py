@@ -46,6 +46,13 @@ class Cluster:
     floor_dims: np.ndarray | None = None  # (3,) dims with the box reaching down to the floor (ground robots
     # seen only from above); set where the pipeline knows the floor and is asked to
 
+    def contains(self, point) -> bool:
+        """Whether ``point`` (3,) lies in the cluster's box."""
+        c, s = np.cos(self.yaw), np.sin(self.yaw)
+        d = np.asarray(point, dtype=np.float64) - np.asarray(self.center, dtype=np.float64)
+        local = np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1], d[2]])
+        return bool(np.all(np.abs(local) <= 0.5 * np.asarray(self.dims, dtype=np.float64)))
+
 
 @dataclass
 class Pose:

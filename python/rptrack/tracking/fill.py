@@ -24,7 +24,6 @@ measured; memory is bounded by that window, not by the recording's length.
 
 from __future__ import annotations
 
-import math
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -49,14 +48,6 @@ class FilledMeasurement:
     cluster: Cluster  # refined, as a tracked measurement
     track_id: int  # the track's id (for a filled one, that of the measurement it was found from)
     filled: bool = False
-
-
-def _inside(point: np.ndarray, box: Cluster) -> bool:
-    """Whether ``point`` lies in ``box`` (a yaw-only box)."""
-    c, s = math.cos(box.yaw), math.sin(box.yaw)
-    d = np.asarray(point, dtype=np.float64) - np.asarray(box.center, dtype=np.float64)
-    local = np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1], d[2]])
-    return bool(np.all(np.abs(local) <= 0.5 * np.asarray(box.dims, dtype=np.float64)))
 
 
 class TrajectoryFill:
@@ -140,7 +131,7 @@ class TrajectoryFill:
             return None
         for other, got in self.measured.items():
             m = got.get(k)
-            if other != name and m is not None and _inside(found.center, m.cluster):
+            if other != name and m is not None and m.cluster.contains(found.center):
                 return None  # another robot
         out = FilledMeasurement(k, stamp, found, last.track_id, filled=True)
         self.measured[name][k] = out

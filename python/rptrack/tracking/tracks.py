@@ -222,6 +222,19 @@ class TrackManager:
         self.selected = {}
         self._next_id = 0
 
+    def adopt(self, cluster: Cluster, stamp: float, model: RobotModel) -> Track:
+        """A new valid track for ``cluster``, selected as ``model`` (a robot found by its shape alone, see
+        :mod:`rptrack.tracking.search`). A track that held the cluster this frame gives it up."""
+        cfg = self.config
+        self.tracks = [t for t in self.tracks if t.assigned is not cluster or t.valid]
+        track = Track.start(self._next_id, cluster, float(stamp), cfg.model_error_history, cfg.min_box_dim,
+                            floor=cfg.floor_match, points=cfg.robot_min_point_share is not None)
+        track.valid = True
+        self._next_id += 1
+        self.tracks.append(track)
+        self.selected[model.name] = track
+        return track
+
     @property
     def selected_ids(self) -> set[int]:
         """Ids of the tracks selected as robots by the last update (the next frame's sparse rule)."""
@@ -371,11 +384,7 @@ class TrackManager:
         for other in self.tracks:
             if other is track or not other.valid or not other.updated or other.assigned is None:
                 continue
-            box = other.assigned
-            c, s = math.cos(box.yaw), math.sin(box.yaw)
-            d = np.asarray(cluster.center, dtype=np.float64) - np.asarray(box.center, dtype=np.float64)
-            local = np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1], d[2]])
-            if np.all(np.abs(local) <= 0.5 * np.asarray(box.dims, dtype=np.float64)):
+            if other.assigned.contains(cluster.center):
                 return True
         return False
 

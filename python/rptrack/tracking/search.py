@@ -1,0 +1,90 @@
+"""Finding a robot by its shape alone, for robots the foreground never shows.
+
+The background model takes the first frame as background, so a robot standing in view when the recording
+starts is found only once it drives away (2-5 s later), and one that never moves (or a drone that took off
+smeared and then hovers) is never found. While a robot has no track, the whole no-ground cloud is clustered
+(foreground or not) and each cluster compared with the robot's model by the error the tracks use (the
+better of its box and its floor-extended box). A cluster becomes the robot's track when it is unambiguous:
+it fits the model below ``search_max_error``, every other cluster fits at least ``search_margin`` worse,
+and the same cluster (within ``_HOLD`` m) wins in ``search_frames`` frames in a row. A robot-sized box
+standing beside a robot of the same size is never adopted while both stand: neither is clearly better.
+
+Clusters of fewer than ``sparse_points`` voxels are left out (a lone voxel's clamped box is a cube, which
+matches any cube-like robot), and so is any cluster lying in a box that another robot's track holds.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from rptrack.config import TrackingConfig
+from rptrack.tracking.tracks import shape_error
+from rptrack.types import Cluster, RobotModel
+
+__all__ = ["ShapeSearch"]
+
+_HOLD = 0.1  # m: how far the winning cluster's centre may move between frames and still count as the same
+
+
+@dataclass
+class _Candidate:
+    center: np.ndarray
+    frames: int
+    stamp: float
+
+
+class ShapeSearch:
+    """Per robot without a track, the running candidate of the shape search (see the module docstring)."""
+
+    def __init__(self, config: TrackingConfig):
+        self.config = config
+        self._candidates: dict[str, _Candidate] = {}
+        self.adopted = 0  # robots found by their shape over the run
+
+    def reset(self):
+        self._candidates = {}
+
+    def step(self, clusters: list[Cluster], models: list[RobotModel], taken: list[Cluster],
+             stamp: float) -> dict[str, Cluster]:
+        """One frame's clusters of the whole no-ground cloud; returns the robots found this frame (model
+        name -> cluster), those of ``models`` (the robots without a track) that held a clear winner for
+        ``search_frames`` frames. ``taken``: the boxes other robots' tracks hold this frame."""
+        cfg = self.config
+        pool = [c for c in clusters if c.n_points >= cfg.sparse_points and not any(b.contains(c.center) for b in taken)]
+        names = {m.name for m in models}
+        for name in list(self._candidates):
+            if name not in names:
+                del self._candidates[name]  # it has a track now
+        found: dict[str, Cluster] = {}
+        if not pool:
+            self._candidates = {}
+            return found
+        dims = np.stack([np.asarray(c.dims, dtype=np.float64) for c in pool])
+        floor = np.stack([np.asarray(c.dims if c.floor_dims is None else c.floor_dims, dtype=np.float64)
+                          for c in pool])
+        used: set[int] = set()
+        for model in models:
+            err = np.atleast_1d(shape_error(dims, floor, model.dims, cfg.min_box_dim)).astype(np.float64)
+            err[list(used)] = math.inf  # a cluster another robot was just found in
+            order = np.argsort(err, kind="stable")
+            best = float(err[order[0]])
+            second = float(err[order[1]]) if len(order) > 1 else math.inf
+            if best >= cfg.search_max_error or second - best < cfg.search_margin:
+                self._candidates.pop(model.name, None)  # nothing like it, or ambiguous
+                continue
+            winner = pool[int(order[0])]
+            center = np.asarray(winner.center, dtype=np.float64)
+            prev = self._candidates.get(model.name)
+            if prev is not None and np.linalg.norm(center[:2] - prev.center[:2]) <= _HOLD:
+                prev.center, prev.frames, prev.stamp = center, prev.frames + 1, stamp
+            else:
+                prev = self._candidates[model.name] = _Candidate(center, 1, stamp)
+            if prev.frames >= cfg.search_frames:
+                found[model.name] = winner
+                used.add(int(order[0]))
+                del self._candidates[model.name]
+                self.adopted += 1
+        return found
