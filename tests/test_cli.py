@@ -211,8 +211,12 @@ def test_zero_poses_are_explained(dual_bag, tmp_path):
     assert one.exit_code == 0, one.output + one.stderr
     assert "1 message -> 1 frame in" in one.output
     assert "turtlebot: 0 poses" in one.output and "why: too short: the recording covers 0.00 s (1 frame)" in one.output
-    still = run("track", *_still_frames(tmp_path / "still", 12), "-m", "turtlebot", "-o", tmp_path / "a.tum")
+    # The paper profile finds a robot only once it moves; the default one finds a standing robot by its shape.
+    still_frames = _still_frames(tmp_path / "still", 12)
+    still = run("track", *still_frames, "-m", "turtlebot", "-o", tmp_path / "a.tum", "--profile", "paper")
     assert "12 messages -> 12 frames" in still.output and "why: nothing moved" in still.output
+    found = run("track", *still_frames, "-m", "turtlebot", "-o", tmp_path / "found" / "a.tum")
+    assert found.exit_code == 0 and "turtlebot: 12 poses" in found.output, found.output
     bag, _ = dual_bag
     res = run("track", bag, "-t", "/sensor0/points", "-m", "long=1.0,0.2,0.1", "-o", tmp_path / "b.tum",
               "--duration", "6")
