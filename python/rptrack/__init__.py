@@ -15,3 +15,7 @@ def __getattr__(name):
 
         return Tracker
     raise AttributeError(f"module 'rptrack' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted([*globals(), "Tracker"])
