@@ -215,8 +215,10 @@ def test_the_first_live_heading_of_a_simulated_drive_waits_for_steady_motion():
     assert len(poses) > 8
     yaw = np.array([p.yaw for p in poses])
     truth = ground_truth(sc, [p.stamp for p in poses])[:, 4]
-    assert np.isnan(yaw[0]) and np.isfinite(yaw[4:]).all()
+    # The first poses (the robot found standing, then starting off) have no heading; once one is
+    # published, every later pose has one.
     seen = np.isfinite(yaw)
+    assert np.isnan(yaw[0]) and seen.any() and seen[np.argmax(seen):].all() and seen.sum() > 8
     assert np.degrees(np.abs(np.angle(np.exp(1j * (yaw[seen] - truth[seen]))))).max() < 6.0
 
 

@@ -7,7 +7,7 @@ import pytest
 
 from rptrack import RobotModel, Tracker, TrackerConfig
 from rptrack.eval import evaluate
-from rptrack.sim import simulate, turtlebot_scenario
+from rptrack.sim import ground_truth, simulate, turtlebot_scenario
 
 TURTLEBOT = RobotModel("turtlebot", 0.36, 0.354, 0.354)
 # The robot moves 1 s in, is foreground once clear of where it stood (~0.7 s at 0.25 m/s), and its track
@@ -92,11 +92,18 @@ def test_robot_leaving_the_view_is_not_reported_and_is_reacquired_within_3_s():
     assert acc.rmse_xy <= 0.04, acc.summary()
 
 
-def test_static_scene_yields_no_pose():
-    rec = simulate(turtlebot_scenario("static", duration=20.0, seed=6))
-    est, tracker = run(rec)
+def test_static_scene_yields_no_pose_in_the_paper_profile_and_the_robot_by_its_shape_in_default():
+    """A robot that never moves: the paper's method only finds what moves; the default profile's shape
+    search finds it (one robot-shaped cluster, unambiguous) and reports it in place every frame."""
+    scenario = turtlebot_scenario("static", duration=20.0, seed=6)
+    rec = simulate(scenario)
+    est, tracker = run(rec, profile="paper")
     assert len(est) == 0
     assert tracker.frames == len(rec)
+    est, tracker = run(rec)
+    truth = ground_truth(scenario, est[:, 0])
+    assert len(est) >= len(rec) - 3
+    assert np.abs(est[:, 1:3] - truth[:, 1:3]).max() < 0.03
 
 
 def test_replayed_recording_restarts_when_stamps_go_back(square):
