@@ -28,7 +28,8 @@ from rptrack.sim import iter_frames
 
 DEFAULT_SET = ("tof_turtlebot_square", "tof_dual_turtlebot", "avia_tello_flight", "avia_x500_flight",
                "spinning_turtlebot_circle", "tof_person_distractor", "tof_stop_and_go", "tof_two_robots",
-               "tof_pepper_person", "tof_cart_square", "tof_leave_reenter", "tof_slalom")
+               "tof_pepper_person", "tof_cart_square", "tof_leave_reenter", "tof_slalom", "tof_turtlebot_pass",
+               "tof_three_turtlebots_pass")
 SWAP_DISTANCE = 0.3  # m: a pose this much closer to another robot's truth than to its own is a swap
 
 
@@ -82,7 +83,20 @@ def pose_metrics(scenario, pairs, i: int, poses, flying: bool, model) -> dict:
         driving = np.linalg.norm((ahead - behind)[:, 1:3], axis=1) / (2 * h) > 0.05
     else:
         driving = np.zeros(0, bool)
+    # Identity switches: the robot a pose is clearly nearest (by SWAP_DISTANCE) changes along the trajectory.
+    # Unlike swaps, this does not depend on which name a tracker gave which of several identical robots.
+    switches = 0
+    if len(pairs) > 1 and len(at):
+        dist = np.stack([np.linalg.norm(est - ground_truth(scenario, at, robot=j)[:, 1:4], axis=1)
+                         for j in range(len(pairs))])
+        current = int(np.argmin(dist[:, 0]))
+        for k in range(1, len(at)):
+            nearest = int(np.argmin(dist[:, k]))
+            if dist[nearest, k] + SWAP_DISTANCE < dist[current, k]:
+                switches += 1
+                current = nearest
     return {
+        "switches": switches,
         "rmse": rms(e), "rmse_xy": rms(np.linalg.norm(d[:, :2], axis=1)),
         "mean": float(e.mean()) if len(e) else float("nan"), "max": float(e.max()) if len(e) else float("nan"),
         "yaw": float(np.degrees(rms(yaw_e[heading_known]))) if not flying else float("nan"),
@@ -175,11 +189,14 @@ def main():
         "model's symmetry (90 degrees for a square footprint, 180 for a rectangular one), over all poses and "
         "over those where the robot drives (a round robot's heading cannot be seen while it stands or turns in "
         "place). Swaps (offline): poses nearer "
-        f"another robot's truth than their own by more than {100 * SWAP_DISTANCE:.0f} cm. First pose: seconds "
+        f"another robot's truth than their own by more than {100 * SWAP_DISTANCE:.0f} cm; identity switches: "
+        "times the robot a pose is clearly nearest changes along the trajectory (for identical robots, whose "
+        "names a tracker gives in the order it finds them). First pose: seconds "
         "from the first frame in which the robot is visible to its first pose.",
         "",
         "| scenario | robot | profile | tracked offline / live | RMSE offline / live (cm) | horizontal RMSE (cm) "
-        "| mean (cm) | max (cm) | yaw RMS (deg): all / driving | swaps | first pose after first visible (s) |",
+        "| mean (cm) | max (cm) | yaw RMS (deg): all / driving | swaps / identity switches "
+        "| first pose after first visible (s) |",
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     results = {}
@@ -197,7 +214,8 @@ def main():
                        f"{100 * st['tracked_live']:.1f}% | {100 * st['rmse_offline']:.2f} / "
                        f"{100 * st['rmse_live']:.2f} "
                        f"| {100 * st['rmse_xy_offline']:.2f} | {100 * st['mean_offline']:.2f} "
-                       f"| {100 * st['max_offline']:.2f} | {yaw} | {st['swaps_offline']} | {st['delay_offline']:.2f} |")
+                       f"| {100 * st['max_offline']:.2f} | {yaw} | {st['swaps_offline']} / {st['switches_offline']} "
+                       f"| {st['delay_offline']:.2f} |")
                 lines.append(row)
                 print(row, f"  ({n} frames in {seconds:.1f} s; {desc})", flush=True)
     lines += ["", *verdict(results)]
@@ -247,7 +265,8 @@ def verdict(results: dict) -> list[str]:
             out.append(f"- First pose after first visibility, default, {kind}: {within}/{len(delays)} robots within "
                        f"0.3 s, worst {worst:.2f} s ({key[0]}, {key[1]}).")
     swaps = sum(st["swaps_offline"] for st in default.values())
-    out.append(f"- Swapped poses, default, offline: {swaps} over all scenarios.")
+    switches = sum(st["switches_offline"] for st in default.values())
+    out.append(f"- Swapped poses, default, offline: {swaps} over all scenarios; identity switches: {switches}.")
     return out
 
 

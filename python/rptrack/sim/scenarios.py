@@ -19,6 +19,7 @@ fall back to a seeded random flight and say so in their description (:data:`MOCA
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 
 import numpy as np
@@ -36,6 +37,7 @@ from rptrack.sim.paths import (
     mocap_flight_path,
     mocap_flights,
     random_flight_path,
+    waypoint_path,
 )
 from rptrack.sim.recording import CAMERA_HEIGHT, WORK_AREA_CENTER, Scenario
 from rptrack.sim.robots import pepper, tello, x500
@@ -241,6 +243,43 @@ def tof_two_robots(duration=None, seed: int = 0, resolution=PICO_MONSTAR_RESOLUT
                     description=describe("tof_two_robots"))
 
 
+def passing_lanes(center=WORK_AREA_CENTER, separation: float = 0.55, length: float = 1.4, count: int = 2,
+                  speed: float = TURTLEBOT_SPEED, initial_wait: float = 1.0) -> tuple[Path, ...]:
+    """``count`` straight lanes ``separation`` m apart (centre to centre), driven back and forth in
+    alternating directions, all robots starting together: neighbours pass each other in the middle of their
+    lanes twice a lap (going and coming back), ``separation`` m apart."""
+    cx, cy = map(float, center)
+    half = length / 2
+    paths = []
+    for k in range(count):
+        y = cy + (k - (count - 1) / 2) * separation
+        ends = [(cx - half, y), (cx + half, y)]
+        if k % 2:
+            ends.reverse()
+        paths.append(waypoint_path(ends, speed=speed, initial_wait=initial_wait, name=f"lane_{k + 1}"))
+    return tuple(paths)
+
+
+def tof_turtlebot_pass(duration=None, seed: int = 0, resolution=PICO_MONSTAR_RESOLUTION, rate_hz: float = 5.0,
+                       count: int = 2, separation: float = 0.55) -> Scenario:
+    """Identical Turtlebots (turtlebot_1, turtlebot_2, ...) on parallel lanes 0.55 m apart, passing each other
+    head-on twice a lap, seen by the corner pico Monstar (5 Hz): only motion tells them apart."""
+    paths = passing_lanes(separation=separation, count=count)
+    robots = [Robot("cylinder", Robot.turtlebot().dims, f"turtlebot_{k + 1}") for k in range(count)]
+    others = tuple(Actor(r, p) for r, p in zip(robots[1:], paths[1:], strict=True))
+    return Scenario(room=Room(), cameras=[tof_corner(resolution, rate_hz=rate_hz)], robot=robots[0],
+                    path=paths[0], others=others, rate_hz=rate_hz, duration=_ground_duration(paths[0], duration),
+                    seed=seed, name="tof_turtlebot_pass", description=describe("tof_turtlebot_pass"))
+
+
+def tof_three_turtlebots_pass(duration=None, seed: int = 0, resolution=PICO_MONSTAR_RESOLUTION,
+                              rate_hz: float = 5.0) -> Scenario:
+    """Three identical Turtlebots on parallel lanes 0.55 m apart, the middle one passing both others head-on
+    at once, twice a lap, seen by the corner pico Monstar (5 Hz)."""
+    sc = tof_turtlebot_pass(duration, seed, resolution, rate_hz, count=3)
+    return dataclasses.replace(sc, name="tof_three_turtlebots_pass", description=describe("tof_three_turtlebots_pass"))
+
+
 def spinning_turtlebot_circle(duration=None, seed: int = 0, rate_hz: float = 10.0, **path_kwargs) -> Scenario:
     """Turtlebot 2 driving 0.6 m circles around a spinning 32-beam LiDAR on a 0.55 m stand (10 Hz, 1024 columns)."""
     path = PATHS["circle"](**path_kwargs)
@@ -313,6 +352,8 @@ SCENARIOS: dict[str, Callable[..., Scenario]] = {
     "tof_person_distractor": tof_person_distractor,
     "tof_chair_moved": tof_chair_moved,
     "tof_two_robots": tof_two_robots,
+    "tof_turtlebot_pass": tof_turtlebot_pass,
+    "tof_three_turtlebots_pass": tof_three_turtlebots_pass,
     "tof_pepper_person": tof_pepper_person,
     "tof_cart_square": tof_cart_square,
     "spinning_turtlebot_circle": spinning_turtlebot_circle,

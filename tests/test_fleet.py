@@ -1,0 +1,37 @@
+"""Identical robots: the passing-lanes scenario, and two identical Turtlebots keeping their identities."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from rptrack import Tracker, TrackerConfig
+from rptrack.sim import ground_truth, iter_frames
+from rptrack.sim.scenarios import make_scenario, passing_lanes
+
+
+def test_lanes_pass_head_on_at_their_separation():
+    """Neighbours drive opposite ways and meet in the middle of the lanes, ``separation`` apart, twice a lap."""
+    a, b = passing_lanes(separation=0.55, count=2, length=1.4)
+    t = np.linspace(0.0, 2 * a.total_time, 4000)
+    pa, pb = a(t), b(t)
+    gap = np.linalg.norm(pa[:, :2] - pb[:, :2], axis=1)
+    assert gap.min() >= 0.55 - 1e-6 and gap.min() <= 0.56
+    closest = t[np.r_[False, (gap[1:-1] < gap[:-2]) & (gap[1:-1] <= gap[2:]), False]]
+    assert len(closest) >= 3  # met going, coming back, and again on the next lap
+
+
+def test_two_identical_turtlebots_passing_keep_their_identities():
+    sc = make_scenario("tof_turtlebot_pass", duration=16.0, seed=0)
+    models = sc.models
+    assert models[0].dims.tolist() == models[1].dims.tolist()  # only motion tells them apart
+    tracker = Tracker(models, TrackerConfig(), viewpoints=[c.position for c in sc.cameras])
+    for points, stamp in iter_frames(sc):
+        tracker.process(points, stamp)
+    for i, m in enumerate(models):
+        poses = tracker.smoothed(m.name)
+        at = np.array([p.stamp for p in poses])
+        est = np.array([p.position for p in poses])
+        dist = np.stack([np.linalg.norm(est - ground_truth(sc, at, robot=j)[:, 1:4], axis=1) for j in range(2)])
+        mine = int(np.argmin(dist[:, 0]))
+        assert len(poses) > 60
+        assert (dist[mine] < 0.1).all(), (m.name, dist[mine].max())  # on one robot from start to end
