@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import sys
 
 import numpy as np
 import pytest
@@ -207,13 +208,9 @@ def test_a_live_run_without_poses_leaves_the_earlier_file(square_bag, tmp_path):
     assert out.read_text() == "# earlier\n" and sorted(p.name for p in tmp_path.iterdir()) == ["live.tum"]
 
 
-def test_a_live_run_that_cannot_start_leaves_no_partial_file(square_bag, tmp_path):
+def test_a_live_run_that_cannot_start_leaves_no_partial_file(square_bag, tmp_path, monkeypatch):
     """The TUM sink is open when the Foxglove sink fails (foxglove-sdk absent): its OUT.partial is removed."""
-    try:
-        import foxglove  # noqa: F401
-        pytest.skip("foxglove-sdk is installed: the sink would start")
-    except ImportError:
-        pass
+    monkeypatch.setitem(sys.modules, "foxglove", None)  # import foxglove -> ImportError, installed or not
     bag, _, _ = square_bag
     res = run("live", bag, "-m", "turtlebot", "--out", tmp_path / "l.tum", "--foxglove", "8765")
     assert res.exit_code != 0 and "foxglove-sdk" in res.stderr

@@ -12,6 +12,22 @@ import numpy as np
 import typer
 
 from rptrack import __version__
+from rptrack.cli_common import (  # noqa: F401  (PLOT_FORMATS: rptrack.cli's before the split)
+    PLOT_FORMATS,
+    PlainHelp,
+    Quiet,
+    Verbose,
+    check_plot_path,
+    check_tolerance,
+    check_up,
+    fail,
+    note,
+    result,
+    set_output,
+    warn,
+)
+from rptrack.cli_common import quiet as quiet_now
+from rptrack.cli_eval import eval_cmd
 
 app = typer.Typer(
     help="Marker-free ground-truth trajectories of robots and drones from LiDAR / ToF point clouds.",
@@ -22,20 +38,19 @@ app = typer.Typer(
 )
 
 
-def fail(message: str, code: int = 2):
-    """A user mistake: one line on stderr and a non-zero exit, no traceback."""
-    typer.echo(f"rptrack: error: {message}", err=True)
-    raise typer.Exit(code)
-
-
-@app.command()
+@app.command(cls=PlainHelp)
 def demo(
-    out: Annotated[Path, typer.Option(help="Folder for the trajectory, ground truth and plot.")] = Path("rptrack-demo"),
-    profile: Annotated[str, typer.Option(help="Configuration profile: paper or default.")] = "default",
-    duration: Annotated[float, typer.Option(help="Seconds of simulated recording.")] = 24.0,
-    seed: Annotated[int, typer.Option(help="Random seed of the simulation.")] = 0,
-    view: Annotated[bool, typer.Option("--view", help="Show clouds, boxes and tracks live (needs rerun-sdk).")] = False,
-    save_view: Annotated[Path | None, typer.Option(help="Write the 3-D view to this .rrd file instead.")] = None,
+    out: Annotated[Path, typer.Option(metavar="DIR", help="Folder for the trajectory, ground truth and "
+                                      "plot.")] = Path("rptrack-demo"),
+    profile: Annotated[str, typer.Option(metavar="NAME", help="Configuration profile: paper or default.")] = "default",
+    duration: Annotated[float, typer.Option(metavar="S", help="Seconds of simulated recording.")] = 24.0,
+    seed: Annotated[int, typer.Option(metavar="N", help="Random seed of the simulation.")] = 0,
+    view: Annotated[bool, typer.Option("--view", help="Show what the tracker saw in a rerun viewer (needs "
+                                       "rerun-sdk), as `track --view` does.")] = False,
+    save_view: Annotated[Path | None, typer.Option("--save-view", "--rrd", metavar="FILE", show_default=False,
+                                                   help="Write that view to an .rrd file instead.")] = None,
+    quiet: Quiet = False,
+    verbose: Verbose = 0,
 ):
     """Simulate a Turtlebot in a ToF-camera lab, track it and compare with the ground truth."""
     from rptrack import RobotModel, Tracker, TrackerConfig
@@ -46,6 +61,7 @@ def demo(
     from rptrack.plot import plot_trajectory
     from rptrack.sim import ground_truth, iter_frames, turtlebot_scenario
 
+    set_output(quiet, verbose)
     if profile not in ("paper", "default"):
         fail(f"--profile must be 'paper' or 'default', got {profile!r}")
     if not (math.isfinite(duration) and duration > 0):
@@ -53,17 +69,20 @@ def demo(
     scenario = turtlebot_scenario("square", duration=duration, resolution=(352, 287), seed=seed)
     viewer = None
     if view or save_view is not None:
-        from rptrack.viz import RerunView, ViewUnavailable
+        from rptrack.viz import RerunView, ViewError
 
         try:
             viewer = RerunView("rptrack demo", save=save_view)
-        except ViewUnavailable as e:
+        except ViewError as e:
             fail(str(e))
     model = RobotModel("turtlebot", 0.36, 0.354, 0.354)
     cfg = TrackerConfig(profile=profile)
     tracker = Tracker([model], cfg, viewpoints=[c.position for c in scenario.cameras])
+    if viewer is not None:
+        viewer.attach(tracker)
+        viewer.sensors({f"camera{i}": _pose_of(c) for i, c in enumerate(scenario.cameras)}, "world")
     diag = RunDiagnostics([model], cfg)
-    typer.echo(f"rptrack {__version__} demo: a Turtlebot driving a square, seen by a 352x287 ToF camera at 5 Hz "
+    note(f"rptrack {__version__} demo: a Turtlebot driving a square, seen by a 352x287 ToF camera at 5 Hz "
                f"for {duration:g} s (profile {profile})")
     times, n_points = [], []
     t_start = time.perf_counter()
@@ -85,13 +104,16 @@ def demo(
         where = f"{writer.path} keeps the {writer.count} {FORWARD_NOTE}" if kept else "nothing written"
         typer.echo(f"rptrack: interrupted; {where}", err=True)
         raise typer.Exit(130) from None
-    typer.echo(f"frames: {len(times)} ({np.mean(n_points):.0f} points each), tracking {1000 * np.median(times):.1f} ms "
+    finally:
+        if viewer is not None:
+            viewer.close()
+    note(f"frames: {len(times)} ({np.mean(n_points):.0f} points each), tracking {1000 * np.median(times):.1f} ms "
                f"per frame (median), {time.perf_counter() - t_start:.1f} s in all with the simulation")
     if not writer.count:
         writer.discard()
-        typer.echo("accuracy: no pose to compare (nothing written)")
+        result("accuracy: no pose to compare (nothing written)")
         for line in diag.reasons(model.name, 0):
-            typer.echo(f"  why: {line}")
+            result(f"  why: {line}")
         return
     smoothed = tracker.smoothed(model.name)  # the forward filter's poses, smoothed (default profile)
     written = [writer.path]
@@ -108,53 +130,94 @@ def demo(
     plot_trajectory(est, gt, acc.stamps, acc.errors, out / "trajectory.png", title="rptrack demo: Turtlebot, square",
                     robot="turtlebot", summary=figures)
     written += [out / "ground_truth.tum", out / "trajectory.png"]
-    typer.echo(f"accuracy: {acc.summary()}")
-    typer.echo(f"first pose {est[0, 0] - gt[0, 0]:.1f} s into the recording (the robot must move, then be "
+    result(f"accuracy: {acc.summary()}")
+    note(f"first pose {est[0, 0] - gt[0, 0]:.1f} s into the recording (the robot must move, then be "
                f"seen for {cfg.tracking.validation_time:g} s)")
     for line in diag.reasons(model.name, len(est)):
-        typer.echo(f"  why: {line}")
-    typer.echo(f"wrote {', '.join(map(str, written))}")
+        result(f"  why: {line}")
+    note(f"wrote {', '.join(map(str, written))}")
 
 
-@app.command()
+def _pose_of(sensor) -> np.ndarray:
+    """A simulated sensor's pose as a 4x4 matrix (world from sensor)."""
+    pose = np.eye(4)
+    pose[:3, :3], pose[:3, 3] = sensor.rotation, sensor.position
+    return pose
+
+
+@app.command(cls=PlainHelp)
 def track(
-    input: Annotated[Path, typer.Argument(help="A ROS 1 .bag, ROS 2 bag folder, .mcap, or a folder of "
-                                          ".pcd/.ply/.npy frames.", show_default=False, metavar="INPUT")],
+    inputs: Annotated[list[str], typer.Argument(
+        help="Recordings: ROS 1 .bag, ROS 2 bag folders, .mcap/.db3, folders of .pcd/.ply/.npy frames; folders "
+             "of recordings (searched recursively) and quoted patterns ('data/**/*.bag') track a whole dataset: "
+             "one results folder per recording under --out, and a table over them.", show_default=False,
+        metavar="INPUT")],
     model: Annotated[list[str], typer.Option("--model", "-m", metavar="MODEL", help="Robot to track: a name "
                                              "from `rptrack models`, or L,W,H in metres (NAME=L,W,H to name "
                                              "it). Repeat for several robots.", show_default=False)],
-    out: Annotated[Path, typer.Option("--out", "-o", help="TUM trajectory to write (one file per robot "
-                                      "when several: OUT_name.tum).")] = Path("trajectory.tum"),
+    out: Annotated[Path | None, typer.Option("--out", "-o", metavar="PATH", show_default=False, help=(
+        "One recording: the TUM trajectory to write, one file per robot when several (OUT_name.tum) "
+        "[default: trajectory.tum]. A dataset: the results folder, OUT/RECORDING/ROBOT.tum, "
+        "summary.json, config.toml each, and OUT/summary.md/.csv [default: rptrack-results]; a PATH ending "
+        "in / gives one recording that layout too."))] = None,
+    jobs: Annotated[int | None, typer.Option("--jobs", "-j", metavar="N", show_default=False, help=(
+        "Recordings tracked at once in a dataset, one process each [default: the number of cores]."))] = None,
+    ground_truth: Annotated[Path | None, typer.Option("--ground-truth", metavar="DIR", show_default=False, help=(
+        "A dataset's ground-truth folder: TUM files matched by recording and robot name, evaluated into the "
+        "table (see `rptrack eval`) [default: the ground_truth*.tum beside each recording, if any]."))] = None,
     topic: Annotated[list[str] | None, typer.Option("--topic", "-t", metavar="TOPIC", help="PointCloud2 topic; "
-                                                    "repeat for several sensors (the first is the main one).")] = None,
+                                                    "repeat for several sensors (the first is the main one) "
+                                                    "[default: the only one].", show_default=False)] = None,
     all_topics: Annotated[bool, typer.Option("--all-topics", help="Use every PointCloud2 topic.")] = False,
-    integrate: Annotated[float | None, typer.Option(help="Merge each message with the last S seconds of "
-                                                    "messages (partial-scan LiDARs, e.g. 0.2 for a "
-                                                    "Livox).")] = None,
-    extrinsics: Annotated[Path | None, typer.Option(help="YAML file with a pose per sensor frame_id.")] = None,
-    save_extrinsics: Annotated[Path | None, typer.Option(help="Write the (refined) sensor poses here.")] = None,
-    up: Annotated[str | None, typer.Option(help="The main sensor's up axis, x, y, z, -x, -y or -z, where its "
-                                           "floor is found (no --extrinsics, no /tf_static world): replaces the "
-                                           "search, e.g. -y for a camera's optical frame, -z for a sensor "
-                                           "hung upside down.")] = None,
-    config: Annotated[Path | None, typer.Option(help="TOML configuration file.")] = None,
-    profile: Annotated[str | None, typer.Option(help="paper (the reference) or default.")] = None,
-    start: Annotated[float | None, typer.Option(help="Skip the first S seconds.")] = None,
-    duration: Annotated[float | None, typer.Option(help="Track only S seconds.")] = None,
-    tolerance: Annotated[float, typer.Option(help="Stamp tolerance for matching sensors (s).")] = 0.05,
-    progress: Annotated[bool, typer.Option(help="Show a progress bar.")] = True,
-    velocity: Annotated[str, typer.Option(help="Velocity side output beside each TUM file (OUT.velocity.csv): "
-                                          "csv, json or none. Needs the motion filter (default profile).")] = "csv",
+    integrate: Annotated[float | None, typer.Option(metavar="S", show_default=False, help=(
+        "Merge each message with the last S seconds of messages (partial-scan LiDARs, e.g. 0.2 for a Livox) "
+        "[default: no merging]."))] = None,
+    extrinsics: Annotated[Path | None, typer.Option(metavar="FILE", show_default=False, help=(
+        "YAML file with a pose per sensor frame_id [default: /tf_static, else the floor under the main "
+        "sensor]."))] = None,
+    save_extrinsics: Annotated[Path | None, typer.Option(metavar="FILE", show_default=False, help=(
+        "Write the (refined) sensor poses here (one recording)."))] = None,
+    up: Annotated[str | None, typer.Option(metavar="AXIS", show_default=False, help=(
+        "The main sensor's up axis, x, y, z, -x, -y or -z, where its floor is found (no --extrinsics, no "
+        "/tf_static world): replaces the search, e.g. -y for a camera's optical frame, -z for a sensor hung "
+        "upside down [default: searched]."))] = None,
+    config: Annotated[Path | None, typer.Option(metavar="FILE", show_default=False, help=(
+        "TOML configuration file (a dataset run writes the one it used to OUT/RECORDING/config.toml)."))] = None,
+    profile: Annotated[str | None, typer.Option(metavar="NAME", show_default=False, help=(
+        "paper (the reference) or default [default: the config file's, else default]."))] = None,
+    start: Annotated[float | None, typer.Option(metavar="S", show_default=False, help=(
+        "Skip the first S seconds [default: 0]."))] = None,
+    duration: Annotated[float | None, typer.Option(metavar="S", show_default=False, help=(
+        "Track only S seconds [default: to the end]."))] = None,
+    tolerance: Annotated[float, typer.Option(metavar="S", help=(
+        "Largest stamp difference, in seconds, between the sensors' messages merged into one frame."))] = 0.05,
+    progress: Annotated[bool, typer.Option(help="Show a progress bar on a terminal (one recording).")] = True,
+    velocity: Annotated[str, typer.Option(metavar="FORMAT", help=(
+        "Velocity side output beside each TUM file (OUT.velocity.csv): csv, json or none. Needs the motion "
+        "filter (default profile)."))] = "csv",
+    view: Annotated[bool, typer.Option("--view", help=(
+        "Show what the tracker saw in a rerun viewer as it runs: points by ground/background/foreground, "
+        "every cluster with its shape error and whether it was accepted, tracks, robots, trajectories, "
+        "sensors (needs rerun-sdk: pip install 'rptrack[view]'; one recording)."))] = False,
+    rrd: Annotated[Path | None, typer.Option(metavar="FILE", show_default=False, help=(
+        "Write that view to an .rrd file instead, for the rerun viewer later (`rerun FILE.rrd`)."))] = None,
+    quiet: Quiet = False,
+    verbose: Verbose = 0,
 ):
-    """Track robots through a recording and write their trajectories as TUM files (for evo)."""
+    """Track robots through recordings and write their trajectories as TUM files (for evo).
+
+    One recording gives one TUM file per robot. Several, a folder of them or a pattern make a dataset run:
+    --jobs processes, one results folder per recording, a table over all of them (OUT/summary.md, .csv)
+    written as each finishes, with the accuracy where a ground truth is found; a recording that fails is
+    reported in the table and the others go on.
+    """
     from pydantic import ValidationError
 
     from rptrack import TrackerConfig
-    from rptrack.io import RecordingError
+    from rptrack.batch import default_jobs, find_recordings
     from rptrack.models import parse_model
-    from rptrack.offline import SetupError, TrackSummary, track_recording
-    from rptrack.sensors.extrinsics import ExtrinsicsError
 
+    set_output(quiet, verbose)
     if profile is not None and profile not in ("paper", "default"):
         fail(f"--profile must be 'paper' or 'default', got {profile!r}")
     check_tolerance(tolerance, "between the sensors' stamps")
@@ -166,6 +229,8 @@ def track(
         fail(f"--integrate must be a positive number of seconds, got {integrate}")
     if velocity not in ("csv", "json", "none"):
         fail(f"--velocity must be csv, json or none, got {velocity!r}")
+    if jobs is not None and jobs < 1:
+        fail(f"--jobs must be 1 or more, got {jobs}")
     try:
         models = [parse_model(m) for m in model]
     except ValueError as e:
@@ -184,50 +249,105 @@ def track(
         fail(f"{config}: {'.'.join(str(p) for p in first['loc'])}: {first['msg']}")
     except (OSError, ValueError) as e:
         fail(f"{config}: {e}")
+    found = find_recordings(inputs)
+    layout = out is not None and (str(out).endswith(("/", "\\")) or out.is_dir())
+    options = dict(topics=topic, all_topics=all_topics, integrate=integrate, extrinsics=extrinsics, start=start,
+                   duration=duration, tolerance=tolerance, velocity=None if velocity == "none" else velocity, up=up)
+    if found.many or layout:
+        for flag, given in (("--view", view), ("--rrd", rrd), ("--save-extrinsics", save_extrinsics)):
+            if given:
+                fail(f"{flag} is for one recording; track that one on its own to see it")
+        from rptrack.cli_dataset import run_dataset
+
+        return run_dataset(found, out or Path("rptrack-results"), models, cfg, options,
+                           jobs or default_jobs(), ground_truth)
+    if found.missing:
+        fail(f"{found.missing[0][0]}: {found.missing[0][1]}")
+    if ground_truth is not None:
+        fail("--ground-truth is for a dataset run; for one recording use `rptrack eval TRAJECTORY GROUND_TRUTH`")
+    _track_one(found.recordings[0], models, out or Path("trajectory.tum"), cfg, options, save_extrinsics,
+               progress and not quiet and sys.stderr.isatty(), view, rrd)
+
+
+def _track_one(path: Path, models, out: Path, cfg, options: dict, save_extrinsics, progress: bool, view: bool,
+               rrd: Path | None):
+    """``rptrack track`` of one recording into ``out`` (see :func:`rptrack.offline.track_recording`)."""
+    from rptrack.diagnostics import plural
+    from rptrack.io import RecordingError
+    from rptrack.offline import SetupError, TrackSummary, track_recording
+    from rptrack.sensors.extrinsics import ExtrinsicsError
+
+    sinks = []
+    if view or rrd is not None:
+        from rptrack.viz import RerunView, ViewError
+
+        try:
+            sinks.append(RerunView(f"rptrack track {path.name}", save=rrd))
+        except ViewError as e:
+            fail(str(e))
     summary = TrackSummary()
     try:
-        track_recording(input, models, out, topics=topic, all_topics=all_topics, integrate=integrate,
-                        extrinsics=extrinsics, save_extrinsics=save_extrinsics, config=cfg, start=start,
-                        duration=duration, tolerance=tolerance, progress=progress and sys.stderr.isatty(),
-                        velocity=None if velocity == "none" else velocity, summary=summary, up=up)
+        track_recording(path, models, out, save_extrinsics=save_extrinsics, config=cfg, progress=progress,
+                        summary=summary, sinks=sinks, **options)
     except KeyboardInterrupt:
         typer.echo("rptrack: interrupted; " + "; ".join(summary.kept_lines()), err=True)
         raise typer.Exit(130) from None
     except (RecordingError, SetupError, ExtrinsicsError) as e:
         for line in summary.kept_lines() if any(summary.written.values()) else []:
-            typer.echo(line)  # stdout: the error stays the one line on stderr
+            result(line)  # stdout: the error stays the one line on stderr
         fail(str(e))
-    for line in summary.lines():
-        typer.echo(line)
+    finally:
+        for sink in sinks:
+            sink.close()
+    if quiet_now():
+        for robot, n in summary.poses.items():
+            where = summary.outputs[robot] if summary.written.get(robot) else "nothing written"
+            result(f"{robot}: {plural(n, 'pose')} -> {where}")
+    else:
+        for line in summary.lines():
+            result(line)
+    if rrd is not None:
+        note(f"view: {rrd} (open it with `rerun {rrd}`)")
 
 
-@app.command()
+@app.command(cls=PlainHelp)
 def live(
     source: Annotated[str, typer.Argument(help="A recording to replay in real time (any `track` input), or "
                                           "ros2:/TOPIC for a live ROS 2 PointCloud2 topic.", show_default=False,
                                           metavar="SOURCE")],
     model: Annotated[list[str], typer.Option("--model", "-m", metavar="MODEL", help="Robot(s) to track, as for "
                                              "`track`.", show_default=False)],
-    out: Annotated[Path | None, typer.Option("--out", "-o", help="TUM file(s) written as poses come, with the "
-                                             "forward filter's velocities beside them (OUT.velocity.csv).")] = None,
-    rate: Annotated[float, typer.Option(help="Replay speed: 1.0 is real time, 5 five times faster.")] = 1.0,
+    out: Annotated[Path | None, typer.Option("--out", "-o", metavar="FILE", show_default=False, help=(
+        "TUM file(s) written as poses come, with the forward filter's velocities beside them "
+        "(OUT.velocity.csv) [default: none]."))] = None,
+    rate: Annotated[float, typer.Option(metavar="X", help="Replay speed: 1.0 is real time, 5 five times "
+                                        "faster.")] = 1.0,
     topic: Annotated[list[str] | None, typer.Option("--topic", "-t", metavar="TOPIC", help="PointCloud2 topic(s) "
                                                     "of the recording.")] = None,
     all_topics: Annotated[bool, typer.Option("--all-topics", help="Use every PointCloud2 topic.")] = False,
-    integrate: Annotated[float | None, typer.Option(help="Scan integration window (s).")] = None,
-    extrinsics: Annotated[Path | None, typer.Option(help="YAML file with a pose per sensor frame_id.")] = None,
-    up: Annotated[str | None, typer.Option(help="The main sensor's up axis, x, y, z, -x, -y or -z, where its "
-                                           "floor is found (no --extrinsics, no /tf_static world): replaces the "
-                                           "search, e.g. -y for a camera's optical frame, -z for a sensor "
-                                           "hung upside down.")] = None,
-    profile: Annotated[str | None, typer.Option(help="paper or default.")] = None,
-    max_pending: Annotated[int, typer.Option(help="Frames allowed to wait for the tracker; older ones are "
-                                             "dropped.")] = 2,
-    view: Annotated[bool, typer.Option("--view", help="Live 3-D view (needs rerun-sdk).")] = False,
+    integrate: Annotated[float | None, typer.Option(metavar="S", show_default=False, help=(
+        "Scan integration window, in seconds [default: no merging]."))] = None,
+    extrinsics: Annotated[Path | None, typer.Option(metavar="FILE", show_default=False, help=(
+        "YAML file with a pose per sensor frame_id [default: /tf_static, else the floor]."))] = None,
+    up: Annotated[str | None, typer.Option(metavar="AXIS", show_default=False, help=(
+        "The main sensor's up axis, x, y, z, -x, -y or -z, where its floor is found (no --extrinsics, no "
+        "/tf_static world): replaces the search, e.g. -y for a camera's optical frame, -z for a sensor hung "
+        "upside down [default: searched]."))] = None,
+    profile: Annotated[str | None, typer.Option(metavar="NAME", show_default=False, help=(
+        "paper or default [default: default]."))] = None,
+    max_pending: Annotated[int, typer.Option(metavar="N", help="Frames allowed to wait for the tracker; older "
+                                             "ones are dropped.")] = 2,
+    view: Annotated[bool, typer.Option("--view", help="Show what the tracker saw in a rerun viewer, as `track "
+                                       "--view` does (needs rerun-sdk).")] = False,
+    rrd: Annotated[Path | None, typer.Option(metavar="FILE", show_default=False, help=(
+        "Write that view to an .rrd file instead."))] = None,
     ros2_publish: Annotated[bool, typer.Option("--ros2-publish", help="Publish PoseStamped and a box Marker "
                                                "per robot (needs rclpy).")] = False,
-    foxglove: Annotated[int | None, typer.Option(help="Serve the view to Foxglove on this WebSocket port "
-                                                 "(needs foxglove-sdk), e.g. 8765.")] = None,
+    foxglove: Annotated[int | None, typer.Option(metavar="PORT", show_default=False, help=(
+        "Serve the view to Foxglove on this WebSocket port (needs foxglove-sdk), e.g. 8765 [default: no "
+        "server]."))] = None,
+    quiet: Quiet = False,
+    verbose: Verbose = 0,
 ):
     """Track a live stream (or a recording replayed in real time), reporting latency and dropped frames."""
     from rptrack import Tracker, TrackerConfig
@@ -239,6 +359,7 @@ def live(
     from rptrack.offline import SetupError, output_paths
     from rptrack.sensors.extrinsics import Extrinsics, ExtrinsicsError
 
+    set_output(quiet, verbose)
     if profile is not None and profile not in ("paper", "default"):
         fail(f"--profile must be 'paper' or 'default', got {profile!r}")
     if not rate > 0:
@@ -267,35 +388,39 @@ def live(
                 poses = {name: next(iter(ext.poses.values()))}
         else:
             src, topics, poses, frame = ReplaySource.open(source, rate, topic, all_topics, ext, up=up,
-                                                          report=typer.echo)
+                                                          report=note)
         if out is not None:
             tum_paths = output_paths(out, models)
             sinks.append(TumSink(tum_paths, header=f"rptrack {__version__} live", frame=frame))
             if TrackerConfig(profile=profile or "default").motion.filter:
                 sinks.append(VelocitySink({n: velocity_path(p, "csv") for n, p in tum_paths.items()}, frame))
-        if view:
-            sinks.append(RerunSink())
+        if view or rrd is not None:
+            sinks.append(RerunSink(save=rrd))
+            sinks[-1].sensors(poses, frame)
         if ros2_publish:
             sinks.append(Ros2PoseSink(frame.split(" ")[0], [m.name for m in models]))
         if foxglove is not None:
             fox = FoxgloveSink(frame.split(" ")[0], port=foxglove)
             sinks.append(fox)
-            typer.echo(f"Foxglove: connect to ws://127.0.0.1:{fox.port}")
+            note(f"Foxglove: connect to ws://127.0.0.1:{fox.port}")
     except (RecordingError, SetupError, ExtrinsicsError, RuntimeError, ImportError) as e:
         for sink in sinks:  # outputs opened before the failure leave nothing behind
             getattr(sink, "discard", lambda: None)()
         fail(f"{e}: install rerun-sdk for --view" if isinstance(e, ImportError) else str(e))
     viewpoints = [p[:3, 3] for p in poses.values()] or None
     tracker = Tracker(models, TrackerConfig(profile=profile or "default"), viewpoints=viewpoints, history=False)
+    for sink in sinks:
+        getattr(sink, "attach", lambda tracker: None)(tracker)
     from rptrack.diagnostics import RunDiagnostics, plural
 
     diag = RunDiagnostics(models, tracker.config)
     sinks.append(diag)
     how = "live" if source.startswith("ros2:") else f"replay at {rate:g}x"
-    typer.echo(f"tracking {', '.join(topics)} ({how}), poses in frame {frame}; Ctrl-C to stop")
+    note(f"tracking {', '.join(topics)} ({how}), poses in frame {frame}; Ctrl-C to stop")
 
     def status(stats):
-        typer.echo("  " + stats.line(), err=True)
+        if not quiet_now():
+            typer.echo("  " + stats.line(), err=True)
 
     runner = LiveTracker(tracker, src, topics, poses, integrate=integrate, sinks=sinks, max_pending=max_pending,
                          on_status=status)
@@ -306,7 +431,7 @@ def live(
         typer.echo("stopped (Ctrl-C); the files below are complete", err=True)
     except RecordingError as e:
         fail(str(e))
-    typer.echo("summary: " + stats.line())
+    result("summary: " + stats.line())
     files = {s.__class__.__name__: s for s in sinks if isinstance(s, (TumSink, VelocitySink))}
     tum, vel = files.get("TumSink"), files.get("VelocitySink")
     for m in models:
@@ -317,19 +442,22 @@ def live(
             line += f" -> {path}" if tum.writers[m.name].count else f" -> nothing written ({path} is left as it was)"
             if vel is not None and vel.writers[m.name].count:
                 line += f" (velocities: {vel.writers[m.name].path})"
-        typer.echo(line)
+        result(line)
         for why in diag.reasons(m.name, n):
-            typer.echo(f"  why: {why}")
+            result(f"  why: {why}")
 
 
-@app.command()
+@app.command(cls=PlainHelp)
 def simulate(
     scenario: Annotated[str | None, typer.Argument(help="Scenario name (see --list).", show_default=False,
                                                    metavar="SCENARIO")] = None,
-    out: Annotated[Path, typer.Option("--out", "-o", help="Folder to write into.")] = Path("rptrack-sim"),
-    format: Annotated[str, typer.Option("--format", help="mcap or sqlite3 (ROS 2), or ros1 (.bag).")] = "mcap",
-    duration: Annotated[float | None, typer.Option(help="Seconds to simulate (default: the scenario's).")] = None,
-    seed: Annotated[int, typer.Option(help="Random seed (noise, random paths).")] = 0,
+    out: Annotated[Path, typer.Option("--out", "-o", metavar="DIR", help="Folder to write "
+                                      "into.")] = Path("rptrack-sim"),
+    format: Annotated[str, typer.Option("--format", metavar="FORMAT", help="mcap or sqlite3 (ROS 2), or ros1 "
+                                        "(.bag).")] = "mcap",
+    duration: Annotated[float | None, typer.Option(metavar="S", show_default=False, help="Seconds to simulate "
+                                                   "[default: the scenario's].")] = None,
+    seed: Annotated[int, typer.Option(metavar="N", help="Random seed (noise, random paths).")] = 0,
     realdata: Annotated[Path | None, typer.Option(help="Folder with the motion-capture flights (tiers_mocap_gt/"
                                                   "*.csv) that the avia_*_flight scenarios replay; default "
                                                   "$RPTRACK_REALDATA, else shared/realdata beside the checkout "
@@ -402,7 +530,7 @@ def simulate(
     typer.echo(f"track it with: {cmd}")
 
 
-@app.command()
+@app.command(cls=PlainHelp)
 def models():
     """List the built-in robot models with their datasheet dimensions."""
     from rptrack.models import describe, library
@@ -413,90 +541,7 @@ def models():
     typer.echo("\nUse --model NAME, or --model L,W,H (metres) for any other robot.")
 
 
-def check_up(up: str | None, extrinsics):
-    """--up names one of the six axes, and only where the floor is searched (not with --extrinsics)."""
-    from rptrack.sensors.floor import parse_up
-
-    try:
-        parse_up(up)
-    except ValueError as e:
-        fail(f"--up: {e}")
-    if up is not None and extrinsics is not None:
-        fail("--up is for finding the floor under a sensor without a pose; --extrinsics gives the poses: use one")
-
-
-def check_tolerance(tolerance: float, what: str):
-    """A stamp tolerance must be a finite number of seconds, zero (exact stamps) or more."""
-    if not (math.isfinite(tolerance) and tolerance >= 0):
-        fail(f"--tolerance must be 0 or more seconds ({what}), got {tolerance}")
-
-
-def check_plot_path(plot: Path):
-    """The plot's suffix picks its format: refuse one matplotlib cannot write before any work is done."""
-    if plot.suffix.lower().lstrip(".") not in PLOT_FORMATS:
-        fail(f"--plot {plot}: give a file ending in {', '.join('.' + f for f in PLOT_FORMATS)}")
-
-
-PLOT_FORMATS = ("png", "pdf", "svg", "jpg", "jpeg")
-
-
-@app.command("eval")
-def eval_cmd(
-    estimate: Annotated[Path, typer.Argument(help="Estimated trajectory (TUM).", metavar="ESTIMATE")],
-    ground_truth: Annotated[Path, typer.Argument(help="Ground-truth trajectory (TUM).", metavar="GROUND_TRUTH")],
-    tolerance: Annotated[float, typer.Option(help="Largest stamp difference for a match (s).")] = 0.02,
-    align: Annotated[bool, typer.Option("--align", "-a", help="Fit the estimate to the ground truth by a rigid "
-                                        "transform first (as evo_ape -a).")] = False,
-    symmetry: Annotated[float, typer.Option(help="Heading errors modulo this many degrees: 360 (default) "
-                                            "compares full headings, 180 forgives a box's front/back, 90 a "
-                                            "square's sides.", metavar="DEG")] = 360.0,
-    plot: Annotated[Path | None, typer.Option(help="Write a plot here (.png, .pdf, .svg).")] = None,
-):
-    """Compare an estimated trajectory with ground truth: RMSE, mean, max, heading, tracked fraction.
-
-    The tracked fraction is over the time the ground truth covers (an estimate stands for its own frame),
-    so 100 Hz motion capture against a 5 Hz estimate is fair; poses are matched to ground-truth stamps
-    within --tolerance for the errors, as evo_ape does.
-    """
-    from rptrack.eval import evaluate, identity_rotations
-    from rptrack.io.tum import read_comments, read_tum
-
-    check_tolerance(tolerance, "between an estimate and a ground-truth stamp")
-    if not (math.isfinite(symmetry) and 0 < symmetry <= 360):
-        fail(f"--symmetry must be in (0, 360] degrees, got {symmetry}")
-    if plot is not None:
-        check_plot_path(plot)
-    for p in (estimate, ground_truth):
-        if not p.is_file():
-            fail(f"{p}: no such file")
-    try:
-        est, gt = read_tum(estimate), read_tum(ground_truth)
-    except (ValueError, UnicodeDecodeError) as e:
-        fail(str(e))
-    for path, rows in ((estimate, est), (ground_truth, gt)):
-        if len(rows) == 0:
-            fail(f"{path}: the file has no poses (only comments or nothing)")
-    comments = read_comments(estimate)
-    # rptrack marks a heading it did not observe with the identity quaternion, and says so in the header.
-    marked = any(c.startswith("quaternion: the heading") for c in comments)
-    observed = ~identity_rotations(est) if marked else None
-    acc = evaluate(est, gt, tolerance=tolerance, align=align, heading_symmetry=symmetry, heading_mask=observed)
-    if acc.n_matched == 0:
-        span = f"{est[:, 0].min():.3f}-{est[:, 0].max():.3f} s vs {gt[:, 0].min():.3f}-{gt[:, 0].max():.3f} s"
-        fail(f"no estimate within {tolerance:g} s of a ground-truth stamp ({span}): are both in the same time base?")
-    typer.echo(acc.summary())
-    if not acc.heading_n and observed is not None and not observed.any():
-        typer.echo(f"heading: not observed in {estimate} (identity quaternions; see its header)")
-    if plot is not None:
-        from rptrack.plot import plot_trajectory
-
-        robot = next((c.split("robot ", 1)[1].split(",")[0] for c in comments if "robot " in c), "")
-        rmse = f"RMSE {100 * acc.rmse:.2f} cm, tracked {100 * acc.tracked_fraction:.0f}%"
-        if acc.heading_n:
-            rmse += f", heading RMSE {math.degrees(acc.heading_rmse):.1f} deg"
-        plot_trajectory(est, gt, acc.stamps, acc.errors, plot, title=f"{estimate.name} vs {ground_truth.name}",
-                        robot=robot, summary=rmse)
-        typer.echo(f"wrote {plot}")
+app.command("eval", cls=PlainHelp)(eval_cmd)
 
 
 @app.callback(invoke_without_command=True)

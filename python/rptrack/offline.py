@@ -160,7 +160,7 @@ def placement_of(recording, first_frames: dict, extrinsics: Extrinsics | None, u
 def track_recording(
     path: str | Path,
     models: Sequence[RobotModel],
-    out: str | Path,
+    out: str | Path | dict,
     topics: Sequence[str] | None = None,
     all_topics: bool = False,
     integrate: float | None = None,
@@ -174,12 +174,17 @@ def track_recording(
     velocity: str | None = "csv",
     summary: TrackSummary | None = None,
     up: str | None = None,
+    sinks: Sequence = (),
 ) -> TrackSummary:
     """Tracks ``models`` through the recording at ``path``; see the module docstring for the outputs.
 
     ``velocity`` is the side output's format ("csv" or "json"), or None for none; there is one only where
     the configuration filters motion. ``summary`` is filled in and returned (a new one when not given).
-    ``up``: the main sensor's up axis (``"x"``, ``"-y"``, ...) where its floor has to be found.
+    ``up``: the main sensor's up axis (``"x"``, ``"-y"``, ...) where its floor has to be found. ``out`` may
+    also map each robot's name to its TUM file (a dataset run's ``OUT/<recording>/<robot>.tum``).
+    ``sinks``: called as ``sink(stamp, tracker, poses)`` after every frame (a view, see :mod:`rptrack.viz`);
+    one with ``attach(tracker)`` / ``sensors(poses, frame)`` methods gets the tracker before the first frame
+    and the sensors' poses once they are known.
     """
     from rptrack.io import open_recording
 
@@ -188,8 +193,10 @@ def track_recording(
     tracker = Tracker(list(models), config)
     cfg = tracker.config
     summary.diagnostics = diag = RunDiagnostics(models, cfg)
-    paths = output_paths(Path(out), models)
+    paths = {n: Path(p) for n, p in out.items()} if isinstance(out, dict) else output_paths(Path(out), models)
     summary.outputs = paths
+    for sink in sinks:
+        getattr(sink, "attach", lambda tracker: None)(tracker)
     vel_paths = {n: velocity_path(p, velocity) for n, p in paths.items()} if velocity and cfg.motion.filter else {}
     vel_writers: dict[str, VelocityWriter] = {}
     t_begin = time.perf_counter()
@@ -224,6 +231,8 @@ def track_recording(
             placement = placement_of(rec, {t: first[t] for t in order}, ext, up, more_frames())
             poses, summary.frame_id, summary.frame_name = placement.poses, placement.frame_id, placement.frame_name
             summary.sensors = placement.lines()
+            for sink in sinks:
+                getattr(sink, "sensors", lambda poses, frame: None)({t: poses[t] for t in order}, summary.frame_name)
             for w in writers.values():
                 w.comment(f"frame {summary.frame_name}")
             vel_writers = {n: VelocityWriter(p, velocity, n, summary.frame_name) for n, p in vel_paths.items()}
@@ -240,6 +249,8 @@ def track_recording(
                 summary.recording_span = stamp - t0
                 poses = tracker.process(cloud, stamp)
                 diag(stamp, tracker, poses)
+                for sink in sinks:
+                    sink(stamp, tracker, poses)
                 for pose in poses:
                     writers[pose.robot].write(pose)
                     if pose.robot in vel_writers:

@@ -1,8 +1,8 @@
 """Outputs of a live run, each a callable ``sink(stamp, tracker, poses)`` with an optional ``close()``.
 
 The TUM sink needs nothing; the others need optional packages and say so clearly when they are missing:
-the rerun view (``pip install rerun-sdk``) and a ROS 2 publisher of geometry_msgs/PoseStamped per robot,
-with its box as a visualization_msgs/Marker (a sourced ROS 2 with rclpy).
+the rerun view (``pip install rerun-sdk``, :mod:`rptrack.viz`) and a ROS 2 publisher of
+geometry_msgs/PoseStamped per robot, with its box as a visualization_msgs/Marker (a sourced ROS 2 with rclpy).
 """
 
 from __future__ import annotations
@@ -68,15 +68,28 @@ class VelocitySink(_FileSink):
 
 
 class RerunSink:
-    """The live 3-D view (points, foreground, boxes, tracks, labels)."""
+    """The 3-D view of :mod:`rptrack.viz` (points by ground/background/foreground, every cluster with its shape
+    errors and whether it was accepted, tracks, robots, trajectories, sensors), the same as ``track --view``.
+    ``save``: an .rrd file instead of a spawned viewer."""
 
     def __init__(self, name: str = "rptrack live", save: str | Path | None = None):
         from rptrack.viz import RerunView
 
         self.view = RerunView(name, save=save)
 
+    def attach(self, tracker):
+        """Show the ground points and every cluster of ``tracker`` (see :meth:`rptrack.viz.RerunView.attach`)."""
+        self.view.attach(tracker)
+        return self
+
+    def sensors(self, poses: dict, frame: str = ""):
+        self.view.sensors(poses, frame)
+
     def __call__(self, stamp, tracker, poses):
         self.view.frame(stamp, tracker, poses)
+
+    def close(self):
+        self.view.close()
 
 
 class Ros2PoseSink:
