@@ -21,7 +21,7 @@ from rptrack.pipeline.refine import refind, refine
 from rptrack.tracking.estimate import RobotEstimator
 from rptrack.tracking.fill import TrajectoryFill
 from rptrack.tracking.search import ShapeSearch
-from rptrack.tracking.tracks import Track, TrackManager
+from rptrack.tracking.tracks import Track, TrackManager, shape_error
 from rptrack.types import Cluster, Pose, RobotModel
 
 STAGES = ("input", "ground", "background", "clusters", "tracking", "refine")
@@ -136,6 +136,23 @@ class Tracker:
             out[name] = (self.tracks.adopt(cluster, stamp, model), cluster)
         return out
 
+    def _refined(self, no_ground: np.ndarray, cluster: Cluster, model: RobotModel) -> Cluster:
+        """The robot's cluster regrown at full resolution (:func:`refine`), unless the regrowth ran into
+        something beside the robot (another robot passing close, a wall): with ``robot_max_shape_error``
+        set, a regrown box at or above it, where the cluster was below, keeps the cluster as it was."""
+        cfg = self.config
+        final = refine(no_ground, cluster, cfg.refine, cfg.clusters.box_method)
+        limit = cfg.tracking.robot_max_shape_error
+        if limit is None or final is cluster:
+            return final
+        if cfg.tracking.floor_match:
+            self._add_floor_dims([final])
+        before = shape_error(cluster.dims, cluster.floor_dims if cluster.floor_dims is not None else cluster.dims,
+                             model.dims, cfg.tracking.min_box_dim)
+        after = shape_error(final.dims, final.floor_dims if final.floor_dims is not None else final.dims,
+                            model.dims, cfg.tracking.min_box_dim)
+        return cluster if after >= limit > before else final
+
     def _fill_find(self, no_ground: np.ndarray, last: Cluster, stamp: float) -> Cluster | None:
         """A robot re-found near its box ``last`` and refined, as a tracked measurement is (for the fill)."""
         cfg = self.config
@@ -215,7 +232,7 @@ class Tracker:
             if model.name not in found:
                 continue
             track, cluster = found[model.name]
-            final = refine(no_ground, cluster, cfg.refine, method)
+            final = self._refined(no_ground, cluster, model)
             measured[model.name] = (final, track.id)
             poses.append(self.estimators[model.name].measure(stamp, final, track.id, self._on_floor, self.viewpoints))
         if self.fill is not None:
