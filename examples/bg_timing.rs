@@ -1,5 +1,5 @@
 //! Times the background model on two raw float32 frames: `cargo run --release --example bg_timing A.bin B.bin`.
-use rptrack_core::background::{BackgroundModel, BackgroundParams};
+use rptrack_core::background::{BackgroundModel, BackgroundParams, Matching};
 use std::time::Instant;
 
 fn load(path: &str) -> Vec<[f32; 3]> {
@@ -22,6 +22,7 @@ fn main() {
         fade_in: 0.2,
         fade_out: 0.1,
         initial_probability: 0.6,
+        matching: Matching::Reference,
     };
     let mut times = Vec::new();
     for rep in 0..40 {

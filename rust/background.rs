@@ -1,16 +1,32 @@
-//! The probabilistic background model of the paper (Algorithm 1, Equation 1), with the reference's
-//! semantics:
+//! The probabilistic background model of the paper (Algorithm 1, Equation 1), in two variants
+//! ([`Matching`]) that differ in how a frame's input points find their background point and in what
+//! becomes of the points a frame adds. Common to both:
 //!
 //! * The first cloud (and the first after the stamps went backwards) initialises the model: it is
 //!   voxelised at `corr_dist` and every voxel centroid becomes a background point with
-//!   `initial_probability`. That frame has no foreground.
-//! * Every later point looks for the nearest background point closer than `corr_dist`. If there is one,
-//!   that point is marked used and the input point is foreground when its θ <= `threshold`. If there is
-//!   none, the input point becomes a new background point with θ = `fade_in`·Δt (at most 1), at once visible to the
-//!   later points of the same frame, and is foreground.
+//!   `initial_probability`.
+//! * An input point matched to a background point within `corr_dist` (inclusive) marks that point used,
+//!   and is foreground when its θ <= `threshold`. An input point matched to nothing becomes a new
+//!   background point with θ = `fade_in`·Δt, visible to the later points of the same frame, and is
+//!   foreground.
 //! * At the end of the frame every used point gains `fade_in`·Δt (at most 1) and every other point loses
-//!   `fade_out`·Δt (at least 0); this includes the points added in the frame. Points at 0 are removed,
-//!   which keeps the model's size bounded by what the sensor keeps seeing.
+//!   `fade_out`·Δt (at least 0). Points at 0 are removed, which keeps the model's size bounded by what
+//!   the sensor keeps seeing.
+//!
+//! [`Matching::Reference`] is what the reference code (`background_removal.cpp` of RP_Tracking) does, and
+//! what the `paper` profile runs: an input point takes the nearest point of the model *as it stood at the
+//! start of the frame* whenever one is within `corr_dist`; only without one does it look at the points
+//! added in this frame, and a match there only keeps it from adding another point (it is foreground
+//! either way, and that point is not marked used). Points added in a frame get no Equation 1 update at
+//! its end (the reference sizes its list of points to update before the loop), and keep θ = `fade_in`·Δt
+//! even above 1. The first frame is matched too, against the model just made from it (Δt = 0): its points
+//! farther than `corr_dist` from every voxel centroid become new points with `initial_probability`, and
+//! are foreground.
+//!
+//! [`Matching::Nearest`] is the literal reading of Algorithm 1, which the `default` profile keeps (it
+//! measured as good as the reference's order on the simulated accuracy set): the nearest of old and new
+//! points wins, new points are updated by Equation 1 in their own frame like the others (θ at most 1),
+//! and the first frame has no foreground.
 //!
 //! Matching runs in two phases with the same result as the sequential algorithm. Phase 1 finds each
 //! input point's nearest point of the model as it stood at the start of the frame, visiting the input
@@ -25,6 +41,16 @@ use crate::grid::{
 const NONE: u32 = u32::MAX;
 use crate::voxel::voxel_downsample;
 
+/// How an input point finds its background point (see the module documentation).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Matching {
+    /// The reference code: the model at the frame's start first, this frame's points only without a
+    /// match there; no Equation 1 for points added in the frame; the first frame matched too.
+    Reference,
+    /// Algorithm 1 read literally: the nearest of old and new points; every point updated.
+    Nearest,
+}
+
 #[derive(Clone, Copy, Debug)]
 pub struct BackgroundParams {
     pub corr_dist: f32,
@@ -32,6 +58,7 @@ pub struct BackgroundParams {
     pub fade_in: f32,
     pub fade_out: f32,
     pub initial_probability: f32,
+    pub matching: Matching,
 }
 
 #[derive(Clone, Debug)]
@@ -87,16 +114,26 @@ impl BackgroundModel {
 
     /// Matches one frame against the model and updates it; returns the foreground mask of `cloud`.
     pub fn process(&mut self, cloud: &[P3], stamp: f64) -> Vec<bool> {
-        let last = match self.last_stamp {
-            Some(t) if stamp >= t => t,
+        let p = self.params;
+        let reference = p.matching == Matching::Reference;
+        let (dt, first) = match self.last_stamp {
+            Some(t) if stamp >= t => ((stamp - t) as f32, false),
             _ => {
                 self.initialize(cloud, stamp);
-                return vec![false; cloud.len()];
+                if !reference {
+                    return vec![false; cloud.len()];
+                }
+                (0.0, true)
             }
         };
-        let dt = (stamp - last) as f32;
-        let p = self.params;
-
+        // θ of a point added in this frame: the reference keeps fade_in·Δt as it is (it gets no update
+        // in its frame); Algorithm 1 read literally caps it like every other θ.
+        let new_theta = match (first, reference) {
+            (true, _) => p.initial_probability,
+            (false, true) => p.fade_in * dt,
+            (false, false) => (p.fade_in * dt).min(1.0),
+        };
+        let r2 = p.corr_dist * p.corr_dist;
         let inv = 1.0 / p.corr_dist;
 
         let cells = cell_coords(cloud, inv);
@@ -122,12 +159,20 @@ impl BackgroundModel {
         for (i, q) in cloud.iter().enumerate() {
             let (mut best, mut best_d2) = nearest_old[i];
             let c = cells[i];
-            if dirty.get(c) != NONE {
+            let near_added = dirty.get(c) != NONE;
+            let mut covered = false; // reference: a point added in this frame lies within corr_dist
+            if reference {
+                if best == NONE && near_added {
+                    added.for_each_in_block(c, |j| {
+                        covered |= dist2(q, &added.points()[j as usize]) <= r2;
+                    });
+                }
+            } else if near_added {
                 added.for_each_in_block(c, |j| {
                     let d2 = dist2(q, &added.points()[j as usize]);
                     let j = n_old as u32 + j;
                     // Strictly nearer wins; on a tie the older point (lower index) wins.
-                    if d2 < best_d2 || (d2 == best_d2 && best != NONE && j < best) {
+                    if d2 <= r2 && (best == NONE || d2 < best_d2 || (d2 == best_d2 && j < best)) {
                         best_d2 = d2;
                         best = j;
                     }
@@ -137,11 +182,13 @@ impl BackgroundModel {
                 used[best as usize] = true;
                 fg.push(self.prob[best as usize] <= p.threshold);
             } else {
-                added.insert(*q);
-                self.prob.push((p.fade_in * dt).min(1.0));
-                used.push(false);
-                for cell in block_around(c) {
-                    dirty.set_within_bounds(cell, 1); // queries never leave the bounds
+                if !covered {
+                    added.insert(*q);
+                    self.prob.push(new_theta);
+                    used.push(false);
+                    for cell in block_around(c) {
+                        dirty.set_within_bounds(cell, 1); // queries never leave the bounds
+                    }
                 }
                 fg.push(true);
             }
@@ -150,8 +197,10 @@ impl BackgroundModel {
         let all = self.points.iter().chain(added.points());
         let mut points = Vec::with_capacity(n_old + added.len());
         let mut prob = Vec::with_capacity(n_old + added.len());
-        for ((q, &u), &th) in all.zip(&used).zip(&self.prob) {
-            let th = if u {
+        for (k, ((q, &u), &th)) in all.zip(&used).zip(&self.prob).enumerate() {
+            let th = if reference && k >= n_old {
+                th
+            } else if u {
                 (th + p.fade_in * dt).min(1.0)
             } else {
                 (th - p.fade_out * dt).max(0.0)
@@ -168,7 +217,7 @@ impl BackgroundModel {
     }
 
     /// Phase 1: for every input point, the nearest background point of the model as it was at the start
-    /// of the frame (index, squared distance), or (NONE, r²). Input points are visited cell by cell, so
+    /// of the frame within `corr_dist` (index, squared distance), or (NONE, r²). Input points are visited cell by cell, so
     /// each cell's candidates are gathered once and scanned from a contiguous copy; the scan order does
     /// not change the result.
     fn nearest_existing(
@@ -233,7 +282,7 @@ impl BackgroundModel {
                     dx * dx + dy * dy + dz * dz
                 }));
                 let m = min_of(&d2);
-                if m < r2 {
+                if m <= r2 {
                     let k = d2.iter().position(|&v| v == m).unwrap_or(0);
                     out[i as usize] = (idx[k], m);
                 }
@@ -266,19 +315,31 @@ fn min_of(v: &[f32]) -> f32 {
 mod tests {
     use super::*;
 
-    fn params() -> BackgroundParams {
+    fn params(matching: Matching) -> BackgroundParams {
         BackgroundParams {
             corr_dist: 0.2,
             threshold: 0.5,
             fade_in: 0.2,
             fade_out: 0.1,
             initial_probability: 0.6,
+            matching,
         }
+    }
+
+    fn by_x(m: &BackgroundModel) -> Vec<(f32, f32)> {
+        let mut got: Vec<(f32, f32)> = m
+            .points()
+            .iter()
+            .zip(m.probabilities())
+            .map(|(p, &t)| (p[0], t))
+            .collect();
+        got.sort_by(|a, b| a.0.total_cmp(&b.0));
+        got
     }
 
     #[test]
     fn first_frame_initialises_without_foreground() {
-        let mut m = BackgroundModel::new(params());
+        let mut m = BackgroundModel::new(params(Matching::Nearest));
         let fg = m.process(&[[0.05, 0.05, 0.05], [0.1, 0.1, 0.1], [1.0, 0.0, 0.0]], 0.0);
         assert_eq!(fg, vec![false; 3]);
         assert_eq!(m.len(), 2, "voxelised at corr_dist");
@@ -286,20 +347,31 @@ mod tests {
     }
 
     #[test]
+    fn reference_matches_the_first_frame_against_its_voxels() {
+        // Nine points near a voxel's corner and one at its far corner: the centroid (0.028 on each axis)
+        // is 0.28 from the far point, which then becomes a point of its own (θ = initial) and foreground.
+        let mut cloud = vec![[0.01f32, 0.01, 0.01]; 9];
+        cloud.push([0.19, 0.19, 0.19]);
+        cloud.push([1.05, 0.05, 0.05]);
+        let mut m = BackgroundModel::new(params(Matching::Reference));
+        let fg = m.process(&cloud, 0.0);
+        let mut want = vec![false; 11];
+        want[9] = true;
+        assert_eq!(fg, want);
+        assert_eq!(m.len(), 3);
+        assert!(m.probabilities().iter().all(|&t| t == 0.6));
+        assert_eq!(m.points()[2], [0.19, 0.19, 0.19]);
+    }
+
+    #[test]
     fn equation_one_and_new_points() {
-        let mut m = BackgroundModel::new(params());
+        let mut m = BackgroundModel::new(params(Matching::Nearest));
         m.process(&[[0.05, 0.05, 0.05], [1.05, 0.05, 0.05]], 0.0);
         // Frame 2 (dt 0.5): the first point is matched (0.6 > 0.5: background), the second is not seen,
         // a far point is new (foreground) and a later point of the same frame matches that new point.
         let fg = m.process(&[[0.06, 0.05, 0.05], [3.0, 0.0, 0.0], [3.1, 0.0, 0.0]], 0.5);
         assert_eq!(fg, vec![false, true, true]);
-        let mut got: Vec<(f32, f32)> = m
-            .points()
-            .iter()
-            .zip(m.probabilities())
-            .map(|(p, &t)| (p[0], t))
-            .collect();
-        got.sort_by(|a, b| a.0.partial_cmp(&b.0).unwrap());
+        let got = by_x(&m);
         // matched: 0.6 + 0.2*0.5 = 0.7; unmatched: 0.6 - 0.1*0.5 = 0.55; new and matched: 0.1 + 0.1 = 0.2
         assert_eq!(got.len(), 3);
         assert!((got[0].1 - 0.7).abs() < 1e-6);
@@ -308,61 +380,116 @@ mod tests {
     }
 
     #[test]
+    fn reference_leaves_new_points_as_they_were_added() {
+        let mut m = BackgroundModel::new(params(Matching::Reference));
+        m.process(&[[0.05, 0.05, 0.05], [1.05, 0.05, 0.05]], 0.0);
+        let fg = m.process(&[[0.06, 0.05, 0.05], [3.0, 0.0, 0.0], [3.1, 0.0, 0.0]], 0.5);
+        assert_eq!(fg, vec![false, true, true]);
+        // The new point keeps fade_in·Δt = 0.1; 3.1 only found it (no second point, no gain).
+        let got = by_x(&m);
+        assert_eq!(got.len(), 3);
+        assert!((got[0].1 - 0.7).abs() < 1e-6 && (got[1].1 - 0.55).abs() < 1e-6);
+        assert!((got[2].0 - 3.0).abs() < 1e-6 && (got[2].1 - 0.1).abs() < 1e-6);
+    }
+
+    #[test]
+    fn reference_prefers_the_old_model_to_a_nearer_new_point() {
+        // One old point at 0 (θ 0.6). Frame 2 (Δt 0.1): 0.35 finds nothing old and is added (θ 0.02);
+        // 0.18 is 0.17 from it but 0.18 from the old point: the reference takes the old one (background,
+        // it gains 0.02), the literal reading the new one (foreground; the old point loses 0.01).
+        let frame: [P3; 2] = [[0.35, 0.0, 0.0], [0.18, 0.0, 0.0]];
+        let mut r = BackgroundModel::new(params(Matching::Reference));
+        r.process(&[[0.0, 0.0, 0.0]], 0.0);
+        assert_eq!(r.process(&frame, 0.1), vec![true, false]);
+        let got = by_x(&r);
+        assert!((got[0].1 - 0.62).abs() < 1e-6 && (got[1].1 - 0.02).abs() < 1e-6);
+        let mut n = BackgroundModel::new(params(Matching::Nearest));
+        n.process(&[[0.0, 0.0, 0.0]], 0.0);
+        assert_eq!(n.process(&frame, 0.1), vec![true, true]);
+        let got = by_x(&n);
+        assert!((got[0].1 - 0.59).abs() < 1e-6 && (got[1].1 - 0.04).abs() < 1e-6);
+    }
+
+    #[test]
     fn faded_points_are_removed_and_backwards_stamps_reset() {
-        let mut m = BackgroundModel::new(params());
-        m.process(&[[0.0, 0.0, 0.0]], 0.0);
-        m.process(&[], 3.0);
-        assert!((m.probabilities()[0] - 0.3).abs() < 1e-6);
-        m.process(&[], 6.0);
-        assert!(m.is_empty(), "0.6 - 0.1*6 = 0 removes the point");
-        let fg = m.process(&[[5.0, 5.0, 5.0]], 1.0);
-        assert_eq!(fg, vec![false]);
-        assert_eq!(m.last_stamp(), Some(1.0));
-        assert_eq!(m.len(), 1);
+        for matching in [Matching::Reference, Matching::Nearest] {
+            let mut m = BackgroundModel::new(params(matching));
+            m.process(&[[0.0, 0.0, 0.0]], 0.0);
+            m.process(&[], 3.0);
+            assert!((m.probabilities()[0] - 0.3).abs() < 1e-6);
+            m.process(&[], 6.0);
+            assert!(m.is_empty(), "0.6 - 0.1*6 = 0 removes the point");
+            let fg = m.process(&[[5.0, 5.0, 5.0]], 1.0);
+            assert_eq!(fg, vec![false]);
+            assert_eq!(m.last_stamp(), Some(1.0));
+            assert_eq!(m.len(), 1);
+        }
     }
 
     #[test]
     fn low_probability_match_is_foreground() {
-        let mut m = BackgroundModel::new(params());
-        m.process(&[[0.0, 0.0, 0.0]], 0.0);
-        m.process(&[], 1.5); // 0.6 - 0.15 = 0.45 <= 0.5
-        assert_eq!(m.process(&[[0.1, 0.0, 0.0]], 1.5), vec![true]);
+        for matching in [Matching::Reference, Matching::Nearest] {
+            let mut m = BackgroundModel::new(params(matching));
+            m.process(&[[0.0, 0.0, 0.0]], 0.0);
+            m.process(&[], 1.5); // 0.6 - 0.15 = 0.45 <= 0.5
+            assert_eq!(m.process(&[[0.1, 0.0, 0.0]], 1.5), vec![true]);
+        }
     }
 
-    /// The sequential algorithm, brute force: each point against every point of the model so far.
+    /// The sequential algorithm, brute force: each point against every point of the model so far
+    /// (`first`: the frame that made the model, matched with Δt = 0 by the reference).
     fn sequential(
         m: &mut (Vec<P3>, Vec<f32>),
         cloud: &[P3],
         dt: f32,
         p: &BackgroundParams,
+        first: bool,
     ) -> Vec<bool> {
+        let reference = p.matching == Matching::Reference;
         let r2 = p.corr_dist * p.corr_dist;
-        let mut used = vec![false; m.0.len()];
+        let n_old = m.0.len();
+        let mut used = vec![false; n_old];
         let mut fg = Vec::new();
         for q in cloud {
-            let mut best: Option<(usize, f32)> = None;
-            for (j, b) in m.0.iter().enumerate() {
-                let d2 = dist2(q, b);
-                if d2 < r2 && best.is_none_or(|(_, bd)| d2 < bd) {
-                    best = Some((j, d2));
+            let nearest = |pts: &[P3], offset: usize| {
+                let mut best: Option<(usize, f32)> = None;
+                for (j, b) in pts.iter().enumerate() {
+                    let d2 = dist2(q, b);
+                    if d2 <= r2 && best.is_none_or(|(_, bd)| d2 < bd) {
+                        best = Some((j + offset, d2));
+                    }
                 }
-            }
+                best
+            };
+            let best = if reference {
+                nearest(&m.0[..n_old], 0)
+            } else {
+                nearest(&m.0, 0)
+            };
             match best {
                 Some((j, _)) => {
                     used[j] = true;
                     fg.push(m.1[j] <= p.threshold);
                 }
                 None => {
-                    m.0.push(*q);
-                    m.1.push((p.fade_in * dt).min(1.0));
-                    used.push(false);
+                    if !(reference && nearest(&m.0[n_old..], n_old).is_some()) {
+                        m.0.push(*q);
+                        m.1.push(match (first, reference) {
+                            (true, _) => p.initial_probability,
+                            (false, true) => p.fade_in * dt,
+                            (false, false) => (p.fade_in * dt).min(1.0),
+                        });
+                        used.push(false);
+                    }
                     fg.push(true);
                 }
             }
         }
         let (mut pts, mut pr) = (Vec::new(), Vec::new());
         for (j, &u) in used.iter().enumerate() {
-            let th = if u {
+            let th = if reference && j >= n_old {
+                m.1[j]
+            } else if u {
                 (m.1[j] + p.fade_in * dt).min(1.0)
             } else {
                 (m.1[j] - p.fade_out * dt).max(0.0)
@@ -378,31 +505,39 @@ mod tests {
 
     #[test]
     fn two_phase_matching_equals_the_sequential_algorithm() {
-        let mut s = 99u64;
-        let mut r = || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 40) as f32 / (1u64 << 24) as f32
-        };
-        let p = params();
-        let mut fast = BackgroundModel::new(p);
-        let first: Vec<P3> = (0..300).map(|_| [r() * 2.0, r() * 2.0, r()]).collect();
-        fast.process(&first, 0.0);
-        let mut slow = (fast.points().to_vec(), fast.probabilities().to_vec());
-        for f in 1..12 {
-            // A drifting blob (new points each frame) over a noisy static part.
-            let mut cloud: Vec<P3> = (0..200).map(|_| [r() * 2.0, r() * 2.0, r()]).collect();
-            cloud
-                .extend((0..150).map(|_| [2.5 + 0.1 * f as f32 + r() * 0.5, r() * 0.5, r() * 0.5]));
-            let dt = 0.2 + 0.3 * r();
-            let stamp = fast.last_stamp().unwrap() + dt as f64;
-            let dt = (stamp - fast.last_stamp().unwrap()) as f32;
-            let got = fast.process(&cloud, stamp);
-            let want = sequential(&mut slow, &cloud, dt, &p);
-            assert_eq!(got, want, "frame {f}");
+        for matching in [Matching::Reference, Matching::Nearest] {
+            let mut s = 99u64;
+            let mut r = || {
+                s = s
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                (s >> 40) as f32 / (1u64 << 24) as f32
+            };
+            let p = params(matching);
+            let mut fast = BackgroundModel::new(p);
+            let first: Vec<P3> = (0..300).map(|_| [r() * 2.0, r() * 2.0, r()]).collect();
+            let got = fast.process(&first, 0.0);
+            let voxels = voxel_downsample(&first, p.corr_dist);
+            let mut slow = (voxels.clone(), vec![p.initial_probability; voxels.len()]);
+            if matching == Matching::Reference {
+                assert_eq!(got, sequential(&mut slow, &first, 0.0, &p, true));
+            }
             assert_eq!(fast.points(), &slow.0[..]);
-            assert_eq!(fast.probabilities(), &slow.1[..]);
+            for f in 1..12 {
+                // A drifting blob (new points each frame) over a noisy static part.
+                let mut cloud: Vec<P3> = (0..200).map(|_| [r() * 2.0, r() * 2.0, r()]).collect();
+                cloud.extend(
+                    (0..150).map(|_| [2.5 + 0.1 * f as f32 + r() * 0.5, r() * 0.5, r() * 0.5]),
+                );
+                let dt = 0.2 + 0.3 * r();
+                let stamp = fast.last_stamp().unwrap() + dt as f64;
+                let dt = (stamp - fast.last_stamp().unwrap()) as f32;
+                let got = fast.process(&cloud, stamp);
+                let want = sequential(&mut slow, &cloud, dt, &p, false);
+                assert_eq!(got, want, "{matching:?} frame {f}");
+                assert_eq!(fast.points(), &slow.0[..]);
+                assert_eq!(fast.probabilities(), &slow.1[..]);
+            }
         }
     }
 }

@@ -1,20 +1,23 @@
-//! The pyo3 layer: argument checks, zero-copy array views, the GIL released around every kernel, and no
-//! panic crossing into Python (a kernel panic becomes a RuntimeError; bad arguments a ValueError).
+//! The pyo3 layer: argument checks (`args`), zero-copy array views, the GIL released around every
+//! kernel, and no panic crossing into Python (a kernel panic becomes a RuntimeError; bad arguments a
+//! ValueError). This module holds the stateless kernels; `class_bindings` the two classes and
+//! `raycast_bindings` the simulator's ray caster.
 // Tuples of numpy arrays are the natural return type of these functions.
 #![allow(clippy::type_complexity)]
 
 use std::borrow::Cow;
-use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use numpy::ndarray::{Array1, Array2};
 use numpy::{
     IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods,
 };
-use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
-use crate::background::{BackgroundModel as CoreBackground, BackgroundParams};
-use crate::cluster::{crop_box, grow_clusters as core_grow_clusters, grow_from_seed};
+use crate::args::{
+    detached, finite_points_of, finite_values, mask_of, points_to_py, positive, unit_interval,
+};
+use crate::cluster::{crop_box, grow_clusters as core_grow_clusters, grow_from_seed, Validity};
 use crate::grid::{dist2, Grid, P3};
 use crate::ground::{fit_plane_ransac as core_ransac, ground_keep_mask as core_keep_mask, Plane};
 use crate::obb::{boxes_for_labels, yaw_box as core_yaw_box, BoxMethod, YawBox};
@@ -23,95 +26,6 @@ use crate::voxel::voxel_downsample_labeled as core_voxel;
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion};
 
 type BoxTuple = ([f32; 3], [f32; 3], f32, usize);
-
-/// Runs a kernel with the GIL released, turning a panic into a Python RuntimeError.
-pub(crate) fn detached<T, F>(py: Python<'_>, f: F) -> PyResult<T>
-where
-    F: FnOnce() -> T + Send,
-    T: Send,
-{
-    py.detach(|| catch_unwind(AssertUnwindSafe(f)))
-        .map_err(|e| {
-            let msg = e
-                .downcast_ref::<&str>()
-                .map(|s| s.to_string())
-                .or_else(|| e.downcast_ref::<String>().cloned())
-                .unwrap_or_else(|| "unknown panic".into());
-            PyRuntimeError::new_err(format!("rptrack native kernel failed: {msg}"))
-        })
-}
-
-/// A view of an (N,3) float array as rows of three: borrowed when C-contiguous, copied once otherwise.
-pub(crate) fn points_of<'a, T: numpy::Element + Copy>(
-    a: &'a PyReadonlyArray2<'_, T>,
-    what: &str,
-) -> PyResult<Cow<'a, [[T; 3]]>> {
-    let shape = a.shape();
-    if shape[1] != 3 {
-        return Err(PyValueError::new_err(format!(
-            "{what} must be an (N, 3) {} array, got shape ({}, {})",
-            std::any::type_name::<T>().replace("f", "float"),
-            shape[0],
-            shape[1]
-        )));
-    }
-    // as_slice also accepts Fortran order, whose memory is not row-major: only C order is borrowed.
-    match a.as_slice().ok().filter(|_| a.is_c_contiguous()) {
-        Some(flat) => {
-            // SAFETY: [T; 3] has the size of three T and the alignment of T; the slice holds N*3 values.
-            let pts = unsafe {
-                std::slice::from_raw_parts(flat.as_ptr() as *const [T; 3], flat.len() / 3)
-            };
-            Ok(Cow::Borrowed(pts))
-        }
-        None => Ok(Cow::Owned(
-            a.as_array()
-                .rows()
-                .into_iter()
-                .map(|r| [r[0], r[1], r[2]])
-                .collect(),
-        )),
-    }
-}
-
-fn mask_of<'a>(
-    a: &'a PyReadonlyArray1<'_, bool>,
-    n: usize,
-    what: &str,
-) -> PyResult<Cow<'a, [bool]>> {
-    if a.len() != n {
-        return Err(PyValueError::new_err(format!(
-            "{what} has {} entries for {n} points",
-            a.len()
-        )));
-    }
-    Ok(match a.as_slice() {
-        Ok(s) => Cow::Borrowed(s),
-        Err(_) => Cow::Owned(a.as_array().iter().copied().collect()),
-    })
-}
-
-fn positive(value: f32, what: &str) -> PyResult<f32> {
-    if value.is_finite() && value > 0.0 {
-        Ok(value)
-    } else {
-        Err(PyValueError::new_err(format!(
-            "{what} must be a positive number, got {value}"
-        )))
-    }
-}
-
-/// Moves a Vec of points into an (N,3) numpy array without copying.
-fn points_to_py<'py>(py: Python<'py>, pts: Vec<P3>) -> Bound<'py, PyArray2<f32>> {
-    let n = pts.len();
-    let mut pts = std::mem::ManuallyDrop::new(pts);
-    // SAFETY: a Vec<[f32; 3]> is a Vec<f32> of three times the length and capacity, same allocation.
-    let flat =
-        unsafe { Vec::from_raw_parts(pts.as_mut_ptr() as *mut f32, n * 3, pts.capacity() * 3) };
-    Array2::from_shape_vec((n, 3), flat)
-        .expect("n*3 floats")
-        .into_pyarray(py)
-}
 
 fn method_of(name: &str) -> PyResult<BoxMethod> {
     match name {
@@ -131,7 +45,7 @@ fn voxel_downsample<'py>(
     leaf: f32,
 ) -> PyResult<Bound<'py, PyArray2<f32>>> {
     let leaf = positive(leaf, "voxel size")?;
-    let pts = points_of(&points, "points")?;
+    let pts = finite_points_of(&points, "points")?;
     let out = detached(py, || core_voxel(&pts, None, leaf).0)?;
     Ok(points_to_py(py, out))
 }
@@ -145,7 +59,7 @@ fn voxel_downsample_labeled<'py>(
     leaf: f32,
 ) -> PyResult<(Bound<'py, PyArray2<f32>>, Bound<'py, PyArray1<bool>>)> {
     let leaf = positive(leaf, "voxel size")?;
-    let pts = points_of(&points, "points")?;
+    let pts = finite_points_of(&points, "points")?;
     let lab = mask_of(&labels, pts.len(), "labels")?;
     let (c, f) = detached(py, || core_voxel(&pts, Some(&lab), leaf))?;
     Ok((points_to_py(py, c), f.into_pyarray(py)))
@@ -163,7 +77,7 @@ fn fit_plane_ransac(
     seed: u64,
 ) -> PyResult<Option<([f64; 3], f64, usize)>> {
     let distance = positive(distance, "RANSAC distance")? as f64;
-    let pts = points_of(&points, "points")?;
+    let pts = finite_points_of(&points, "points")?;
     let plane = detached(py, || core_ransac(&pts, distance, iterations, seed))?;
     Ok(plane.map(|p| (p.normal, p.offset, p.inliers)))
 }
@@ -173,15 +87,24 @@ fn ground_args<'a>(
     points: &'a PyReadonlyArray2<'_, f32>,
     normal: [f64; 3],
     offset: f64,
+    below_z: f32,
     distance: f32,
 ) -> PyResult<(Cow<'a, [P3]>, Plane, f64)> {
     let distance = positive(distance, "removal distance")? as f64;
+    if !(normal.iter().all(|v| v.is_finite()) && offset.is_finite()) {
+        return Err(PyValueError::new_err(format!(
+            "plane normal and offset must be finite, got {normal:?}, {offset}"
+        )));
+    }
+    if below_z.is_nan() {
+        return Err(PyValueError::new_err("below_z must be a number, got NaN"));
+    }
     let plane = Plane {
         normal,
         offset,
         inliers: 0,
     };
-    Ok((points_of(points, "points")?, plane, distance))
+    Ok((finite_points_of(points, "points")?, plane, distance))
 }
 
 /// Keep-mask of ground removal: False for points below `below_z` within `distance` of the plane.
@@ -194,7 +117,7 @@ fn ground_keep_mask<'py>(
     below_z: f32,
     distance: f32,
 ) -> PyResult<Bound<'py, PyArray1<bool>>> {
-    let (pts, plane, distance) = ground_args(&points, normal, offset, distance)?;
+    let (pts, plane, distance) = ground_args(&points, normal, offset, below_z, distance)?;
     let mask = detached(py, || core_keep_mask(&pts, &plane, below_z, distance))?;
     Ok(mask.into_pyarray(py))
 }
@@ -209,7 +132,7 @@ fn remove_ground<'py>(
     below_z: f32,
     distance: f32,
 ) -> PyResult<Bound<'py, PyArray2<f32>>> {
-    let (pts, plane, distance) = ground_args(&points, normal, offset, distance)?;
+    let (pts, plane, distance) = ground_args(&points, normal, offset, below_z, distance)?;
     let kept = detached(py, || {
         let keep = core_keep_mask(&pts, &plane, below_z, distance);
         pts.iter()
@@ -230,7 +153,7 @@ fn radius_outlier_mask<'py>(
     min_neighbors: usize,
 ) -> PyResult<Bound<'py, PyArray1<bool>>> {
     let radius = positive(radius, "outlier radius")?;
-    let pts = points_of(&points, "points")?;
+    let pts = finite_points_of(&points, "points")?;
     let keep = detached(py, || {
         crate::outliers::radius_outlier_mask(&pts, radius, min_neighbors)
     })?;
@@ -238,7 +161,10 @@ fn radius_outlier_mask<'py>(
 }
 
 /// Foreground/background region growing: (labels int32 per point, valid, n_fg, n_total per cluster).
+/// `validity`: 'early_stop' (reference: growing stops once the running foreground share drops below
+/// `min_fg_share`) or 'component' (the whole connected component's share decides).
 #[pyfunction]
+#[pyo3(signature = (points, is_fg, radius, min_fg_share, validity="early_stop"))]
 #[allow(clippy::type_complexity)]
 fn grow_clusters<'py>(
     py: Python<'py>,
@@ -246,6 +172,7 @@ fn grow_clusters<'py>(
     is_fg: PyReadonlyArray1<'py, bool>,
     radius: f32,
     min_fg_share: f32,
+    validity: &str,
 ) -> PyResult<(
     Bound<'py, PyArray1<i32>>,
     Bound<'py, PyArray1<bool>>,
@@ -253,9 +180,21 @@ fn grow_clusters<'py>(
     Bound<'py, PyArray1<i32>>,
 )> {
     let radius = positive(radius, "region-growing radius")?;
-    let pts = points_of(&points, "points")?;
+    let min_fg_share = unit_interval(min_fg_share, "min_fg_share")?;
+    let validity = match validity {
+        "early_stop" => Validity::EarlyStop,
+        "component" => Validity::Component,
+        other => {
+            return Err(PyValueError::new_err(format!(
+                "validity must be 'early_stop' or 'component', got {other:?}"
+            )))
+        }
+    };
+    let pts = finite_points_of(&points, "points")?;
     let fg = mask_of(&is_fg, pts.len(), "foreground mask")?;
-    let (labels, info) = detached(py, || core_grow_clusters(&pts, &fg, radius, min_fg_share))?;
+    let (labels, info) = detached(py, || {
+        core_grow_clusters(&pts, &fg, radius, min_fg_share, validity)
+    })?;
     let valid: Vec<bool> = info.iter().map(|c| c.valid).collect();
     let n_fg: Vec<i32> = info.iter().map(|c| c.n_fg as i32).collect();
     let n_total: Vec<i32> = info.iter().map(|c| c.n_total as i32).collect();
@@ -268,7 +207,8 @@ fn grow_clusters<'py>(
 }
 
 /// Yaw-only boxes of labelled clusters: (centers (K,3), dims (K,3), yaw (K,), centroids (K,3),
-/// n_points (K,)); clusters without points get NaN boxes and 0 points.
+/// n_points (K,)); clusters without points get NaN boxes and 0 points. Labels are cluster indices below
+/// `n_clusters`, or negative for points in no cluster; `n_clusters` is at most the number of points.
 #[pyfunction]
 #[pyo3(signature = (points, labels, n_clusters, method="pca"))]
 #[allow(clippy::type_complexity)]
@@ -286,7 +226,13 @@ fn cluster_boxes<'py>(
     Bound<'py, PyArray1<i64>>,
 )> {
     let method = method_of(method)?;
-    let pts = points_of(&points, "points")?;
+    let pts = finite_points_of(&points, "points")?;
+    if n_clusters > pts.len() {
+        return Err(PyValueError::new_err(format!(
+            "n_clusters ({n_clusters}) exceeds the number of points ({}): a cluster needs a point",
+            pts.len()
+        )));
+    }
     if labels.len() != pts.len() {
         return Err(PyValueError::new_err(format!(
             "labels has {} entries for {} points",
@@ -298,12 +244,19 @@ fn cluster_boxes<'py>(
         Ok(s) => Cow::Borrowed(s),
         Err(_) => Cow::Owned(labels.as_array().iter().copied().collect()),
     };
+    if let Some((i, &l)) = lab
+        .iter()
+        .enumerate()
+        .find(|&(_, &l)| l >= 0 && l as usize >= n_clusters)
+    {
+        return Err(PyValueError::new_err(format!(
+            "labels[{i}] is {l}, not below n_clusters ({n_clusters})"
+        )));
+    }
     let (boxes, counts) = detached(py, || {
         let mut counts = vec![0i64; n_clusters];
-        for &l in lab.iter() {
-            if l >= 0 && (l as usize) < n_clusters {
-                counts[l as usize] += 1;
-            }
+        for &l in lab.iter().filter(|&&l| l >= 0) {
+            counts[l as usize] += 1;
         }
         (boxes_for_labels(&pts, &lab, n_clusters, method), counts)
     })?;
@@ -332,7 +285,7 @@ fn yaw_box(
     method: &str,
 ) -> PyResult<Option<([f32; 3], [f32; 3], f32)>> {
     let method = method_of(method)?;
-    let pts = points_of(&points, "points")?;
+    let pts = finite_points_of(&points, "points")?;
     let b = detached(py, || core_yaw_box(&pts, method))?;
     Ok(b.map(|b| (b.center, b.dims, b.yaw)))
 }
@@ -366,7 +319,20 @@ fn grow_near(
     if let Some(v) = voxel {
         positive(v, "voxel size")?;
     }
-    let pts = points_of(&points, "points")?;
+    let center = finite_values(center, "center")?;
+    let dims = finite_values(dims, "dims")?;
+    let [yaw] = finite_values([yaw], "yaw")?;
+    if !(margin.is_finite() && margin >= 0.0) {
+        return Err(PyValueError::new_err(format!(
+            "margin must be a finite number >= 0, got {margin}"
+        )));
+    }
+    if max_seed_dist.is_nan() {
+        return Err(PyValueError::new_err(
+            "max_seed_dist must be a number, got NaN",
+        ));
+    }
+    let pts = finite_points_of(&points, "points")?;
     detached(py, || {
         let ext = [
             dims[0] + 2.0 * margin,
@@ -442,8 +408,8 @@ fn register<'py>(
         Translation3::new(init[[0, 3]], init[[1, 3]], init[[2, 3]]),
         rotation,
     );
-    let src = points_of(&source, "source")?;
-    let tgt = points_of(&target, "target")?;
+    let src = finite_points_of(&source, "source")?;
+    let tgt = finite_points_of(&target, "target")?;
     let params = RegistrationParams {
         voxel,
         max_correspondence,
@@ -466,151 +432,6 @@ fn register<'py>(
     }))
 }
 
-/// A static grid index over an (N,3) cloud for nearest-within-radius and all-within-radius queries.
-#[pyclass(module = "rptrack._core", frozen)]
-struct PointGrid {
-    grid: Grid,
-}
-
-#[pymethods]
-impl PointGrid {
-    #[new]
-    #[pyo3(signature = (points, cell))]
-    fn new(py: Python<'_>, points: PyReadonlyArray2<'_, f32>, cell: f32) -> PyResult<Self> {
-        let cell = positive(cell, "grid cell size")?;
-        let pts = points_of(&points, "points")?;
-        let grid = detached(py, || Grid::build(&pts, cell))?;
-        Ok(PointGrid { grid })
-    }
-
-    fn __len__(&self) -> usize {
-        self.grid.len()
-    }
-
-    /// For each query, the index of the nearest point closer than `radius` (-1 if none) and its distance
-    /// (inf if none).
-    fn nearest_within<'py>(
-        &self,
-        py: Python<'py>,
-        queries: PyReadonlyArray2<'py, f32>,
-        radius: f32,
-    ) -> PyResult<(Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<f32>>)> {
-        let radius = positive(radius, "radius")?;
-        let q = points_of(&queries, "queries")?;
-        let (idx, dist): (Vec<i64>, Vec<f32>) = detached(py, || {
-            q.iter()
-                .map(|p| match self.grid.nearest_within(p, radius) {
-                    Some((i, d)) => (i as i64, d),
-                    None => (-1, f32::INFINITY),
-                })
-                .unzip()
-        })?;
-        Ok((idx.into_pyarray(py), dist.into_pyarray(py)))
-    }
-
-    /// All points within `radius` (inclusive) of each query, in CSR form: `indices[offsets[i]:offsets[i+1]]`
-    /// are query i's neighbours, ascending.
-    fn within<'py>(
-        &self,
-        py: Python<'py>,
-        queries: PyReadonlyArray2<'py, f32>,
-        radius: f32,
-    ) -> PyResult<(Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<i64>>)> {
-        let radius = positive(radius, "radius")?;
-        let q = points_of(&queries, "queries")?;
-        let (offsets, indices) = detached(py, || {
-            let mut offsets = Vec::with_capacity(q.len() + 1);
-            let mut indices = Vec::new();
-            offsets.push(0i64);
-            for p in q.iter() {
-                indices.extend(self.grid.within(p, radius).into_iter().map(|i| i as i64));
-                offsets.push(indices.len() as i64);
-            }
-            (offsets, indices)
-        })?;
-        Ok((offsets.into_pyarray(py), indices.into_pyarray(py)))
-    }
-}
-
-/// The paper's background model (Algorithm 1, Equation 1); see `rust/background.rs` for its semantics.
-#[pyclass(module = "rptrack._core")]
-struct BackgroundModel {
-    inner: CoreBackground,
-}
-
-#[pymethods]
-impl BackgroundModel {
-    #[new]
-    #[pyo3(signature = (corr_dist=0.2, threshold=0.5, fade_in=0.2, fade_out=0.1, initial_probability=0.6))]
-    fn new(
-        corr_dist: f32,
-        threshold: f32,
-        fade_in: f32,
-        fade_out: f32,
-        initial_probability: f32,
-    ) -> PyResult<Self> {
-        let corr_dist = positive(corr_dist, "corr_dist")?;
-        for (v, what) in [(fade_in, "fade_in"), (fade_out, "fade_out")] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(PyValueError::new_err(format!(
-                    "{what} must be >= 0, got {v}"
-                )));
-            }
-        }
-        let params = BackgroundParams {
-            corr_dist,
-            threshold,
-            fade_in,
-            fade_out,
-            initial_probability,
-        };
-        Ok(BackgroundModel {
-            inner: CoreBackground::new(params),
-        })
-    }
-
-    /// Matches a frame and updates the model; returns the frame's foreground mask.
-    fn process<'py>(
-        &mut self,
-        py: Python<'py>,
-        points: PyReadonlyArray2<'py, f32>,
-        stamp: f64,
-    ) -> PyResult<Bound<'py, PyArray1<bool>>> {
-        if !stamp.is_finite() {
-            return Err(PyValueError::new_err(format!(
-                "stamp must be finite, got {stamp}"
-            )));
-        }
-        let pts = points_of(&points, "points")?;
-        let inner = &mut self.inner;
-        let fg = detached(py, || inner.process(&pts, stamp))?;
-        Ok(fg.into_pyarray(py))
-    }
-
-    fn reset(&mut self) {
-        self.inner.reset();
-    }
-
-    /// The background points (M,3).
-    fn points<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f32>> {
-        points_to_py(py, self.inner.points().to_vec())
-    }
-
-    /// θ of each background point (M,).
-    fn probabilities<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f32>> {
-        self.inner.probabilities().to_vec().into_pyarray(py)
-    }
-
-    #[getter]
-    fn last_stamp(&self) -> Option<f64> {
-        self.inner.last_stamp()
-    }
-
-    fn __len__(&self) -> usize {
-        self.inner.len()
-    }
-}
-
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(voxel_downsample, m)?)?;
@@ -625,7 +446,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(grow_near, m)?)?;
     m.add_function(wrap_pyfunction!(register, m)?)?;
     crate::raycast_bindings::add_to(m)?;
-    m.add_class::<PointGrid>()?;
-    m.add_class::<BackgroundModel>()?;
+    crate::class_bindings::add_to(m)?;
     Ok(())
 }

@@ -1,12 +1,46 @@
 //! Foreground/background region growing (paper 3.4) and single-seed growing (refinement, re-finding).
 //!
 //! Clusters are seeded only by foreground points and grow over every point, foreground or background,
-//! within `radius` of a cluster member (Euclidean clustering). A cluster whose foreground share falls
-//! below `min_fg_share` is invalid, and its growing stops at once: a stray foreground point on a wall would
-//! otherwise flood the whole wall. Its points stay taken, so they seed nothing else.
+//! within `radius` of a cluster member (Euclidean clustering). A cluster is invalid when its foreground
+//! share is below `min_fg_share`; [`Validity`] says when that share is taken:
+//!
+//! * [`Validity::EarlyStop`], the reference code's rule (`region_growing.h` of RP_Tracking, and the
+//!   `paper` profile): the running share is checked after every point whose neighbours were added, and
+//!   growing stops at once when it drops below, the cluster invalid. A stray foreground point on a wall
+//!   then costs a few points, not the wall; but the points taken stay taken, so whether a mostly-foreground
+//!   object is valid depends on where it is seeded (a thin part touching a background panel first).
+//! * [`Validity::Component`] (the `default` profile): a cluster is valid when its whole connected
+//!   component's share is at least the minimum, for any seed; a valid cluster is that whole component.
+//!
+//! Growing every component touched by foreground would cost a whole wall per stray foreground point on
+//! it (4-8 ms a ToF frame instead of 0.5). The component rule therefore decides without growing invalid
+//! components to the end, and gets the same valid clusters:
+//!
+//! 1. The early-stop pass runs first. A valid cluster of it that never met a point of another cluster
+//!    was grown to exhaustion: it is a whole component, valid, and is kept.
+//! 2. The other clusters are released and grown again, the blocked valid ones first (a robot whose
+//!    thin part seeded an early-stopped cluster), then the foreground in index order, until one of:
+//!    - the queue empties: the cluster is its whole component, judged by its share;
+//!    - even all foreground not yet in a cluster could not lift the share to the minimum (it is bounded
+//!      by (n_fg + F) / (n_total + F) for F such points): the component is invalid, stop;
+//!    - it meets a point of another cluster of this pass: that one stopped for the reason above (a
+//!      grown-out cluster has no free neighbours), so both lie in one invalid component, stop.
+//!
+//! Once the robots' and people's clusters are kept, little foreground is left, and a stray point's
+//! cluster stops after about twice as many points as early stop takes. Clusters are numbered by their
+//! lowest foreground index, which is the order index-ordered seeds would give the valid ones.
 
 use crate::grid::{Grid, P3};
 use std::collections::VecDeque;
+
+/// When a cluster's foreground share is judged (see the module documentation).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Validity {
+    /// Growing stops as soon as the running share drops below the minimum (reference).
+    EarlyStop,
+    /// The whole connected component's share decides.
+    Component,
+}
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct ClusterInfo {
@@ -15,49 +49,177 @@ pub struct ClusterInfo {
     pub n_total: u32,
 }
 
+/// One grown cluster, with what the component rule needs to know about it.
+#[derive(Clone, Copy, Debug)]
+struct Grown {
+    info: ClusterInfo,
+    seed: u32,
+    /// The lowest index of a foreground member.
+    first_fg: u32,
+    /// A neighbour of a member belonged to another cluster.
+    met_other: bool,
+}
+
+/// Region growing over one grid; `labels` and the count of unlabelled foreground points are shared by
+/// the clusters grown one after another.
+struct Grower<'a> {
+    grid: Grid,
+    points: &'a [P3],
+    is_fg: &'a [bool],
+    radius: f32,
+    share: f32,
+    labels: Vec<i32>,
+    free_fg: u32,
+    queue: VecDeque<u32>,
+}
+
+impl Grower<'_> {
+    fn below(&self, n_fg: u32, n_total: u32) -> bool {
+        (n_fg as f32) < self.share * n_total as f32
+    }
+
+    /// Whether no way of completing the cluster reaches the minimum share: the best case adds every free
+    /// foreground point and no background. The margin covers the float32 rounding of the final check.
+    fn hopeless(&self, n_fg: u32, n_total: u32) -> bool {
+        let f = self.free_fg as f64;
+        (n_fg as f64 + f) < self.share as f64 * (1.0 - 1e-6) * (n_total as f64 + f)
+    }
+
+    /// Grows cluster `k` from `seed`: to exhaustion, or until `rule`'s stop (see the module docs).
+    fn grow(&mut self, seed: usize, k: i32, rule: Validity) -> Grown {
+        self.labels[seed] = k;
+        self.free_fg -= 1;
+        self.queue.clear();
+        self.queue.push_back(seed as u32);
+        let (mut n_fg, mut n_total, mut first_fg) = (1u32, 1u32, seed as u32);
+        let mut met_other = false;
+        let mut stopped = false;
+        while let Some(i) = self.queue.pop_front() {
+            let (labels, queue, is_fg) = (&mut self.labels, &mut self.queue, self.is_fg);
+            let mut new_fg = 0u32;
+            self.grid
+                .for_each_within(&self.points[i as usize], self.radius, |j, _| {
+                    let l = labels[j as usize];
+                    if l < 0 {
+                        labels[j as usize] = k;
+                        n_total += 1;
+                        if is_fg[j as usize] {
+                            new_fg += 1;
+                            first_fg = first_fg.min(j);
+                        }
+                        queue.push_back(j);
+                    } else if l != k {
+                        met_other = true;
+                    }
+                });
+            n_fg += new_fg;
+            self.free_fg -= new_fg;
+            stopped = match rule {
+                Validity::EarlyStop => self.below(n_fg, n_total),
+                Validity::Component => met_other || self.hopeless(n_fg, n_total),
+            };
+            if stopped {
+                break;
+            }
+        }
+        let valid = match rule {
+            Validity::EarlyStop => !self.below(n_fg, n_total),
+            Validity::Component => !stopped && !self.below(n_fg, n_total),
+        };
+        Grown {
+            info: ClusterInfo {
+                valid,
+                n_fg,
+                n_total,
+            },
+            seed: seed as u32,
+            first_fg,
+            met_other,
+        }
+    }
+}
+
 /// Labels (cluster index, or -1 for points in no cluster) and the clusters' counts.
 pub fn grow_clusters(
     points: &[P3],
     is_fg: &[bool],
     radius: f32,
     min_fg_share: f32,
+    validity: Validity,
 ) -> (Vec<i32>, Vec<ClusterInfo>) {
-    let grid = Grid::build(points, radius);
-    let mut labels = vec![-1i32; points.len()];
-    let mut clusters = Vec::new();
-    let mut queue = VecDeque::new();
-    for seed in 0..points.len() {
-        if !is_fg[seed] || labels[seed] >= 0 {
-            continue;
+    let mut g = Grower {
+        grid: Grid::build(points, radius),
+        points,
+        is_fg,
+        radius,
+        share: min_fg_share,
+        labels: vec![-1i32; points.len()],
+        free_fg: is_fg.iter().filter(|&&f| f).count() as u32,
+        queue: VecDeque::new(),
+    };
+    let mut grown: Vec<Grown> = Vec::new();
+    for (seed, &f) in is_fg.iter().enumerate() {
+        if f && g.labels[seed] < 0 {
+            let k = grown.len() as i32;
+            grown.push(g.grow(seed, k, Validity::EarlyStop));
         }
-        let k = clusters.len() as i32;
-        labels[seed] = k;
-        queue.clear();
-        queue.push_back(seed as u32);
-        let (mut n_fg, mut n_total) = (1u32, 1u32);
-        let mut valid = true;
-        while let Some(i) = queue.pop_front() {
-            grid.for_each_within(&points[i as usize], radius, |j, _| {
-                let j = j as usize;
-                if labels[j] < 0 {
-                    labels[j] = k;
-                    n_total += 1;
-                    n_fg += is_fg[j] as u32;
-                    queue.push_back(j as u32);
-                }
-            });
-            if (n_fg as f32) < min_fg_share * n_total as f32 {
-                valid = false;
-                break;
-            }
-        }
-        clusters.push(ClusterInfo {
-            valid,
-            n_fg,
-            n_total,
-        });
     }
-    (labels, clusters)
+    if validity == Validity::EarlyStop {
+        return (g.labels, grown.iter().map(|c| c.info).collect());
+    }
+
+    // Keep the whole valid components; release the rest and grow it again by the component rule.
+    let keep: Vec<bool> = grown.iter().map(|c| c.info.valid && !c.met_other).collect();
+    let mut seeds: Vec<u32> = grown
+        .iter()
+        .filter(|c| c.info.valid && c.met_other)
+        .map(|c| c.seed)
+        .collect();
+    for l in g.labels.iter_mut() {
+        if *l >= 0 && !keep[*l as usize] {
+            *l = -1;
+        }
+    }
+    g.free_fg = (0..points.len())
+        .filter(|&i| is_fg[i] && g.labels[i] < 0)
+        .count() as u32;
+    seeds.extend((0..points.len() as u32).filter(|&i| is_fg[i as usize]));
+    let mut clusters: Vec<Grown> = grown
+        .iter()
+        .zip(&keep)
+        .filter(|(_, &k)| k)
+        .map(|(c, _)| *c)
+        .collect();
+    // Kept clusters keep their index until renumbering; new ones follow.
+    let mut old_index: Vec<i32> = keep
+        .iter()
+        .enumerate()
+        .filter(|(_, &k)| k)
+        .map(|(i, _)| i as i32)
+        .collect();
+    let mut next = grown.len() as i32;
+    for seed in seeds {
+        if g.labels[seed as usize] < 0 {
+            clusters.push(g.grow(seed as usize, next, Validity::Component));
+            old_index.push(next);
+            next += 1;
+        }
+    }
+
+    // Number the clusters by their lowest foreground point.
+    let mut order: Vec<usize> = (0..clusters.len()).collect();
+    order.sort_by_key(|&c| clusters[c].first_fg);
+    let mut rank = vec![-1i32; next as usize];
+    for (new, &c) in order.iter().enumerate() {
+        rank[old_index[c] as usize] = new as i32;
+    }
+    for l in g.labels.iter_mut() {
+        if *l >= 0 {
+            *l = rank[*l as usize];
+        }
+    }
+    let info = order.iter().map(|&c| clusters[c].info).collect();
+    (g.labels, info)
 }
 
 /// Indices of the points connected to `seed` by chains of neighbours closer than `radius`, ascending.
@@ -104,6 +266,7 @@ pub fn crop_box(points: &[P3], center: &[f32; 3], extents: &[f32; 3], yaw: f32) 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::grid::dist2;
 
     fn blob(c: [f32; 3], n: usize, step: f32) -> Vec<P3> {
         (0..n)
@@ -122,7 +285,7 @@ mod tests {
         let mut pts = blob([0.0, 0.0, 0.0], 25, 0.05);
         pts.extend(blob([2.0, 0.0, 0.0], 25, 0.05));
         let fg = vec![true; 50];
-        let (labels, info) = grow_clusters(&pts, &fg, 0.1, 0.5);
+        let (labels, info) = grow_clusters(&pts, &fg, 0.1, 0.5, Validity::EarlyStop);
         assert_eq!(info.len(), 2);
         assert!(labels[..25].iter().all(|&l| l == 0) && labels[25..].iter().all(|&l| l == 1));
         assert!(info
@@ -139,7 +302,7 @@ mod tests {
         fg[210] = true;
         pts.push([5.0, 5.0, 5.0]);
         fg.push(false);
-        let (labels, info) = grow_clusters(&pts, &fg, 0.06, 0.5);
+        let (labels, info) = grow_clusters(&pts, &fg, 0.06, 0.5, Validity::EarlyStop);
         assert_eq!(info.len(), 1);
         assert!(!info[0].valid);
         assert!(
@@ -148,6 +311,153 @@ mod tests {
             info[0].n_total
         );
         assert_eq!(labels[400], -1);
+    }
+
+    /// A 10x6x6 block of foreground voxels with a 4-voxel arm whose tip touches a 7x7 background panel
+    /// (88% foreground in all); `tip_first` puts the arm's tip first in the input, so it seeds.
+    fn robot_touching_a_panel(tip_first: bool) -> (Vec<P3>, Vec<bool>) {
+        let v = 0.05;
+        let mut robot: Vec<P3> = Vec::new();
+        for i in 0..10 {
+            for j in 0..6 {
+                for k in 0..6 {
+                    robot.push([i as f32 * v, j as f32 * v, k as f32 * v]);
+                }
+            }
+        }
+        robot.extend((10..14).map(|i| [i as f32 * v, 3.0 * v, 3.0 * v]));
+        if tip_first {
+            robot.rotate_right(1);
+        }
+        let n = robot.len();
+        for j in 0..7 {
+            for k in 0..7 {
+                robot.push([14.0 * v, j as f32 * v, k as f32 * v]);
+            }
+        }
+        let fg = (0..robot.len()).map(|i| i < n).collect();
+        (robot, fg)
+    }
+
+    #[test]
+    fn early_stop_depends_on_the_seed_and_the_component_rule_does_not() {
+        let (body_first, fg) = robot_touching_a_panel(false);
+        let (tip_first, _) = robot_touching_a_panel(true);
+        let whole = ClusterInfo {
+            valid: true,
+            n_fg: 364,
+            n_total: 413,
+        };
+        let (_, info) = grow_clusters(&body_first, &fg, 0.06, 0.5, Validity::EarlyStop);
+        assert_eq!(info, vec![whole]);
+        // Seeded at the tip: growing stops at 3 foreground voxels of 8 (the arm, then the panel), invalid,
+        // and the body is a second cluster without them.
+        let (_, info) = grow_clusters(&tip_first, &fg, 0.06, 0.5, Validity::EarlyStop);
+        assert_eq!(info.len(), 2);
+        assert!(!info[0].valid && info[0].n_fg < info[0].n_total / 2 && info[1].valid);
+        for pts in [&body_first, &tip_first] {
+            let (labels, info) = grow_clusters(pts, &fg, 0.06, 0.5, Validity::Component);
+            assert_eq!(info, vec![whole]);
+            assert!(labels.iter().all(|&l| l == 0));
+        }
+        // Below the minimum, the component is invalid under either rule, and found so before it is
+        // grown out: its 364 foreground voxels cannot make 0.9 of more than 404.
+        for pts in [&body_first, &tip_first] {
+            let (_, info) = grow_clusters(pts, &fg, 0.06, 0.9, Validity::Component);
+            assert!(info.iter().all(|c| !c.valid), "{info:?}");
+            assert!(info.iter().map(|c| c.n_total).sum::<u32>() < 413);
+        }
+    }
+
+    /// Connected components (brute force) of the points within `radius` of each other: label per point.
+    fn components(pts: &[P3], radius: f32) -> Vec<usize> {
+        let mut comp = vec![usize::MAX; pts.len()];
+        let mut n = 0;
+        for s in 0..pts.len() {
+            if comp[s] != usize::MAX {
+                continue;
+            }
+            comp[s] = n;
+            let mut stack = vec![s];
+            while let Some(i) = stack.pop() {
+                for j in 0..pts.len() {
+                    if comp[j] == usize::MAX && dist2(&pts[i], &pts[j]) <= radius * radius {
+                        comp[j] = n;
+                        stack.push(j);
+                    }
+                }
+            }
+            n += 1;
+        }
+        comp
+    }
+
+    #[test]
+    fn component_rule_finds_exactly_the_valid_components_in_any_order() {
+        let mut s = 7u64;
+        let mut r = || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 40) as f32 / (1u64 << 24) as f32
+        };
+        for case in 0..40 {
+            // Blobs of mixed foreground share on a sparse background, and a few stray points.
+            let mut pts: Vec<P3> = Vec::new();
+            let mut fg = Vec::new();
+            for b in 0..6 {
+                let c = [r() * 3.0, r() * 3.0, r()];
+                let p_fg = [0.9, 0.6, 0.45, 0.2, 0.05, 0.5][b];
+                for _ in 0..(10 + (r() * 40.0) as usize) {
+                    pts.push([c[0] + r() * 0.4, c[1] + r() * 0.4, c[2] + r() * 0.4]);
+                    fg.push(r() < p_fg);
+                }
+            }
+            let share = [0.5, 0.3, 0.7, 0.0, 1.0][case % 5];
+            let comp = components(&pts, 0.1);
+            let n_comp = comp.iter().max().map_or(0, |m| m + 1);
+            let mut counts = vec![(0u32, 0u32); n_comp];
+            for (i, &c) in comp.iter().enumerate() {
+                counts[c].0 += fg[i] as u32;
+                counts[c].1 += 1;
+            }
+            let want =
+                |c: usize| counts[c].0 > 0 && counts[c].0 as f32 >= share * counts[c].1 as f32;
+            // The input reversed and rotated: the same valid point sets.
+            let n = pts.len();
+            for perm in [
+                (0..n).collect::<Vec<usize>>(),
+                (0..n).rev().collect(),
+                (0..n).map(|i| (i * 7 + 3) % n).collect(),
+            ] {
+                if perm.iter().collect::<std::collections::HashSet<_>>().len() != n {
+                    continue;
+                }
+                let p: Vec<P3> = perm.iter().map(|&i| pts[i]).collect();
+                let f: Vec<bool> = perm.iter().map(|&i| fg[i]).collect();
+                let (labels, info) = grow_clusters(&p, &f, 0.1, share, Validity::Component);
+                for (k, &i) in perm.iter().enumerate() {
+                    let l = labels[k];
+                    let valid = l >= 0 && info[l as usize].valid;
+                    assert_eq!(valid, want(comp[i]), "case {case}, point {i}");
+                }
+                for (k, c) in info.iter().enumerate().filter(|(_, c)| c.valid) {
+                    let members: Vec<usize> = (0..n).filter(|&q| labels[q] == k as i32).collect();
+                    let c0 = comp[perm[members[0]]];
+                    assert_eq!(
+                        members.len() as u32,
+                        counts[c0].1,
+                        "a valid cluster is its component"
+                    );
+                    assert_eq!((c.n_fg, c.n_total), counts[c0]);
+                }
+                // Numbered by their lowest foreground point.
+                let firsts: Vec<usize> = (0..info.len())
+                    .map(|k| (0..n).find(|&q| labels[q] == k as i32 && f[q]).unwrap())
+                    .collect();
+                assert!(firsts.windows(2).all(|w| w[0] < w[1]), "{firsts:?}");
+            }
+        }
     }
 
     #[test]

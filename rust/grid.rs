@@ -404,10 +404,15 @@ impl Grid {
             (lo, hi)
         } else {
             let m = radius * 1.0001;
-            (
-                cell_coord(&[q[0] - m, q[1] - m, q[2] - m], self.inv),
-                cell_coord(&[q[0] + m, q[1] + m, q[2] + m], self.inv),
-            )
+            let lo = cell_coord(&[q[0] - m, q[1] - m, q[2] - m], self.inv);
+            let hi = cell_coord(&[q[0] + m, q[1] + m, q[2] + m], self.inv);
+            if (CellBox { lo, hi }).n_cells() > self.pts.len() as u128 {
+                // More cells to visit than points in the grid (a radius of many cells: a hang for a tiny
+                // cell and a large radius): scanning the points is cheaper and finds the same set.
+                self.scan_within(q, r2, f);
+                return;
+            }
+            (lo, hi)
         };
         for z in lo[2]..=hi[2] {
             for y in lo[1]..=hi[1] {
@@ -425,12 +430,33 @@ impl Grid {
         }
     }
 
+    /// `f(index, squared distance)` for every point within `r2` of `q`, by a scan of all points.
+    fn scan_within(&self, q: &P3, r2: f32, mut f: impl FnMut(u32, f32)) {
+        for (i, p) in self.pts.iter().enumerate() {
+            let d2 = dist2(q, p);
+            if d2 <= r2 {
+                f(i as u32, d2);
+            }
+        }
+    }
+
     /// Whether more than `k` points lie within `radius` of `q` (the query point itself counts when it is
     /// in the grid); stops looking as soon as it knows.
     pub fn more_than_within(&self, q: &P3, radius: f32, k: usize) -> bool {
         let r2 = radius * radius;
         let c = self.cell_of(q);
         let reach = (radius * self.inv).ceil().max(1.0) as i32;
+        let side = 2 * reach as u128 + 1;
+        if side * side * side > self.pts.len() as u128 {
+            // A radius of many cells: fewer points than cells to visit (see `for_each_within`).
+            let mut n = 0usize;
+            let mut found = false;
+            self.scan_within(q, r2, |_, _| {
+                n += 1;
+                found |= n > k;
+            });
+            return found;
+        }
         let mut n = 0usize;
         // The query's own cell first: that is where its surface neighbours usually are.
         let own = std::iter::once([0, 0, 0]);
@@ -562,6 +588,23 @@ mod tests {
         let g = Grid::build(&pts, 0.4375);
         assert_eq!(g.within(&pts[0], 0.4375), vec![0, 1]);
         assert_eq!(g.within(&pts[1], 0.4375), vec![0, 1]);
+    }
+
+    #[test]
+    fn a_radius_of_many_cells_scans_the_points() {
+        // 50 m around the origin in a grid of 1 cm cells: 10^12 cells, 100 points.
+        let pts = lcg_points(100, 11, 1.0);
+        let g = Grid::build(&pts, 0.01);
+        let q = [0.0, 0.0, 0.0];
+        assert_eq!(g.within(&q, 50.0), (0..100).collect::<Vec<u32>>());
+        let want = (0..100u32)
+            .filter(|&i| dist2(&q, &pts[i as usize]) <= 0.3f32 * 0.3)
+            .collect::<Vec<u32>>();
+        assert_eq!(g.within(&q, 0.3), want);
+        assert!(g.more_than_within(&q, 50.0, 99) && !g.more_than_within(&q, 50.0, 100));
+        let near = g.nearest_within(&q, 1.0e30).unwrap();
+        let best = (0..100).min_by(|&a, &b| dist2(&q, &pts[a]).total_cmp(&dist2(&q, &pts[b])));
+        assert_eq!(near.0 as usize, best.unwrap());
     }
 
     #[test]

@@ -1,7 +1,9 @@
 //! rptrack's native core: every per-point loop of the tracking pipeline, one module per kernel, and a thin
 //! pyo3 layer (`bindings`) that exposes them to Python as `rptrack._core`.
+mod args;
 pub mod background;
 pub mod bindings;
+mod class_bindings;
 pub mod cluster;
 pub mod grid;
 pub mod ground;

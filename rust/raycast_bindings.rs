@@ -22,7 +22,7 @@ use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2, PyUntyped
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
-use crate::bindings::{detached, points_of};
+use crate::args::{detached, points_of};
 use crate::raycast::{nearest_hits, Primitive, Shape};
 
 /// Columns of the shape description array.

@@ -406,29 +406,34 @@ def test_ground_keep_mask_matches_numpy(seed, n, normal, offset, below_z, distan
 
 
 class RefBackground:
-    """Algorithm 1 / Equation 1 with the semantics at the top of rust/background.rs, in plain NumPy."""
+    """Algorithm 1 / Equation 1 with the semantics at the top of rust/background.rs, in plain NumPy, point by
+    point: ``matching="reference"`` as the reference code's loop, ``"nearest"`` as Algorithm 1 reads."""
 
-    def __init__(self, corr_dist, threshold, fade_in, fade_out, initial_probability):
+    def __init__(self, corr_dist, threshold, fade_in, fade_out, initial_probability, matching):
         self.corr_dist = F32(corr_dist)
         self.threshold = F32(threshold)
         self.fade_in = F32(fade_in)
         self.fade_out = F32(fade_out)
         self.initial = F32(initial_probability)
+        self.reference = matching == "reference"
         self.points = np.zeros((0, 3), F32)
         self.prob = np.zeros(0, F32)
         self.last = None
 
     def process(self, cloud, stamp):
         cloud = f32(cloud)
-        if self.last is None or stamp < self.last:
+        first = self.last is None or stamp < self.last
+        if first:
             self.points, _ = ref_voxel(cloud, float(self.corr_dist))
             self.prob = np.full(len(self.points), self.initial, F32)
             self.last = stamp
-            return np.zeros(len(cloud), bool)
+            if not self.reference:
+                return np.zeros(len(cloud), bool)
         dt = F32(stamp - self.last)
         r2 = self.corr_dist * self.corr_dist
         gain = self.fade_in * dt
         loss = self.fade_out * dt
+        new_theta = self.initial if first else gain if self.reference else min(gain, F32(1.0))
         m0 = len(self.points)
         pts = np.concatenate([self.points, np.zeros((len(cloud), 3), F32)])
         prob = np.concatenate([self.prob, np.zeros(len(cloud), F32)])
@@ -437,21 +442,27 @@ class RefBackground:
         fg = np.zeros(len(cloud), bool)
         for k, q in enumerate(cloud):
             best = -1
-            if m:
-                d2 = d2_to(q, pts[:m])
-                ok = np.flatnonzero(d2 < r2)
+            # The reference looks at the old model first and takes what it finds there.
+            n_look = m0 if self.reference else m
+            if n_look:
+                d2 = d2_to(q, pts[:n_look])
+                ok = np.flatnonzero(d2 <= r2)
                 if ok.size:
                     best = ok[np.argmin(d2[ok])]  # lowest index (insertion order) among equal distances
             if best >= 0:
                 used[best] = True
                 fg[k] = prob[best] <= self.threshold
-            else:
-                pts[m] = q
-                prob[m] = min(gain, F32(1.0))
-                m += 1
-                fg[k] = True
+                continue
+            fg[k] = True
+            if self.reference and m > m0 and np.any(d2_to(q, pts[m0:m]) <= r2):
+                continue  # covered by a point added in this frame
+            pts[m] = q
+            prob[m] = new_theta
+            m += 1
         pts, prob, used = pts[:m], prob[:m], used[:m]
         th = np.where(used, np.minimum(prob + gain, F32(1.0)), np.maximum(prob - loss, F32(0.0))).astype(F32)
+        if self.reference:
+            th[m0:] = prob[m0:]  # no Eq. 1 for the points added in this frame
         keep = th > 0
         self.points, self.prob = pts[keep], th[keep]
         self.last = stamp
@@ -486,12 +497,14 @@ def scene_frame(rng, base, corr_dist, jitter, drop, n_new):
         max_size=6,
     ),
     n_base=st.integers(0, 150),
+    matching=st.sampled_from(["reference", "nearest"]),
 )
-def test_background_model_matches_reference(seed, corr_dist, threshold, fade_in, fade_out, initial, t0, steps, n_base):
+def test_background_model_matches_reference(seed, corr_dist, threshold, fade_in, fade_out, initial, t0, steps, n_base,
+                                            matching):
     rng = np.random.default_rng(seed)
     base = make_cloud(rng, n_base, "blobs", corr_dist) + F32(1.0)
-    model = _core.BackgroundModel(corr_dist, threshold, fade_in, fade_out, initial)
-    ref = RefBackground(corr_dist, threshold, fade_in, fade_out, initial)
+    model = _core.BackgroundModel(corr_dist, threshold, fade_in, fade_out, initial, matching)
+    ref = RefBackground(corr_dist, threshold, fade_in, fade_out, initial, matching)
     assert len(model) == 0 and model.last_stamp is None
     stamp = t0
     frames = [(stamp, scene_frame(rng, base, corr_dist, 0.2, 0.0, 0))]
@@ -512,12 +525,14 @@ def test_background_model_matches_reference(seed, corr_dist, threshold, fade_in,
         # ... and even in the same (insertion) order.
         np.testing.assert_allclose(got_p, ref.points, rtol=0, atol=1e-6)
         np.testing.assert_allclose(got_t, ref.prob, rtol=0, atol=1e-6)
-        assert np.all(got_t > 0) and np.all(got_t <= 1)
+        # The reference code keeps a new point's fade_in·Δt as it is, above 1 after a long gap.
+        assert np.all(got_t > 0) and (matching == "reference" or np.all(got_t <= 1))
         assert model.last_stamp == stamp
 
 
 def test_background_model_hand_cases():
-    m = _core.BackgroundModel(corr_dist=0.2, threshold=0.5, fade_in=0.2, fade_out=0.1, initial_probability=0.6)
+    m = _core.BackgroundModel(corr_dist=0.2, threshold=0.5, fade_in=0.2, fade_out=0.1, initial_probability=0.6,
+                              matching="nearest")
     fg = m.process(f32([[0.05, 0.05, 0.05], [1.05, 0.05, 0.05]]), 0.0)
     assert not fg.any() and len(m) == 2
     # Matched (0.6 > 0.5: background), a new far point (foreground), a later point matching that new one.
@@ -779,8 +794,10 @@ def test_box_degenerate_sets():
 def test_cluster_boxes_match_per_cluster_boxes(seed, n, k, method):
     rng = np.random.default_rng(seed)
     pts = make_cloud(rng, n, "blobs", 0.1)
-    # Labels in -1..k (k itself is out of range and ignored); cluster k-1 may be empty on purpose.
-    labels = rng.integers(-1, k + 1, n).astype(np.int32)
+    # Labels in -1..k-1 (no more clusters than points: tests/test_kernel_args.py); cluster k-1 may be empty
+    # on purpose.
+    k = min(k, n)
+    labels = rng.integers(-1, k, n).astype(np.int32)
     if k >= 2:
         labels[labels == k - 1] = -1
     centers, dims, yaws, centroids, counts = _core.cluster_boxes(pts, labels, k, method)
@@ -1094,11 +1111,19 @@ def test_fortran_ordered_inputs_give_the_same_answers(kernel):
 
 
 def test_background_probabilities_stay_at_most_one():
-    # A new point starts at θ = min(fade_in·Δt, 1): after a gap Δt > 1/fade_in it once kept θ > 1.
-    m = _core.BackgroundModel(corr_dist=0.1, threshold=0.5, fade_in=0.2, fade_out=0.0, initial_probability=0.6)
+    # "nearest": a new point starts at θ = min(fade_in·Δt, 1): after a gap Δt > 1/fade_in it once kept θ > 1.
+    m = _core.BackgroundModel(corr_dist=0.1, threshold=0.5, fade_in=0.2, fade_out=0.0, initial_probability=0.6,
+                              matching="nearest")
     m.process(f32([[0, 0, 0]]), 0.0)
     m.process(f32([[1, 1, 1]]), 6.0)  # a new point: θ = 0.2 * 6 = 1.2
     assert np.all(m.probabilities() <= 1.0), m.probabilities()
+    # "reference" keeps 1.2 as the reference code does, until the point's first update caps it.
+    m = _core.BackgroundModel(corr_dist=0.1, threshold=0.5, fade_in=0.2, fade_out=0.0, initial_probability=0.6)
+    m.process(f32([[0, 0, 0]]), 0.0)
+    m.process(f32([[1, 1, 1]]), 6.0)
+    np.testing.assert_allclose(np.sort(m.probabilities()), [0.6, 1.2], atol=1e-6)
+    m.process(f32([[1, 1, 1]]), 7.0)
+    np.testing.assert_allclose(np.sort(m.probabilities()), [0.6, 1.0], atol=1e-6)
 
 
 def test_outputs_are_fresh_writable_arrays():

@@ -3,6 +3,10 @@
 tests/data/paper_*.tum were written by the paper profile before the default profile's multi-robot, motion
 and model-fit work (and checked equal to that older code's output), so any change that leaks into the
 reference profile shows here. Regenerate them only for a deliberate change of the reference behaviour.
+
+Deliberate changes so far: the background model matches in the reference code's order (issue 15, item 5:
+the model at the frame's start first, no Eq. 1 for a frame's new points, the first frame matched too),
+which moved 2 of the 50 poses of "person" (by 5 cm, and by 2.8 m where the old pose was on the person).
 """
 
 from __future__ import annotations

@@ -136,6 +136,28 @@ def test_bad_input_is_refused_clearly_and_non_finite_points_are_dropped():
         Tracker([TURTLEBOT, TURTLEBOT])
 
 
+@pytest.mark.parametrize("profile", ["paper", "default"])
+def test_non_finite_rows_never_reach_the_kernels(square, profile):
+    """The kernels refuse NaN/inf coordinates (a ValueError naming the argument); the tracker drops such
+    rows first, on every path (input voxel grid and outlier filter on), so holes in a recording change
+    nothing: the poses equal those of the clean frames."""
+    config = {"profile": profile, "ground": {"input_voxel": 0.02, "outlier_radius": 0.1}}
+    rng = np.random.default_rng(4)
+    clean, holey = Tracker([TURTLEBOT], TrackerConfig(**config)), Tracker([TURTLEBOT], TrackerConfig(**config))
+    n_poses = 0
+    for points, stamp in square.frames[:40]:
+        dirty = np.array(points, np.float32)
+        rows = rng.choice(len(dirty), len(dirty) // 10, replace=False)
+        dirty[rows, rng.integers(0, 3, len(rows))] = rng.choice([np.nan, np.inf, -np.inf], len(rows))
+        dirty = np.vstack([dirty, np.full((5, 3), np.nan, np.float32)])
+        keep = np.isfinite(dirty).all(axis=1)
+        want = clean.process(dirty[keep], stamp)
+        got = holey.process(dirty, stamp)
+        assert [(p.stamp, *p.position) for p in got] == [(p.stamp, *p.position) for p in want]
+        n_poses += len(got)
+    assert n_poses > 5
+
+
 def test_background_model_stays_bounded_over_a_long_recording():
     """Ten simulated minutes at a low resolution: the model's size settles instead of growing."""
     from rptrack.sim import iter_frames

@@ -9,7 +9,11 @@ from rptrack.config import BackgroundConfig
 
 
 class BackgroundRemoval:
-    """Splits each frame into foreground and background; the model's state lives in Rust."""
+    """Splits each frame into foreground and background; the model's state lives in Rust.
+
+    ``config.matching`` picks the reference code's matching order (``paper``) or Algorithm 1 read
+    literally (``default``); ``rust/background.rs`` says how they differ.
+    """
 
     def __init__(self, config: BackgroundConfig):
         self.config = config
@@ -19,10 +23,16 @@ class BackgroundRemoval:
             fade_in=config.fade_in,
             fade_out=config.fade_out,
             initial_probability=config.initial_probability,
+            matching=config.matching,
         )
 
     def process(self, points: np.ndarray, stamp: float) -> np.ndarray:
-        """Foreground mask of ``points``; the first frame (or one after stamps went back) has none."""
+        """Foreground mask of ``points``.
+
+        The first frame (or one after stamps went back) makes the model: with ``matching="nearest"`` it has
+        no foreground; with ``"reference"`` only its points farther than ``corr_dist`` from every voxel
+        centroid are foreground, as in the reference code.
+        """
         return self.model.process(points, stamp)
 
     def reset(self):

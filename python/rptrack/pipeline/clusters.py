@@ -23,7 +23,11 @@ class ClusterFrame:
 
 class ClusterDetection:
     """Voxelises the no-ground cloud with its foreground flags, grows clusters from the foreground voxels
-    over all voxels, and boxes the valid ones."""
+    over all voxels, and boxes the valid ones.
+
+    Validity follows ``config.validity``: the reference's early stop (``paper``) or the share of the whole
+    connected component (``default``), which does not depend on where the component was seeded.
+    """
 
     def __init__(self, config: ClusterConfig):
         self.config = config
@@ -32,7 +36,8 @@ class ClusterDetection:
     def process(self, points: np.ndarray, fg_mask: np.ndarray, stamp: float) -> list[Cluster]:
         cfg = self.config
         vox, is_fg = _core.voxel_downsample_labeled(points, fg_mask, cfg.voxel)
-        labels, valid, _n_fg, n_total = _core.grow_clusters(vox, is_fg, cfg.radius, cfg.min_fg_share)
+        labels, valid, _n_fg, n_total = _core.grow_clusters(vox, is_fg, cfg.radius, cfg.min_fg_share,
+                                                            validity=cfg.validity)
         self.last = ClusterFrame(vox, is_fg, labels, valid)
         if not valid.any():
             return []
