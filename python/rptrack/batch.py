@@ -272,6 +272,7 @@ def track_job(job: Job) -> dict:
                seconds=time.perf_counter() - t0, frame=summary.frame_name, sensors=summary.sensors,
                registration=[r.describe() for r in summary.refinements], smoothed=summary.smoothed)
     rec["frames_per_s"] = summary.merged_frames / summary.seconds if summary.seconds > 0 else None
+    rec["ms_per_frame"] = summary.stage_ms()  # each pipeline stage's mean time
     rec["robots"] = robots = {}
     for m in job.models:
         n = summary.poses.get(m.name, 0)

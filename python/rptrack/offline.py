@@ -68,6 +68,12 @@ class TrackSummary:
     diagnostics: RunDiagnostics | None = None
     filled: dict[str, int] = field(default_factory=dict)  # per robot: poses the offline fill added
     start_stamp: float | None = None  # the first tracked frame's stamp
+    stage_seconds: dict[str, float] = field(default_factory=dict)  # per pipeline stage: its time over all frames
+
+    def stage_ms(self) -> dict[str, float]:
+        """Each pipeline stage's mean time per frame, in milliseconds."""
+        n = max(self.merged_frames, 1)
+        return {k: 1000 * v / n for k, v in self.stage_seconds.items()}
 
     def tracked_fraction(self, robot: str) -> float:
         return self.poses.get(robot, 0) / self.merged_frames if self.merged_frames else 0.0
@@ -203,6 +209,7 @@ def track_recording(
     with open_recording(path, topics=list(topics) if topics else None, all_topics=all_topics, start=start,
                         duration=duration) as rec:
         chosen = list(rec.topics)
+        log.info("%s: %s on %s", path, plural(rec.message_count or 0, "message"), ", ".join(chosen))
         writers = {name: TumWriter(p, title=f"rptrack {__version__}: robot {name}, recording {Path(path).name}")
                    for name, p in paths.items()}
         try:
@@ -248,6 +255,8 @@ def track_recording(
                 summary.merged_frames += 1
                 summary.recording_span = stamp - t0
                 poses = tracker.process(cloud, stamp)
+                for stage, seconds in getattr(tracker, "timings", {}).items():
+                    summary.stage_seconds[stage] = summary.stage_seconds.get(stage, 0.0) + seconds
                 diag(stamp, tracker, poses)
                 for sink in sinks:
                     sink(stamp, tracker, poses)
@@ -330,6 +339,8 @@ def track_recording(
     if velocity and not cfg.motion.filter:
         summary.no_velocity = "this configuration does not filter motion (motion.filter; the paper profile)"
     summary.seconds = time.perf_counter() - t_begin
+    if summary.stage_seconds:
+        log.info("time per frame: %s", ", ".join(f"{k} {v:.2f} ms" for k, v in summary.stage_ms().items()))
     for m in models:
         summary.poses.setdefault(m.name, 0)
     return summary
