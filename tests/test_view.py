@@ -149,3 +149,22 @@ def test_an_rrd_that_cannot_be_written_is_one_line(bag, tmp_path):
                               "--rrd", str(tmp_path / "file" / "v.rrd")])
     assert res.exit_code != 0 and res.stderr.startswith("rptrack: error: ")
     assert len(res.stderr.strip().splitlines()) == 1 and "Traceback" not in res.stderr
+
+
+def test_the_view_renders_without_the_viewer(bag, tmp_path):
+    """scripts/render_view.py draws a frame of an .rrd with matplotlib (docs/view.png is made this way)."""
+    pytest.importorskip("rerun.chunk", reason="rerun-sdk with the chunk reader (0.25+) reads the file back")
+    import importlib.util
+    from pathlib import Path
+
+    rrd = tmp_path / "v.rrd"
+    res = runner.invoke(app, ["track", str(bag), "-m", "turtlebot", "-o", str(tmp_path / "t.tum"), "--rrd", str(rrd)])
+    assert res.exit_code == 0
+    spec = importlib.util.spec_from_file_location("render_view", Path(__file__).parents[1] / "scripts" /
+                                                  "render_view.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    static, timed = module.read(rrd)
+    assert len({t for t, _ in timed["/world/clusters"]}) == 30 and "/world/sensors/sensor0_points" in static
+    module.render(rrd, tmp_path / "v.png", at=3.0)
+    assert (tmp_path / "v.png").stat().st_size > 20_000
