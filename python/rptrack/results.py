@@ -79,45 +79,41 @@ def ground_truth_candidates(robot: str, n_robots: int, recording: Path | None = 
                             name: str | None = None, root: Path | None = None) -> list[Path]:
     """The files, in order, that may hold ``robot``'s ground truth for one recording.
 
-    Beside the recording itself (``recording``: its file or folder), as ``rptrack simulate`` writes it and as
-    datasets ship it: ``ground_truth_<robot>.tum``, ``<stem>_<robot>.tum``, ``<robot>.tum`` and, for a run with
-    one robot, ``ground_truth.tum`` and ``<stem>.tum``; a frames folder's own files first. Under a
-    ground-truth folder ``root``, the same names at the recording's place relative to the dataset
-    (``relative``, e.g. ``seq1/recording.bag`` -> ``root/seq1/``), then in ``root/<name>/`` and as
+    Without a ground-truth folder: beside the recording (``recording``: its file or folder; a folder's own
+    files first), as ``rptrack simulate`` and :func:`rptrack.sim.bag.write_bag` write it:
+    ``ground_truth_<robot>.tum``, ``<stem>_ground_truth_<robot>.tum`` and, for a run with one robot,
+    ``ground_truth.tum``, ``<stem>_ground_truth.tum``. Only names that say "ground_truth": an earlier
+    estimate beside the recording (``<robot>.tum``) must never be taken for its ground truth.
+
+    Under a ground-truth folder ``root``, which holds nothing else: the same names and also ``<robot>.tum``,
+    ``<stem>_<robot>.tum`` (and ``<stem>.tum`` for one robot) at the recording's place relative to the
+    dataset (``relative``, e.g. ``seq1/recording.bag`` -> ``root/seq1/``), then in ``root/<name>/`` and as
     ``root/<name>_<robot>.tum`` / ``root/<name>.tum`` (``name``: the recording's results folder).
     A file named after the robot always comes before one for any robot.
     """
-    def named(folder: Path, stem: str | None) -> list[Path]:
-        out = [folder / f"ground_truth_{robot}.tum"]
-        if stem:
-            out.append(folder / f"{stem}_{robot}.tum")
-        out.append(folder / f"{robot}.tum")
-        if n_robots == 1:
-            out.append(folder / "ground_truth.tum")
-            if stem:
-                out.append(folder / f"{stem}.tum")
-        return out
+    def named(folder: Path, stem: str | None, loose: bool) -> list[Path]:
+        mine = [f"ground_truth_{robot}"] + ([f"{stem}_ground_truth_{robot}"] if stem else [])
+        anyone = ["ground_truth"] + ([f"{stem}_ground_truth"] if stem else [])
+        if loose:
+            mine += ([f"{stem}_{robot}"] if stem else []) + [robot]
+            anyone += [stem] if stem else []
+        return [folder / f"{n}.tum" for n in mine + (anyone if n_robots == 1 else [])]
 
     out: list[Path] = []
     if root is None and recording is not None:
-        stem = recording.stem if recording.suffix else recording.name
+        stem = recording.stem if recording.suffix and not recording.is_dir() else recording.name
         if recording.is_dir():
-            out += named(recording, None)
-        out += named(recording.parent, stem)
+            out += named(recording, None, loose=False)
+        out += named(recording.parent, stem, loose=False)
     if root is not None:
         if relative is not None:
             stem = relative.stem if relative.suffix else relative.name
-            out += named(root / relative.parent, stem)
-            out += named(root / relative.with_suffix("") if relative.suffix else root / relative, None)
+            out += named(root / relative.parent, stem, loose=True)
+            out += named(root / relative.with_suffix("") if relative.suffix else root / relative, None, loose=True)
         if name:
-            out += named(root / name, None)
+            out += named(root / name, None, loose=True)
             out += [root / f"{name}_{robot}.tum"] + ([root / f"{name}.tum"] if n_robots == 1 else [])
-    seen, unique = set(), []
-    for p in out:
-        if p not in seen:
-            seen.add(p)
-            unique.append(p)
-    return unique
+    return list(dict.fromkeys(out))
 
 
 def find_ground_truth(robot: str, n_robots: int, **where) -> Path | None:
