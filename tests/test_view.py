@@ -16,7 +16,7 @@ from rptrack.cli import app
 from rptrack.sim import iter_frames, turtlebot_scenario
 from rptrack.sim.bag import write_bag
 from rptrack.tracking.errors import static_error
-from rptrack.viz import frame_scene
+from rptrack.viz import Watcher, frame_scene
 
 runner = CliRunner()
 BOT = RobotModel("turtlebot", 0.36, 0.354, 0.354)
@@ -30,30 +30,12 @@ def bag(tmp_path_factory):
     return path
 
 
-class Watch:
-    """The inputs :class:`rptrack.viz.RerunView` watches, captured the same way (no rerun needed)."""
-
-    def __init__(self, tracker):
-        self.ground_input = self.clusters = None
-        ground, clusters = tracker.ground.process, tracker.clusters.process
-
-        def watched_ground(points):
-            self.ground_input = points
-            return ground(points)
-
-        def watched_clusters(*args):
-            self.clusters = clusters(*args)
-            return self.clusters
-
-        tracker.ground.process, tracker.clusters.process = watched_ground, watched_clusters
-
-
 def test_each_frame_shows_every_point_and_cluster_as_the_pipeline_took_them():
     sc = turtlebot_scenario("square", duration=6.0, seed=1)
     cfg = TrackerConfig()
     assert cfg.ground.outlier_radius is None  # then every input point is ground, background or foreground
     tracker = Tracker([BOT], cfg, viewpoints=[c.position for c in sc.cameras])
-    watch = Watch(tracker)
+    watch = Watcher(tracker)
     accepted_frames = 0
     for points, stamp in iter_frames(sc):
         poses = tracker.process(points, stamp)
@@ -168,3 +150,26 @@ def test_the_view_renders_without_the_viewer(bag, tmp_path):
     assert len({t for t, _ in timed["/world/clusters"]}) == 30 and "/world/sensors/sensor0_points" in static
     module.render(rrd, tmp_path / "v.png", at=3.0)
     assert (tmp_path / "v.png").stat().st_size > 20_000
+
+
+def test_foxglove_sends_the_same_clusters(tmp_path):
+    pytest.importorskip("foxglove")
+    from mcap.reader import make_reader
+
+    from rptrack.live.sinks import FoxgloveSink
+
+    sc = turtlebot_scenario("square", duration=3.0, seed=4)
+    tracker = Tracker([BOT], TrackerConfig(), viewpoints=[c.position for c in sc.cameras])
+    sink = FoxgloveSink(port=0, mcap=tmp_path / "fox.mcap").attach(tracker)
+    frames = 0
+    try:
+        for points, stamp in iter_frames(sc):
+            sink(stamp, tracker, tracker.process(points, stamp))
+            frames += 1
+    finally:
+        sink.close()
+    with open(tmp_path / "fox.mcap", "rb") as fh:
+        summary = make_reader(fh).get_summary()
+    channels = {c.topic: (i, summary.schemas[c.schema_id].name) for i, c in summary.channels.items()}
+    i, schema = channels["/rptrack/clusters"]
+    assert schema == "foxglove.SceneUpdate" and summary.statistics.channel_message_counts[i] == frames

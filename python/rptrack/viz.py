@@ -17,8 +17,9 @@ its track followed long enough. :func:`frame_scene` gathers exactly that from a 
   measurement noise (any number the estimator puts in ``Pose.extra``), i.e. how well the fit did.
 
 The tracker keeps neither a frame's input points nor its clusters (its memory stays flat in a live run), so
-:meth:`RerunView.attach` has the view watch the tracker's ground-removal and clustering stages while it
-runs; without it the view shows the clusters that reached a track and no ground points.
+a :class:`Watcher` (``RerunView.attach``, ``FoxgloveSink.attach``) watches the tracker's ground-removal and
+clustering stages while it runs; without it the view shows the clusters that reached a track and no ground
+points. The Foxglove sink (:mod:`rptrack.live.sinks`) sends the same scene's clusters.
 """
 
 from __future__ import annotations
@@ -140,6 +141,43 @@ def frame_scene(stamp: float, tracker, poses, ground_input=None, clusters=None) 
     return scene
 
 
+class Watcher:
+    """What a frame's scene needs that the tracker does not keep: the points its ground removal got (the
+    ground points are those it cut) and every cluster its clustering made (also those that start no track).
+
+    It wraps the two stages' ``process`` on this tracker object only; each frame's values replace the last.
+    """
+
+    def __init__(self, tracker):
+        self.ground_input = None
+        self.clusters = None
+        ground, clusters = tracker.ground, tracker.clusters
+        ground_process, cluster_process = ground.process, clusters.process
+
+        def watched_ground(points):
+            self.ground_input = points
+            return ground_process(points)
+
+        def watched_clusters(*args, **kwargs):
+            self.clusters = cluster_process(*args, **kwargs)
+            return self.clusters
+
+        ground.process, clusters.process = watched_ground, watched_clusters
+
+    def take(self):
+        """This frame's (ground input, clusters), forgotten here so a frame never shows an older one's."""
+        out = self.ground_input, self.clusters
+        self.ground_input = self.clusters = None
+        return out
+
+
+def scene_of(stamp: float, tracker, poses, watcher: Watcher | None = None) -> FrameScene:
+    """:func:`frame_scene` with what ``watcher`` saw of this frame (without one: no ground points, and only
+    the clusters that reached a track)."""
+    ground_input, clusters = watcher.take() if watcher is not None else (None, None)
+    return frame_scene(stamp, tracker, poses, ground_input, clusters)
+
+
 def _thin(points: np.ndarray | None, limit: int = MAX_CONTEXT_POINTS):
     if points is None or len(points) <= limit:
         return points
@@ -181,25 +219,12 @@ class RerunView:
         self.rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         self.paths: dict[str, list] = {}
         self.truth: list = []
-        self._ground_input = None
-        self._clusters = None
+        self.watcher: Watcher | None = None
         self.frames = 0
 
     def attach(self, tracker):
-        """Watch ``tracker``'s ground removal (its input: the ground points) and clustering (every cluster,
-        also those that start no track) from now on."""
-        ground, clusters = tracker.ground, tracker.clusters
-        ground_process, cluster_process = ground.process, clusters.process
-
-        def watched_ground(points):
-            self._ground_input = points
-            return ground_process(points)
-
-        def watched_clusters(*args, **kwargs):
-            self._clusters = cluster_process(*args, **kwargs)
-            return self._clusters
-
-        ground.process, clusters.process = watched_ground, watched_clusters
+        """Watch ``tracker``'s ground removal and clustering from now on (:class:`Watcher`)."""
+        self.watcher = Watcher(tracker)
         return self
 
     def sensors(self, poses: dict, frame: str = ""):
@@ -218,9 +243,7 @@ class RerunView:
         self.frame(stamp, tracker, poses, truth)
 
     def frame(self, stamp: float, tracker, poses, truth: np.ndarray | None = None):
-        scene = frame_scene(stamp, tracker, poses, self._ground_input, self._clusters)
-        self._ground_input = self._clusters = None
-        self.log_scene(scene, truth)
+        self.log_scene(scene_of(stamp, tracker, poses, self.watcher), truth)
 
     def log_scene(self, scene: FrameScene, truth: np.ndarray | None = None):
         rr, rec = self.rr, self.rec

@@ -143,7 +143,9 @@ class Ros2PoseSink:
 class FoxgloveSink:
     """A Foxglove WebSocket server (open ws://HOST:PORT in Foxglove) with the same content as the rerun
     view: the no-ground cloud with a foreground channel (``/rptrack/points``), the track boxes with labels
-    (``/rptrack/tracks``) and each robot's pose (``/rptrack/NAME/pose``). Needs ``pip install
+    (``/rptrack/tracks``), every cluster coloured and labelled as the rerun view shows it, with its shape
+    errors and whether it was accepted (``/rptrack/clusters``, :func:`rptrack.viz.frame_scene`), and each
+    robot's pose (``/rptrack/NAME/pose``). Needs ``pip install
     foxglove-sdk``. ``mcap`` also records the same channels to an MCAP file."""
 
     def __init__(self, frame_id: str = "world", host: str = "127.0.0.1", port: int = 8765,
@@ -154,6 +156,7 @@ class FoxgloveSink:
         except ImportError:
             raise RuntimeError("the Foxglove server needs foxglove-sdk: pip install foxglove-sdk") from None
         self.fg, self.m, self.frame_id = foxglove, messages, frame_id
+        self.watcher = None
         self.server = foxglove.start_server(name="rptrack", host=host, port=port)
         self.writer = foxglove.open_mcap(str(mcap), allow_overwrite=True) if mcap is not None else None
         m = messages
@@ -164,6 +167,13 @@ class FoxgloveSink:
     @property
     def port(self) -> int:
         return self.server.port
+
+    def attach(self, tracker):
+        """Send every cluster of ``tracker`` (see :class:`rptrack.viz.Watcher`), not only those of a track."""
+        from rptrack.viz import Watcher
+
+        self.watcher = Watcher(tracker)
+        return self
 
     def _pose(self, position, yaw):
         m = self.m
@@ -198,6 +208,19 @@ class FoxgloveSink:
                 texts=[m.TextPrimitive(pose=pose, billboard=True, font_size=14.0, scale_invariant=True,
                                        color=color, text=robots.get(t.id, f"track {t.id}"))]))
         log("/rptrack/tracks", m.SceneUpdate(entities=entities))
+        from rptrack.viz import scene_of
+
+        clusters = []
+        for k, c in enumerate(scene_of(stamp, tracker, poses, self.watcher).clusters):
+            r, g, b = (v / 255 for v in c.color)
+            color = m.Color(r=r, g=g, b=b, a=0.5)
+            pose = self._pose(c.center, c.yaw)
+            clusters.append(m.SceneEntity(
+                timestamp=ts, frame_id=self.frame_id, id=f"cluster-{k}",
+                cubes=[m.CubePrimitive(pose=pose, size=m.Vector3(x=c.dims[0], y=c.dims[1], z=c.dims[2]), color=color)],
+                texts=[m.TextPrimitive(pose=pose, billboard=True, font_size=12.0, scale_invariant=True, color=color,
+                                       text=c.label)]))
+        log("/rptrack/clusters", m.SceneUpdate(entities=clusters))
         for p in poses:
             log(f"/rptrack/{p.robot}/pose", m.PoseInFrame(timestamp=ts, frame_id=self.frame_id,
                                                           pose=self._pose(p.position, p.yaw)))
