@@ -75,6 +75,13 @@ def test_inputs_resolve_to_recordings(tmp_path):
     res = find_recordings([a / "y.bag", str(a / "y.bag"), tmp_path / "missing.bag", str(tmp_path / "*.nothing")])
     assert res.recordings == [a / "y.bag"]
     assert [why for _, why in res.missing] == ["no such file or folder", "the pattern matches no file or folder"]
+    # @LIST: a file naming the inputs, one a line, relative to its own folder.
+    listing = tmp_path / "list.txt"
+    listing.write_text("# the good runs\na/y.bag\n\na/frames\n" + str(a / "deep") + "\n")
+    res = find_recordings([f"@{listing}"])
+    assert res.many and res.recordings == [tmp_path / "a" / "y.bag", tmp_path / "a" / "frames",
+                                           a / "deep" / "er" / "x.mcap"]
+    assert find_recordings([f"@{tmp_path / 'nolist.txt'}"]).missing[0][1].startswith("cannot read the list")
     empty = tmp_path / "empty"
     empty.mkdir()
     (empty / "readme.md").write_text("x")

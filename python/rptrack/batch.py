@@ -84,7 +84,8 @@ class Inputs:
 def find_recordings(inputs: Sequence[str | Path]) -> Inputs:
     """Resolves the inputs in their order (each recording once). A path that is itself a recording (a file,
     a ROS 2 bag folder, a folder of frames) is taken as it is; another folder is searched recursively; a
-    pattern with ``*``, ``?`` or ``[`` that names no existing path is expanded (``**`` spans folders)."""
+    pattern with ``*``, ``?`` or ``[`` that names no existing path is expanded (``**`` spans folders);
+    ``@FILE`` reads the inputs from FILE, one a line (``#`` comments; relative to FILE's folder)."""
     res = Inputs(many=len(inputs) > 1)
     seen: set[Path] = set()
 
@@ -94,8 +95,24 @@ def find_recordings(inputs: Sequence[str | Path]) -> Inputs:
             seen.add(key)
             res.recordings.append(p)
 
+    items = []
     for item in inputs:
         text = str(item)
+        if text.startswith("@") and not Path(text).exists():  # @FILE: a list of recordings, one per line
+            res.many = True
+            listing = Path(text[1:])
+            try:
+                lines = listing.read_text(encoding="utf-8").splitlines()
+            except (OSError, UnicodeDecodeError) as err:
+                res.missing.append((text, f"cannot read the list ({getattr(err, 'strerror', None) or err})"))
+                continue
+            for line in lines:
+                entry = line.strip()
+                if entry and not entry.startswith("#"):
+                    items.append(entry if Path(entry).is_absolute() else str(listing.parent / entry))
+        else:
+            items.append(text)
+    for text in items:
         p = Path(text)
         if not p.exists() and GLOB_CHARS.search(text):
             res.many = True

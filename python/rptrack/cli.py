@@ -149,7 +149,8 @@ def _pose_of(sensor) -> np.ndarray:
 def track(
     inputs: Annotated[list[str], typer.Argument(
         help="Recordings: ROS 1 .bag, ROS 2 bag folders, .mcap/.db3, folders of .pcd/.ply/.npy frames; folders "
-             "of recordings (searched recursively) and quoted patterns ('data/**/*.bag') track a whole dataset: "
+             "of recordings (searched recursively), quoted patterns ('data/**/*.bag') and @LIST (a file naming one "
+             "per line) track a whole dataset: "
              "one results folder per recording under --out, and a table over them.", show_default=False,
         metavar="INPUT")],
     model: Annotated[list[str], typer.Option("--model", "-m", metavar="MODEL", help="Robot to track: a name "
