@@ -20,7 +20,8 @@ from rptrack.sim.scene import Robot
 from rptrack.sim.shapes import Box, Capsule, Compound, Cylinder, Frustum, Shape, Sphere
 from rptrack.types import RobotModel
 
-PEPPER_DIMS = (0.424, 0.48, 1.208)  # depth, width, height: the library's `pepper` (the reference's sizes)
+PEPPER_DIMS = (0.425, 0.48, 1.21)  # depth, width, height of the solid below (the library's `pepper`, the
+# reference's 0.424 x 0.48 x 1.208, tracks it: the 1-2 mm differ less than the range noise)
 TELLO_DIMS = (0.18, 0.17, 0.04)  # span over the props, height
 X500_DIMS = (0.5, 0.5, 0.3)  # span over the props, height with landing gear
 
@@ -84,8 +85,7 @@ def turtlebot() -> Robot:
 
 
 def pepper(name: str = "pepper") -> PartsRobot:
-    """A Pepper-like humanoid, about 1.21 m tall, 0.425 m deep, 0.48 m wide (its model is the library's
-    `pepper`, 0.424 x 0.48 x 1.208 m): a conical wheeled base, a tapering
+    """A Pepper-like humanoid, 1.21 m tall, 0.425 m deep, 0.48 m wide: a conical wheeled base, a tapering
     leg, a torso widening to the shoulders, a neck, a spherical head, arms hanging at its sides (capsules)
     and a tablet on its chest."""
     parts: list[Shape] = [
