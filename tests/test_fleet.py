@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from rptrack import Tracker, TrackerConfig
 from rptrack.sim import ground_truth, iter_frames
@@ -27,7 +28,7 @@ def test_two_identical_turtlebots_passing_keep_their_identities():
     tracker = Tracker(models, TrackerConfig(), viewpoints=[c.position for c in sc.cameras])
     for points, stamp in iter_frames(sc):
         tracker.process(points, stamp)
-    for i, m in enumerate(models):
+    for m in models:
         poses = tracker.smoothed(m.name)
         at = np.array([p.stamp for p in poses])
         est = np.array([p.position for p in poses])
@@ -35,3 +36,31 @@ def test_two_identical_turtlebots_passing_keep_their_identities():
         mine = int(np.argmin(dist[:, 0]))
         assert len(poses) > 60
         assert (dist[mine] < 0.1).all(), (m.name, dist[mine].max())  # on one robot from start to end
+
+
+def test_a_fleet_on_the_command_line_names_its_robots():
+    from rptrack.models import parse_models
+
+    fleet = parse_models(["turtlebot:3", "pepper", "bot=0.5,0.4,0.3:2"])
+    assert [m.name for m in fleet] == ["turtlebot_1", "turtlebot_2", "turtlebot_3", "pepper", "bot_1", "bot_2"]
+    assert all(m.dims.tolist() == [0.36, 0.354, 0.354] for m in fleet[:3])
+    assert fleet[-1].dims.tolist() == [0.5, 0.4, 0.3]
+    for bad, why in ((["turtlebot:0"], "1 to 64"), (["turtlebot", "turtlebot"], "given twice"),
+                     (["turtlebot:2", "turtlebot_1=pepper"], "turtlebot_1 is given twice")):
+        with pytest.raises(ValueError, match=why):
+            parse_models(bad)
+
+
+def test_track_writes_one_trajectory_per_fleet_robot(tmp_path):
+    from typer.testing import CliRunner
+
+    from rptrack.cli import app
+    from rptrack.sim.bag import write_bag
+
+    write_bag(make_scenario("tof_turtlebot_pass", duration=6.0, seed=0), tmp_path / "rec", "mcap")
+    res = CliRunner().invoke(app, ["track", str(tmp_path / "rec"), "--all-topics", "--model", "turtlebot:2",
+                                   "--out", str(tmp_path / "est.tum")])
+    assert res.exit_code == 0, res.output
+    for name in ("turtlebot_1", "turtlebot_2"):
+        assert f"{name}: " in res.output
+        assert (tmp_path / f"est_{name}.tum").is_file()

@@ -155,7 +155,8 @@ def track(
         metavar="INPUT")],
     model: Annotated[list[str], typer.Option("--model", "-m", metavar="MODEL", help="Robot to track: a name "
                                              "from `rptrack models`, or L,W,H in metres (NAME=L,W,H to name "
-                                             "it). Repeat for several robots.", show_default=False)],
+                                             "it). Repeat for several robots; NAME:3 for three of one model "
+                                             "(NAME_1..NAME_3).", show_default=False)],
     out: Annotated[Path | None, typer.Option("--out", "-o", metavar="PATH", show_default=False, help=(
         "One recording: the TUM trajectory to write, one file per robot when several (OUT_name.tum) "
         "[default: trajectory.tum]. A dataset: the results folder, OUT/RECORDING/ROBOT.tum, "
@@ -216,7 +217,7 @@ def track(
 
     from rptrack import TrackerConfig
     from rptrack.batch import default_jobs, find_recordings
-    from rptrack.models import parse_model
+    from rptrack.models import parse_models
 
     set_output(quiet, verbose)
     if profile is not None and profile not in ("paper", "default"):
@@ -233,7 +234,7 @@ def track(
     if jobs is not None and jobs < 1:
         fail(f"--jobs must be 1 or more, got {jobs}")
     try:
-        models = [parse_model(m) for m in model]
+        models = parse_models(model)
     except ValueError as e:
         fail(str(e))
     if len({m.name for m in models}) != len(models):
@@ -356,7 +357,7 @@ def live(
     from rptrack.io.velocity import velocity_path
     from rptrack.live import LiveTracker, ReplaySource
     from rptrack.live.sinks import FoxgloveSink, RerunSink, Ros2PoseSink, TumSink, VelocitySink
-    from rptrack.models import parse_model
+    from rptrack.models import parse_models
     from rptrack.offline import SetupError, output_paths
     from rptrack.sensors.extrinsics import Extrinsics, ExtrinsicsError
 
@@ -369,7 +370,7 @@ def live(
     if up is not None and source.startswith("ros2:"):
         fail("--up is for finding the floor in a recording; a ros2: stream needs --extrinsics for a z-up frame")
     try:
-        models = [parse_model(m) for m in model]
+        models = parse_models(model)
         ext = Extrinsics.load(extrinsics) if extrinsics is not None else None
     except (ValueError, ExtrinsicsError) as e:
         fail(str(e))

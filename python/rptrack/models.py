@@ -68,3 +68,31 @@ def parse_model(spec: str) -> RobotModel:
         raise ValueError(f"unknown robot model {text!r}; see `rptrack models`, or give L,W,H in metres")
     m = models[key]
     return RobotModel(name or m.name, m.length, m.width, m.height)
+
+
+_FLEET = re.compile(r"^(?P<spec>.+?):(?P<count>\d+)$")
+MAX_FLEET = 64
+
+
+def parse_models(specs) -> list[RobotModel]:
+    """Models from ``--model`` specs (see :func:`parse_model`), where ``SPEC:N`` is a fleet of ``N`` robots of
+    one model, named ``NAME_1`` .. ``NAME_N`` (``turtlebot:3``, ``bot=0.5,0.4,0.3:2``). Identical robots are
+    told apart only by their motion; the tracker gives the names in the order it finds them."""
+    out: list[RobotModel] = []
+    for spec in specs:
+        match = _FLEET.match(spec.strip())
+        if match is None:
+            out.append(parse_model(spec))
+            continue
+        count = int(match["count"])
+        if not 1 <= count <= MAX_FLEET:
+            raise ValueError(f"model {spec!r}: a fleet has 1 to {MAX_FLEET} robots, got {count}")
+        base = parse_model(match["spec"])
+        out += [RobotModel(f"{base.name}_{k + 1}", base.length, base.width, base.height) for k in range(count)]
+    names = [m.name for m in out]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise ValueError(f"each robot needs its own name, and {', '.join(dup)} is given twice: use NAME=SPEC or "
+                         "SPEC:N for several of one model")
+    return out
+
