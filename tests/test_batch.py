@@ -234,3 +234,25 @@ def test_one_recording_into_a_folder_gets_the_dataset_layout(dataset, tmp_path):
     summary = json.loads((out / "recording" / "summary.json").read_text())
     assert summary["robots"]["turtlebot"]["poses"] == len(read_tum(out / "recording" / "turtlebot.tum")) > 5
     assert np.isfinite(summary["robots"]["turtlebot"]["accuracy"]["rmse"])
+
+
+def crash_or_echo(job):
+    """A worker's job for the pool test: the process dies on the recording named "crash"."""
+    import os
+
+    if job.name == "crash":
+        os._exit(3)
+    return {"recording": job.name, "status": "ok", "pid": os.getpid()}
+
+
+def test_a_worker_that_dies_fails_only_its_own_recording(tmp_path):
+    from rptrack.batch import make_jobs, run_jobs
+
+    paths = [tmp_path / f"{name}.bag" for name in ("a", "crash", "b", "c", "d")]
+    jobs = make_jobs(paths, tmp_path / "out", [], TrackerConfig(), {})
+    done = []
+    records = run_jobs(jobs, 2, lambda i, rec: done.append(i), work=crash_or_echo)
+    assert sorted(done) == [0, 1, 2, 3, 4]
+    assert [r["status"] for r in records] == ["ok", "error", "ok", "ok", "ok"]
+    assert records[1]["error"] == "the worker process died (out of memory, or a crash)"
+    assert (tmp_path / "out" / "crash" / "summary.json").is_file()  # its folder says so too

@@ -245,6 +245,17 @@ def _toml_line(key: str, value) -> str:
     raise TypeError(f"configuration {key}: cannot write {type(value).__name__} as TOML")
 
 
+# Warnings about the code, not the recording: not repeated to the user.
+_NOT_FOR_USERS = (DeprecationWarning, PendingDeprecationWarning, ResourceWarning, ImportWarning)
+
+
+def _interrupt_once(signum, frame):
+    """Ctrl-C in a worker: one KeyboardInterrupt, then none (the terminal's and the parent's may both come,
+    and a second one must not cut short the first one's keeping of the forward poses)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    raise KeyboardInterrupt
+
+
 def track_job(job: Job) -> dict:
     """Tracks one recording into ``job.out`` and returns its record (also written as ``summary.json``).
     Never raises for a problem with the recording: the record says ``status`` "error" and the one-line
@@ -266,7 +277,7 @@ def track_job(job: Job) -> dict:
     t0 = time.perf_counter()
     sigint = signal.getsignal(signal.SIGINT)
     if sigint is signal.SIG_IGN:  # a pool worker: Ctrl-C now stops this recording, keeping its forward poses
-        signal.signal(signal.SIGINT, signal.default_int_handler)
+        signal.signal(signal.SIGINT, _interrupt_once)
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
@@ -284,7 +295,7 @@ def track_job(job: Job) -> dict:
         logger.propagate = propagate
         if sigint is signal.SIG_IGN:
             signal.signal(signal.SIGINT, signal.SIG_IGN)
-    rec["warnings"] = collect.lines + [str(w.message) for w in caught]
+    rec["warnings"] = collect.lines + [str(w.message) for w in caught if not issubclass(w.category, _NOT_FOR_USERS)]
     rec.update(frames=summary.frames, merged_frames=summary.merged_frames, recording_span_s=summary.recording_span,
                seconds=time.perf_counter() - t0, frame=summary.frame_name, sensors=summary.sensors,
                registration=[r.describe() for r in summary.refinements], smoothed=summary.smoothed)
@@ -335,7 +346,8 @@ def _worker_init():
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-def run_jobs(jobs: Sequence[Job], workers: int, on_done: Callable[[int, dict], None]) -> list[dict | None]:
+def run_jobs(jobs: Sequence[Job], workers: int, on_done: Callable[[int, dict], None],
+             work: Callable[[Job], dict] = track_job) -> list[dict | None]:
     """Runs ``jobs`` on ``workers`` processes (in this one for a single worker), calling ``on_done(index,
     record)`` as each finishes; returns the records in the jobs' order (None for a job never run).
 
@@ -343,12 +355,12 @@ def run_jobs(jobs: Sequence[Job], workers: int, on_done: Callable[[int, dict], N
     pool is started anew for the rest, and the recordings it had are tried once more, one at a time, before
     one is reported as failed. Ctrl-C stops the run: recordings being tracked keep their forward poses
     (status "interrupted"), those not started are not run, and KeyboardInterrupt is raised once the running
-    ones have returned.
+    ones have returned. ``work`` tracks one job (a module-level function: the workers import it).
     """
     records: list[dict | None] = [None] * len(jobs)
     if workers <= 1 or len(jobs) <= 1:
         for i, job in enumerate(jobs):
-            records[i] = track_job(job)
+            records[i] = work(job)
             on_done(i, records[i])
             if records[i]["status"] == "interrupted":
                 raise KeyboardInterrupt
@@ -359,17 +371,33 @@ def run_jobs(jobs: Sequence[Job], workers: int, on_done: Callable[[int, dict], N
     while todo:
         suspects = [i for i in todo if tries[i] > 0]  # after a pool died: run one per pool
         batch = suspects[:1] if suspects else list(todo)
-        pool = ProcessPoolExecutor(max_workers=min(workers, len(batch)), mp_context=ctx, initializer=_worker_init)
+        size = min(workers, len(batch))
+        pool = ProcessPoolExecutor(max_workers=size, mp_context=ctx, initializer=_worker_init)
+        queue = list(batch)
+        futures: dict = {}
+        pending: set = set()
+        broken = False
         try:
-            futures = {pool.submit(track_job, jobs[i]): i for i in batch}
-            pending = set(futures)
-            while pending:
+            while (queue and not broken) or pending:
+                # One job per worker in flight, no more: the pool would queue extra ones where Ctrl-C cannot
+                # cancel them, and they would run to the end after it.
+                while queue and not broken and len(pending) < size:
+                    try:
+                        fut = pool.submit(work, jobs[queue[0]])
+                    except BrokenProcessPool:
+                        broken = True
+                        break
+                    futures[fut] = queue.pop(0)
+                    pending.add(fut)
+                if not pending:
+                    break
                 done, pending = wait(pending, return_when=FIRST_COMPLETED)
                 for fut in done:
                     i = futures[fut]
                     try:
                         records[i] = fut.result()
                     except BrokenProcessPool:
+                        broken = True  # the rest of the queue waits for a new pool
                         tries[i] += 1
                         if tries[i] < 2:
                             continue
@@ -379,6 +407,12 @@ def run_jobs(jobs: Sequence[Job], workers: int, on_done: Callable[[int, dict], N
                     todo.remove(i)
                     on_done(i, records[i])
         except KeyboardInterrupt:
+            # A terminal's Ctrl-C reaches the workers too; a SIGINT sent to this process alone is passed on.
+            for proc in list(getattr(pool, "_processes", {}).values()):
+                try:
+                    os.kill(proc.pid, signal.SIGINT)
+                except (OSError, AttributeError):
+                    pass
             pool.shutdown(wait=True, cancel_futures=True)  # the running ones return "interrupted" records
             for fut, i in futures.items():
                 if records[i] is None and fut.done() and not fut.cancelled() and fut.exception() is None:
