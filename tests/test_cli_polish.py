@@ -7,7 +7,6 @@ import re
 import subprocess
 import sys
 
-import click
 import pytest
 import typer
 from typer.testing import CliRunner
@@ -40,7 +39,7 @@ def test_every_option_says_what_it_takes_and_its_default():
     for name in COMMANDS:
         cmd = group.commands[name]
         for p in cmd.params:
-            if not isinstance(p, click.Option) or p.is_flag or p.count or p.name == "help":
+            if p.param_type_name != "option" or p.is_flag or p.count or p.name == "help":
                 continue
             assert p.metavar, f"{name} {p.opts[0]}: no metavar"
             shown = p.show_default is not False and p.default is not None
