@@ -49,7 +49,8 @@ def demo(
     view: Annotated[bool, typer.Option("--view", help="Show what the tracker saw in a rerun viewer (needs "
                                        "rerun-sdk), as `track --view` does.")] = False,
     save_view: Annotated[Path | None, typer.Option("--save-view", "--rrd", metavar="FILE", show_default=False,
-                                                   help="Write that view to an .rrd file instead.")] = None,
+                                                   help="Write that view to an .rrd file instead [default: "
+                                                        "none].")] = None,
     quiet: Quiet = False,
     verbose: Verbose = 0,
 ):
@@ -179,13 +180,14 @@ def track(
         "YAML file with a pose per sensor frame_id [default: /tf_static, else the floor under the main "
         "sensor]."))] = None,
     save_extrinsics: Annotated[Path | None, typer.Option(metavar="FILE", show_default=False, help=(
-        "Write the (refined) sensor poses here (one recording)."))] = None,
+        "Write the (refined) sensor poses here (one recording) [default: not written]."))] = None,
     up: Annotated[str | None, typer.Option(metavar="AXIS", show_default=False, help=(
         "The main sensor's up axis, x, y, z, -x, -y or -z, where its floor is found (no --extrinsics, no "
         "/tf_static world): replaces the search, e.g. -y for a camera's optical frame, -z for a sensor hung "
         "upside down [default: searched]."))] = None,
     config: Annotated[Path | None, typer.Option(metavar="FILE", show_default=False, help=(
-        "TOML configuration file (a dataset run writes the one it used to OUT/RECORDING/config.toml)."))] = None,
+        "TOML configuration file (a dataset run writes the one it used to OUT/RECORDING/config.toml) "
+        "[default: the profile's values]."))] = None,
     profile: Annotated[str | None, typer.Option(metavar="NAME", show_default=False, help=(
         "paper (the reference) or default [default: the config file's, else default]."))] = None,
     start: Annotated[float | None, typer.Option(metavar="S", show_default=False, help=(
@@ -203,7 +205,8 @@ def track(
         "every cluster with its shape error and whether it was accepted, tracks, robots, trajectories, "
         "sensors (needs rerun-sdk: pip install 'rptrack[view]'; one recording)."))] = False,
     rrd: Annotated[Path | None, typer.Option(metavar="FILE", show_default=False, help=(
-        "Write that view to an .rrd file instead, for the rerun viewer later (`rerun FILE.rrd`)."))] = None,
+        "Write that view to an .rrd file instead, for the rerun viewer later (`rerun FILE.rrd`) "
+        "[default: none]."))] = None,
     quiet: Quiet = False,
     verbose: Verbose = 0,
 ):
@@ -325,8 +328,8 @@ def live(
         "(OUT.velocity.csv) [default: none]."))] = None,
     rate: Annotated[float, typer.Option(metavar="X", help="Replay speed: 1.0 is real time, 5 five times "
                                         "faster.")] = 1.0,
-    topic: Annotated[list[str] | None, typer.Option("--topic", "-t", metavar="TOPIC", help="PointCloud2 topic(s) "
-                                                    "of the recording.")] = None,
+    topic: Annotated[list[str] | None, typer.Option("--topic", "-t", metavar="TOPIC", show_default=False, help=(
+        "PointCloud2 topic(s) of the recording [default: the only one]."))] = None,
     all_topics: Annotated[bool, typer.Option("--all-topics", help="Use every PointCloud2 topic.")] = False,
     integrate: Annotated[float | None, typer.Option(metavar="S", show_default=False, help=(
         "Scan integration window, in seconds [default: no merging]."))] = None,
@@ -343,7 +346,7 @@ def live(
     view: Annotated[bool, typer.Option("--view", help="Show what the tracker saw in a rerun viewer, as `track "
                                        "--view` does (needs rerun-sdk).")] = False,
     rrd: Annotated[Path | None, typer.Option(metavar="FILE", show_default=False, help=(
-        "Write that view to an .rrd file instead."))] = None,
+        "Write that view to an .rrd file instead [default: none]."))] = None,
     ros2_publish: Annotated[bool, typer.Option("--ros2-publish", help="Publish PoseStamped and a box Marker "
                                                "per robot (needs rclpy).")] = False,
     foxglove: Annotated[int | None, typer.Option(metavar="PORT", show_default=False, help=(

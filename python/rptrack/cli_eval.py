@@ -37,7 +37,8 @@ def eval_cmd(
                                             "headings, 180 forgives a box's front/back, 90 a square's sides.",
                                             metavar="DEG")] = 360.0,
     plot: Annotated[Path | None, typer.Option(help="Write a plot here (.png, .pdf, .svg); a results folder gets "
-                                              "one per recording and robot (RESULTS/REC/ROBOT_error.png).",
+                                              "one per recording and robot (RESULTS/REC/ROBOT_error.png) "
+                                              "[default: no plot for one estimate].",
                                               metavar="FILE", show_default=False)] = None,
     quiet: Quiet = False,
     verbose: Verbose = 0,
