@@ -156,6 +156,9 @@ class TrackingConfig(_Section):
         0.1, ge=0, description="... and every other cluster fits it at least this much worse (else it is ambiguous: "
         "a robot-sized box beside the robot is reported as neither).")
     search_frames: int = Field(3, ge=1, description="Frames in a row the same cluster must win the shape search.")
+    fill_margin: float = Field(
+        0.1, ge=0, description="Crop margin (m) around the neighbouring frame's box when filling (refind_margin is "
+        "for a robot lost for longer).")
     fill_max_shape_error: float = Field(
         0.5, gt=0, description="A cluster found while filling must fit the robot's model below this error.")
     fill_max_speed: float = Field(

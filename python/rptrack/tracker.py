@@ -85,6 +85,7 @@ class Tracker:
         self.tracks = TrackManager(cfg.tracking)
         self.estimators = {m.name: RobotEstimator(m, cfg, history=history) for m in models}
         self.fill = TrajectoryFill(models, cfg, self._fill_find) if history and cfg.tracking.fill_span else None
+        self._fill_tracking = cfg.tracking.model_copy(update={"refind_margin": cfg.tracking.fill_margin})
         self.search = ShapeSearch(cfg.tracking) if cfg.tracking.shape_search else None
         self._search_clusters = ClusterDetection(cfg.clusters)  # whole-cloud clustering, apart from the viewer's
         self.viewpoints = None if viewpoints is None else np.asarray(viewpoints, np.float64).reshape(-1, 3)
@@ -153,17 +154,19 @@ class Tracker:
                             model.dims, cfg.tracking.min_box_dim)
         return cluster if after >= limit > before else final
 
-    def _fill_find(self, no_ground: np.ndarray, last: Cluster, stamp: float) -> Cluster | None:
-        """A robot re-found near its box ``last`` and refined, as a tracked measurement is (for the fill)."""
+    def _fill_find(self, no_ground: np.ndarray, last: Cluster, stamp: float, model: RobotModel) -> Cluster | None:
+        """A robot re-found near its box ``last`` and refined, as a tracked measurement is (for the fill).
+
+        The crop around the last box is ``tracking.fill_margin`` wide, not the stationary re-find's
+        ``refind_margin``: from one frame to the next the robot moves a few centimetres, and a wider crop
+        reaches into whatever stands beside it (a robot waiting next to a cupboard at the start)."""
         cfg = self.config
-        method = cfg.clusters.box_method
-        found = refind(no_ground, last, cfg.tracking, cfg.clusters.radius, method, stamp)
+        found = refind(no_ground, last, self._fill_tracking, cfg.clusters.radius, cfg.clusters.box_method, stamp)
         if found is None:
             return None
-        final = refine(no_ground, found, cfg.refine, method)
         if cfg.tracking.floor_match:
-            self._add_floor_dims([final])
-        return final
+            self._add_floor_dims([found])
+        return self._refined(no_ground, found, model)
 
     def _on_floor(self, center: np.ndarray, dims: np.ndarray, model: RobotModel) -> float | None:
         """The centre height of a robot standing on the floor (the floor under it plus half its height), or

@@ -38,7 +38,7 @@ __all__ = ["FilledMeasurement", "TrajectoryFill"]
 
 _STEP_SLACK = 0.05  # m a box centre may move beyond fill_max_speed * dt (box noise, partial views)
 
-FindFn = Callable[[np.ndarray, Cluster, float], "Cluster | None"]  # (no-ground cloud, last box, stamp)
+FindFn = Callable[[np.ndarray, Cluster, float, RobotModel], "Cluster | None"]  # (cloud, last box, stamp, model)
 
 
 @dataclass
@@ -53,7 +53,7 @@ class FilledMeasurement:
 class TrajectoryFill:
     """Collects every robot's measurements and fills the frames around them (see the module docstring).
 
-    ``find(points, last, stamp)`` re-finds a robot near its box ``last`` in a no-ground cloud and returns the
+    ``find(points, last, stamp, model)`` re-finds a robot near its box ``last`` in a no-ground cloud and returns the
     refined cluster (with floor dims where the tracker matches them), or None.
     """
 
@@ -114,10 +114,10 @@ class TrajectoryFill:
     def _try(self, name: str, k: int, stamp: float, cloud: np.ndarray,
              last: FilledMeasurement) -> FilledMeasurement | None:
         cfg = self.config.tracking
-        found = self.find(cloud, last.cluster, stamp)
+        model = self.models[name]
+        found = self.find(cloud, last.cluster, stamp, model)
         if found is None:
             return None
-        model = self.models[name]
         floor = found.dims if found.floor_dims is None else found.floor_dims
         if float(shape_error(found.dims, floor, model.dims, cfg.min_box_dim)) >= cfg.fill_max_shape_error:
             return None  # not shaped like the robot: a wall, a person, a merge
