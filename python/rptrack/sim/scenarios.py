@@ -37,6 +37,7 @@ from rptrack.sim.paths import (
     mocap_flight_path,
     mocap_flights,
     random_flight_path,
+    static_path,
     waypoint_path,
 )
 from rptrack.sim.recording import CAMERA_HEIGHT, WORK_AREA_CENTER, Scenario
@@ -289,6 +290,32 @@ def spinning_turtlebot_circle(duration=None, seed: int = 0, rate_hz: float = 10.
                     description=describe("spinning_turtlebot_circle"))
 
 
+def spinning_far_turtlebot(duration=None, seed: int = 0, rate_hz: float = 10.0, **path_kwargs) -> Scenario:
+    """Turtlebot 2 driving 0.5 m circles 4-6 m from a spinning 32-beam LiDAR on a 0.55 m stand: a few beams on it."""
+    path = PATHS["circle"](center=(4.3, 3.3), radius=0.5, **path_kwargs)
+    lidar = SpinningLidar.upright((0.6, 0.6, 0.55), yaw=0.6, rate_hz=rate_hz)
+    return Scenario(room=Room(), cameras=[lidar], robot=Robot.turtlebot(), path=path, rate_hz=rate_hz,
+                    duration=_ground_duration(path, duration), seed=seed, name="spinning_far_turtlebot",
+                    description=describe("spinning_far_turtlebot"))
+
+
+def tof_standing_start(duration=None, seed: int = 0, resolution=PICO_MONSTAR_RESOLUTION, rate_hz: float = 5.0,
+                       **path_kwargs) -> Scenario:
+    """Turtlebot 2 standing in view for the first 5 s, then driving 1 m squares (corner pico Monstar, 5 Hz)."""
+    return _tof_turtlebot("tof_standing_start", "square", duration, seed, resolution, rate_hz,
+                          **{"initial_wait": 5.0, **path_kwargs})
+
+
+def tof_never_moves(duration=None, seed: int = 0, resolution=PICO_MONSTAR_RESOLUTION,
+                    rate_hz: float = 5.0) -> Scenario:
+    """Turtlebot 2 standing in the work area for the whole recording (corner pico Monstar, 5 Hz)."""
+    path = static_path(*WORK_AREA_CENTER, 0.4)
+    cameras = [tof_corner(resolution, rate_hz=rate_hz)]
+    return Scenario(room=Room(), cameras=cameras, robot=Robot.turtlebot(), path=path, rate_hz=rate_hz,
+                    duration=20.0 if duration is None else float(duration), seed=seed, name="tof_never_moves",
+                    description=describe("tof_never_moves"))
+
+
 def tof_spinning_mixed(duration=None, seed: int = 0, resolution=PICO_MONSTAR_RESOLUTION, rate_hz: float = 10.0,
                        **path_kwargs) -> Scenario:
     """Turtlebot 2 on 1 m squares seen at once by the corner ToF camera and a spinning LiDAR, both at 10 Hz."""
@@ -329,6 +356,18 @@ def avia_tello_flight(duration=None, seed: int = 0, rate_hz: float = 10.0, fligh
     return _flight("avia_tello_flight", tello(), flight, duration, seed, rate_hz, root, 5, AVIA_INTEGRATE, 0.5)
 
 
+def avia_tello_flight_fast(duration=None, seed: int = 0, rate_hz: float = 10.0, flight: str = TELLO_FLIGHT,
+                           root=None) -> Scenario:
+    """The Tello flight tracked with --integrate 0.1 (one Avia message: a third of the field of view)."""
+    return _flight("avia_tello_flight_fast", tello(), flight, duration, seed, rate_hz, root, 5, 0.1, 0.5)
+
+
+def avia_tello_flight_dense(duration=None, seed: int = 0, rate_hz: float = 10.0, flight: str = TELLO_FLIGHT,
+                            root=None) -> Scenario:
+    """The Tello flight tracked with --integrate 0.5 (dense clouds, the drone smeared over its motion)."""
+    return _flight("avia_tello_flight_dense", tello(), flight, duration, seed, rate_hz, root, 5, 0.5, 0.5)
+
+
 def avia_x500_flight(duration=None, seed: int = 0, rate_hz: float = 10.0, flight: str = X500_FLIGHT,
                      root=None) -> Scenario:
     """A Holybro X500-sized quadrotor replaying a real motion-capture flight, seen by a Livox Avia (10 Hz)."""
@@ -353,6 +392,11 @@ SCENARIOS: dict[str, Callable[..., Scenario]] = {
     "tof_chair_moved": tof_chair_moved,
     "tof_two_robots": tof_two_robots,
     "tof_turtlebot_pass": tof_turtlebot_pass,
+    "tof_standing_start": tof_standing_start,
+    "tof_never_moves": tof_never_moves,
+    "spinning_far_turtlebot": spinning_far_turtlebot,
+    "avia_tello_flight_fast": avia_tello_flight_fast,
+    "avia_tello_flight_dense": avia_tello_flight_dense,
     "tof_three_turtlebots_pass": tof_three_turtlebots_pass,
     "tof_pepper_person": tof_pepper_person,
     "tof_cart_square": tof_cart_square,
