@@ -95,10 +95,15 @@ class RunDiagnostics:
         self.poses = {m.name: 0 for m in self.models}  # poses per robot so far
         self.steps = 0  # intervals between frames
         self.long_steps = 0  # of them longer than a track survives unseen (tracking.drop_after)
+        self._restarts = 0  # the tracker's restarts seen so far
 
     def __call__(self, stamp: float, tracker, poses) -> None:
         cfg = self.config.tracking
-        first = self.frames == 0 or stamp < self.last_stamp  # the background model starts on this one
+        # The background model starts on this one: the first frame, or the first after a restart (stamps
+        # jumped back by tracker.config.restart_after; a smaller step back is taken as simultaneous).
+        restarts = getattr(tracker, "restarts", 0)
+        first = self.frames == 0 or restarts != self._restarts
+        self._restarts = restarts
         if not self.frames:
             self.first_stamp = stamp
         else:
