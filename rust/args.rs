@@ -16,13 +16,16 @@ use pyo3::prelude::*;
 
 use crate::grid::P3;
 
-/// Runs a kernel with the GIL released, turning a panic into a Python RuntimeError.
+/// Runs a kernel with the GIL released, with the calling thread's thread count (`par`), turning a
+/// panic into a Python RuntimeError.
 pub(crate) fn detached<T, F>(py: Python<'_>, f: F) -> PyResult<T>
 where
     F: FnOnce() -> T + Send,
     T: Send,
 {
-    py.detach(|| catch_unwind(AssertUnwindSafe(f)))
+    // The thread count is the calling thread's setting; read it here, before the kernel enters a pool.
+    let threads = crate::par::threads_setting();
+    py.detach(|| catch_unwind(AssertUnwindSafe(|| crate::par::run_with(threads, f))))
         .map_err(|e| {
             let msg = e
                 .downcast_ref::<&str>()

@@ -250,49 +250,109 @@ impl BackgroundModel {
             order[fill[s as usize] as usize] = i as u32;
             fill[s as usize] += 1;
         }
-        let (mut idx, mut cx, mut cy, mut cz, mut d2) =
-            (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
-        for s in 0..n_slots {
-            let members = &order[start[s] as usize..start[s + 1] as usize];
-            grid.block_candidates(cells[members[0] as usize], &mut idx);
-            if idx.is_empty() {
-                continue;
-            }
-            idx.sort_unstable(); // the first minimum found is then the lowest index
-            cx.clear();
-            cy.clear();
-            cz.clear();
-            for &j in &idx {
-                let b = grid.points()[j as usize];
-                cx.push(b[0]);
-                cy.push(b[1]);
-                cz.push(b[2]);
-            }
-            // Pad to whole lanes with points at infinity (their distance is +inf, never a match).
-            while cx.len() % LANES != 0 {
-                cx.push(f32::INFINITY);
-                cy.push(f32::INFINITY);
-                cz.push(f32::INFINITY);
-            }
-            for &i in members {
-                let q = cloud[i as usize];
-                d2.clear();
-                d2.extend(cx.iter().zip(&cy).zip(&cz).map(|((x, y), z)| {
-                    let (dx, dy, dz) = (x - q[0], y - q[1], z - q[2]);
-                    dx * dx + dy * dy + dz * dz
-                }));
-                let m = min_of(&d2);
-                if m <= r2 {
-                    let k = d2.iter().position(|&v| v == m).unwrap_or(0);
-                    out[i as usize] = (idx[k], m);
+        let scan = |slots: std::ops::Range<usize>, found: &mut dyn FnMut(u32, u32, f32)| {
+            let mut buf = ScanBuffers::default();
+            for s in slots {
+                let members = &order[start[s] as usize..start[s + 1] as usize];
+                buf.gather(&grid, cells[members[0] as usize]);
+                if buf.idx.is_empty() {
+                    continue;
+                }
+                for &i in members {
+                    if let Some((j, m)) = buf.nearest(&cloud[i as usize], r2) {
+                        found(i, j, m);
+                    }
                 }
             }
+        };
+        if crate::par::parallel_for(cloud.len()) {
+            // Slots split into runs of about equal numbers of input points, a few per worker; each run
+            // scans as the sequential loop does and the matches are written back afterwards.
+            use rayon::prelude::*;
+            let parts = 4 * crate::par::workers();
+            let bounds: Vec<usize> = crate::par::chunks(cloud.len(), parts)
+                .iter()
+                .map(|r| start.partition_point(|&p| (p as usize) < r.start))
+                .chain(std::iter::once(n_slots))
+                .collect();
+            let found: Vec<Vec<(u32, u32, f32)>> = bounds
+                .par_windows(2)
+                .map(|w| {
+                    let mut v = Vec::with_capacity(start[w[1]] as usize - start[w[0]] as usize);
+                    scan(w[0]..w[1], &mut |i, j, m| v.push((i, j, m)));
+                    v
+                })
+                .collect();
+            for (i, j, m) in found.into_iter().flatten() {
+                out[i as usize] = (j, m);
+            }
+        } else {
+            scan(0..n_slots, &mut |i, j, m| out[i as usize] = (j, m));
         }
         out
     }
 }
 
 const LANES: usize = 8;
+
+/// One cell's candidates for phase 1, gathered once and laid out by coordinate for the scan.
+#[derive(Default)]
+struct ScanBuffers {
+    idx: Vec<u32>,
+    cx: Vec<f32>,
+    cy: Vec<f32>,
+    cz: Vec<f32>,
+    d2: Vec<f32>,
+}
+
+impl ScanBuffers {
+    /// The model points of the 27 cells around `cell`, ascending by index, padded to whole lanes.
+    fn gather(&mut self, grid: &Grid, cell: [i32; 3]) {
+        grid.block_candidates(cell, &mut self.idx);
+        if self.idx.is_empty() {
+            return;
+        }
+        self.idx.sort_unstable(); // the first minimum found is then the lowest index
+        self.cx.clear();
+        self.cy.clear();
+        self.cz.clear();
+        for &j in &self.idx {
+            let b = grid.points()[j as usize];
+            self.cx.push(b[0]);
+            self.cy.push(b[1]);
+            self.cz.push(b[2]);
+        }
+        // Pad to whole lanes with points at infinity (their distance is +inf, never a match).
+        while !self.cx.len().is_multiple_of(LANES) {
+            self.cx.push(f32::INFINITY);
+            self.cy.push(f32::INFINITY);
+            self.cz.push(f32::INFINITY);
+        }
+    }
+
+    /// The nearest candidate of `q` within `r2` (squared), lowest index on a tie: (index, squared distance).
+    #[inline]
+    fn nearest(&mut self, q: &P3, r2: f32) -> Option<(u32, f32)> {
+        self.d2.clear();
+        self.d2.extend(
+            self.cx
+                .iter()
+                .zip(&self.cy)
+                .zip(&self.cz)
+                .map(|((x, y), z)| {
+                    let (dx, dy, dz) = (x - q[0], y - q[1], z - q[2]);
+                    dx * dx + dy * dy + dz * dz
+                }),
+        );
+        let m = min_of(&self.d2);
+        if m <= r2 {
+            let k = self.d2.iter().position(|&v| v == m).unwrap_or(0);
+            Some((self.idx[k], m))
+        } else {
+            None
+        }
+    }
+}
 
 /// The smallest value of a slice whose length is a multiple of [`LANES`]. Independent accumulators
 /// break the chain of dependent comparisons that a plain fold makes, and let the loop vectorise.
@@ -501,6 +561,40 @@ mod tests {
         }
         *m = (pts, pr);
         fg
+    }
+
+    #[test]
+    fn threads_do_not_change_the_result() {
+        // Large enough frames (past par::MIN_PARALLEL) that the parallel phase 1 runs.
+        let mut s = 5u64;
+        let mut r = || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 40) as f32 / (1u64 << 24) as f32
+        };
+        let frames: Vec<Vec<P3>> = (0..4)
+            .map(|f| {
+                (0..30_000)
+                    .map(|_| [r() * 6.0 + 0.1 * f as f32, r() * 4.0, r() * 2.0])
+                    .collect()
+            })
+            .collect();
+        for matching in [Matching::Reference, Matching::Nearest] {
+            let run = |threads: usize| {
+                let mut m = BackgroundModel::new(params(matching));
+                let masks: Vec<Vec<bool>> = frames
+                    .iter()
+                    .enumerate()
+                    .map(|(k, f)| crate::par::run_with(threads, || m.process(f, 0.2 * k as f64)))
+                    .collect();
+                (masks, m.points().to_vec(), m.probabilities().to_vec())
+            };
+            let one = run(1);
+            assert!(one.0[1].iter().any(|&f| f) && one.0[1].iter().any(|&f| !f));
+            assert_eq!(run(2), one);
+            assert_eq!(run(3), one);
+        }
     }
 
     #[test]

@@ -134,12 +134,7 @@ fn remove_ground<'py>(
 ) -> PyResult<Bound<'py, PyArray2<f32>>> {
     let (pts, plane, distance) = ground_args(&points, normal, offset, below_z, distance)?;
     let kept = detached(py, || {
-        let keep = core_keep_mask(&pts, &plane, below_z, distance);
-        pts.iter()
-            .zip(keep)
-            .filter(|(_, k)| *k)
-            .map(|(p, _)| *p)
-            .collect::<Vec<P3>>()
+        crate::ground::remove_ground(&pts, &plane, below_z, distance)
     })?;
     Ok(points_to_py(py, kept))
 }

@@ -171,7 +171,35 @@ impl BackgroundModel {
     }
 }
 
+/// Sets the number of threads the kernels called from this Python thread use (0: every core; 1: no
+/// worker threads, the single-threaded path). Results do not depend on it.
+#[pyfunction]
+fn set_threads(n: i64) -> PyResult<()> {
+    if n < 0 {
+        return Err(PyValueError::new_err(format!(
+            "threads must be >= 0 (0: every core), got {n}"
+        )));
+    }
+    crate::par::set_threads(n as usize);
+    Ok(())
+}
+
+/// The thread count of this Python thread's kernel calls, as set (0: every core).
+#[pyfunction]
+fn get_threads() -> usize {
+    crate::par::threads_setting()
+}
+
+/// The number of threads a setting stands for on this machine (0: the number of cores).
+#[pyfunction]
+fn resolve_threads(n: usize) -> usize {
+    crate::par::resolve(n)
+}
+
 pub(crate) fn add_to(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(set_threads, m)?)?;
+    m.add_function(wrap_pyfunction!(get_threads, m)?)?;
+    m.add_function(wrap_pyfunction!(resolve_threads, m)?)?;
     m.add_class::<PointGrid>()?;
     m.add_class::<BackgroundModel>()?;
     Ok(())

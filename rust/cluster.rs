@@ -147,6 +147,32 @@ pub fn grow_clusters(
     min_fg_share: f32,
     validity: Validity,
 ) -> (Vec<i32>, Vec<ClusterInfo>) {
+    if is_fg.iter().all(|&f| f) && crate::components::exact_for(points, radius) {
+        // Every point foreground (the whole-cloud shape search): under either rule every cluster is
+        // grown to exhaustion and valid, i.e. the clusters are the connected components, numbered by
+        // their lowest point; found without growing (`components`), 10-20 times faster.
+        let (labels, sizes) = crate::components::components(points, radius);
+        let info = sizes
+            .iter()
+            .map(|&n| ClusterInfo {
+                valid: true,
+                n_fg: n,
+                n_total: n,
+            })
+            .collect();
+        return (labels, info);
+    }
+    grow_regions(points, is_fg, radius, min_fg_share, validity)
+}
+
+/// [`grow_clusters`] by growing regions point by point (any foreground).
+fn grow_regions(
+    points: &[P3],
+    is_fg: &[bool],
+    radius: f32,
+    min_fg_share: f32,
+    validity: Validity,
+) -> (Vec<i32>, Vec<ClusterInfo>) {
     let mut g = Grower {
         grid: Grid::build(points, radius),
         points,
@@ -250,17 +276,18 @@ pub fn grow_from_seed(grid: &Grid, seed: usize, radius: f32) -> Vec<u32> {
 pub fn crop_box(points: &[P3], center: &[f32; 3], extents: &[f32; 3], yaw: f32) -> Vec<P3> {
     let (s, c) = yaw.sin_cos();
     let h = [extents[0] * 0.5, extents[1] * 0.5, extents[2] * 0.5];
-    points
-        .iter()
-        .copied()
-        .filter(|p| {
-            let dx = p[0] - center[0];
-            let dy = p[1] - center[1];
-            let u = c * dx + s * dy;
-            let v = -s * dx + c * dy;
-            u.abs() <= h[0] && v.abs() <= h[1] && (p[2] - center[2]).abs() <= h[2]
-        })
-        .collect()
+    let inside = |p: &&P3| {
+        let dx = p[0] - center[0];
+        let dy = p[1] - center[1];
+        let u = c * dx + s * dy;
+        let v = -s * dx + c * dy;
+        u.abs() <= h[0] && v.abs() <= h[1] && (p[2] - center[2]).abs() <= h[2]
+    };
+    if crate::par::parallel_for(points.len()) {
+        use rayon::prelude::*;
+        return points.par_iter().filter(inside).copied().collect(); // in input order
+    }
+    points.iter().filter(inside).copied().collect()
 }
 
 #[cfg(test)]
@@ -456,6 +483,28 @@ mod tests {
                     .map(|k| (0..n).find(|&q| labels[q] == k as i32 && f[q]).unwrap())
                     .collect();
                 assert!(firsts.windows(2).all(|w| w[0] < w[1]), "{firsts:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn all_foreground_components_equal_growing() {
+        let mut s = 11u64;
+        let mut r = || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 40) as f32 / (1u64 << 24) as f32
+        };
+        let pts: Vec<P3> = (0..3000)
+            .map(|_| [r() * 4.0 - 1.0, r() * 3.0, r() * 1.5])
+            .collect();
+        let fg = vec![true; pts.len()];
+        for rule in [Validity::EarlyStop, Validity::Component] {
+            for radius in [0.05f32, 0.1, 0.2] {
+                let want = grow_regions(&pts, &fg, radius, 0.5, rule);
+                assert!(want.1.len() > 1);
+                assert_eq!(grow_clusters(&pts, &fg, radius, 0.5, rule), want);
             }
         }
     }

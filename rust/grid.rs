@@ -55,6 +55,10 @@ pub struct CellBox {
 
 /// The cell of every point (computed once and shared by the passes that need it).
 pub fn cell_coords(points: &[P3], inv: f32) -> Vec<[i32; 3]> {
+    if crate::par::parallel_for(points.len()) {
+        use rayon::prelude::*;
+        return points.par_iter().map(|p| cell_coord(p, inv)).collect();
+    }
     points.iter().map(|p| cell_coord(p, inv)).collect()
 }
 

@@ -139,10 +139,23 @@ pub fn fit_plane_ransac(
 /// Keep-mask of ground removal: a point is dropped when it is below `below_z` and within `distance` of
 /// the plane; everything else is kept.
 pub fn ground_keep_mask(points: &[P3], plane: &Plane, below_z: f32, distance: f64) -> Vec<bool> {
-    points
-        .iter()
-        .map(|p| p[2] >= below_z || plane.signed_distance(p).abs() > distance)
-        .collect()
+    let keep = |p: &P3| p[2] >= below_z || plane.signed_distance(p).abs() > distance;
+    if crate::par::parallel_for(points.len()) {
+        use rayon::prelude::*;
+        return points.par_iter().map(keep).collect();
+    }
+    points.iter().map(keep).collect()
+}
+
+/// The points that [`ground_keep_mask`] keeps, in input order.
+pub fn remove_ground(points: &[P3], plane: &Plane, below_z: f32, distance: f64) -> Vec<P3> {
+    let keep = |p: &&P3| p[2] >= below_z || plane.signed_distance(p).abs() > distance;
+    if crate::par::parallel_for(points.len()) {
+        use rayon::prelude::*;
+        // An indexed parallel filter collects in input order.
+        return points.par_iter().filter(keep).copied().collect();
+    }
+    points.iter().filter(keep).copied().collect()
 }
 
 #[cfg(test)]

@@ -216,6 +216,10 @@ pub fn boxes_for_labels(
             groups[l as usize].push(*p);
         }
     }
+    if n_clusters > 1 && crate::par::parallel_for(points.len()) {
+        use rayon::prelude::*;
+        return groups.par_iter().map(|g| yaw_box(g, method)).collect();
+    }
     groups.iter().map(|g| yaw_box(g, method)).collect()
 }
 

@@ -16,6 +16,13 @@ pub fn radius_outlier_mask(points: &[P3], radius: f32, min_neighbors: usize) -> 
     // most points find enough of them in the first cells visited.
     let grid = Grid::build(points, 2.0 * radius);
     // The query point itself is within the radius, hence "more than".
+    if crate::par::parallel_for(points.len()) {
+        use rayon::prelude::*;
+        return points
+            .par_iter()
+            .map(|q| grid.more_than_within(q, radius, min_neighbors))
+            .collect();
+    }
     points
         .iter()
         .map(|q| grid.more_than_within(q, radius, min_neighbors))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import os
 import sys
 import time
 from pathlib import Path
@@ -207,6 +208,9 @@ def track(
     rrd: Annotated[Path | None, typer.Option(metavar="FILE", show_default=False, help=(
         "Write that view to an .rrd file instead, for the rerun viewer later (`rerun FILE.rrd`) "
         "[default: none]."))] = None,
+    threads: Annotated[int | None, typer.Option(metavar="N", show_default=False, help=(
+        "Threads of the per-point kernels; 1 runs single-threaded; the poses do not depend on it [default: "
+        "every core; a dataset run with --jobs J: cores / J each]."))] = None,
     quiet: Quiet = False,
     verbose: Verbose = 0,
 ):
@@ -237,6 +241,8 @@ def track(
         fail(f"--velocity must be csv, json or none, got {velocity!r}")
     if jobs is not None and jobs < 1:
         fail(f"--jobs must be 1 or more, got {jobs}")
+    if threads is not None and not 1 <= threads <= 256:
+        fail(f"--threads must be 1 to 256, got {threads}")
     try:
         models = parse_models(model)
     except ValueError as e:
@@ -257,6 +263,10 @@ def track(
         fail(f"{config}: {e}")
     found = find_recordings(inputs)
     layout = out is not None and (str(out).endswith(("/", "\\")) or out.is_dir())
+    if threads is not None:
+        cfg.threads = threads
+    elif found.many or layout:  # --jobs processes share the cores
+        cfg.threads = max(1, (os.cpu_count() or 1) // (jobs or default_jobs()))
     options = dict(topics=topic, all_topics=all_topics, integrate=integrate, extrinsics=extrinsics, start=start,
                    duration=duration, tolerance=tolerance, velocity=None if velocity == "none" else velocity, up=up)
     if found.many or layout:
@@ -352,6 +362,9 @@ def live(
     foxglove: Annotated[int | None, typer.Option(metavar="PORT", show_default=False, help=(
         "Serve the view to Foxglove on this WebSocket port (needs foxglove-sdk), e.g. 8765 [default: no "
         "server]."))] = None,
+    threads: Annotated[int | None, typer.Option(metavar="N", show_default=False, help=(
+        "Threads of the per-point kernels; 1 runs single-threaded; the poses do not depend on it [default: "
+        "every core]."))] = None,
     quiet: Quiet = False,
     verbose: Verbose = 0,
 ):
@@ -370,6 +383,8 @@ def live(
         fail(f"--profile must be 'paper' or 'default', got {profile!r}")
     if not rate > 0:
         fail(f"--rate must be positive, got {rate}")
+    if threads is not None and not 1 <= threads <= 256:
+        fail(f"--threads must be 1 to 256, got {threads}")
     check_up(up, extrinsics)
     if up is not None and source.startswith("ros2:"):
         fail("--up is for finding the floor in a recording; a ros2: stream needs --extrinsics for a z-up frame")
@@ -414,7 +429,8 @@ def live(
             getattr(sink, "discard", lambda: None)()
         fail(f"{e}: install rerun-sdk for --view" if isinstance(e, ImportError) else str(e))
     viewpoints = [p[:3, 3] for p in poses.values()] or None
-    tracker = Tracker(models, TrackerConfig(profile=profile or "default"), viewpoints=viewpoints, history=False)
+    live_cfg = TrackerConfig(profile=profile or "default", **({} if threads is None else {"threads": threads}))
+    tracker = Tracker(models, live_cfg, viewpoints=viewpoints, history=False)
     for sink in sinks:
         getattr(sink, "attach", lambda tracker: None)(tracker)
     from rptrack.diagnostics import RunDiagnostics, plural

@@ -248,6 +248,11 @@ class TrackerConfig(_Section):
         "(clock jitter, messages of two sensors out of order) is warned about and the frame taken as simultaneous "
         "with the previous one.",
     )
+    threads: int = Field(
+        0, ge=0, le=256, description="Threads of the per-point kernels (background matching, voxel grids, "
+        "floor cut, boxes): 0 every core, 1 none beside the caller's (the single-threaded path). The results "
+        "do not depend on it.",
+    )
 
     @model_validator(mode="before")
     @classmethod

@@ -193,6 +193,7 @@ class Tracker:
             raise ValueError(f"stamp must be a finite number of seconds, got {stamp}")
         cfg = self.config
         t0 = time.perf_counter()
+        _core.set_threads(cfg.threads)  # this thread's kernel calls (a per-thread setting: see rust/par.rs)
         pts = as_cloud(points)
         if cfg.ground.input_voxel:
             pts = _core.voxel_downsample(pts, cfg.ground.input_voxel)

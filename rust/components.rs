@@ -1,0 +1,184 @@
+//! Connected components of the radius graph (points joined when within `radius`, inclusive), without
+//! growing regions point by point.
+//!
+//! Region growing visits every point's neighbours: on 5 cm voxels and a 20 cm radius that is a few
+//! hundred candidates per point, about 20 ms for a ToF frame's 16k voxels, and the whole-cloud shape
+//! search (every point foreground: every cluster is a whole component) paid it every frame while a robot
+//! had no track. Here points are put in cells of edge `radius`/√3 (less a margin): any two points of one
+//! cell are within `radius` of each other, so a cell is connected by itself, and only pairs of
+//! occupied cells up to two cells apart need one pair of points within `radius` (the first found
+//! suffices) for a union. The components are the same as growing's, numbered by their lowest index.
+
+use crate::grid::{cell_coords, dist2, CellBox, CellTable, P3};
+
+const NIL: u32 = u32::MAX;
+/// The cell edge is radius/√3 times this: rounding of a coordinate's cell never puts two points of
+/// one cell farther apart than `radius`.
+const EDGE_MARGIN: f32 = 0.999;
+
+/// Whether [`components`] gives exactly the components for these points. A coordinate's cell comes
+/// from `p / edge` rounded in float32, so a point may sit up to about 6e-8·|p| outside its cell; with
+/// two such points and the rounding of the squared distance, two points of a cell stay within `radius`
+/// while that is well inside the margin the cell edge leaves (|p| up to ~1000 radii: 200 m at 0.2 m).
+pub fn exact_for(points: &[P3], radius: f32) -> bool {
+    let max_abs = points
+        .iter()
+        .flat_map(|p| p.iter())
+        .fold(0f32, |m, v| m.max(v.abs()));
+    radius.is_finite() && radius > 0.0 && max_abs * 2.5e-7 < 0.5 * (1.0 - EDGE_MARGIN) * radius
+}
+
+fn find(parent: &mut [u32], mut a: u32) -> u32 {
+    while parent[a as usize] != a {
+        let p = parent[a as usize];
+        parent[a as usize] = parent[p as usize]; // path halving
+        a = parent[a as usize];
+    }
+    a
+}
+
+/// Component label per point (0, 1, ... in order of each component's lowest index) and each
+/// component's size.
+pub fn components(points: &[P3], radius: f32) -> (Vec<i32>, Vec<u32>) {
+    if points.is_empty() {
+        return (Vec::new(), Vec::new());
+    }
+    let r2 = radius * radius;
+    let inv = 1.0 / (radius / 3f32.sqrt() * EDGE_MARGIN);
+    let cells = cell_coords(points, inv);
+    let bounds = CellBox::of_cells(cells.iter().copied());
+    let mut table = CellTable::new(bounds, points.len());
+    let mut cell_of_slot: Vec<[i32; 3]> = Vec::new();
+    let mut slot = Vec::with_capacity(points.len());
+    for &c in &cells {
+        let mut s = table.get(c);
+        if s == NIL {
+            s = cell_of_slot.len() as u32;
+            table.set(c, s);
+            cell_of_slot.push(c);
+        }
+        slot.push(s);
+    }
+    let n_slots = cell_of_slot.len();
+    // Members of each cell, contiguous (counting sort by slot).
+    let mut start = vec![0u32; n_slots + 1];
+    for &s in &slot {
+        start[s as usize + 1] += 1;
+    }
+    for k in 0..n_slots {
+        start[k + 1] += start[k];
+    }
+    let mut fill = start.clone();
+    let mut members = vec![[0f32; 3]; points.len()];
+    for (p, &s) in points.iter().zip(&slot) {
+        members[fill[s as usize] as usize] = *p;
+        fill[s as usize] += 1;
+    }
+    let of = |s: u32| &members[start[s as usize] as usize..start[s as usize + 1] as usize];
+    // The offsets to the cells after this one (half of the 5x5x5 block: each pair of cells once).
+    let offsets: Vec<[i32; 3]> = (-2..=2)
+        .flat_map(|z| (-2..=2).flat_map(move |y| (-2..=2).map(move |x| [x, y, z])))
+        .filter(|&[x, y, z]| (z, y, x) > (0, 0, 0))
+        .collect();
+    let mut parent: Vec<u32> = (0..n_slots as u32).collect();
+    for s in 0..n_slots as u32 {
+        let c = cell_of_slot[s as usize];
+        for d in &offsets {
+            let nc = [
+                c[0].saturating_add(d[0]),
+                c[1].saturating_add(d[1]),
+                c[2].saturating_add(d[2]),
+            ];
+            let t = table.get(nc);
+            if t == NIL {
+                continue;
+            }
+            let (a, b) = (find(&mut parent, s), find(&mut parent, t));
+            if a == b {
+                continue;
+            }
+            let near = of(s)
+                .iter()
+                .any(|p| of(t).iter().any(|q| dist2(p, q) <= r2));
+            if near {
+                parent[a.max(b) as usize] = a.min(b);
+            }
+        }
+    }
+    let mut label_of_root = vec![-1i32; n_slots];
+    let mut sizes: Vec<u32> = Vec::new();
+    let labels = slot
+        .iter()
+        .map(|&s| {
+            let r = find(&mut parent, s) as usize;
+            if label_of_root[r] < 0 {
+                label_of_root[r] = sizes.len() as i32;
+                sizes.push(0);
+            }
+            let l = label_of_root[r];
+            sizes[l as usize] += 1;
+            l
+        })
+        .collect();
+    (labels, sizes)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Brute force: the components of the radius graph, numbered by their lowest index.
+    fn brute(pts: &[P3], radius: f32) -> Vec<i32> {
+        let mut comp = vec![-1i32; pts.len()];
+        let mut n = 0;
+        for s in 0..pts.len() {
+            if comp[s] >= 0 {
+                continue;
+            }
+            comp[s] = n;
+            let mut stack = vec![s];
+            while let Some(i) = stack.pop() {
+                for j in 0..pts.len() {
+                    if comp[j] < 0 && dist2(&pts[i], &pts[j]) <= radius * radius {
+                        comp[j] = n;
+                        stack.push(j);
+                    }
+                }
+            }
+            n += 1;
+        }
+        comp
+    }
+
+    #[test]
+    fn equal_to_brute_force() {
+        let mut s = 3u64;
+        let mut r = || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 40) as f32 / (1u64 << 24) as f32 - 0.3
+        };
+        for case in 0..30 {
+            let n = 50 + case * 40;
+            let spread = 0.5 + case as f32 * 0.1;
+            let pts: Vec<P3> = (0..n)
+                .map(|_| [r() * spread, r() * spread, r() * 0.5])
+                .collect();
+            for radius in [0.03f32, 0.07, 0.2] {
+                assert!(exact_for(&pts, radius));
+                let (labels, sizes) = components(&pts, radius);
+                assert_eq!(labels, brute(&pts, radius), "case {case}, radius {radius}");
+                assert_eq!(sizes.iter().sum::<u32>() as usize, n);
+            }
+        }
+    }
+
+    #[test]
+    fn points_exactly_one_radius_apart_are_joined() {
+        let pts = vec![[0.0, -1.3125, 0.0], [0.0, -0.875, 0.0], [0.0, 0.0, 0.0]];
+        assert_eq!(components(&pts, 0.4375), (vec![0, 0, 1], vec![2, 1]));
+        assert!(components(&[], 0.1).0.is_empty());
+        assert!(!exact_for(&[[1.0e7, 0.0, 0.0]], 0.2));
+    }
+}
