@@ -283,7 +283,7 @@ pub fn crop_box(points: &[P3], center: &[f32; 3], extents: &[f32; 3], yaw: f32) 
         let v = -s * dx + c * dy;
         u.abs() <= h[0] && v.abs() <= h[1] && (p[2] - center[2]).abs() <= h[2]
     };
-    if crate::par::parallel_for(points.len()) {
+    if crate::par::parallel_streaming(points.len()) {
         use rayon::prelude::*;
         return points.par_iter().filter(inside).copied().collect(); // in input order
     }

@@ -55,7 +55,7 @@ pub struct CellBox {
 
 /// The cell of every point (computed once and shared by the passes that need it).
 pub fn cell_coords(points: &[P3], inv: f32) -> Vec<[i32; 3]> {
-    if crate::par::parallel_for(points.len()) {
+    if crate::par::parallel_streaming(points.len()) {
         use rayon::prelude::*;
         return points.par_iter().map(|p| cell_coord(p, inv)).collect();
     }

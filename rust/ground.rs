@@ -140,7 +140,7 @@ pub fn fit_plane_ransac(
 /// the plane; everything else is kept.
 pub fn ground_keep_mask(points: &[P3], plane: &Plane, below_z: f32, distance: f64) -> Vec<bool> {
     let keep = |p: &P3| p[2] >= below_z || plane.signed_distance(p).abs() > distance;
-    if crate::par::parallel_for(points.len()) {
+    if crate::par::parallel_streaming(points.len()) {
         use rayon::prelude::*;
         return points.par_iter().map(keep).collect();
     }
@@ -150,7 +150,7 @@ pub fn ground_keep_mask(points: &[P3], plane: &Plane, below_z: f32, distance: f6
 /// The points that [`ground_keep_mask`] keeps, in input order.
 pub fn remove_ground(points: &[P3], plane: &Plane, below_z: f32, distance: f64) -> Vec<P3> {
     let keep = |p: &&P3| p[2] >= below_z || plane.signed_distance(p).abs() > distance;
-    if crate::par::parallel_for(points.len()) {
+    if crate::par::parallel_streaming(points.len()) {
         use rayon::prelude::*;
         // An indexed parallel filter collects in input order.
         return points.par_iter().filter(keep).copied().collect();

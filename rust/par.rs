@@ -92,9 +92,20 @@ pub fn workers() -> usize {
     }
 }
 
+/// Below this many points a streaming pass (a few operations per point read: the floor cut, crop
+/// boxes, cell coordinates) stays sequential: it runs at memory speed, about 0.2 ms per 100k points,
+/// and waking the workers costs as much on a busy machine (measured: the floor cut of a 79k-point frame
+/// 0.25 ms alone, 0.7 ms split over two threads on a loaded 2-core machine).
+pub const MIN_PARALLEL_STREAMING: usize = 1 << 19;
+
 /// Whether a kernel over `n` items takes its parallel path.
 pub fn parallel_for(n: usize) -> bool {
     n >= MIN_PARALLEL && workers() > 1
+}
+
+/// Whether a streaming pass over `n` points takes its parallel path (see [`MIN_PARALLEL_STREAMING`]).
+pub fn parallel_streaming(n: usize) -> bool {
+    n >= MIN_PARALLEL_STREAMING && workers() > 1
 }
 
 /// Contiguous ranges that split `0..n` into about `parts` pieces (at least one, each non-empty unless

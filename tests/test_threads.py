@@ -1,8 +1,9 @@
 """Threads (issue 12): the kernels and the whole pipeline give the same results with 1 and N threads.
 
-The data-parallel paths run only on inputs past a size threshold (8192 points) and inside a pool of more
-than one thread, so the frames here are simulated ToF frames of about 40k points and the parallel runs use
-2 and 3 threads whatever the machine's core count (a pool may have more threads than cores).
+The data-parallel paths run only on inputs past a size threshold (8192 points; 2^19 for the streaming
+passes) and inside a pool of more than one thread, so the frames here are simulated ToF frames of about 40k
+points (tiled past 2^19 for the streaming kernels) and the parallel runs use 2 and 3 threads whatever the
+machine's core count (a pool may have more threads than cores).
 """
 
 from __future__ import annotations
@@ -83,7 +84,11 @@ def test_background_model_is_the_same_with_any_thread_count(frames):
 
 
 def test_per_point_kernels_are_the_same_with_any_thread_count(frames):
-    pts = np.ascontiguousarray(frames[4][0], np.float32)
+    # Fourteen copies of a frame side by side (about 600k points): streaming passes (floor cut, crop, cell
+    # coordinates) go parallel only past 2^19 points.
+    one_frame = np.asarray(frames[4][0], np.float32)
+    pts = np.ascontiguousarray(np.concatenate([one_frame + np.float32([7.0 * k, 0, 0]) for k in range(14)]))
+    assert len(pts) > 1 << 19
     fg = np.zeros(len(pts), bool)
     fg[::97] = True
     plane = ((0.0, 0.0, 1.0), -0.02)
