@@ -64,3 +64,13 @@ def test_track_writes_one_trajectory_per_fleet_robot(tmp_path):
     for name in ("turtlebot_1", "turtlebot_2"):
         assert f"{name}: " in res.output
         assert (tmp_path / f"est_{name}.tum").is_file()
+
+
+def test_a_model_in_centimetres_is_refused():
+    from rptrack.models import parse_model
+
+    with pytest.raises(ValueError, match="centimetres"):
+        parse_model("36,35.4,35.4")
+    with pytest.raises(ValueError, match="metres"):
+        parse_model("bot=0.5,0.4,0.001")
+    assert parse_model("crazyflie").height == pytest.approx(0.029)

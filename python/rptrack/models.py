@@ -11,6 +11,7 @@ import re
 from rptrack.types import RobotModel
 
 _NAME = re.compile(r"[A-Za-z0-9_.-]+")
+MIN_DIM, MAX_DIM = 0.01, 10.0  # m: the sizes a robot's datasheet box can have (a Crazyflie is 0.029 m tall)
 
 _LIBRARY: dict[str, tuple[float, float, float, str]] = {
     # name: (length, width, height, what it is)
@@ -61,6 +62,12 @@ def parse_model(spec: str) -> RobotModel:
             values = []
         if len(values) != 3:
             raise ValueError(f"model {spec!r}: give three numbers L,W,H in metres, e.g. 0.36,0.354,0.354")
+        if not all(MIN_DIM <= v <= MAX_DIM for v in values):
+            # A box of centimetres read as metres still matches small cube-like clusters (Eq. 5 compares
+            # shapes, not sizes) and the model-aware centre then lays the huge box against them: poses
+            # metres off, with no other sign of the mistake.
+            raise ValueError(f"model {spec!r}: L,W,H are metres, each between {MIN_DIM:g} and {MAX_DIM:g} for a "
+                             f"robot (centimetres? 36,35.4,35.4 cm is 0.36,0.354,0.354)")
         return RobotModel(name or "robot", *values)
     models = library()
     key = text.lower().replace("-", "_").replace(" ", "_")
