@@ -7,7 +7,7 @@ use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray2};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
-use crate::args::{detached, finite_points_of, points_to_py, positive, unit_interval};
+use crate::args::{detached, finite_points_of, points_of, points_to_py, positive, unit_interval};
 use crate::background::{BackgroundModel as CoreBackground, BackgroundParams, Matching};
 use crate::grid::Grid;
 
@@ -171,6 +171,39 @@ impl BackgroundModel {
     }
 }
 
+/// Rigid transform of an (N,3) float32 cloud by a 4x4 float64 matrix: the arithmetic in float64, rounded
+/// to float32 once at the end (a float32 rotation would add its own rounding to every point), non-finite
+/// points passed through as they are. What a sensor's pose does to each of its messages; NumPy's float64
+/// matmul of a 100k-point frame took 10-13 ms of a loaded machine's time per frame.
+#[pyfunction]
+fn transform_points<'py>(
+    py: Python<'py>,
+    points: PyReadonlyArray2<'py, f32>,
+    transform: PyReadonlyArray2<'py, f64>,
+) -> PyResult<Bound<'py, PyArray2<f32>>> {
+    let t = transform.as_array();
+    if t.shape() != [4, 4] || t.iter().any(|v| !v.is_finite()) {
+        return Err(PyValueError::new_err(
+            "transform must be a finite 4x4 matrix",
+        ));
+    }
+    let m: [[f64; 4]; 3] = std::array::from_fn(|r| std::array::from_fn(|c| t[[r, c]]));
+    let pts = points_of(&points, "points")?;
+    let out = detached(py, || {
+        let one = |p: &[f32; 3]| -> [f32; 3] {
+            let (x, y, z) = (p[0] as f64, p[1] as f64, p[2] as f64);
+            std::array::from_fn(|r| (m[r][0] * x + m[r][1] * y + m[r][2] * z + m[r][3]) as f32)
+        };
+        if crate::par::parallel_streaming(pts.len()) {
+            use rayon::prelude::*;
+            pts.par_iter().map(one).collect()
+        } else {
+            pts.iter().map(one).collect::<Vec<_>>()
+        }
+    })?;
+    Ok(points_to_py(py, out))
+}
+
 /// Sets the number of threads the kernels called from this Python thread use (0: every core; 1: no
 /// worker threads, the single-threaded path). Results do not depend on it.
 #[pyfunction]
@@ -198,6 +231,7 @@ fn resolve_threads(n: usize) -> usize {
 
 pub(crate) fn add_to(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(set_threads, m)?)?;
+    m.add_function(wrap_pyfunction!(transform_points, m)?)?;
     m.add_function(wrap_pyfunction!(get_threads, m)?)?;
     m.add_function(wrap_pyfunction!(resolve_threads, m)?)?;
     m.add_class::<PointGrid>()?;

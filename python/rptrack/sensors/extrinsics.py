@@ -18,7 +18,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from rptrack.sensors.transforms import make_transform, quaternion_of
 
@@ -82,5 +81,7 @@ def _pose_of(path: Path, name: str, entry) -> np.ndarray:
         r = np.asarray(entry["rpy_deg"], np.float64)
         if r.shape != (3,) or not np.isfinite(r).all():
             raise ExtrinsicsError(f"{where}: rpy_deg must be three numbers (roll, pitch, yaw in degrees)")
+        from scipy.spatial.transform import Rotation  # lazily: 0.7 s of start-up (see sensors.transforms)
+
         return make_transform(t, rotation=Rotation.from_euler("xyz", r, degrees=True).as_matrix())
     raise ExtrinsicsError(f"{where}: give quaternion [x, y, z, w] or rpy_deg [roll, pitch, yaw]")

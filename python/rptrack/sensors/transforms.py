@@ -5,7 +5,9 @@ from __future__ import annotations
 from collections.abc import Iterable
 
 import numpy as np
-from scipy.spatial.transform import Rotation
+
+# scipy.spatial is imported where a function needs it: importing it costs about 0.7 s of start-up (its
+# docstring processing included), and reading a recording's /tf_static needs only quaternion_matrix.
 
 
 def make_transform(translation, quaternion_xyzw=None, rotation=None) -> np.ndarray:
@@ -17,13 +19,25 @@ def make_transform(translation, quaternion_xyzw=None, rotation=None) -> np.ndarr
         q = np.asarray(quaternion_xyzw, np.float64)
         if not np.isfinite(q).all() or np.linalg.norm(q) < 1e-9:
             raise ValueError(f"quaternion {list(q)} is not a rotation")
-        t[:3, :3] = Rotation.from_quat(q / np.linalg.norm(q)).as_matrix()
+        t[:3, :3] = quaternion_matrix(q / np.linalg.norm(q))
     t[:3, 3] = np.asarray(translation, np.float64)
     return t
 
 
+def quaternion_matrix(q) -> np.ndarray:
+    """The 3x3 rotation of a unit quaternion (x, y, z, w), as scipy's ``Rotation.from_quat(q).as_matrix()``."""
+    x, y, z, w = (float(v) for v in q)
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ])
+
+
 def quaternion_of(transform: np.ndarray) -> np.ndarray:
     """(x, y, z, w) of a 4x4 matrix's rotation."""
+    from scipy.spatial.transform import Rotation
+
     return Rotation.from_matrix(transform[:3, :3]).as_quat()
 
 
@@ -36,11 +50,18 @@ def apply(transform: np.ndarray, points: np.ndarray) -> np.ndarray:
     if transform is None or np.array_equal(transform, np.eye(4)):
         return points
     transform = np.asarray(transform, dtype=np.float64)
-    pts = np.asarray(points, dtype=np.float64)
+    pts = np.asarray(points)
+    if pts.dtype == np.float32 and pts.ndim == 2 and pts.shape[1] == 3:
+        from rptrack import _core
+
+        return _core.transform_points(pts, transform)  # the same float64 arithmetic, one pass in Rust
+    pts = pts.astype(np.float64, copy=False)
     return np.ascontiguousarray(pts @ transform[:3, :3].T + transform[:3, 3], dtype=np.float32)
 
 
 def rotation_angle_deg(transform: np.ndarray) -> float:
+    from scipy.spatial.transform import Rotation
+
     return float(np.degrees(np.linalg.norm(Rotation.from_matrix(transform[:3, :3]).as_rotvec())))
 
 
