@@ -442,5 +442,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(register, m)?)?;
     crate::raycast_bindings::add_to(m)?;
     crate::class_bindings::add_to(m)?;
+    crate::flying_pixels_bindings::add_to(m)?;
     Ok(())
 }

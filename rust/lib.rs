@@ -6,6 +6,8 @@ pub mod bindings;
 mod class_bindings;
 pub mod cluster;
 pub mod components;
+pub mod flying_pixels;
+mod flying_pixels_bindings;
 pub mod grid;
 pub mod ground;
 pub mod obb;

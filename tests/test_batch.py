@@ -155,7 +155,10 @@ def test_three_recordings_with_two_jobs_then_one_eval(dataset, tmp_path):
         est = read_tum(folder / "turtlebot.tum")
         assert robot["poses"] == len(est) == int(row["poses"]) and robot["tracked_fraction"] > 0.8
         assert (folder / "turtlebot.velocity.csv").is_file()
-        assert TrackerConfig(**tomllib.loads((folder / "config.toml").read_text())) == TrackerConfig()
+        # The configuration used, as given (threads: the cores shared out among the jobs, at least 1 each).
+        used = TrackerConfig(**tomllib.loads((folder / "config.toml").read_text()))
+        assert used.model_dump(exclude={"threads"}) == TrackerConfig().model_dump(exclude={"threads"})
+        assert used.threads >= 1
         # The accuracy in the table is that of the file against the ground truth beside the recording.
         gt = read_tum(dataset / f"seq{k}" / "recording_ground_truth.tum")
         acc = evaluate(est, gt, tolerance=0.02)

@@ -26,6 +26,39 @@ class _Section(BaseModel):
     model_config = ConfigDict(extra="forbid", validate_assignment=True)
 
 
+class InputConfig(_Section):
+    """Raw sensor data, per message in its sensor's own frame, before any other stage (see
+    :mod:`rptrack.pipeline.flying_pixels`): a range gate, then a flying-pixel filter."""
+
+    max_range: float | None = Field(
+        100.0, gt=0, description="Points farther than this from their sensor (m) are dropped: no ToF camera or "
+        "lab LiDAR measures them, they are a driver's placeholders for a missing return (1e30, huge values). "
+        "None: no gate. Non-finite points are always dropped.",
+    )
+    flying_pixels: Literal["off", "organised", "all"] = Field(
+        "off", description="Drop flying pixels, the ranges a ToF pixel on a depth edge interpolates between the "
+        "near and the far surface: 'organised': in clouds with an image grid (width x height), by comparing "
+        "each pixel with its eight image neighbours; 'all': also in unorganised clouds, by comparing each point "
+        "with its nearest neighbours in view direction; 'off': keep them (reference).",
+    )
+    max_incidence: float = Field(
+        50.0, gt=0, lt=90, description="Two neighbouring pixels belong to one surface when their ranges differ by "
+        "no more than a surface seen at this angle from its normal (degrees) allows, plus the range noise. A "
+        "pixel with no such neighbour on two opposite sides, and fewer than min_support in all, is a flying "
+        "pixel; a surface seen more obliquely still has its neighbours along the other direction.",
+    )
+    noise_rel: float = Field(0.005, ge=0, description="Range noise (1 sigma) per metre of range.")
+    noise_abs: float = Field(0.005, ge=0, description="Range noise (1 sigma) at any range (m).")
+    noise_sigmas: float = Field(2.0, gt=0, description="Range noise sigmas that two pixels of one surface may "
+                                "differ by, beyond what the incidence allows.")
+    min_support: int = Field(3, ge=1, le=8, description="Neighbours of one surface that keep a pixel without "
+                             "a pair of them on opposite sides (an edge pixel of a surface).")
+    passes: int = Field(2, ge=1, le=8, description="Filter passes; each next pass no longer counts the flying "
+                        "pixels found before as neighbours (two interpolated pixels side by side).")
+    neighbours: int = Field(8, ge=2, le=32, description="Unorganised clouds: view-direction neighbours "
+                            "compared with each point (the eight of an image grid).")
+
+
 class GroundConfig(_Section):
     """Ground removal (paper 3.2): a RANSAC plane fitted once to the low points, then cut every frame."""
 
@@ -236,6 +269,7 @@ class TrackerConfig(_Section):
     """The whole pipeline's configuration. ``TrackerConfig(profile="paper")`` reproduces the reference."""
 
     profile: Profile = "default"
+    input: InputConfig = Field(default_factory=InputConfig)
     ground: GroundConfig = Field(default_factory=GroundConfig)
     background: BackgroundConfig = Field(default_factory=BackgroundConfig)
     clusters: ClusterConfig = Field(default_factory=ClusterConfig)
@@ -286,6 +320,9 @@ class TrackerConfig(_Section):
 PROFILES: dict[str, dict[str, dict]] = {
     "paper": {},
     "default": {
+        # Raw ToF cameras (no driver filter) return many flying pixels on depth edges; a robot's box then
+        # reaches along the view rays and no longer fits its model.
+        "input": {"flying_pixels": "organised"},
         # Cut the floor just above its noise: a 0.15 m cut removes the lower part of a ground robot and
         # lifts its box centre by several centimetres.
         "ground": {"floor_sigmas": 4.0},

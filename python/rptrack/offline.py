@@ -27,6 +27,7 @@ from rptrack.diagnostics import RunDiagnostics, plural
 from rptrack.io.files import replacing
 from rptrack.io.tum import TumWriter
 from rptrack.io.velocity import VelocityWriter, velocity_path, write_velocities
+from rptrack.pipeline.flying_pixels import RawFilter
 from rptrack.sensors.extrinsics import Extrinsics, ExtrinsicsError
 from rptrack.sensors.floor import parse_up
 from rptrack.sensors.integration import ScanIntegrator
@@ -69,6 +70,8 @@ class TrackSummary:
     filled: dict[str, int] = field(default_factory=dict)  # per robot: poses the offline fill added
     start_stamp: float | None = None  # the first tracked frame's stamp
     stage_seconds: dict[str, float] = field(default_factory=dict)  # per pipeline stage: its time over all frames
+    raw: str = ""  # what the range gate and the flying-pixel filter removed (pipeline.flying_pixels)
+    broken: str = ""  # where a damaged recording broke off (the reader's warning), "" when it did not
 
     def stage_ms(self) -> dict[str, float]:
         """Each pipeline stage's mean time per frame, in milliseconds."""
@@ -83,6 +86,8 @@ class TrackSummary:
         out = [f"{plural(self.frames, 'message')} -> {plural(self.merged_frames, 'frame')} in {self.seconds:.1f} s "
                f"({fps:.1f} frames/s), {self.recording_span:.1f} s of recording; poses are in frame {self.frame_name}"]
         out += self.sensors
+        if self.raw:
+            out.append(self.raw)
         for r in self.refinements:
             out.append("registration: " + r.describe())
         for robot, n in self.poses.items():
@@ -101,6 +106,8 @@ class TrackSummary:
             out.append("trajectories are smoothed forward and backward (RTS); --profile paper gives raw boxes")
         if self.no_velocity:
             out.append(f"no velocities: {self.no_velocity}")
+        if self.broken:
+            out.append(f"warning: {self.broken}")
         return out
 
     def kept_lines(self) -> list[str]:
@@ -212,8 +219,9 @@ def track_recording(
         log.info("%s: %s on %s", path, plural(rec.message_count or 0, "message"), ", ".join(chosen))
         writers = {name: TumWriter(p, title=f"rptrack {__version__}: robot {name}, recording {Path(path).name}")
                    for name, p in paths.items()}
+        raw = RawFilter(cfg.input)  # per message, in its sensor's frame: range gate, flying pixels
         try:
-            frames = iter(rec)
+            frames = raw.frames(rec)
             pending: list = []
             first: dict = {}
             # The first message of every topic fixes the sensor frames (and, without a pose, the floor).
@@ -297,6 +305,8 @@ def track_recording(
                 t0 = track(cloud, when, t0)
             if bar is not None:
                 bar.close()
+            summary.raw = raw.stats.line(cfg.input)
+            summary.broken = getattr(rec, "broken", "")
             summary.refinements = rig.refinements
             if save_extrinsics is not None:
                 _save_extrinsics(save_extrinsics, rig, first, summary)

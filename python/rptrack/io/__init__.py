@@ -6,19 +6,29 @@ of :class:`Frame` (points (N,3) float32, stamp, frame_id, topic, per-point times
 problem with the input is a :class:`RecordingError` with a one-line message naming the file (and topic).
 """
 
-from rptrack.io.frames import Frame, RecordingError, RecordingWarning, SkipFrame, StaticTransform, point_times
+from rptrack.io.frames import (
+    Frame,
+    PixelGrid,
+    RecordingError,
+    RecordingWarning,
+    SkipFrame,
+    StaticTransform,
+    point_times,
+)
 from rptrack.io.pcd import Cloud, read_cloud, read_npy, read_pcd, read_ply
-from rptrack.io.pointcloud2 import decode_fields, decode_pointcloud2
+from rptrack.io.pointcloud2 import decode_cloud, decode_fields, decode_pointcloud2
 from rptrack.io.recording import Recording, open_recording
 
 __all__ = [
     "Cloud",
     "Frame",
+    "PixelGrid",
     "Recording",
     "RecordingError",
     "RecordingWarning",
     "SkipFrame",
     "StaticTransform",
+    "decode_cloud",
     "decode_fields",
     "decode_pointcloud2",
     "open_recording",

@@ -26,7 +26,7 @@ from rptrack.io.frames import (
     warn,
     where,
 )
-from rptrack.io.pointcloud2 import decode_pointcloud2, stamp_of
+from rptrack.io.pointcloud2 import decode_cloud, stamp_of
 
 POINTCLOUD2 = ("sensor_msgs/msg/PointCloud2", "sensor_msgs/PointCloud2")
 TFMESSAGE = ("tf2_msgs/msg/TFMessage", "tf2_msgs/TFMessage")
@@ -74,12 +74,13 @@ def _frame(path: Path, topic: str, msg: Any, log_time_ns: int, warned: set) -> F
             warned.add(topic)
             warn(f"{where(path, topic)}: header stamps are zero; using the recording's receive times")
     try:
-        points, times = decode_pointcloud2(msg, stamp=stamp)
+        cloud = decode_cloud(msg, stamp=stamp)
     except SkipFrame as err:
         raise SkipFrame(f"{where(path, topic)}: message at {stamp!r} s: {err}") from None
     except RecordingError as err:
         raise RecordingError(f"{where(path, topic)}: {err}") from None
-    return Frame(points, stamp, normalize_frame_id(str(msg.header.frame_id)), topic, times)
+    return Frame(cloud.points, stamp, normalize_frame_id(str(msg.header.frame_id)), topic, cloud.times,
+                 grid=cloud.grid)
 
 
 def _transforms(msgs: Iterable[Any]) -> list[StaticTransform]:

@@ -188,4 +188,4 @@ class FolderRecording(Recording):
                 times = point_times(cloud.time_values, stamp)
                 if times is None:
                     warn(f"{f}: per-point {cloud.time_field!r} values do not fit the stamp {stamp!r}; ignored")
-            yield Frame(cloud.points, float(stamp), self.name, self.name, times, source=str(f))
+            yield Frame(cloud.points, float(stamp), self.name, self.name, times, source=str(f), grid=cloud.grid)

@@ -57,6 +57,8 @@ class Frame:
     else None (see :func:`point_times`).
     ``source``: the file the frame was read from, where it has one of its own (a folder's frames), so that a
     message about one frame can name it; "" for messages of a bag.
+    ``grid``: where each point sat in the sensor's image for an organised cloud (:class:`PixelGrid`), else
+    None.
     """
 
     points: np.ndarray
@@ -65,10 +67,13 @@ class Frame:
     topic: str = ""
     times: np.ndarray | None = field(default=None, repr=False)
     source: str = field(default="", repr=False)
+    grid: PixelGrid | None = field(default=None, repr=False)
 
     def __post_init__(self):
         if self.times is not None and len(self.times) != len(self.points):
             raise ValueError(f"times has {len(self.times)} entries for {len(self.points)} points")
+        if self.grid is not None and len(self.grid.pixels) != len(self.points):
+            raise ValueError(f"grid has {len(self.grid.pixels)} pixels for {len(self.points)} points")
 
     def __len__(self) -> int:
         return len(self.points)
@@ -76,6 +81,34 @@ class Frame:
     def __repr__(self) -> str:
         t = "" if self.times is None else ", with times"
         return f"Frame({self.topic or self.frame_id!r}, stamp={self.stamp!r}, {len(self.points)} points{t})"
+
+
+class PixelGrid(NamedTuple):
+    """Where the points of an organised cloud (a ToF camera's image, a LiDAR's rings x columns) sat.
+
+    ``pixels`` (N,) int64 holds each point's row-major index ``row * width + column`` in the
+    ``height`` x ``width`` image, ascending. Readers drop the image's holes (NaN, no return), so the grid is
+    what keeps the neighbourhood of every pixel: the flying-pixel filter (:mod:`rptrack.pipeline.flying_pixels`)
+    compares each pixel with its eight image neighbours.
+    """
+
+    height: int
+    width: int
+    pixels: np.ndarray
+
+    def subset(self, keep: np.ndarray | None) -> PixelGrid:
+        """The grid of the points ``keep`` (a boolean mask or indices) selects; itself for None."""
+        return self if keep is None else PixelGrid(self.height, self.width, self.pixels[keep])
+
+
+def organised(height: int, width: int, keep: np.ndarray | None) -> PixelGrid | None:
+    """The :class:`PixelGrid` of a ``height`` x ``width`` cloud whose rows ``keep`` (a mask over all
+    pixels, None: all) were kept; None for an unorganised cloud (height 1, or width 1)."""
+    if height <= 1 or width <= 1:
+        return None
+    n = height * width
+    pixels = np.arange(n, dtype=np.int64) if keep is None else np.flatnonzero(keep).astype(np.int64)
+    return PixelGrid(int(height), int(width), pixels)
 
 
 class StaticTransform(NamedTuple):

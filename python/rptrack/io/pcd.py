@@ -1,6 +1,7 @@
 """Point-cloud files: PCD (ascii, binary, binary_compressed), PLY (ascii, binary little/big endian), NPY.
 
-Each reader returns a :class:`Cloud`: the valid (N,3) float32 points (finite, not at the origin) and, where
+Each reader returns a :class:`Cloud`: the valid (N,3) float32 points (finite, not at the origin), for an
+organised cloud (a PCD with HEIGHT above 1, an (H, W, 3) .npy) the pixel each came from, and, where
 the file has a per-point time field (:data:`rptrack.io.frames.TIME_FIELDS`), its raw values for those
 points; the folder reader turns them into absolute times once it knows the file's stamp. Decoding is vectorised
 (structured dtypes); the one byte loop is the LZF decompressor of ``binary_compressed`` PCDs.
@@ -10,12 +11,13 @@ from __future__ import annotations
 
 import io
 import struct
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from rptrack.io.frames import TIME_FIELDS, RecordingError, SkipFrame
+from rptrack.io.frames import TIME_FIELDS, PixelGrid, RecordingError, SkipFrame, organised
 from rptrack.io.pointcloud2 import valid_points
 
 CLOUD_SUFFIXES = (".pcd", ".ply", ".npy")
@@ -23,11 +25,13 @@ CLOUD_SUFFIXES = (".pcd", ".ply", ".npy")
 
 @dataclass(eq=False)
 class Cloud:
-    """Finite points of a file and the raw values of its time field (None without one)."""
+    """Finite points of a file, the raw values of its time field (None without one) and, for an organised
+    cloud, the pixel each point came from (None for an unorganised one)."""
 
     points: np.ndarray
     time_values: np.ndarray | None = None
     time_field: str | None = None
+    grid: PixelGrid | None = None
 
 
 def read_cloud(path: str | Path) -> Cloud:
@@ -51,8 +55,9 @@ def _read_bytes(path: Path) -> bytes:
         raise RecordingError(f"{path}: cannot be read ({err.strerror or err})") from None
 
 
-def _finish(path: Path, columns: dict[str, np.ndarray], n: int) -> Cloud:
-    """Cloud from x, y, z (and time) columns: non-finite rows dropped, empty clouds refused."""
+def _finish(path: Path, columns: dict[str, np.ndarray], n: int, shape: tuple[int, int] = (1, 0)) -> Cloud:
+    """Cloud from x, y, z (and time) columns: non-finite rows dropped, empty clouds refused. ``shape``:
+    (height, width) of an organised cloud of ``n`` = height x width points, in row-major order."""
     if n == 0:
         raise SkipFrame(f"{path}: the cloud has no points")
     pts = np.empty((n, 3), np.float32)
@@ -68,7 +73,9 @@ def _finish(path: Path, columns: dict[str, np.ndarray], n: int) -> Cloud:
     if time_field is not None:
         times = np.asarray(columns[time_field]).reshape(-1)
         times = times if keep is None else times[keep]
-    return Cloud(pts, times, time_field)
+    height, width = shape
+    grid = organised(height, width, keep) if height * width == n else None
+    return Cloud(pts, times, time_field, grid)
 
 
 # --------------------------------------------------------------------------------------------- LZF
@@ -179,7 +186,7 @@ def read_pcd(path: str | Path) -> Cloud:
         columns = _pcd_compressed(path, body, names, formats, npoints, used)
     else:
         raise RecordingError(f"{path}: unknown PCD DATA kind {kind!r}")
-    return _finish(path, columns, npoints)
+    return _finish(path, columns, npoints, (height, width))
 
 
 def _unique(names: list[str]) -> list[str]:
@@ -229,7 +236,9 @@ def _pcd_ascii(path, body, names, formats, counts, npoints, used):
     ncols = sum(counts)
     text = bytes(body).decode("ascii", "replace")
     try:
-        table = np.loadtxt(io.StringIO(text), dtype=np.float64, ndmin=2, comments="#")
+        with warnings.catch_warnings():  # an empty body is reported below, not as numpy's warning
+            warnings.simplefilter("ignore", UserWarning)
+            table = np.loadtxt(io.StringIO(text), dtype=np.float64, ndmin=2, comments="#")
     except ValueError as err:
         raise RecordingError(f"{path}: malformed ascii PCD data ({str(err).splitlines()[0]})") from None
     if table.size == 0:
@@ -337,7 +346,8 @@ def read_ply(path: str | Path) -> Cloud:
 
 def read_npy(path: str | Path) -> Cloud:
     """An .npy array: (N,3+) numbers (columns x, y, z, the rest ignored) or a structured array with x, y, z
-    fields (and optionally a time field)."""
+    fields (and optionally a time field); an (H,W,3+) array or an (H,W) structured one is an organised
+    cloud (an image of points, NaN where there was no return)."""
     path = Path(path)
     if not path.is_file():
         _read_bytes(path)  # raises the right message
@@ -353,8 +363,11 @@ def read_npy(path: str | Path) -> Cloud:
                                  f"(fields: {' '.join(arr.dtype.names)})")
         flat = arr.reshape(-1)
         columns = {n: flat[n] for n in ("x", "y", "z", *TIME_FIELDS) if n in arr.dtype.names}
-        return _finish(path, columns, flat.shape[0])
-    if arr.ndim != 2 or arr.shape[1] < 3 or arr.dtype.kind not in "iuf":
-        raise RecordingError(f"{path}: expected an (N,3+) array of numbers, got shape {arr.shape} {arr.dtype}")
-    return _finish(path, {"x": arr[:, 0], "y": arr[:, 1], "z": arr[:, 2]}, arr.shape[0])
+        return _finish(path, columns, flat.shape[0], arr.shape if arr.ndim == 2 else (1, 0))
+    if arr.ndim not in (2, 3) or arr.shape[-1] < 3 or arr.dtype.kind not in "iuf":
+        raise RecordingError(f"{path}: expected an (N,3+) array of numbers (or an organised (H,W,3+) one), got "
+                             f"shape {arr.shape} {arr.dtype}")
+    shape = arr.shape[:2] if arr.ndim == 3 else (1, 0)
+    flat = arr.reshape(-1, arr.shape[-1])
+    return _finish(path, {"x": flat[:, 0], "y": flat[:, 1], "z": flat[:, 2]}, flat.shape[0], shape)
 

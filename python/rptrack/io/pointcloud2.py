@@ -5,7 +5,9 @@ The message layout is read into a structured NumPy dtype with the fields' explic
 padding between fields or rows, float32/float64 (or integer) coordinates, organised or unorganised clouds,
 and big-endian data (``is_bigendian``: the dtype is byte-swapped) are all the same single gather. Rows with a
 NaN or infinite coordinate (the holes of organised clouds) and rows at exactly (0, 0, 0) (the "no return" of
-Ouster and ToF drivers) are dropped.
+Ouster and ToF drivers) are dropped; for an organised cloud (height and width above 1) :func:`decode_cloud`
+also says which pixel each kept point came from (:class:`~rptrack.io.frames.PixelGrid`), which the
+flying-pixel filter needs.
 
 Works on the messages of every reader: rosbags' deserialised objects (ROS 1 and ROS 2), mcap-ros1's, or
 anything with the same attributes (``fields`` of name/offset/datatype/count, ``point_step``, ``row_step``,
@@ -15,11 +17,11 @@ anything with the same attributes (``fields`` of name/offset/datatype/count, ``p
 from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
-from rptrack.io.frames import TIME_FIELDS, RecordingError, SkipFrame, point_times
+from rptrack.io.frames import TIME_FIELDS, PixelGrid, RecordingError, SkipFrame, organised, point_times
 
 # sensor_msgs/PointField datatypes.
 DATATYPES: dict[int, np.dtype] = {
@@ -89,19 +91,33 @@ def cloud_dtype(fields: Iterable[Any], point_step: int, big_endian: bool = False
                      "offsets": [v[1] for v in seen.values()], "itemsize": point_step})
 
 
+class DecodedCloud(NamedTuple):
+    """A decoded PointCloud2: the valid points, their absolute times (or None) and, for an organised cloud,
+    the pixel each came from (or None)."""
+
+    points: np.ndarray
+    times: np.ndarray | None
+    grid: PixelGrid | None
+
+
 def decode_pointcloud2(msg: Any, *, stamp: float | None = None, with_times: bool = True):
     """(points (N,3) float32, times (N,) float64 or None) of a PointCloud2 message object.
 
     ``stamp`` (seconds) anchors relative per-point times; by default the message's header stamp.
     """
+    return decode_cloud(msg, stamp=stamp, with_times=with_times)[:2]
+
+
+def decode_cloud(msg: Any, *, stamp: float | None = None, with_times: bool = True) -> DecodedCloud:
+    """:func:`decode_pointcloud2` with the image grid of an organised cloud (a :class:`DecodedCloud`)."""
     if stamp is None:
         try:
             stamp = stamp_of(msg)
         except AttributeError:
             stamp = 0.0
-    return decode_fields(msg.fields, point_step=msg.point_step, row_step=msg.row_step, width=msg.width,
-                         height=msg.height, data=msg.data, is_bigendian=bool(msg.is_bigendian), stamp=stamp,
-                         with_times=with_times)
+    return decode_fields_cloud(msg.fields, point_step=msg.point_step, row_step=msg.row_step, width=msg.width,
+                               height=msg.height, data=msg.data, is_bigendian=bool(msg.is_bigendian),
+                               stamp=stamp, with_times=with_times)
 
 
 def decode_fields(fields: Iterable[Any], *, point_step: int, row_step: int, width: int, height: int, data,
@@ -112,6 +128,13 @@ def decode_fields(fields: Iterable[Any], *, point_step: int, row_step: int, widt
     tuples. Raises :class:`RecordingError` for a layout that cannot be read, :class:`SkipFrame` for an empty
     or all-NaN cloud.
     """
+    return decode_fields_cloud(fields, point_step=point_step, row_step=row_step, width=width, height=height,
+                               data=data, is_bigendian=is_bigendian, stamp=stamp, with_times=with_times)[:2]
+
+
+def decode_fields_cloud(fields: Iterable[Any], *, point_step: int, row_step: int, width: int, height: int, data,
+                        is_bigendian: bool = False, stamp: float = 0.0, with_times: bool = True) -> DecodedCloud:
+    """:func:`decode_fields` with the image grid of an organised cloud (see :func:`decode_cloud`)."""
     fields = [_field_tuple(f) for f in fields]
     point_step, row_step, width, height = int(point_step), int(row_step), int(width), int(height)
     names = {f[0] for f in fields}
@@ -121,6 +144,8 @@ def decode_fields(fields: Iterable[Any], *, point_step: int, row_step: int, widt
         raise RecordingError(f"the cloud has no {'/'.join(missing)} field (fields: {have})")
     buf = memoryview(data).cast("B") if not isinstance(data, np.ndarray) else data.reshape(-1).view(np.uint8)
     nbytes = len(buf)
+    if width < 0 or height < 0:
+        raise RecordingError(f"the cloud is {width} x {height} points (negative size)")
     n = width * height
     if n == 0 or nbytes == 0:
         raise SkipFrame(f"zero-length message ({width}x{height} points, {nbytes} bytes)")
@@ -150,7 +175,7 @@ def decode_fields(fields: Iterable[Any], *, point_step: int, row_step: int, widt
     if time_name is not None and not dt[time_name].shape:
         raw = arr[time_name].reshape(-1)
         times = point_times(raw if keep is None else raw[keep], stamp)
-    return points, times
+    return DecodedCloud(points, times, organised(height, width, keep))
 
 
 def valid_points(points: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:

@@ -14,6 +14,7 @@ log = logging.getLogger(__name__)
 _FLOOR_BIN = 0.02  # m, height histogram bin when the floor level has to be found
 _FLOOR_WINDOW = 0.1  # m, band around the level whose spread measures the floor noise
 _NOT_A_FLOOR = 0.5  # normal z below this (steeper than 60 degrees): a wall, not the floor of a z-up cloud
+_FLOOR_SPAN = 100.0  # m: heights farther than this from the median are no room's (a driver's 1e30 placeholders)
 
 
 def find_floor_height(points: np.ndarray) -> tuple[float, float] | None:
@@ -32,10 +33,26 @@ def floor_level(heights: np.ndarray) -> tuple[float, float] | None:
     of all points); this skips a few noise points below the floor and does not depend on where the
     sensor's origin is. The spread (from the median absolute deviation around that level) tells how high
     floor noise reaches. The sensors' floor finder uses it along each candidate up direction too.
+
+    Heights that are not finite or lie more than 100 m from the median are left out first: a few wild
+    values (drivers write 1e30 for a missing return) would otherwise stretch the histogram over more bins
+    than memory holds.
     """
     z = np.asarray(heights)
     if len(z) < 30:
         return None
+    with np.errstate(invalid="ignore", over="ignore"):
+        sane = np.isfinite(z)
+        if sane.all():
+            mid = float(np.median(z))
+            sane = np.abs(z - mid) <= _FLOOR_SPAN
+        else:
+            mid = float(np.median(z[sane])) if sane.any() else 0.0
+            sane &= np.abs(np.where(sane, z, mid) - mid) <= _FLOOR_SPAN
+    if not sane.all():
+        z = z[sane]
+        if len(z) < 30:
+            return None
     lo, hi = np.percentile(z, [0.1, 99.9])
     if not hi > lo:
         return float(lo), 0.0

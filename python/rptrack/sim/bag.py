@@ -31,10 +31,12 @@ def _typestore(fmt: str):
 
 
 def pointcloud2(ts, points: np.ndarray, stamp: float, frame_id: str, ros1: bool, times: np.ndarray | None = None,
-                time_field: str | None = None):
-    """A sensor_msgs/PointCloud2 of float32 x, y, z (unorganised, little-endian), with a per-point time
+                time_field: str | None = None, grid: tuple[int, int, np.ndarray] | None = None):
+    """A sensor_msgs/PointCloud2 of float32 x, y, z (little-endian), with a per-point time
     field as drivers write it when ``time_field`` is given: ``timestamp`` (float64, absolute ns, Livox) or
-    ``t`` (uint32, ns after the header stamp, Ouster). ``times`` are seconds after ``stamp``."""
+    ``t`` (uint32, ns after the header stamp, Ouster). ``times`` are seconds after ``stamp``. Unorganised,
+    or with ``grid`` = (height, width, pixel of each point) organised as a ToF camera's driver publishes
+    it: the whole image, NaN where a pixel returned nothing."""
     PointCloud2 = ts.types["sensor_msgs/msg/PointCloud2"]  # rosbags names ROS 1 types like ROS 2 ones
     PointField = ts.types["sensor_msgs/msg/PointField"]
     fields = [PointField(name=n, offset=4 * i, datatype=7, count=1) for i, n in enumerate("xyz")]
@@ -47,17 +49,21 @@ def pointcloud2(ts, points: np.ndarray, stamp: float, frame_id: str, ros1: bool,
         fields.append(PointField(name="t", offset=12, datatype=6, count=1))
     else:
         dtype = np.dtype([("x", "<f4"), ("y", "<f4"), ("z", "<f4")])
-    rec = np.zeros(n, dtype)
+    height, width, at = (1, n, slice(None)) if grid is None else grid
+    rec = np.zeros(height * width, dtype)
+    if grid is not None:
+        for c in "xyz":
+            rec[c] = np.nan
     for k, c in enumerate("xyz"):
-        rec[c] = points[:, k]
+        rec[c][at] = points[:, k]
     if time_field == "timestamp":
-        rec["timestamp"] = (stamp + times) * 1e9
+        rec["timestamp"][at] = (stamp + times) * 1e9
     elif time_field == "t":
-        rec["t"] = np.round(times * 1e9).astype(np.uint32)
+        rec["t"][at] = np.round(times * 1e9).astype(np.uint32)
     data = rec.view(np.uint8).reshape(-1)
-    return PointCloud2(header=_header(ts, stamp, frame_id, ros1), height=1, width=n, fields=fields,
-                       is_bigendian=False, point_step=dtype.itemsize, row_step=dtype.itemsize * n, data=data,
-                       is_dense=True)
+    return PointCloud2(header=_header(ts, stamp, frame_id, ros1), height=height, width=width, fields=fields,
+                       is_bigendian=False, point_step=dtype.itemsize, row_step=dtype.itemsize * width, data=data,
+                       is_dense=grid is None)
 
 
 def time_field_of(camera) -> str | None:
@@ -132,8 +138,11 @@ def ground_truth_paths(scenario: Scenario, out: str | Path, fmt: str = "mcap") -
 
 def write_bag(scenario: Scenario, out: str | Path, fmt: str = "mcap", topics: Sequence[str] | None = None,
               frame_ids: Sequence[str] | None = None, tf_errors: dict[int, np.ndarray] | None = None,
-              world_frame: str = "world") -> dict:
+              world_frame: str = "world", organised: bool = False) -> dict:
     """Writes ``scenario`` to ``out`` (a folder for ROS 2 formats, a .bag file for ROS 1).
+
+    ``organised``: ToF cameras' clouds as their image (height x width, NaN for no return), as their drivers
+    publish them, instead of the returned points only.
 
     Returns a description: topics, frame ids, the true and the written sensor poses, and the ground-truth
     TUM files written beside the recording (:func:`ground_truth_paths`): ``ground_truth`` is robot 0's,
@@ -176,8 +185,10 @@ def write_bag(scenario: Scenario, out: str | Path, fmt: str = "mcap", topics: Se
         tf = tf_static(ts, [(world_frame, f, p) for f, p in zip(frame_ids, written, strict=True)], t0, ros1)
         writer.write(tf_conn, int(round(t0 * 1e9)), serialize(tf, tf_type))
         for _, stamp, scans in iter_scans(scenario, frame="sensor"):
-            for scan, conn, fid, tfield in zip(scans, conns, frame_ids, time_fields, strict=True):
-                msg = pointcloud2(ts, scan.points, stamp, fid, ros1, scan.times, tfield)
+            for scan, cam, conn, fid, tfield in zip(scans, scenario.cameras, conns, frame_ids, time_fields,
+                                                    strict=True):
+                grid = (cam.height, cam.width, scan.index) if organised and hasattr(cam, "n_pixels") else None
+                msg = pointcloud2(ts, scan.points, stamp, fid, ros1, scan.times, tfield, grid)
                 writer.write(conn, int(round(stamp * 1e9)), serialize(msg, pc_type))
     gt_paths = ground_truth_paths(scenario, out, fmt)
     for i, gt_path in enumerate(gt_paths):

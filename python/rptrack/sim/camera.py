@@ -14,11 +14,14 @@ robots per frame.
 Mixed pixels: a pixel that straddles a depth discontinuity integrates light from both surfaces and returns
 a range between them; with ``mixed_pixels = p`` each pixel on an edge deeper than ``mixed_threshold``
 returns, with probability p, a range drawn uniformly between its own and its neighbour's across the edge.
+Drivers filter most of them (the scenarios' cameras keep 5 %); a raw camera without that filter returns
+one for about a third of its edge pixels (:data:`RAW_MIXED_PIXELS`, :meth:`ToFCamera.raw`).
 A ToF frame is exposed at once, so every point's measurement time is 0 (``return_times``).
 """
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Iterable
 from dataclasses import dataclass
 from functools import cached_property
@@ -30,6 +33,7 @@ from rptrack.sim.shapes import Shape, native_nearest_hits
 PICO_MONSTAR_RESOLUTION = (352, 287)
 PICO_MONSTAR_FOV_DEG = (100.0, 85.0)
 PICO_MONSTAR_RANGE = (0.5, 6.0)  # m, datasheet measurement range
+RAW_MIXED_PIXELS = 1 / 3  # share of depth-edge pixels with a mixed range in raw data (no driver filter)
 
 
 def look_at_rotation(position, target, up=(0.0, 0.0, 1.0)) -> np.ndarray:
@@ -195,6 +199,11 @@ class ToFCamera(RangeSensor):
     @property
     def n_pixels(self) -> int:
         return self.width * self.height
+
+    def raw(self, mixed_pixels: float = RAW_MIXED_PIXELS) -> ToFCamera:
+        """This camera without its driver's flying-pixel filter: ``mixed_pixels`` of its depth-edge pixels
+        return a range between the two sides (see the module docstring)."""
+        return dataclasses.replace(self, mixed_pixels=mixed_pixels)
 
     @cached_property
     def rays_camera(self) -> np.ndarray:
