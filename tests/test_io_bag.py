@@ -303,16 +303,26 @@ def bags(tmp_path_factory):
 
 
 def test_truncated_bags(tmp_path, bags):
+    """A file cut off gives the frames before the cut (io.salvage), with one warning that names the file,
+    the regular reader's hint and where it broke; cut before the first message, it is an error."""
     files = {"ros1": bags["ros1"], "sqlite3": bags["sqlite3"] / "sqlite3.db3", "mcap": bags["mcap"] / "mcap.mcap"}
     for kind, src in files.items():
         raw = src.read_bytes()
         cut = tmp_path / f"cut_{kind}{src.suffix}"
         cut.write_bytes(raw[: len(raw) * 2 // 3])
+        with pytest.warns(RecordingWarning) as caught:
+            with open_recording(cut) as rec:
+                frames = list(rec)
+        text = " ".join(str(w.message) for w in caught)
+        assert text.startswith(str(cut)) and "breaks off at" in text
+        assert {"ros1": "rosbag reindex", "sqlite3": "malformed", "mcap": "truncated"}[kind] in text
+        assert 0 < len(frames) < 8 and str(cut) in rec.broken and "\n" not in rec.broken
+        for i, f in enumerate(frames):
+            np.testing.assert_array_equal(f.points, xyz_of(xyz_array(2000, i)))
+        cut.write_bytes(raw[:300])
         with pytest.raises(RecordingError) as info:
             read_all(cut)
-        text = str(info.value)
-        assert text.startswith(str(cut)) and "\n" not in text
-        assert {"ros1": "rosbag reindex", "sqlite3": "malformed", "mcap": "truncated"}[kind] in text
+        assert str(info.value).startswith(str(cut)) and "\n" not in str(info.value)
 
 
 @pytest.mark.parametrize("suffix", [".bag", ".mcap", ".db3"])
@@ -331,11 +341,11 @@ def test_not_a_recording(tmp_path, suffix):
 def test_missing_and_odd_paths(tmp_path, bags):
     with pytest.raises(RecordingError, match="no such file or folder"):
         open_recording(tmp_path / "nope.bag")
-    folder = tmp_path / "nometa"
+    folder = tmp_path / "nometa"  # what a recorder that was killed leaves: read, with a warning
     folder.mkdir()
     (folder / "rec.db3").write_bytes((bags["sqlite3"] / "sqlite3.db3").read_bytes())
-    with pytest.raises(RecordingError, match="no metadata.yaml"):
-        open_recording(folder)
+    with pytest.warns(RecordingWarning, match="no metadata.yaml"):
+        assert len(read_all(folder)) == 8
     broken = tmp_path / "broken"
     broken.mkdir()
     (broken / "metadata.yaml").write_text("rosbag2_bagfile_information: [")

@@ -5,6 +5,11 @@ AnyReader refuses) with ``mcap`` and ``mcap-ros1-support``.
 Frames come from sensor_msgs/PointCloud2 topics, stamped with their header stamp (the receive time when the
 header stamp is zero but the receive time is not: an unset header, with a warning). Frame ids lose a leading
 ``/`` (ROS 1 style) here and in :meth:`static_transforms`, so that both name the same TF frames.
+
+Damaged files: one that the regular reader refuses (cut off, no index or summary) is read front to back up
+to its damage by :mod:`rptrack.io.salvage`; one that breaks while it is read (a corrupt chunk) ends there.
+Either way the frames before the damage come out, a one-line warning says where it broke, and
+``recording.broken`` keeps that line for the run's summary; only a file with nothing readable is an error.
 """
 
 from __future__ import annotations
@@ -57,10 +62,32 @@ def mcap_profile(path: Path) -> str | None:
 
 
 def open_bag(path: Path, topics=None, start=None, duration=None, *, all_topics: bool = False) -> Recording:
-    """The reader of a ``.bag`` / ``.db3`` / ``.mcap`` file."""
-    if path.suffix.lower() == ".mcap" and mcap_profile(path) == "ros1":
-        return McapRos1Recording(path, topics, start, duration, all_topics=all_topics)
-    return BagRecording(path, topics, start, duration, all_topics=all_topics)
+    """The reader of a ``.bag`` / ``.db3`` / ``.mcap`` file or a ROS 2 bag folder; a damaged one that the
+    regular reader refuses is salvaged (see the module docstring)."""
+    try:
+        if path.suffix.lower() == ".mcap" and mcap_profile(path) == "ros1":
+            return McapRos1Recording(path, topics, start, duration, all_topics=all_topics)
+        return BagRecording(path, topics, start, duration, all_topics=all_topics)
+    except RecordingError as err:
+        if not isinstance(err, Unreadable):
+            raise
+        reason = err.reason
+    from rptrack.io.salvage import SalvagedRecording
+
+    return SalvagedRecording(path, topics, start, duration, all_topics=all_topics, reason=reason)
+
+
+class Unreadable(RecordingError):
+    """The regular reader cannot open the file at all (the salvage reader may still read part of it)."""
+
+    def __init__(self, message: str, reason: str):
+        super().__init__(message)
+        self.reason = reason
+
+
+def broken_line(path: Path, where: str, why: str, n: int) -> str:
+    """Where a recording broke off, in the words of the warning and the run's summary."""
+    return f"{path} breaks off at {where} ({why}): {n} messages read before it, tracked up to there"
 
 
 def _frame(path: Path, topic: str, msg: Any, log_time_ns: int, warned: set) -> Frame:
@@ -102,6 +129,13 @@ class _MessageRecording(Recording):
 
     topic_types: dict[str, str]
     _warned: set[str]
+    broken: str = ""  # where the recording broke off ("" while it did not)
+
+    def _break(self, where: str, why: str, n: int):
+        """A pass that read ``n`` messages met damage: warn once, and remember where for the summary."""
+        if not self.broken:
+            self.broken = broken_line(self.path, where, why, n)
+            warn(self.broken)
 
     def _messages(self, topics, start_ns=None, stop_ns=None) -> Iterator[tuple[Any, int, Any]]:
         raise NotImplementedError
@@ -151,7 +185,7 @@ class BagRecording(_MessageRecording):
             reader = AnyReader([path], default_typestore=get_typestore(store))
             reader.open()
         except Exception as err:  # rosbags raises several types; the user needs one line
-            raise RecordingError(f"{path}: not a readable ROS bag ({_hint(path, err)})") from None
+            raise Unreadable(f"{path}: not a readable ROS bag ({_hint(path, err)})", _hint(path, err)) from None
         self._reader = reader
         try:
             infos = reader.topics
@@ -187,13 +221,18 @@ class BagRecording(_MessageRecording):
         if not conns:
             return
         gen = reader.messages(connections=conns, start=start_ns, stop=stop_ns)
+        n, last = 0, None
         while True:
             try:
                 conn, t, raw = next(gen)
             except StopIteration:
                 return
-            except Exception as err:  # noqa: BLE001 - a damaged bag: stop with one line
-                raise RecordingError(f"{self.path}: cannot read further ({_hint(self.path, err)})") from None
+            except Exception as err:  # noqa: BLE001 - a damaged bag: what came before it is kept
+                if n == 0:
+                    raise RecordingError(f"{self.path}: cannot read further ({_hint(self.path, err)})") from None
+                self._break(f"the message after +{(last - reader.start_time) * 1e-9:.3f} s", _hint(self.path, err), n)
+                return
+            n, last = n + 1, t
             try:
                 msg = reader.deserialize(raw, conn.msgtype)
             except Exception as err:  # noqa: BLE001
@@ -278,6 +317,7 @@ class McapRos1Recording(_MessageRecording):
                 if n == 0:
                     raise RecordingError(f"{self.path}: not a readable MCAP file ({_first_line(err)})") from None
                 self.truncated = True
+                self.broken = broken_line(self.path, f"message {n + 1}", _first_line(err), n)
                 warn(f"{self.path}: MCAP file is truncated ({_first_line(err)}); reading its first {n} messages")
         self._channels, self._schemas = channels, schemas
         self.topic_types, self.available_topics = {}, {}
@@ -314,6 +354,7 @@ class McapRos1Recording(_MessageRecording):
             gen = non_seeking(fh).iter_messages(topics=list(topics), log_time_order=False)
         else:
             gen = self._make_reader(fh).iter_messages(topics=list(topics), log_time_order=True)
+        n, last = 0, None
         while True:
             try:
                 schema, channel, message = next(gen)
@@ -322,8 +363,12 @@ class McapRos1Recording(_MessageRecording):
             except Exception as err:  # noqa: BLE001
                 if self.truncated:
                     return  # the cut-off end, already warned about
-                raise RecordingError(f"{self.path}: cannot read further ({_first_line(err)})") from None
+                if n == 0:
+                    raise RecordingError(f"{self.path}: cannot read further ({_first_line(err)})") from None
+                self._break(f"the message after +{(last - (self.start_ns or last)) * 1e-9:.3f} s", _first_line(err), n)
+                return
             t = message.log_time
+            n, last = n + 1, t
             if start_ns is not None and t < start_ns:
                 continue
             if stop_ns is not None and t >= stop_ns:

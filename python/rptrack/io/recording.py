@@ -10,7 +10,7 @@ from __future__ import annotations
 from collections.abc import Iterable
 from pathlib import Path
 
-from rptrack.io.bag import BagRecording, open_bag
+from rptrack.io.bag import open_bag
 from rptrack.io.base import REORDER_FRAMES_PER_TOPIC, Recording, choose_topics
 from rptrack.io.folder import FolderRecording, frame_files
 from rptrack.io.frames import RecordingError
@@ -27,7 +27,9 @@ def open_recording(path: str | Path, topics: str | Iterable[str] | None = None, 
 
     - ``.bag`` (ROS 1), a folder with ``metadata.yaml`` (ROS 2 bag, sqlite3 or mcap storage), ``.db3``,
       ``.mcap`` (ROS 2 or ros1 profile): :class:`rptrack.io.bag.BagRecording` /
-      :class:`rptrack.io.bag.McapRos1Recording`;
+      :class:`rptrack.io.bag.McapRos1Recording`; a damaged one, or a ROS 2 bag folder without its
+      ``metadata.yaml`` (a recorder that was killed): :class:`rptrack.io.salvage.SalvagedRecording`, the
+      messages up to the damage;
     - a folder of ``.pcd`` / ``.ply`` / ``.npy`` files, or one such file: :class:`rptrack.io.folder.FolderRecording`.
 
     ``topics``: a PointCloud2 topic or a list of them (None: the only one there is); ``all_topics``: every
@@ -39,13 +41,17 @@ def open_recording(path: str | Path, topics: str | Iterable[str] | None = None, 
         raise RecordingError(f"{p}: no such file or folder")
     if p.is_dir():
         if (p / "metadata.yaml").is_file():
-            return BagRecording(p, topics, start, duration, all_topics=all_topics)
+            return open_bag(p, topics, start, duration, all_topics=all_topics)
         if frame_files(p):
             return FolderRecording(p, topics, start, duration)
         storage = sorted(q.name for q in p.iterdir() if q.suffix in (".db3", ".mcap"))
         if storage:
-            raise RecordingError(f"{p}: folder has {', '.join(storage[:3])} but no metadata.yaml; open the file "
-                                 "itself, or rebuild metadata.yaml with `ros2 bag reindex`")
+            # What a recorder leaves when it is killed: metadata.yaml is written when it stops.
+            from rptrack.io.salvage import SalvagedRecording
+
+            return SalvagedRecording(p, topics, start, duration, all_topics=all_topics,
+                                     reason=f"no metadata.yaml beside {', '.join(storage[:3])}: the recorder did "
+                                     "not stop cleanly; `ros2 bag reindex` rebuilds it")
         if not any(p.iterdir()):
             raise RecordingError(f"{p}: empty folder, no frames to read")
         raise RecordingError(f"{p}: no point-cloud frames (.pcd, .ply, .npy) and no ROS 2 bag (metadata.yaml) "
