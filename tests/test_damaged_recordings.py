@@ -17,7 +17,7 @@ from typer.testing import CliRunner
 
 from rptrack.cli import app
 from rptrack.io import RecordingError, RecordingWarning, open_recording
-from rptrack.io.salvage import scan_db3, scan_mcap, scan_ros1
+from rptrack.io.scanners import scan_db3, scan_mcap, scan_ros1
 from rptrack.io.tum import read_tum
 from rptrack.sim import turtlebot_scenario
 from rptrack.sim.bag import _typestore, pointcloud2, write_bag
@@ -235,7 +235,7 @@ def test_any_damage_gives_frames_or_one_error(tmp_path, bags, case):
     if not flips:
         assert_prefix(frames)
     scan = {"ros1": scan_ros1, "sqlite3": scan_db3, "mcap": scan_mcap}[kind]
-    from rptrack.io.salvage import Damage
+    from rptrack.io.scanners import Damage
 
     try:
         for _ in scan(path):
