@@ -252,3 +252,50 @@ def test_raw_tof_recording_is_tracked_with_the_filter(tmp_path):
     assert summary.raw in summary.lines()
     n_off, rmse_off, _ = results["off"]
     assert n_off < n or rmse_off > 1.8 * rmse, results
+
+
+def ring_cloud(rings=16, columns=360, stagger=True, column_major=False):
+    """An organised spinning-LiDAR cloud in a 6 m round room: rings 2 degrees apart, columns 1 degree apart,
+    each ring's azimuths offset by up to 3 degrees (Ouster-style staggering)."""
+    elev = np.radians(np.linspace(-15, 15, rings))
+    az = np.radians(np.arange(columns) * 360.0 / columns)
+    offset = np.radians(np.linspace(-3, 3, rings)) if stagger else np.zeros(rings)
+    e, a = np.meshgrid(elev, az, indexing="ij")
+    a = a + offset[:, None]
+    pts = np.stack([6 * np.cos(a), 6 * np.sin(a), 6 * np.tan(e)], axis=-1).reshape(-1, 3).astype(np.float32)
+    if column_major:  # stored column by column, read as a rings x columns image
+        pts = pts.reshape(rings, columns, 3).transpose(1, 0, 2).reshape(-1, 3)
+    return pts, PixelGrid(rings, columns, np.arange(rings * columns))
+
+
+def test_only_camera_images_are_filtered_on_their_grid():
+    from rptrack.pipeline.flying_pixels import camera_like
+
+    cam, scan, _, _ = simulated_frame(RAW_MIXED_PIXELS)
+    assert camera_like(scan.points, PixelGrid(cam.height, cam.width, scan.index), cam.origin)
+    for stagger, column_major in ((True, False), (False, True), (False, False)):
+        pts, grid = ring_cloud(stagger=stagger, column_major=column_major)
+        assert not camera_like(pts, grid, (0, 0, 0)), (stagger, column_major)
+        raw = RawFilter(TrackerConfig().input)
+        for _ in range(3):
+            assert raw.frame(Frame(pts, 0.0, "lidar", "/points", grid=grid)) is not None
+        assert raw.stats.not_camera == 3 and raw.stats.flying == 0 and raw.stats.organised == 0
+        assert "3 organised message(s) left alone: their grid is no camera image" in raw.stats.line(raw.config)
+        everything = RawFilter(TrackerConfig(input={"flying_pixels": "all"}).input)
+        everything.mask(pts, grid=grid)
+        assert everything.stats.unorganised == 1  # "all": by view direction instead
+
+
+def test_real_ouster_cloud_is_left_alone():
+    from pathlib import Path
+
+    from rptrack.io import open_recording
+
+    path = Path(__file__).parents[1].parent / "shared" / "realdata" / "pointcloudset_test_mcap" / "test.mcap"
+    if not path.is_file():
+        pytest.skip(f"{path} is not here")
+    raw = RawFilter(TrackerConfig().input)
+    with open_recording(path) as rec:
+        frames = list(rec)
+    assert all(f.grid is not None for f in frames)
+    assert [raw.frame(f) for f in frames] == frames and raw.stats.not_camera == 2 and raw.stats.flying == 0

@@ -16,6 +16,13 @@ pixel (:class:`~rptrack.io.frames.PixelGrid`):
    unorganised ones with their nearest neighbours in view direction. The geometry and its thresholds are
    those of the Rust kernel (``rust/flying_pixels.rs``).
 
+   Only a grid that is a camera image is compared on the grid: neighbouring pixels about as far apart
+   across as down, and the step to the right neighbour at right angles to the step to the one below
+   (:func:`camera_like`). A LiDAR's organised cloud (an Ouster's rings by columns, its beams staggered in
+   azimuth and often stored column by column) is not: its "image neighbours" are not neighbours in view
+   direction, and the test would take a quarter of its points. Such clouds are left alone, or, with
+   ``flying_pixels = "all"``, filtered by view direction like unorganised ones.
+
 :class:`RawStats` counts what each step removed, for the run's summary.
 """
 
@@ -44,6 +51,7 @@ class RawStats:
     flying: int = 0  # flying pixels
     organised: int = 0  # messages filtered on their image grid
     unorganised: int = 0  # messages filtered by view direction
+    not_camera: int = 0  # organised messages whose grid is no camera image (a LiDAR's), not filtered on it
     emptied: int = 0  # messages with nothing left
 
     def share(self, count: int) -> float:
@@ -61,12 +69,47 @@ class RawStats:
                 how.append(f"{self.organised} organised message(s) on their image grid")
             if self.unorganised:
                 how.append(f"{self.unorganised} unorganised by view direction")
+            if self.not_camera and config.flying_pixels == "organised":
+                how.append(f"{self.not_camera} organised message(s) left alone: their grid is no camera image "
+                           "(a LiDAR's)")
             if not how:
                 how.append("no organised message" if config.flying_pixels == "organised" else "no message")
             out.append(f"{100 * self.share(self.flying):.2f}% removed as flying pixels ({', '.join(how)})")
         if self.emptied:
             out.append(f"{self.emptied} message(s) left empty and skipped")
         return "raw data: " + "; ".join(out)
+
+
+def camera_like(points: np.ndarray, grid: PixelGrid, origin, keep: np.ndarray | None = None) -> bool:
+    """Whether an organised cloud's grid is a camera image: among the pixels whose right and lower
+    neighbours are there too, the median step to the one below is 0.5 to 2 times the step to the one to the
+    right, and the two steps are at right angles (median |cos| below 0.5; a pinhole grid's are within a few
+    degrees of it, a LiDAR's rings read as an image give about 1). Fewer than 50 such pixels: no evidence,
+    taken as a camera (a tiny image)."""
+    pts = np.asarray(points)
+    pixels = grid.pixels
+    if keep is not None:
+        pts, pixels = pts[keep], pixels[keep]
+    d = pts.astype(np.float64) - np.asarray(origin, np.float64)
+    r = np.linalg.norm(d, axis=1)
+    ok = r > 0
+    u = d[ok] / r[ok, None]
+    pixels = pixels[ok]
+    size = grid.height * grid.width
+    at = np.full(size + grid.width + 1, -1, np.int64)
+    at[pixels] = np.arange(len(pixels))
+    right = np.where(pixels % grid.width < grid.width - 1, at[pixels + 1], -1)
+    below = at[pixels + grid.width]
+    both = (right >= 0) & (below >= 0)
+    if both.sum() < 50:
+        return True
+    a = u[right[both]] - u[both]
+    b = u[below[both]] - u[both]
+    la, lb = np.linalg.norm(a, axis=1), np.linalg.norm(b, axis=1)
+    fine = (la > 0) & (lb > 0)
+    ratio = np.median(lb[fine]) / np.median(la[fine])
+    cos = np.median(np.abs(np.einsum("ij,ij->i", a[fine], b[fine])) / (la[fine] * lb[fine]))
+    return bool(0.5 <= ratio <= 2.0 and cos < 0.5)
 
 
 class RawFilter:
@@ -79,15 +122,18 @@ class RawFilter:
     def __init__(self, config: InputConfig):
         self.config = config
         self.stats = RawStats()
+        self._camera: dict = {}  # per sensor (topic and image size): whether its grid is a camera image
 
     @property
     def active(self) -> bool:
         return self.config.max_range is not None or self.config.flying_pixels != "off"
 
-    def mask(self, points: np.ndarray, origin=(0.0, 0.0, 0.0), grid: PixelGrid | None = None) -> np.ndarray:
+    def mask(self, points: np.ndarray, origin=(0.0, 0.0, 0.0), grid: PixelGrid | None = None,
+             sensor: str = "") -> np.ndarray:
         """Keep-mask of one message's ``points`` ((N,3) float32) seen from ``origin`` (the sensor's position
         in the points' frame), with the image ``grid`` of an organised cloud (or None); counts into
-        :attr:`stats`."""
+        :attr:`stats`. Whether a sensor's grid is a camera image is decided on its first message and kept,
+        per ``sensor`` name and image size."""
         cfg = self.config
         pts = np.asarray(points)
         if pts.ndim != 2 or pts.shape[1] != 3:
@@ -107,6 +153,15 @@ class RawFilter:
         mode = cfg.flying_pixels
         if mode == "off" or not keep.any() or (mode == "organised" and grid is None):
             return keep
+        if grid is not None:
+            key = (sensor, grid.height, grid.width)
+            if key not in self._camera:
+                self._camera[key] = camera_like(pts, grid, origin, keep)
+            if not self._camera[key]:
+                self.stats.not_camera += 1
+                if mode == "organised":
+                    return keep
+                grid = None  # "all": by view direction
         idx = np.flatnonzero(keep)
         sub = pts if len(idx) == n else pts[idx]
         common = (cfg.max_incidence, cfg.noise_rel, cfg.noise_abs, cfg.noise_sigmas, cfg.min_support, cfg.passes)
@@ -127,7 +182,7 @@ class RawFilter:
         drops none, None when it drops all (counted in ``stats.emptied``)."""
         if not self.active:
             return frame
-        keep = self.mask(frame.points, grid=frame.grid)
+        keep = self.mask(frame.points, grid=frame.grid, sensor=frame.topic)
         if keep.all():
             return frame
         if not keep.any():
