@@ -147,3 +147,34 @@ def test_latency_percentiles_use_a_bounded_window_and_the_maximum_the_whole_run(
     assert len(stats.latencies) == LATENCY_WINDOW
     assert stats.percentile(99) == pytest.approx(0.01)
     assert stats.worst == 5.0 and "max 5000.0 ms" in stats.line()
+
+
+def test_a_live_replay_of_raw_tof_data_filters_flying_pixels_as_track_does(tmp_path):
+    """A ToF camera without its driver's filter (a third of the depth-edge pixels mixed), replayed live: the
+    default profile's flying-pixel filter runs per message as in `rptrack track`, so the robot is tracked."""
+    import warnings
+
+    from rptrack.io.frames import RecordingWarning
+    from rptrack.live import ReplaySource
+    from rptrack.sim import ground_truth
+    from rptrack.sim.bag import write_bag
+    from rptrack.sim.camera import ToFCamera
+    from rptrack.sim.scenarios import make_scenario
+
+    sc = make_scenario("tof_turtlebot_square", duration=8.0, resolution=(176, 144))
+    sc.cameras = [c.raw() if isinstance(c, ToFCamera) else c for c in sc.cameras]
+    write_bag(sc, tmp_path / "raw", "mcap", organised=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RecordingWarning)
+        src, topics, poses, _ = ReplaySource.open(tmp_path / "raw", rate=50.0)
+        tracker = Tracker([sc.robot.model], TrackerConfig(), viewpoints=[c.position for c in sc.cameras],
+                          history=False)
+        got = []
+        runner = LiveTracker(tracker, src, topics, poses, max_pending=100,
+                             sinks=[lambda stamp, tr, ps: got.extend(ps)])
+        runner.run()
+    assert runner.raw.stats.organised == runner.stats.processed == 40
+    assert runner.raw.stats.flying > 0
+    err = np.linalg.norm(np.array([p.position for p in got]) - ground_truth(sc, [p.stamp for p in got])[:, 1:4],
+                         axis=1)
+    assert len(got) >= 30 and np.sqrt(np.mean(err**2)) < 0.03

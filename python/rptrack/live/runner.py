@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from rptrack.pipeline.flying_pixels import RawFilter
 from rptrack.sensors.integration import ScanIntegrator
 from rptrack.sensors.rig import SensorRig
 from rptrack.tracker import Tracker
@@ -72,6 +73,7 @@ class LiveTracker:
         # Poses come refined (ReplaySource.open registers the sensors before the stream starts).
         self.rig = SensorRig(list(topics), dict(poses or {}), tolerance=tolerance, refine=False)
         self.integrators = {t: ScanIntegrator(integrate) for t in topics} if integrate else {}
+        self.raw = RawFilter(tracker.config.input)  # per message, in its sensor's frame, as `rptrack track` does
         self.sinks = list(sinks)
         self.max_pending = max(1, int(max_pending))
         self.stats = LiveStats()
@@ -100,9 +102,16 @@ class LiveTracker:
                     break
                 if f.topic not in self.rig.topics:
                     continue
-                pts, stamp = f.points, f.stamp
+                pts, stamp, times = f.points, f.stamp, f.times
+                if self.raw.active:
+                    keep = self.raw.mask(pts, grid=f.grid, sensor=f.topic)
+                    if not keep.all():
+                        pts = np.ascontiguousarray(pts[keep])
+                        times = None if times is None else times[keep]
+                        if not len(pts):
+                            continue
                 if f.topic in self.integrators:
-                    merged = self.integrators[f.topic].push(pts, stamp, f.times)
+                    merged = self.integrators[f.topic].push(pts, stamp, times)
                     if merged is None:
                         continue  # held until the message period is known (sensors.integration)
                     pts, stamp = merged

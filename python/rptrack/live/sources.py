@@ -31,6 +31,7 @@ class StreamFrame:
     frame_id: str
     times: np.ndarray | None  # per-point absolute times (s) or None
     received: float  # wall-clock time (time.monotonic) at which the frame became available
+    grid: object | None = None  # the image grid of an organised cloud (rptrack.io.frames), for the raw filter
 
 
 class ReplaySource:
@@ -89,7 +90,7 @@ class ReplaySource:
                 self._stop.wait(min(wait, 0.05))
             if self._stop.is_set():
                 return
-            yield StreamFrame(f.points, f.stamp, f.topic, f.frame_id, f.times, due)
+            yield StreamFrame(f.points, f.stamp, f.topic, f.frame_id, f.times, due, getattr(f, "grid", None))
 
     def stop(self):
         self._stop.set()
