@@ -275,14 +275,16 @@ impl BackgroundModel {
                 .map(|r| start.partition_point(|&p| (p as usize) < r.start))
                 .chain(std::iter::once(n_slots))
                 .collect();
-            let found: Vec<Vec<(u32, u32, f32)>> = bounds
-                .par_windows(2)
-                .map(|w| {
-                    let mut v = Vec::with_capacity(start[w[1]] as usize - start[w[0]] as usize);
-                    scan(w[0]..w[1], &mut |i, j, m| v.push((i, j, m)));
-                    v
-                })
-                .collect();
+            let found: Vec<Vec<(u32, u32, f32)>> = crate::par::install(|| {
+                bounds
+                    .par_windows(2)
+                    .map(|w| {
+                        let mut v = Vec::with_capacity(start[w[1]] as usize - start[w[0]] as usize);
+                        scan(w[0]..w[1], &mut |i, j, m| v.push((i, j, m)));
+                        v
+                    })
+                    .collect()
+            });
             for (i, j, m) in found.into_iter().flatten() {
                 out[i as usize] = (j, m);
             }

@@ -196,7 +196,7 @@ fn transform_points<'py>(
         };
         if crate::par::parallel_streaming(pts.len()) {
             use rayon::prelude::*;
-            pts.par_iter().map(one).collect()
+            crate::par::install(|| pts.par_iter().map(one).collect())
         } else {
             pts.iter().map(one).collect::<Vec<_>>()
         }

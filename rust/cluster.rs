@@ -285,7 +285,8 @@ pub fn crop_box(points: &[P3], center: &[f32; 3], extents: &[f32; 3], yaw: f32) 
     };
     if crate::par::parallel_streaming(points.len()) {
         use rayon::prelude::*;
-        return points.par_iter().filter(inside).copied().collect(); // in input order
+        // In input order.
+        return crate::par::install(|| points.par_iter().filter(inside).copied().collect());
     }
     points.iter().filter(inside).copied().collect()
 }

@@ -57,7 +57,7 @@ pub struct CellBox {
 pub fn cell_coords(points: &[P3], inv: f32) -> Vec<[i32; 3]> {
     if crate::par::parallel_streaming(points.len()) {
         use rayon::prelude::*;
-        return points.par_iter().map(|p| cell_coord(p, inv)).collect();
+        return crate::par::install(|| points.par_iter().map(|p| cell_coord(p, inv)).collect());
     }
     points.iter().map(|p| cell_coord(p, inv)).collect()
 }

@@ -142,7 +142,7 @@ pub fn ground_keep_mask(points: &[P3], plane: &Plane, below_z: f32, distance: f6
     let keep = |p: &P3| p[2] >= below_z || plane.signed_distance(p).abs() > distance;
     if crate::par::parallel_streaming(points.len()) {
         use rayon::prelude::*;
-        return points.par_iter().map(keep).collect();
+        return crate::par::install(|| points.par_iter().map(keep).collect());
     }
     points.iter().map(keep).collect()
 }
@@ -153,7 +153,7 @@ pub fn remove_ground(points: &[P3], plane: &Plane, below_z: f32, distance: f64) 
     if crate::par::parallel_streaming(points.len()) {
         use rayon::prelude::*;
         // An indexed parallel filter collects in input order.
-        return points.par_iter().filter(keep).copied().collect();
+        return crate::par::install(|| points.par_iter().filter(keep).copied().collect());
     }
     points.iter().filter(keep).copied().collect()
 }

@@ -218,7 +218,7 @@ pub fn boxes_for_labels(
     }
     if n_clusters > 1 && crate::par::parallel_for(points.len()) {
         use rayon::prelude::*;
-        return groups.par_iter().map(|g| yaw_box(g, method)).collect();
+        return crate::par::install(|| groups.par_iter().map(|g| yaw_box(g, method)).collect());
     }
     groups.iter().map(|g| yaw_box(g, method)).collect()
 }

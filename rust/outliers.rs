@@ -18,10 +18,12 @@ pub fn radius_outlier_mask(points: &[P3], radius: f32, min_neighbors: usize) -> 
     // The query point itself is within the radius, hence "more than".
     if crate::par::parallel_for(points.len()) {
         use rayon::prelude::*;
-        return points
-            .par_iter()
-            .map(|q| grid.more_than_within(q, radius, min_neighbors))
-            .collect();
+        return crate::par::install(|| {
+            points
+                .par_iter()
+                .map(|q| grid.more_than_within(q, radius, min_neighbors))
+                .collect()
+        });
     }
     points
         .iter()

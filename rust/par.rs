@@ -1,11 +1,14 @@
 //! Threads: how many workers a kernel may use, and the pools that run them.
 //!
 //! The thread count is a per-calling-thread setting ([`set_threads`]: 0 = every core, 1 = no pool at
-//! all, today's single-threaded path), read by the binding layer when it releases the GIL: a kernel
-//! call then runs inside a rayon pool of that size ([`run`]). Kernels ask [`workers`] whether they run
-//! in a pool and take their data-parallel path only then; every data-parallel path splits its work so
-//! that each item is computed exactly as the sequential loop computes it and results are put back in
-//! input order, so the output does not depend on the thread count (tests compare 1 and N threads).
+//! all, today's single-threaded path), read by the binding layer when it releases the GIL: the kernel
+//! then runs on the calling thread with that many workers available ([`run_with`]), and only its
+//! data-parallel sections enter a rayon pool of that size ([`install`]). A kernel that stays
+//! sequential (a small input) thus never hands its work to another thread: on a busy machine waking a
+//! pool thread costs up to milliseconds. Kernels ask [`workers`] how many there are and take their
+//! data-parallel path only past a size threshold; every data-parallel path splits its work so that
+//! each item is computed exactly as the sequential loop computes it and results are put back in input
+//! order, so the output does not depend on the thread count (tests compare 1 and N threads).
 //!
 //! A per-thread setting rather than a process-wide one, so that two trackers with different thread
 //! counts in two Python threads do not change each other's (the kernel runs on the calling thread until
@@ -18,6 +21,8 @@ use rayon::{ThreadPool, ThreadPoolBuilder};
 
 thread_local! {
     static THREADS: Cell<usize> = const { Cell::new(0) };
+    /// The workers of the kernel running on this thread (1 outside [`run_with`]).
+    static ACTIVE: Cell<usize> = const { Cell::new(1) };
 }
 
 /// Below this many items a kernel stays sequential even in a pool: the fork-join costs some
@@ -67,14 +72,28 @@ fn pool(n: usize) -> Arc<ThreadPool> {
     p
 }
 
-/// Runs `f` with `n` threads (a setting: 0 = every core): in a pool of that size, or directly on the
-/// calling thread when that is one thread.
+/// Runs `f` on the calling thread with `n` workers available to its parallel sections (a setting:
+/// 0 = every core).
 pub fn run_with<T: Send>(n: usize, f: impl FnOnce() -> T + Send) -> T {
-    let n = resolve(n);
-    if n <= 1 {
-        f()
-    } else {
-        pool(n).install(f)
+    struct Restore(usize);
+    impl Drop for Restore {
+        fn drop(&mut self) {
+            ACTIVE.with(|a| a.set(self.0));
+        }
+    }
+    let _restore = Restore(ACTIVE.with(|a| a.replace(resolve(n))));
+    f()
+}
+
+/// Runs a data-parallel section in the pool of the running kernel's workers (directly when already
+/// in a pool, or with one worker).
+pub fn install<T: Send>(f: impl FnOnce() -> T + Send) -> T {
+    if rayon::current_thread_index().is_some() {
+        return f();
+    }
+    match ACTIVE.with(|a| a.get()) {
+        n if n > 1 => pool(n).install(f),
+        _ => f(),
     }
 }
 
@@ -83,12 +102,12 @@ pub fn run<T: Send>(f: impl FnOnce() -> T + Send) -> T {
     run_with(threads_setting(), f)
 }
 
-/// The workers of the pool the caller runs in; 1 outside a pool (the sequential path).
+/// The workers of the running kernel (of the pool, inside one); 1 outside [`run_with`].
 pub fn workers() -> usize {
     if rayon::current_thread_index().is_some() {
         rayon::current_num_threads()
     } else {
-        1
+        ACTIVE.with(|a| a.get())
     }
 }
 
@@ -125,6 +144,10 @@ mod tests {
     fn pools_and_settings() {
         assert_eq!(run_with(1, workers), 1);
         assert_eq!(run_with(3, workers), 3);
+        assert_eq!(workers(), 1, "restored after the kernel");
+        assert_eq!(run_with(3, || install(rayon::current_num_threads)), 3);
+        assert!(run_with(3, || install(rayon::current_thread_index)).is_some());
+        assert_eq!(run_with(1, || install(rayon::current_thread_index)), None);
         set_threads(2);
         assert_eq!(run(workers), 2);
         set_threads(1);
