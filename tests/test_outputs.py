@@ -142,13 +142,15 @@ def test_a_failed_run_leaves_earlier_results_byte_for_byte(square_bag, tmp_path)
 
 
 def test_forward_poses_are_staged_beside_the_target_and_ctrl_c_keeps_them(square_bag, tmp_path, monkeypatch):
-    """While the run goes, poses stream into OUT.partial and the old OUT is untouched; Ctrl-C puts the
-    forward poses in place, says they are the unsmoothed forward filter's and exits 130."""
+    """While the run goes, poses stream into OUT.partial and the old OUT is untouched. Ctrl-C then leaves the
+    earlier OUT as it was and keeps the forward poses in OUT.partial, saying so; without an earlier OUT it
+    puts them in place. Either way they are marked as the unsmoothed forward filter's, and it exits 130."""
     from rptrack.tracker import Tracker
 
     bag, _, _ = square_bag
     out = tmp_path / "est.tum"
-    out.write_text("# an earlier result\n0.0 0 0 0 0 0 0 1\n")
+    earlier = "# an earlier result\n0.0 0 0 0 0 0 0 1\n"
+    out.write_text(earlier)
     partial = tmp_path / "est.tum.partial"
     seen = {}
     process = Tracker.process
@@ -156,7 +158,7 @@ def test_forward_poses_are_staged_beside_the_target_and_ctrl_c_keeps_them(square
     def interrupted_after_some_poses(self, points, stamp):
         poses = process(self, points, stamp)
         if self.frames == 40:
-            seen["old"] = out.read_text()
+            seen["old"] = out.read_text() if out.exists() else None
             seen["partial"] = len(read_tum(partial))
             raise KeyboardInterrupt
         return poses
@@ -164,11 +166,22 @@ def test_forward_poses_are_staged_beside_the_target_and_ctrl_c_keeps_them(square
     monkeypatch.setattr(Tracker, "process", interrupted_after_some_poses)
     res = run("track", bag, "-m", "turtlebot", "-o", out)
     assert res.exit_code == 130
-    assert "unsmoothed forward-filter poses" in res.stderr and str(out) in res.stderr
-    assert seen["old"] == "# an earlier result\n0.0 0 0 0 0 0 0 1\n" and seen["partial"] > 10
+    assert seen["old"] == earlier and seen["partial"] > 10
+    assert out.read_text() == earlier  # never destroyed by a run that did not finish
+    assert "left as it was" in res.stderr and str(partial) in res.stderr and "unsmoothed" in res.stderr
+    text = partial.read_text()
+    assert "interrupted (Ctrl-C): unsmoothed forward-filter poses" in text and "RTS" not in text
+    assert len(read_tum(partial)) == seen["partial"]  # every pose of frames 1-39; frame 40's were never returned
+    assert not (tmp_path / "est.velocity.csv").exists()
+    # No earlier result: the forward poses go in place.
+    out.unlink()
+    partial.unlink()
+    res = run("track", bag, "-m", "turtlebot", "-o", out)
+    assert res.exit_code == 130
+    assert "unsmoothed forward-filter poses" in res.stderr and f"{out} keeps" in res.stderr, res.stderr
     text = out.read_text()
     assert "interrupted (Ctrl-C): unsmoothed forward-filter poses" in text and "RTS" not in text
-    assert len(read_tum(out)) == seen["partial"]  # every pose of frames 1-39; frame 40's were never returned
+    assert len(read_tum(out)) == seen["partial"]
     assert not partial.exists()
     vel = read_velocities(tmp_path / "est.velocity.csv")
     assert len(vel) == seen["partial"]

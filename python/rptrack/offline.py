@@ -68,6 +68,8 @@ class TrackSummary:
     sensors: list[str] = field(default_factory=list)  # per sensor: its height above the floor and tilt
     diagnostics: RunDiagnostics | None = None
     filled: dict[str, int] = field(default_factory=dict)  # per robot: poses the offline fill added
+    staged: dict[str, Path] = field(default_factory=dict)  # per robot: the forward poses of a run stopped early,
+    # kept beside an earlier result instead of replacing it
     start_stamp: float | None = None  # the first tracked frame's stamp
     stage_seconds: dict[str, float] = field(default_factory=dict)  # per pipeline stage: its time over all frames
     raw: str = ""  # what the range gate and the flying-pixel filter removed (pipeline.flying_pixels)
@@ -118,6 +120,9 @@ class TrackSummary:
             if self.written.get(robot):
                 out.append(f"{path} keeps the {plural(n, 'pose')} tracked so far: the {FORWARD_NOTE} "
                            "(the RTS smoothing runs only when the whole recording is tracked)")
+            elif robot in self.staged:
+                out.append(f"{path} (an earlier result) is left as it was; the {plural(n, 'pose')} tracked so far "
+                           f"(the {FORWARD_NOTE}) are in {self.staged[robot]}")
             else:
                 out.append(f"{path}: no pose yet, nothing written (an existing file is left as it was)")
         return out
@@ -360,9 +365,14 @@ def _keep_forward(writers: dict, vel_writers: dict, summary: TrackSummary, why: 
     """A run that stops early: each robot's forward poses so far go in place, marked as such (a robot with
     none leaves its file as it was)."""
     for name, w in writers.items():
-        summary.written[name] = w.close(note=f"{why}: {FORWARD_NOTE} up to here")
+        summary.written[name] = w.close(note=f"{why}: {FORWARD_NOTE} up to here", keep_existing=True)
+        if not summary.written[name] and w.count:
+            summary.staged[name] = w.staging  # an earlier result at the target stays; these poses beside it
         if name in vel_writers:
-            vel_writers[name].close()
+            if summary.written[name]:
+                vel_writers[name].close()
+            else:
+                vel_writers[name].discard()
 
 
 def write_smoothed(writer: TumWriter, robot: str, poses, velocity_file: Path | None = None, fmt: str = "csv",

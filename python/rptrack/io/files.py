@@ -90,6 +90,11 @@ class StagedText:
         self.staging.replace(self.path)
         return True
 
+    def keep(self) -> bool:
+        """Close what was written and leave it beside the target as ``TARGET.partial`` (the target stays as
+        it was); False when already closed."""
+        return self._close()
+
     def discard(self):
         """Drop what was written; the target stays as it was."""
         self._close()

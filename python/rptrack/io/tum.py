@@ -58,6 +58,7 @@ class TumWriter:
     def __init__(self, path: str | Path, title: str | None = None):
         self._out = StagedText(path)
         self.path = self._out.path
+        self.existed = self.path.exists()  # an earlier result is there: an interrupted run must not replace it
         self.count = 0
         self.unobserved = 0  # poses written without an observed heading
         self.comments: list[str] = []
@@ -80,9 +81,11 @@ class TumWriter:
         self.count += 1
         self.unobserved += not np.isfinite(pose.yaw)
 
-    def close(self, note: str | None = None) -> bool:
+    def close(self, note: str | None = None, keep_existing: bool = False) -> bool:
         """Put the poses written in place (with a last comment ``note``, e.g. why the run stopped) when there
-        is at least one, else drop them. True when ``path`` was written."""
+        is at least one, else drop them. True when ``path`` was written. With ``keep_existing`` (a run that
+        stopped early) a file that was at ``path`` before the run is left as it was and the poses stay in
+        :attr:`staging` beside it."""
         if self._out.closed:
             return False
         if not self.count:
@@ -91,6 +94,9 @@ class TumWriter:
         for text in (unobserved_note(self.unobserved, self.count), note):
             if text:
                 self.comment(text)
+        if keep_existing and self.existed:
+            self._out.keep()
+            return False
         return self._out.commit()
 
     def discard(self):
