@@ -176,3 +176,30 @@ def test_a_standing_robot_is_found_by_its_shape_the_same_with_threads():
     truth = np.asarray(sc.path(frames[-1][1]))[:2]  # the static path's (x, y, yaw)
     assert np.linalg.norm(np.asarray(one[-1][1][:2]) - truth) < 0.1
     assert run(2) == one
+
+
+def test_cli_threads_option(tmp_path):
+    """`rptrack track --threads N` writes the same trajectory for 1 and 2 threads; a bad count is one line."""
+    from typer.testing import CliRunner
+
+    from rptrack.cli import app
+
+    def run(*args):
+        return CliRunner().invoke(app, [str(a) for a in args], catch_exceptions=False)
+
+    sim = tmp_path / "sim"
+    res = run("simulate", "tof_turtlebot_square", "-o", sim, "--duration", "5")
+    assert res.exit_code == 0, res.output
+    outs = []
+    for n in (1, 2):
+        out = tmp_path / f"t{n}.tum"
+        res = run("track", sim / "recording", "-m", "turtlebot", "-o", out, "--threads", n, "-q", "--no-progress")
+        assert res.exit_code == 0, res.output + res.stderr
+        outs.append([ln for ln in out.read_text().splitlines() if not ln.startswith("#")])
+    assert len(outs[0]) > 5 and outs[0] == outs[1]
+    for bad in ("0", "-2", "300"):
+        res = run("track", sim / "recording", "-m", "turtlebot", "-o", tmp_path / "x.tum", "--threads", bad)
+        assert res.exit_code == 2 and "--threads must be 1 to 256" in res.stderr, res.stderr
+        assert len(res.stderr.strip().splitlines()) == 1
+    res = run("live", sim / "recording", "-m", "turtlebot", "--threads", "0")
+    assert res.exit_code == 2 and "--threads must be 1 to 256" in res.stderr
