@@ -134,8 +134,11 @@ def demo(
                     robot="turtlebot", summary=figures)
     written += [out / "ground_truth.tum", out / "trajectory.png"]
     result(f"accuracy: {acc.summary()}")
-    note(f"first pose {est[0, 0] - gt[0, 0]:.1f} s into the recording (the robot must move, then be "
-               f"seen for {cfg.tracking.validation_time:g} s)")
+    if cfg.tracking.shape_search or cfg.tracking.fill_span:
+        how = "a robot standing in view is found by its shape, and the smoothed file is filled back to its first frame"
+    else:
+        how = f"the robot must move, then be seen for {cfg.tracking.validation_time:g} s"
+    note(f"first pose {est[0, 0] - gt[0, 0]:.1f} s into the recording ({how})")
     for line in diag.reasons(model.name, len(est)):
         result(f"  why: {line}")
     note(f"wrote {', '.join(map(str, written))}")
