@@ -131,7 +131,7 @@ def test_demo_runs_and_reports_accuracy(tmp_path):
 
 def test_poses_written_before_a_broken_frame_stay_on_disk(tmp_path):
     """A folder of .npy frames whose last file is corrupt: the run stops with a one-line error naming the
-    file, and the TUM file keeps every pose computed before it."""
+    file, and the TUM file keeps every pose computed before it, marked as the forward filter's."""
     from rptrack.sim import iter_frames
 
     frames = tmp_path / "frames"
@@ -148,6 +148,9 @@ def test_poses_written_before_a_broken_frame_stay_on_disk(tmp_path):
     res = run("track", frames, "-m", "turtlebot", "-o", out)
     one_line_error(res, f"frame_{len(stamps):04d}.npy")
     assert len(read_tum(out)) > 10
+    # The summary and the file say the poses are the forward filter's, unsmoothed (the run stopped).
+    assert "keeps the" in res.output and "unsmoothed" in res.output
+    assert "stopped by an error" in out.read_text()
 
 
 def test_rough_edges_get_one_line_errors(dual_bag, tmp_path):

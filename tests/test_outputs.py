@@ -187,29 +187,6 @@ def test_forward_poses_are_staged_beside_the_target_and_ctrl_c_keeps_them(square
     assert len(vel) == seen["partial"]
 
 
-def test_an_error_mid_run_keeps_the_poses_before_it_and_says_so(tmp_path):
-    """A folder whose last frame is corrupt: one line on stderr naming the file, and the trajectory keeps the
-    poses tracked before it, marked in the file as the forward filter's."""
-    from rptrack.sim import iter_frames
-
-    frames = tmp_path / "frames"
-    frames.mkdir()
-    stamps = []
-    sc = turtlebot_scenario("square", duration=8.0, seed=2)
-    at = np.asarray(sc.cameras[0].position, np.float32)  # the files hold clouds in a frame at the camera
-    for k, (points, stamp) in enumerate(iter_frames(sc)):
-        np.save(frames / f"frame_{k:04d}.npy", points - at)
-        stamps.append(stamp)
-    (frames / f"frame_{len(stamps):04d}.npy").write_bytes(b"\x93NUMPY broken")
-    (frames / "times.txt").write_text("\n".join(repr(s) for s in [*stamps, stamps[-1] + 0.2]) + "\n")
-    res = run("track", frames, "-m", "turtlebot", "-o", tmp_path / "e.tum")
-    assert res.exit_code != 0 and len(res.stderr.strip().splitlines()) == 1, res.stderr
-    assert f"frame_{len(stamps):04d}.npy" in res.stderr
-    assert "keeps the" in res.output and "unsmoothed" in res.output
-    assert "stopped by an error" in (tmp_path / "e.tum").read_text()
-    assert len(read_tum(tmp_path / "e.tum")) > 10
-
-
 def test_a_live_run_without_poses_leaves_the_earlier_file(square_bag, tmp_path):
     bag, _, _ = square_bag
     out = tmp_path / "live.tum"
