@@ -51,13 +51,21 @@ pub fn resolve(n: usize) -> usize {
     }
 }
 
-/// The pools made so far, one per thread count.
-type Pools = Mutex<Vec<(usize, Arc<ThreadPool>)>>;
+/// The pools made so far, one per thread count, and the process that made them.
+type Pools = Mutex<(u32, Vec<(usize, Arc<ThreadPool>)>)>;
 
 fn pool(n: usize) -> Arc<ThreadPool> {
     static POOLS: OnceLock<Pools> = OnceLock::new();
-    let pools = POOLS.get_or_init(|| Mutex::new(Vec::new()));
-    let mut pools = pools.lock().unwrap_or_else(|e| e.into_inner());
+    let pools = POOLS.get_or_init(|| Mutex::new((std::process::id(), Vec::new())));
+    let mut guard = pools.lock().unwrap_or_else(|e| e.into_inner());
+    let (pid, pools) = &mut *guard;
+    if *pid != std::process::id() {
+        // A forked child (Python's multiprocessing with fork) inherits the pools but not their
+        // threads: a job sent to one would wait forever. Its pools are left alone (dropping one would
+        // wait for threads that do not exist here) and new ones made.
+        std::mem::forget(std::mem::take(pools));
+        *pid = std::process::id();
+    }
     if let Some((_, p)) = pools.iter().find(|(k, _)| *k == n) {
         return p.clone();
     }

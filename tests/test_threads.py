@@ -203,3 +203,25 @@ def test_cli_threads_option(tmp_path):
         assert len(res.stderr.strip().splitlines()) == 1
     res = run("live", sim / "recording", "-m", "turtlebot", "--threads", "0")
     assert res.exit_code == 2 and "--threads must be 1 to 256" in res.stderr
+
+
+def test_a_forked_child_gets_its_own_threads(frames):
+    """A process forked after the kernels' threads started (multiprocessing's fork) runs parallel kernels
+    too, instead of waiting for threads it does not have."""
+    import multiprocessing as mp
+
+    cloud = np.ascontiguousarray(frames[3][0], np.float32)
+    model = _core.BackgroundModel()
+    with_threads(2, model.process, cloud, 0.0)
+    want = with_threads(2, model.process, cloud, 0.2)  # the pool of 2 exists now
+    ctx = mp.get_context("fork")
+    with ctx.Pool(1) as pool:
+        got = pool.apply_async(_fresh_background_mask, (cloud,)).get(timeout=60)
+    np.testing.assert_array_equal(got, want)
+
+
+def _fresh_background_mask(cloud):
+    _core.set_threads(2)
+    model = _core.BackgroundModel()
+    model.process(cloud, 0.0)
+    return model.process(cloud, 0.2)
