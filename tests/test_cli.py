@@ -260,3 +260,16 @@ def test_simulated_flight_says_which_path_it_flies(tmp_path, monkeypatch):
     res = run("simulate", "avia_tello_flight", "--out", tmp_path / "c", "--duration", "1", "--realdata", REALDATA)
     assert res.exit_code == 0, res.output + res.stderr
     assert "[tello_track_1.csv, scaled" in res.output and not res.stderr
+
+
+def test_a_missing_realdata_folder_in_the_environment_is_not_passed_over(tmp_path, monkeypatch):
+    """$RPTRACK_REALDATA set to a folder that does not exist: the flight scenario says it is missing there,
+    instead of quietly replaying the tracks found somewhere else."""
+    from rptrack.sim.paths import default_realdata_root
+
+    missing = tmp_path / "no-such-folder"
+    monkeypatch.setenv("RPTRACK_REALDATA", str(missing))
+    assert default_realdata_root() == missing
+    res = run("simulate", "avia_tello_flight", "--out", tmp_path / "a", "--duration", "1")
+    assert res.exit_code == 0, res.output + res.stderr
+    assert str(missing) in res.output and "flying a seeded random path instead" in res.output

@@ -575,7 +575,8 @@ def random_flight_path(volume=((1.5, 1.5, 0.6), (4.5, 4.5, 2.2)), n_waypoints: i
 
 
 def default_realdata_root() -> pathlib.Path:
-    """Where the real flight tracks are: ``$RPTRACK_REALDATA``, else ``shared/realdata`` beside the
+    """Where the real flight tracks are: ``$RPTRACK_REALDATA`` when set (never passed over for another place
+    when it is missing), else ``shared/realdata`` beside the
     checkout the package was installed from in development (editable), else ``../shared/realdata`` or
     ``shared/realdata`` from the working directory (a checkout's root, as the tests and benchmarks run)."""
     import os
@@ -583,8 +584,9 @@ def default_realdata_root() -> pathlib.Path:
     import rptrack
 
     env = os.environ.get("RPTRACK_REALDATA")
-    candidates = [pathlib.Path(env)] if env else []
-    candidates += [
+    if env:
+        return pathlib.Path(env)  # as set, even where it is missing: the flight scenarios then say so
+    candidates = [
         pathlib.Path(rptrack.__file__).resolve().parents[2].parent / "shared" / "realdata",
         pathlib.Path.cwd().parent / "shared" / "realdata",
         pathlib.Path.cwd() / "shared" / "realdata",
