@@ -21,7 +21,7 @@ from rptrack.pipeline.refine import refind, refine
 from rptrack.tracking.estimate import RobotEstimator
 from rptrack.tracking.fill import TrajectoryFill
 from rptrack.tracking.search import ShapeSearch
-from rptrack.tracking.tracks import Track, TrackManager, shape_error
+from rptrack.tracking.tracks import Track, TrackManager, cluster_shape_error
 from rptrack.types import Cluster, Pose, RobotModel
 
 STAGES = ("input", "ground", "background", "clusters", "tracking", "refine")
@@ -152,10 +152,8 @@ class Tracker:
             return final
         if cfg.tracking.floor_match:
             self._add_floor_dims([final])
-        before = shape_error(cluster.dims, cluster.floor_dims if cluster.floor_dims is not None else cluster.dims,
-                             model.dims, cfg.tracking.min_box_dim)
-        after = shape_error(final.dims, final.floor_dims if final.floor_dims is not None else final.dims,
-                            model.dims, cfg.tracking.min_box_dim)
+        before = cluster_shape_error(cluster, model, cfg.tracking.min_box_dim)
+        after = cluster_shape_error(final, model, cfg.tracking.min_box_dim)
         return cluster if after >= limit > before else final
 
     def _fill_find(self, no_ground: np.ndarray, last: Cluster, stamp: float, model: RobotModel) -> Cluster | None:

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rptrack.config import TrackerConfig
-from rptrack.tracking.tracks import shape_error
+from rptrack.tracking.tracks import cluster_shape_error
 from rptrack.types import Cluster, RobotModel
 
 __all__ = ["FilledMeasurement", "TrajectoryFill"]
@@ -65,7 +65,8 @@ class TrajectoryFill:
         self.measured: dict[str, dict[int, FilledMeasurement]] = {m.name: {} for m in models}
         self.filled: dict[str, int] = dict.fromkeys(self.models, 0)
         self._store: deque = deque()  # (frame, stamp, no-ground cloud) of frames some robot was not measured in
-        self._stamps: dict[int, float] = {}
+        # Point counts of each robot's latest tracked measurements: its usual count, as a track keeps it.
+        self._points = {m.name: deque(maxlen=config.tracking.model_error_history) for m in models}
 
     def reset(self):
         self.__init__(list(self.models.values()), self.config, self.find)
@@ -77,9 +78,9 @@ class TrajectoryFill:
 
     def frame(self, k: int, stamp: float, no_ground: np.ndarray, tracked: dict[str, tuple[Cluster, int]]):
         """Frame ``k``'s tracked measurements (robot -> (refined cluster, track id)); fills around them."""
-        self._stamps[k] = stamp
         for name, (cluster, track_id) in tracked.items():
             self.measured[name][k] = FilledMeasurement(k, stamp, cluster, int(track_id))
+            self._points[name].append(int(cluster.n_points))
         # Forward: a robot measured in the previous frame and not in this one is looked for where it was.
         for name in self.models:
             if k in self.measured[name]:
@@ -118,14 +119,11 @@ class TrajectoryFill:
         found = self.find(cloud, last.cluster, stamp, model)
         if found is None:
             return None
-        floor = found.dims if found.floor_dims is None else found.floor_dims
-        if float(shape_error(found.dims, floor, model.dims, cfg.min_box_dim)) >= cfg.fill_max_shape_error:
+        if cluster_shape_error(found, model, cfg.min_box_dim) >= cfg.fill_max_shape_error:
             return None  # not shaped like the robot: a wall, a person, a merge
         share = cfg.robot_min_point_share
-        if share is not None:
-            usual = np.median([m.cluster.n_points for m in self.measured[name].values() if not m.filled])
-            if found.n_points < share * usual:
-                return None  # a few stray points where the robot was
+        if share is not None and found.n_points < share * float(np.median(self._points[name])):
+            return None  # a few stray points where the robot was
         step = float(np.linalg.norm(np.asarray(found.center)[:2] - np.asarray(last.cluster.center)[:2]))
         if step > cfg.fill_max_speed * abs(stamp - last.stamp) + _STEP_SLACK:
             return None

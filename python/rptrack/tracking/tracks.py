@@ -165,6 +165,11 @@ def _floor_or_own(c: Cluster) -> np.ndarray:
     return np.asarray(c.dims if c.floor_dims is None else c.floor_dims, dtype=np.float64)
 
 
+def cluster_shape_error(cluster: Cluster, model: RobotModel, min_dim: float = DEFAULT_MIN_DIM) -> float:
+    """:func:`shape_error` of one cluster (its box, or its floor-extended box where it has one) against ``model``."""
+    return float(shape_error(cluster.dims, _floor_or_own(cluster), model.dims, min_dim))
+
+
 def _finite_cluster(c: Cluster) -> bool:
     center = np.asarray(c.center, dtype=np.float64)
     dims = np.asarray(c.dims, dtype=np.float64)
@@ -394,8 +399,7 @@ class TrackManager:
         limit = self.config.robot_max_shape_error
         if limit is None:
             return True
-        err = shape_error(cluster.dims, _floor_or_own(cluster), model.dims, self.config.min_box_dim)
-        return bool(err < limit)
+        return cluster_shape_error(cluster, model, self.config.min_box_dim) < limit
 
     def _sparse_near(self, cluster: Cluster, track: Track) -> bool:
         """Whether a sparse cluster is close enough to the robot's track to update it (no limit: paper)."""
