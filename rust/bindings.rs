@@ -25,8 +25,6 @@ use crate::registration::{register as core_register, Method, RegistrationParams}
 use crate::voxel::voxel_downsample_labeled as core_voxel;
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion};
 
-type BoxTuple = ([f32; 3], [f32; 3], f32, usize);
-
 fn method_of(name: &str) -> PyResult<BoxMethod> {
     match name {
         "pca" => Ok(BoxMethod::Pca),
@@ -289,15 +287,16 @@ fn yaw_box(
 /// side, optionally voxelised, the crop's point nearest `center` seeds a region grown with `radius`, and
 /// the grown cluster's box is returned as (center, dims, yaw, n_points). The seed must lie closer than
 /// `max_seed_dist` to the centre (its squared distance is compared when `squared_distance`, as the
-/// reference's re-find step does). None when nothing qualifies.
+/// reference's re-find step does). None when nothing qualifies. With `with_points` the grown points
+/// ((n,3) float32) come as a fifth element, for the model fit.
 ///
 /// Used by position refinement (full-resolution cloud, no voxel) and by re-finding a robot that has
 /// faded into the background (voxelised crop).
 #[pyfunction]
-#[pyo3(signature = (points, center, dims, yaw, margin, radius, voxel=None, max_seed_dist=f32::INFINITY, squared_distance=false, method="pca"))]
+#[pyo3(signature = (points, center, dims, yaw, margin, radius, voxel=None, max_seed_dist=f32::INFINITY, squared_distance=false, method="pca", with_points=false))]
 #[allow(clippy::too_many_arguments)]
-fn grow_near(
-    py: Python<'_>,
+fn grow_near<'py>(
+    py: Python<'py>,
     points: PyReadonlyArray2<'_, f32>,
     center: [f32; 3],
     dims: [f32; 3],
@@ -308,7 +307,8 @@ fn grow_near(
     max_seed_dist: f32,
     squared_distance: bool,
     method: &str,
-) -> PyResult<Option<BoxTuple>> {
+    with_points: bool,
+) -> PyResult<Option<Bound<'py, PyAny>>> {
     let method = method_of(method)?;
     let radius = positive(radius, "region-growing radius")?;
     if let Some(v) = voxel {
@@ -328,7 +328,7 @@ fn grow_near(
         ));
     }
     let pts = finite_points_of(&points, "points")?;
-    detached(py, || {
+    let grown = detached(py, || {
         let ext = [
             dims[0] + 2.0 * margin,
             dims[1] + 2.0 * margin,
@@ -356,8 +356,20 @@ fn grow_near(
             .iter()
             .map(|&i| crop[i as usize])
             .collect();
-        core_yaw_box(&members, method).map(|b| (b.center, b.dims, b.yaw, members.len()))
-    })
+        core_yaw_box(&members, method).map(|b| (b, members))
+    })?;
+    let Some((b, members)) = grown else {
+        return Ok(None);
+    };
+    let n = members.len();
+    let found: Bound<'py, PyAny> = if with_points {
+        (b.center, b.dims, b.yaw, n, points_to_py(py, members))
+            .into_pyobject(py)?
+            .into_any()
+    } else {
+        (b.center, b.dims, b.yaw, n).into_pyobject(py)?.into_any()
+    };
+    Ok(Some(found))
 }
 
 /// Rigid registration of `source` onto `target` (GICP or point-to-plane ICP on voxelised clouds) from
@@ -443,5 +455,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     crate::raycast_bindings::add_to(m)?;
     crate::class_bindings::add_to(m)?;
     crate::flying_pixels_bindings::add_to(m)?;
+    crate::fit_bindings::add_to(m)?;
     Ok(())
 }

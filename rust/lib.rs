@@ -6,6 +6,10 @@ pub mod bindings;
 mod class_bindings;
 pub mod cluster;
 pub mod components;
+pub mod fit;
+mod fit_bindings;
+#[cfg(test)]
+mod fit_tests;
 pub mod flying_pixels;
 mod flying_pixels_bindings;
 pub mod grid;
@@ -16,4 +20,5 @@ pub mod par;
 pub mod raycast;
 pub mod raycast_bindings;
 pub mod registration;
+pub mod surfaces;
 pub mod voxel;

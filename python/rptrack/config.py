@@ -224,10 +224,31 @@ class RefineConfig(_Section):
         "above the cut (which sits high: the cut takes the lowest centimetres, the sensor sees the top). None: the "
         "box centre (reference).",
     )
-    centring: Literal["box", "model"] = Field(
+    centring: Literal["box", "model", "fit"] = Field(
         "box", description="'box': the centre of the box of the seen points (reference). 'model': the model's box "
-        "laid against the faces the sensors see, so a partly seen robot's centre is not pulled toward the sensor.",
+        "laid against the faces the sensors see, so a partly seen robot's centre is not pulled toward the sensor. "
+        "'fit': from there, the model's surface fitted to the points (pipeline.shape_fit), which also removes the "
+        "pull of range noise on the seen extremes and gives the heading axis of a box-shaped robot.",
     )
+    sensor: Literal["tof", "lidar"] = Field(
+        "tof", description="With 'fit': the sensor kind whose range noise weights the points (ToF: growing with "
+        "range, 0.5 % + 5 mm; LiDAR: 2 cm at any range).",
+    )
+    noise_rel: float | None = Field(None, ge=0, le=0.2, description="With 'fit': range noise per metre of range "
+                                    "(None: the sensor kind's).")
+    noise_abs: float | None = Field(None, ge=0, le=0.5, description="With 'fit': range noise at zero range (m) "
+                                    "(None: the sensor kind's).")
+    fit_huber: float = Field(1.345, gt=0, description="With 'fit': residuals beyond this many noise widths count "
+                             "linearly, not squared (Huber).")
+    fit_cutoff_sigmas: float = Field(4.0, gt=0, description="With 'fit': points farther than this many noise widths "
+                                     "(and fit_min_cutoff) from every seen part of the surface are ignored.")
+    fit_min_cutoff: float = Field(0.02, ge=0, description="With 'fit': the smallest such distance (m): a robot is "
+                                  "not exactly its datasheet shape.")
+    fit_min_points: int = Field(10, ge=3, description="With 'fit': fewer points keep the model-aware box.")
+    fit_max_points: int = Field(2000, ge=10, description="With 'fit': larger clusters are fitted on an even "
+                                "subsample of this many points.")
+    fit_min_inlier_share: float = Field(0.3, ge=0, le=1, description="With 'fit': a fit with fewer of the points "
+                                        "near the surface is not used (the cluster is not the robot's shape).")
     full_shift_angle: float = Field(
         20.0, gt=0, le=90, description="With 'model': sensors looking this many degrees or more off an axis' "
         "perpendicular see only its near face; closer to the perpendicular the missing part is added in part.",
@@ -344,7 +365,7 @@ PROFILES: dict[str, dict[str, dict]] = {
                      "robot_shape_weight": 1.0, "robot_max_shape_error": 0.8, "floor_match": True, "fill_span": 8.0,
                      "shape_search": True,
                      "robot_min_point_share": 0.1},
-        "refine": {"floor_contact": 0.1, "centring": "model"},
+        "refine": {"floor_contact": 0.1, "centring": "fit"},
         # Ground truth wants positions without frame-to-frame noise and jumps, a heading and velocities.
         "motion": {"filter": True, "heading": "model"},
     },

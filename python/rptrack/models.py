@@ -36,9 +36,14 @@ _LIBRARY: dict[str, tuple[float, float, float, str]] = {
 }
 
 
+# Round robots (a Kobuki or Create 3 base): the model fit places a cylinder, not a box, against their points.
+_ROUND = {"turtlebot", "turtlebot2", "turtlebot4", "turtlebot4_lite"}
+
+
 def library() -> dict[str, RobotModel]:
     """Every built-in model by name."""
-    return {name: RobotModel(name, ln, w, h) for name, (ln, w, h, _) in _LIBRARY.items()}
+    return {name: RobotModel(name, ln, w, h, shape="cylinder" if name in _ROUND else "box")
+            for name, (ln, w, h, _) in _LIBRARY.items()}
 
 
 def describe(name: str) -> str:
@@ -74,7 +79,7 @@ def parse_model(spec: str) -> RobotModel:
     if key not in models:
         raise ValueError(f"unknown robot model {text!r}; see `rptrack models`, or give L,W,H in metres")
     m = models[key]
-    return RobotModel(name or m.name, m.length, m.width, m.height)
+    return RobotModel(name or m.name, m.length, m.width, m.height, shape=m.shape)
 
 
 _FLEET = re.compile(r"^(?P<spec>.+?):(?P<count>\d+)$")
@@ -95,7 +100,7 @@ def parse_models(specs) -> list[RobotModel]:
         if not 1 <= count <= MAX_FLEET:
             raise ValueError(f"model {spec!r}: a fleet has 1 to {MAX_FLEET} robots, got {count}")
         base = parse_model(match["spec"])
-        out += [RobotModel(f"{base.name}_{k + 1}", base.length, base.width, base.height) for k in range(count)]
+        out += [RobotModel(f"{base.name}_{k + 1}", base.length, base.width, base.height, shape=base.shape) for k in range(count)]
     names = [m.name for m in out]
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:

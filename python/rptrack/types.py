@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+SHAPES = ("box", "cylinder")  # the surfaces a model can have (RobotModel.shape)
 
 @dataclass(frozen=True)
 class RobotModel:
@@ -13,17 +14,25 @@ class RobotModel:
 
     The paper's errors compare sorted dimensions, so for them the order does not matter; the ``default``
     profile's centring, heading and floor height read them as length (forward), width and height.
+
+    ``shape`` is the surface the ``default`` profile fits to the robot's points (pipeline.shape_fit):
+    ``"box"`` (the datasheet box) or ``"cylinder"`` (a round robot such as a Kobuki base: diameter the mean
+    of length and width, its yaw then unseen by the fit).
     """
 
     name: str
     length: float
     width: float
     height: float
+    shape: str = "box"
 
     def __post_init__(self):
         for label, value in (("length", self.length), ("width", self.width), ("height", self.height)):
             if not (np.isfinite(value) and value > 0):
                 raise ValueError(f"robot model {self.name!r}: {label} must be a positive number, got {value!r}")
+        if self.shape not in SHAPES:
+            raise ValueError(f"robot model {self.name!r}: shape must be one of {', '.join(SHAPES)}, got "
+                             f"{self.shape!r}")
 
     @property
     def dims(self) -> np.ndarray:
@@ -45,6 +54,8 @@ class Cluster:
     stamp: float = 0.0
     floor_dims: np.ndarray | None = None  # (3,) dims with the box reaching down to the floor (ground robots
     # seen only from above); set where the pipeline knows the floor and is asked to
+    points: np.ndarray | None = None  # (n,3) float32 points of a refined cluster, until the model fit used them
+    fit: object | None = None  # the model fit of those points (pipeline.shape_fit.ShapeFit), once made
 
     def contains(self, point) -> bool:
         """Whether ``point`` (3,) lies in the cluster's box."""

@@ -12,21 +12,23 @@ from rptrack.types import Cluster
 def _cluster(result, stamp: float, method: str) -> Cluster | None:
     if result is None:
         return None
-    center, dims, yaw, n = result
+    center, dims, yaw, n, *points = result
     return Cluster(center=np.asarray(center, np.float64), dims=np.asarray(dims, np.float64), yaw=float(yaw),
-                   n_points=int(n), stamp=stamp)
+                   n_points=int(n), stamp=stamp, points=points[0] if points else None)
 
 
 def refine(points: np.ndarray, cluster: Cluster, config: RefineConfig, method: str) -> Cluster:
     """The cluster grown again on the full-resolution no-ground cloud from the point nearest its centre.
 
     The downsampled cluster misses edge points; regrowing at full resolution recovers them. Growing is
-    confined to the downsampled box inflated by ``crop_margin`` so that it cannot run into a wall.
+    confined to the downsampled box inflated by ``crop_margin`` so that it cannot run into a wall. With
+    ``centring="fit"`` the regrown cluster keeps its points, for the model fit.
     """
     if not config.enabled:
         return cluster
     res = _core.grow_near(points, cluster.center.astype(np.float32), cluster.dims.astype(np.float32),
-                          cluster.yaw, config.crop_margin, config.radius, method=method)
+                          cluster.yaw, config.crop_margin, config.radius, method=method,
+                          with_points=config.centring == "fit")
     out = _cluster(res, cluster.stamp, method)
     return out if out is not None else cluster
 

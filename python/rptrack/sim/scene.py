@@ -56,7 +56,7 @@ class Robot:
     @property
     def model(self) -> RobotModel:
         """The model the tracker is given for this robot."""
-        return RobotModel(self.name, *map(float, self.dims))
+        return RobotModel(self.name, *map(float, self.dims), shape=self.shape)
 
     def at(self, x: float, y: float, yaw: float) -> Shape:
         """The robot's solid standing on the floor at footprint centre (x, y), heading ``yaw``."""

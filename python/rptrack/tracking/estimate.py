@@ -31,6 +31,7 @@ import numpy as np
 
 from rptrack.config import TrackerConfig
 from rptrack.pipeline.model_fit import HeadingConfig, HeadingEstimator, angle_diff, place_model, view_direction
+from rptrack.pipeline.shape_fit import ShapeFit, fit_shape
 from rptrack.tracking import motion
 from rptrack.tracking.errors import static_error
 from rptrack.types import Cluster, Pose, RobotModel
@@ -110,28 +111,47 @@ class RobotEstimator:
             self._last_yaw = None
         self._last_stamp = stamp
         position = center
-        if cfg.refine.centring == "model":
-            extents = self.heading.model_extents(float(cluster.yaw), dims)
-            position = place_model(center, dims, float(cluster.yaw), extents, view_direction(center, viewpoints),
+        box_yaw = float(cluster.yaw)
+        if cfg.refine.centring in ("model", "fit"):
+            extents = self.heading.model_extents(box_yaw, dims)
+            position = place_model(center, dims, box_yaw, extents, view_direction(center, viewpoints),
                                    cfg.refine.full_shift_angle)
         floor = on_floor(center, dims, self.model)
         if floor is not None:
             position = np.array([position[0], position[1], floor])
+        extra: dict = {"box_yaw": box_yaw}
+        fit = self._fit(cluster, extents, position, box_yaw, floor is None, viewpoints) \
+            if cfg.refine.centring == "fit" else None
+        if fit is not None:
+            position = fit.position if floor is None else np.array([fit.position[0], fit.position[1], floor])
+            if self.model.shape == "box":
+                box_yaw = fit.yaw  # the fitted box's axis: its heading axis (module docstring of shape_fit)
+            extra["fit"] = {"rms": fit.rms, "inliers": fit.inliers, "points": fit.n_points, "yaw": fit.yaw}
         airborne = floor is None and cfg.refine.floor_contact is not None and self._airborne(center, dims, on_floor)
         raw = position
         velocity, velocity_std = None, 0.0
-        extra: dict = {"raw_position": raw}
+        extra["raw_position"] = raw
         if self.filter is not None:
-            std = motion.measurement_std(int(cluster.n_points), self._excess_fit(dims), self._motion)
+            std = motion.measurement_std(int(cluster.n_points), self._excess_fit(dims), self._motion,
+                                         fit_var=None if fit is None else fit.position_var)
             step = self.filter.update(stamp, raw, std)
             position, velocity, velocity_std = step.position, step.velocity, _horizontal_std(step.covariance)
             extra.update(accepted=step.accepted, std=std, segment=step.segment)
-        yaw = self._yaw(stamp, float(cluster.yaw), dims, velocity, velocity_std, airborne)
+        yaw = self._yaw(stamp, box_yaw, dims, velocity, velocity_std, airborne)
         pose = Pose(stamp=stamp, robot=self.model.name, position=np.asarray(position, np.float64), yaw=yaw,
                     dims=dims, track_id=track_id, n_points=int(cluster.n_points), velocity=velocity, extra=extra)
         if self.history:
-            self.measured.append(_Measured(pose, float(cluster.yaw), dims, airborne))
+            self.measured.append(_Measured(pose, box_yaw, dims, airborne))
         return pose
+
+    def _fit(self, cluster: Cluster, extents, start, box_yaw: float, free_z: bool, viewpoints) -> ShapeFit | None:
+        """The model fit of the cluster's points, made once per cluster: the offline pass measures the same
+        clusters again and reuses it. The points are let go once fitted (a recording's clusters are kept)."""
+        if cluster.fit is None and cluster.points is not None:
+            cluster.fit = fit_shape(cluster.points, self.model, extents, start, box_yaw, viewpoints, free_z,
+                                    self.config.refine) or False
+            cluster.points = None
+        return cluster.fit or None
 
     def _airborne(self, center, dims, on_floor: FloorFn) -> bool:
         """Whether a box that does not reach the floor is a robot in the air (nothing then shows which way it

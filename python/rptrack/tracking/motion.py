@@ -123,11 +123,12 @@ def chi2_3dof_quantile(p: float) -> float:
     return 0.5 * (lo + hi)
 
 
-def measurement_std(n_points, fit_error, config: MotionConfig | None = None):
+def measurement_std(n_points, fit_error, config: MotionConfig | None = None, fit_var: float | None = None):
     """Position noise (m) of a box centre: ``sqrt(base^2 + point^2 / n + (fit * err)^2)``.
 
     Why each term: module docstring. ``n_points`` (>= 1) and ``fit_error`` (>= 0) may be arrays (broadcast);
-    scalars give a float.
+    scalars give a float. ``fit_var`` (m^2), the variance of a model fit's position (pipeline.shape_fit),
+    replaces the ``point^2 / n`` rule of thumb where a fit measured the position.
     """
     config = config or MotionConfig()
     n = np.asarray(n_points, dtype=float)
@@ -136,7 +137,8 @@ def measurement_std(n_points, fit_error, config: MotionConfig | None = None):
         raise ValueError(f"n_points must be >= 1, got {n_points}")
     if np.any(~(err >= 0)) or not np.all(np.isfinite(err)):
         raise ValueError(f"fit_error must be finite and >= 0, got {fit_error}")
-    std = np.sqrt(config.base_std**2 + config.point_std**2 / n + (config.fit_std * err) ** 2)
+    spread = config.point_std**2 / n if fit_var is None else max(float(fit_var), 0.0)
+    std = np.sqrt(config.base_std**2 + spread + (config.fit_std * err) ** 2)
     return float(std) if std.ndim == 0 else std
 
 

@@ -1,0 +1,96 @@
+"""Fitting the robot's known shape to its points: the position the ``default`` profile publishes.
+
+Why. The model-aware box (:func:`rptrack.pipeline.model_fit.place_model`) lays the datasheet box against
+the seen box's faces, and the seen box spans the points' extremes: range noise widens it, so its near
+faces, and the model's box with them, sit about two noise widths toward the sensor. Fitting the robot's
+surface (its box, or a cylinder for a round robot) through all of the points' noise removes that pull;
+the fit's covariance then says how well this frame measured the robot, which is what the motion filter's
+measurement noise should be.
+
+The fit itself is native (``_core.fit_pose``, rust/fit.rs): Levenberg-Marquardt on (x, y, yaw), and z for a
+robot that does not stand on the floor, from the model-aware box, with each point weighted by its sensor's
+range noise (growing with range for a ToF camera, about constant for a LiDAR), a Huber loss, and points far
+from every seen part of the surface ignored. :func:`fit_shape` prepares its arguments and decides whether
+to trust its answer.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from rptrack import _core
+from rptrack.config import RefineConfig
+from rptrack.types import RobotModel
+
+__all__ = ["NOISE", "ShapeFit", "fit_shape", "noise_of"]
+
+# Range noise (relative to range, absolute in m) of each sensor kind, as datasheets give it: a pico-class
+# ToF camera about 0.5 % of the range plus 5 mm, a Livox or Ouster LiDAR about 2 cm at any range.
+NOISE = {"tof": (0.005, 0.005), "lidar": (0.0, 0.02)}
+
+
+@dataclass
+class ShapeFit:
+    """One frame's fit: the model's centre and heading axis, their covariance (x, y, z, yaw; zero rows for
+    what was held), the inliers' RMS distance to the surface and how many of the points were inliers."""
+
+    position: np.ndarray
+    yaw: float
+    covariance: np.ndarray
+    rms: float
+    inliers: int
+    n_points: int
+
+    @property
+    def position_var(self) -> float:
+        """The largest variance (m^2) of the fitted position along x, y or z."""
+        return float(np.max(np.diag(self.covariance)[:3]))
+
+
+def noise_of(config: RefineConfig) -> tuple[float, float]:
+    """The (relative, absolute) range noise the fit weights points by: the sensor kind's, or as set."""
+    rel, absolute = NOISE[config.sensor]
+    return (rel if config.noise_rel is None else config.noise_rel,
+            absolute if config.noise_abs is None else config.noise_abs)
+
+
+def fit_shape(points: np.ndarray, model: RobotModel, extents, start, yaw: float, viewpoints, free_z: bool,
+              config: RefineConfig) -> ShapeFit | None:
+    """The model's surface fitted to the robot's ``points`` ((n,3)), or None when the fit is not to be used.
+
+    ``extents`` are the model's extents along the box's axes (yaw, across, up); ``start`` the model-aware
+    centre (3,) and ``yaw`` the box's yaw it starts from; ``viewpoints`` the sensors' positions ((K,3) or
+    None: the frame's origin); ``free_z`` fits the height too (a robot in the air). A round model's yaw is
+    held (nothing on a cylinder shows it).
+
+    Not used (None): too few points, too few of them near the fitted surface (the cluster is not the
+    robot's shape: a merge, a person), or a fit that moved further than a quarter of the robot's size from
+    the model-aware box (it slid onto something else).
+    """
+    pts = np.asarray(points, np.float32).reshape(-1, 3)
+    n = len(pts)
+    if n < config.fit_min_points:
+        return None
+    if n > config.fit_max_points:  # an even, deterministic subsample: the fit's cost stays bounded
+        pts = pts[np.linspace(0, n - 1, config.fit_max_points).astype(np.int64)]
+    views = np.zeros((0, 3)) if viewpoints is None else np.asarray(viewpoints, np.float64).reshape(-1, 3)
+    rel, absolute = noise_of(config)
+    start = np.asarray(start, np.float64)
+    round_ = model.shape == "cylinder"
+    res = _core.fit_pose(np.ascontiguousarray(pts), model.shape, tuple(float(v) for v in extents),
+                         (float(start[0]), float(start[1]), float(start[2]), float(yaw)), views,
+                         free=(True, True, bool(free_z), not round_), noise_rel=rel, noise_abs=absolute,
+                         huber=config.fit_huber, cutoff_sigmas=config.fit_cutoff_sigmas,
+                         min_cutoff=config.fit_min_cutoff)
+    if res is None:
+        return None
+    pose, cov, rms, inliers, _, _ = res
+    fit = ShapeFit(np.asarray(pose[:3], np.float64), float(pose[3]), np.asarray(cov), float(rms), int(inliers),
+                   len(pts))
+    if inliers < config.fit_min_inlier_share * len(pts):
+        return None
+    if np.linalg.norm(fit.position - start) > 0.25 * float(np.max(model.dims)):
+        return None
+    return fit

@@ -1,0 +1,138 @@
+//! `fit_pose`: the model fit (`fit`) for Python, one call per robot and frame, with the GIL released.
+// A tuple of the pose, its covariance and the fit's figures is the natural return type.
+#![allow(clippy::type_complexity)]
+
+use numpy::ndarray::Array2;
+use numpy::{IntoPyArray, PyArray2, PyReadonlyArray2};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+
+use crate::args::{detached, finite_points_of, points_of};
+use crate::fit::{fit_pose as core_fit, FitOptions};
+use crate::surfaces::{BoxSurface, CylinderSurface, Surface, V3};
+
+fn finite_in(values: &[f64], what: &str) -> PyResult<()> {
+    if values.iter().all(|v| v.is_finite()) {
+        Ok(())
+    } else {
+        Err(PyValueError::new_err(format!(
+            "{what} must be finite numbers, got {values:?}"
+        )))
+    }
+}
+
+fn at_least(value: f64, low: f64, what: &str) -> PyResult<f64> {
+    if value >= low && value.is_finite() {
+        Ok(value)
+    } else {
+        Err(PyValueError::new_err(format!(
+            "{what} must be a finite number >= {low}, got {value}"
+        )))
+    }
+}
+
+/// Fits the robot's surface to its `points` ((N,3) float32, world frame) from the starting pose
+/// `start` = (x, y, z, yaw) of its bounding box's centre: `shape` "box" (extents `dims` along the body's
+/// x, y, z) or "cylinder" (diameter the mean of dims[0] and dims[1], height dims[2]). `free` says which of
+/// (x, y, z, yaw) are fitted; `viewpoints` ((K,3) float64, possibly empty: the origin) decide which parts
+/// of the surface can have been seen. Returns (pose (4,), covariance (4,4), rms (m), inliers,
+/// iterations, converged) or None when no point lies near a seen part at the start.
+#[pyfunction]
+#[pyo3(signature = (points, shape, dims, start, viewpoints, free=(true, true, false, true), noise_rel=0.005,
+                    noise_abs=0.005, huber=1.345, cutoff_sigmas=4.0, min_cutoff=0.02, prior_position=0.1,
+                    prior_yaw=0.3, max_iterations=30))]
+#[allow(clippy::too_many_arguments)]
+pub fn fit_pose<'py>(
+    py: Python<'py>,
+    points: PyReadonlyArray2<'py, f32>,
+    shape: &str,
+    dims: [f64; 3],
+    start: [f64; 4],
+    viewpoints: PyReadonlyArray2<'py, f64>,
+    free: (bool, bool, bool, bool),
+    noise_rel: f64,
+    noise_abs: f64,
+    huber: f64,
+    cutoff_sigmas: f64,
+    min_cutoff: f64,
+    prior_position: f64,
+    prior_yaw: f64,
+    max_iterations: usize,
+) -> PyResult<
+    Option<(
+        Bound<'py, numpy::PyArray1<f64>>,
+        Bound<'py, PyArray2<f64>>,
+        f64,
+        usize,
+        usize,
+        bool,
+    )>,
+> {
+    finite_in(&dims, "dims")?;
+    if dims.iter().any(|&d| d <= 0.0) {
+        return Err(PyValueError::new_err(format!(
+            "dims must be positive, got {dims:?}"
+        )));
+    }
+    finite_in(&start, "start")?;
+    let surface: Box<dyn Surface> = match shape {
+        "box" => Box::new(BoxSurface {
+            half: [0.5 * dims[0], 0.5 * dims[1], 0.5 * dims[2]],
+        }),
+        "cylinder" => Box::new(CylinderSurface {
+            radius: 0.25 * (dims[0] + dims[1]),
+            half_height: 0.5 * dims[2],
+        }),
+        other => {
+            return Err(PyValueError::new_err(format!(
+                "shape must be 'box' or 'cylinder', got {other:?}"
+            )))
+        }
+    };
+    let options = FitOptions {
+        free: [free.0, free.1, free.2, free.3],
+        noise_rel: at_least(noise_rel, 0.0, "noise_rel")?,
+        noise_abs: at_least(noise_abs, 0.0, "noise_abs")?,
+        huber: at_least(huber, 1e-6, "huber")?,
+        cutoff_sigmas: at_least(cutoff_sigmas, 1e-6, "cutoff_sigmas")?,
+        min_cutoff: at_least(min_cutoff, 0.0, "min_cutoff")?,
+        prior_position: at_least(prior_position, 1e-9, "prior_position")?,
+        prior_yaw: at_least(prior_yaw, 1e-9, "prior_yaw")?,
+        max_iterations,
+    };
+    if noise_rel + noise_abs <= 0.0 {
+        return Err(PyValueError::new_err(
+            "noise_rel + noise_abs must be positive (a point's noise weights its residual)",
+        ));
+    }
+    let pts = finite_points_of(&points, "points")?;
+    let views = points_of(&viewpoints, "viewpoints")?;
+    let views: Vec<V3> = views.iter().map(|v| V3::new(v[0], v[1], v[2])).collect();
+    finite_in(
+        views
+            .iter()
+            .flat_map(|v| v.iter())
+            .copied()
+            .collect::<Vec<_>>()
+            .as_slice(),
+        "viewpoints",
+    )?;
+    let result = detached(py, || {
+        core_fit(&pts, surface.as_ref(), start, &views, &options)
+    })?;
+    Ok(result.map(|r| {
+        let cov = Array2::from_shape_fn((4, 4), |(i, k)| r.covariance[i][k]);
+        (
+            r.pose.to_vec().into_pyarray(py),
+            cov.into_pyarray(py),
+            r.rms,
+            r.inliers,
+            r.iterations,
+            r.converged,
+        )
+    }))
+}
+
+pub(crate) fn add_to(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(fit_pose, m)?)
+}

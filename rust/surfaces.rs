@@ -1,0 +1,200 @@
+//! The surfaces a robot's points are fitted to (`fit`), in the robot's body frame: its box, a vertical
+//! cylinder for a round robot, and (through the `Surface` trait) any other shape such as a mesh.
+//!
+//! Only the parts that face a sensor can have returned points. A point is therefore matched to the
+//! nearest part of the surface that one of the viewpoints sees: on a box the faces turned to a sensor, on
+//! a cylinder its side where the side faces a sensor and its top (or bottom) where a sensor is above
+//! (below) it. Matching a point on the near face to the far face, as an unrestricted nearest-surface
+//! search would for a thin robot, would pull the fit toward the sensor.
+
+use nalgebra::Vector3;
+
+pub type V3 = Vector3<f64>;
+
+/// Where a point meets a surface: the surface point `at` and the unit direction `dir` along which the
+/// point's residual is measured, `r = dir · (q - at)`. Inside a face `dir` is the face's outward normal
+/// (a point-to-plane residual, signed: negative inside the robot); beyond a face's edge it points from
+/// the edge to the point (a point-to-edge distance, >= 0).
+#[derive(Clone, Copy, Debug)]
+pub struct Contact {
+    pub at: V3,
+    pub dir: V3,
+}
+
+impl Contact {
+    pub fn residual(&self, q: &V3) -> f64 {
+        self.dir.dot(&(q - self.at))
+    }
+}
+
+/// A surface in the robot's body frame (origin at its bounding box's centre, x along its heading axis).
+pub trait Surface: Sync {
+    /// The contact of `q` with the nearest part of the surface that one of `views` (body frame) sees,
+    /// or None when no seen part exists.
+    fn nearest_seen(&self, q: &V3, views: &[V3]) -> Option<Contact>;
+}
+
+/// The contact of `q` with the flat patch `{x : x[axis] = level, |x - centre| within half on the other
+/// axes}`, whose outward normal is `normal` (`sign` along `axis`).
+fn patch_contact(
+    q: &V3,
+    axis: usize,
+    sign: f64,
+    level: f64,
+    clamp: impl Fn(usize, f64) -> f64,
+) -> Contact {
+    let mut at = *q;
+    let mut inside = true;
+    for k in 0..3 {
+        if k == axis {
+            at[k] = level;
+        } else {
+            let c = clamp(k, q[k]);
+            inside &= c == q[k];
+            at[k] = c;
+        }
+    }
+    let mut normal = V3::zeros();
+    normal[axis] = sign;
+    edge_or_normal(q, at, normal, inside)
+}
+
+/// Inside a face the residual runs along its normal; beyond an edge, from the edge to the point (its
+/// distance), falling back to the normal for a point on the edge itself.
+fn edge_or_normal(q: &V3, at: V3, normal: V3, inside: bool) -> Contact {
+    if inside {
+        return Contact { at, dir: normal };
+    }
+    let d = q - at;
+    let n = d.norm();
+    if n > 1e-12 {
+        Contact { at, dir: d / n }
+    } else {
+        Contact { at, dir: normal }
+    }
+}
+
+fn nearest(candidates: impl Iterator<Item = Contact>, q: &V3) -> Option<Contact> {
+    candidates.min_by(|a, b| {
+        (q - a.at)
+            .norm_squared()
+            .total_cmp(&(q - b.at).norm_squared())
+    })
+}
+
+/// A box with half extents `half` (along the body's x, y, z).
+#[derive(Clone, Copy, Debug)]
+pub struct BoxSurface {
+    pub half: [f64; 3],
+}
+
+impl Surface for BoxSurface {
+    fn nearest_seen(&self, q: &V3, views: &[V3]) -> Option<Contact> {
+        let h = self.half;
+        let faces = (0..3).flat_map(|axis| [(axis, 1.0), (axis, -1.0)]);
+        let seen = faces.filter(|&(axis, sign)| views.iter().any(|v| sign * v[axis] > h[axis]));
+        let contacts = seen.map(|(axis, sign)| {
+            patch_contact(q, axis, sign, sign * h[axis], |k, x| x.clamp(-h[k], h[k]))
+        });
+        nearest(contacts, q)
+    }
+}
+
+/// A vertical cylinder of `radius`, from `-half_height` to `half_height`: a round robot (a Kobuki base).
+#[derive(Clone, Copy, Debug)]
+pub struct CylinderSurface {
+    pub radius: f64,
+    pub half_height: f64,
+}
+
+impl CylinderSurface {
+    fn side(&self, q: &V3, views: &[V3]) -> Option<Contact> {
+        let rho = q.x.hypot(q.y);
+        if rho < 1e-9 {
+            return None; // on the axis: every side point is as near
+        }
+        let normal = V3::new(q.x / rho, q.y / rho, 0.0);
+        let z = q.z.clamp(-self.half_height, self.half_height);
+        let at = V3::new(normal.x * self.radius, normal.y * self.radius, z);
+        if !views.iter().any(|v| (v - at).dot(&normal) > 0.0) {
+            return None;
+        }
+        Some(edge_or_normal(q, at, normal, z == q.z))
+    }
+
+    fn cap(&self, q: &V3, sign: f64, views: &[V3]) -> Option<Contact> {
+        if !views.iter().any(|v| sign * v.z > self.half_height) {
+            return None;
+        }
+        let rho = q.x.hypot(q.y);
+        let (x, y) = if rho > self.radius {
+            (q.x * self.radius / rho, q.y * self.radius / rho)
+        } else {
+            (q.x, q.y)
+        };
+        let at = V3::new(x, y, sign * self.half_height);
+        Some(edge_or_normal(
+            q,
+            at,
+            V3::new(0.0, 0.0, sign),
+            rho <= self.radius,
+        ))
+    }
+}
+
+impl Surface for CylinderSurface {
+    fn nearest_seen(&self, q: &V3, views: &[V3]) -> Option<Contact> {
+        let parts = [
+            self.side(q, views),
+            self.cap(q, 1.0, views),
+            self.cap(q, -1.0, views),
+        ];
+        nearest(parts.into_iter().flatten(), q)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn box_contact_is_the_nearest_seen_face() {
+        let b = BoxSurface {
+            half: [0.5, 0.3, 0.2],
+        };
+        let front = [V3::new(3.0, 0.0, 0.0)]; // sees only the +x face
+        let c = b.nearest_seen(&V3::new(0.52, 0.1, 0.0), &front).unwrap();
+        assert!((c.residual(&V3::new(0.52, 0.1, 0.0)) - 0.02).abs() < 1e-12);
+        // A point nearer the unseen -y face is still matched to the seen +x face.
+        let q = V3::new(0.3, -0.29, 0.0);
+        let c = b.nearest_seen(&q, &front).unwrap();
+        assert_eq!(c.dir, V3::new(1.0, 0.0, 0.0));
+        assert!((c.residual(&q) + 0.2).abs() < 1e-12);
+        // Beyond the face's edge: the distance to the edge.
+        let q = V3::new(0.6, 0.4, 0.0);
+        let c = b.nearest_seen(&q, &front).unwrap();
+        assert!((c.residual(&q) - (0.1f64.hypot(0.1))).abs() < 1e-12);
+        // No face seen from inside the box.
+        assert!(b.nearest_seen(&q, &[V3::zeros()]).is_none());
+    }
+
+    #[test]
+    fn cylinder_side_only_where_it_faces_a_sensor() {
+        let c = CylinderSurface {
+            radius: 0.2,
+            half_height: 0.2,
+        };
+        let views = [V3::new(2.0, 0.0, 0.0)];
+        let q = V3::new(0.21, 0.0, 0.0);
+        let k = c.nearest_seen(&q, &views).unwrap();
+        assert!((k.residual(&q) - 0.01).abs() < 1e-12);
+        // The far side (-x) is not seen: a point there has no seen side near it but the near side's
+        // silhouette... none of the side faces the sensor at (-0.2, 0), and the caps are not seen either.
+        assert!(c.nearest_seen(&V3::new(-0.21, 0.0, 0.0), &views).is_none());
+        // A sensor above sees the top.
+        let k = c
+            .nearest_seen(&V3::new(0.0, 0.0, 0.23), &[V3::new(0.0, 0.0, 2.0)])
+            .unwrap();
+        assert!((k.residual(&V3::new(0.0, 0.0, 0.23)) - 0.03).abs() < 1e-12);
+    }
+}
