@@ -100,7 +100,8 @@ def parse_models(specs) -> list[RobotModel]:
         if not 1 <= count <= MAX_FLEET:
             raise ValueError(f"model {spec!r}: a fleet has 1 to {MAX_FLEET} robots, got {count}")
         base = parse_model(match["spec"])
-        out += [RobotModel(f"{base.name}_{k + 1}", base.length, base.width, base.height, shape=base.shape) for k in range(count)]
+        out += [RobotModel(f"{base.name}_{k + 1}", base.length, base.width, base.height, shape=base.shape)
+                for k in range(count)]
     names = [m.name for m in out]
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
