@@ -116,7 +116,11 @@ def run(scenario, profile: str, overrides: dict | None = None) -> tuple[list[dic
     pairs = actors_of(scenario)
     models = [m for _, m in pairs]
     viewpoints = [np.asarray(c.position, np.float64) for c in scenario.cameras]
-    tracker = Tracker(models, TrackerConfig(profile=profile, **(overrides or {})), viewpoints=viewpoints)
+    overrides = dict(overrides or {})
+    if profile == "default":  # the sensor kind a user states, for the model fit's noise model
+        kinds = [c.kind for c in scenario.cameras]
+        overrides["refine"] = {"sensor": max(set(kinds), key=kinds.count), **overrides.get("refine", {})}
+    tracker = Tracker(models, TrackerConfig(profile=profile, **overrides), viewpoints=viewpoints)
     window = getattr(scenario, "integrate", None)
     integ = ScanIntegrator(window) if window else None
     live = {m.name: [] for m in models}  # the forward filter's poses, as a live run publishes them

@@ -63,6 +63,10 @@ pub struct FitResult {
     pub covariance: [[f64; 4]; 4],
     /// RMS distance (m) of the inliers to the surface.
     pub rms: f64,
+    /// RMS of the inliers' distances in units of their noise: about 0.6 where the robot is its model's
+    /// surface (range noise along slanted rays is partly across the surface), clearly more where the
+    /// model only bounds it (a humanoid, a drone's arms in its box).
+    pub normalized_rms: f64,
     pub inliers: usize,
     pub iterations: usize,
     pub converged: bool,
@@ -74,6 +78,7 @@ struct Eval {
     g: Vector4<f64>,
     inliers: usize,
     sq: f64,
+    sq_std: f64,
     chi2: f64,
 }
 
@@ -113,6 +118,7 @@ fn evaluate(
         g: Vector4::zeros(),
         inliers: 0,
         sq: 0.0,
+        sq_std: 0.0,
         chi2: 0.0,
     };
     for (p, &sigma) in points.iter().zip(sigmas) {
@@ -142,6 +148,7 @@ fn evaluate(
         ev.g += w * r * j;
         ev.inliers += 1;
         ev.sq += r * r;
+        ev.sq_std += e * e;
         ev.chi2 += w * r * r;
     }
     ev
@@ -279,6 +286,7 @@ pub fn fit_pose(
         pose,
         covariance,
         rms: (ev.sq / ev.inliers.max(1) as f64).sqrt(),
+        normalized_rms: (ev.sq_std / ev.inliers.max(1) as f64).sqrt(),
         inliers: ev.inliers,
         iterations,
         converged,

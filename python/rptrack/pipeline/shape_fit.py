@@ -16,6 +16,7 @@ to trust its answer.
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,7 +25,9 @@ from rptrack import _core
 from rptrack.config import RefineConfig
 from rptrack.types import RobotModel
 
-__all__ = ["NOISE", "ShapeFit", "fit_shape", "noise_of"]
+__all__ = ["NOISE", "ShapeFit", "ShapeTrust", "fit_shape", "noise_of"]
+
+TRUST_FITS_KEPT = 25  # recent fits whose residuals decide whether a robot is its model's surface
 
 # Range noise (relative to range, absolute in m) of each sensor kind, as datasheets give it: a pico-class
 # ToF camera about 0.5 % of the range plus 5 mm, a Livox or Ouster LiDAR about 2 cm at any range.
@@ -40,6 +43,7 @@ class ShapeFit:
     yaw: float
     covariance: np.ndarray
     rms: float
+    normalized_rms: float  # the inliers' RMS distance in noise widths (see ShapeTrust)
     inliers: int
     n_points: int
 
@@ -86,11 +90,36 @@ def fit_shape(points: np.ndarray, model: RobotModel, extents, start, yaw: float,
                          min_cutoff=config.fit_min_cutoff)
     if res is None:
         return None
-    pose, cov, rms, inliers, _, _ = res
-    fit = ShapeFit(np.asarray(pose[:3], np.float64), float(pose[3]), np.asarray(cov), float(rms), int(inliers),
-                   len(pts))
+    pose, cov, rms, normalized, inliers, _, _ = res
+    fit = ShapeFit(np.asarray(pose[:3], np.float64), float(pose[3]), np.asarray(cov), float(rms), float(normalized),
+                   int(inliers), len(pts))
     if inliers < config.fit_min_inlier_share * len(pts):
         return None
     if np.linalg.norm(fit.position - start) > 0.25 * float(np.max(model.dims)):
         return None
     return fit
+
+
+class ShapeTrust:
+    """Whether a robot is the surface its model describes, learned from its fits' residuals.
+
+    A box or cylinder model may be the robot's shape (a cart, a Kobuki base) or only bound it (a humanoid,
+    a drone's arms and propellers inside their box). Where the robot is the surface, its points scatter
+    about it by their range noise: the inliers' RMS distance is about 0.6 noise widths (the noise runs along
+    the view rays, partly across the surface). Where the model only bounds the robot, the fit pulls the
+    faces onto whatever parts it sees, the residuals are clearly larger, and the model-aware box is the
+    better centre. The median over the robot's recent fits decides (one frame's residual would flicker
+    between the two centres); a frame whose own residual is far above it (a merge) is not used either.
+    """
+
+    def __init__(self, max_residual: float):
+        self.max_residual = max_residual
+        self._recent: deque[float] = deque(maxlen=TRUST_FITS_KEPT)
+
+    def use(self, fit: ShapeFit) -> bool:
+        self._recent.append(fit.normalized_rms)
+        typical = float(np.median(self._recent))
+        return typical <= self.max_residual and fit.normalized_rms <= 1.5 * self.max_residual
+
+    def reset(self):
+        self._recent.clear()

@@ -145,6 +145,7 @@ class ToFCamera(RangeSensor):
     ``mixed_threshold`` (m) returns a range between the two sides; ``rate_hz`` the frame rate.
     """
 
+    kind = "tof"  # the sensor kind whose noise model the tracker's fit uses (RefineConfig.sensor)
     position: tuple[float, float, float]
     rotation: np.ndarray
     width: int = PICO_MONSTAR_RESOLUTION[0]

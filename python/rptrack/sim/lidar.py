@@ -65,6 +65,7 @@ class ScanningLidar(RangeSensor):
     removed at random.
     """
 
+    kind = "lidar"  # the sensor kind whose noise model the tracker's fit uses (RefineConfig.sensor)
     position: tuple[float, float, float] = (0.0, 0.0, 0.0)
     rotation: np.ndarray = field(default_factory=lambda: np.eye(3))
     rate_hz: float = 10.0

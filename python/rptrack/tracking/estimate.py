@@ -31,7 +31,7 @@ import numpy as np
 
 from rptrack.config import TrackerConfig
 from rptrack.pipeline.model_fit import HeadingConfig, HeadingEstimator, angle_diff, place_model, view_direction
-from rptrack.pipeline.shape_fit import ShapeFit, fit_shape
+from rptrack.pipeline.shape_fit import ShapeFit, ShapeTrust, fit_shape
 from rptrack.tracking import motion
 from rptrack.tracking.errors import static_error
 from rptrack.types import Cluster, Pose, RobotModel
@@ -88,9 +88,11 @@ class RobotEstimator:
         self._usual_fit: float | None = None  # running mean of this robot's model error
         self._last_yaw: float | None = None  # the last heading published live
         self._first_heading = _FirstHeading()
+        self.shape_trust = ShapeTrust(config.refine.fit_max_residual)
 
     def reset(self):
         self.heading.reset()
+        self.shape_trust.reset()
         if self.filter is not None:
             self.filter.reset()
             self.yaw_filter.reset()
@@ -151,7 +153,9 @@ class RobotEstimator:
             cluster.fit = fit_shape(cluster.points, self.model, extents, start, box_yaw, viewpoints, free_z,
                                     self.config.refine) or False
             cluster.points = None
-        return cluster.fit or None
+        if not cluster.fit or not self.shape_trust.use(cluster.fit):
+            return None
+        return cluster.fit
 
     def _airborne(self, center, dims, on_floor: FloorFn) -> bool:
         """Whether a box that does not reach the floor is a robot in the air (nothing then shows which way it
