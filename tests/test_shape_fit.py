@@ -1,0 +1,190 @@
+"""The model fit (pipeline.shape_fit, rust/fit.rs): known poses recovered from simulated views, outliers,
+a face seen head-on, robots that only their model bounds, and the whole pipeline's pull toward the sensor."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from rptrack import Tracker, TrackerConfig, _core
+from rptrack.config import RefineConfig
+from rptrack.pipeline.shape_fit import ShapeFit, ShapeTrust, fit_shape, noise_of
+from rptrack.sim import ground_truth, iter_frames
+from rptrack.sim.camera import ToFCamera
+from rptrack.sim.paths import PATHS
+from rptrack.sim.recording import Scenario, corner_camera
+from rptrack.sim.scene import Robot, Room
+from rptrack.tracking import motion
+from rptrack.types import RobotModel
+
+CART = RobotModel("cart", 0.7, 0.4, 0.3)
+ROUND = RobotModel("round", 0.354, 0.354, 0.354, shape="cylinder")
+
+
+def seen(robot: Robot, pose, cameras, seed: int = 0) -> np.ndarray:
+    """The points the ``cameras`` return on ``robot`` standing at ``pose`` (x, y, yaw), range noise included."""
+    x, y, yaw = pose
+    shape = robot.at(x, y, yaw)
+    rng = np.random.default_rng(seed)
+    return np.concatenate([c.scan([shape], rng).points for c in cameras]).astype(np.float32)
+
+
+def camera_at(position, target=(2.0, 1.5, 0.15)) -> ToFCamera:
+    return ToFCamera.pico_monstar(position, target, (176, 144))
+
+
+def fit(points, model, start, yaw, cameras, free_z=False, config=None):
+    cfg = config or RefineConfig(centring="fit")
+    return fit_shape(points, model, model.dims, start, yaw, [c.position for c in cameras], free_z, cfg)
+
+
+@pytest.mark.parametrize("views", [[(0.3, 0.2, 1.2)], [(0.3, 0.2, 1.2), (3.8, 3.2, 1.2)]],
+                         ids=["one_side", "two_sides"])
+def test_a_box_robot_is_found_where_it_stands(views):
+    cams = [camera_at(v) for v in views]
+    truth = (2.0, 1.5, 0.35)
+    pts = seen(Robot.box(CART.dims, "cart"), truth, cams)
+    got = fit(pts, CART, (2.04, 1.47, 0.15), 0.40, cams)
+    assert got is not None
+    assert np.hypot(got.position[0] - 2.0, got.position[1] - 1.5) < 0.003, got.position
+    assert abs(got.yaw - 0.35) < math.radians(1.0)
+    assert got.position[2] == pytest.approx(0.15)  # on the floor: its height is not fitted
+    # Its noise says how well it measured: millimetres here, positive.
+    assert 0 < got.position_var < 0.003**2
+
+
+def test_twenty_percent_outliers_do_not_pull_the_fit():
+    cams = [camera_at((0.3, 0.2, 1.2))]
+    truth = (2.0, 1.5, -0.2)
+    pts = seen(Robot.box(CART.dims, "cart"), truth, cams, seed=3)
+    rng = np.random.default_rng(4)
+    stray = np.array([2.0, 1.5, 0.15]) + rng.uniform(-0.6, 0.6, (len(pts) // 4, 3))  # a fifth of all points
+    got = fit(np.concatenate([pts, stray.astype(np.float32)]), CART, (1.97, 1.52, 0.15), -0.15, cams)
+    assert got is not None
+    assert np.hypot(got.position[0] - 2.0, got.position[1] - 1.5) < 0.004, got.position
+    assert abs(got.yaw + 0.2) < math.radians(1.0)
+    assert got.inliers < 0.9 * got.n_points
+
+
+def test_a_round_robot_is_centred_on_its_axis_not_toward_the_sensor():
+    cams = [camera_at((0.3, 0.2, 1.2))]
+    pts = seen(Robot.turtlebot(), (2.5, 2.0, 0.0), cams)
+    # The box of what is seen is the front half of the cylinder: its centre lies toward the camera.
+    seen_centre = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
+    got = fit(pts, ROUND, (seen_centre[0], seen_centre[1], 0.177), 0.0, cams)
+    assert np.hypot(got.position[0] - 2.5, got.position[1] - 2.0) < 0.004, got.position
+    assert got.yaw == 0.0  # a cylinder's yaw is held
+    assert got.covariance[3, 3] == 0.0
+
+
+def test_a_face_seen_head_on_does_not_move_along_the_face():
+    # The camera looks straight at the cart's -x face: only the face's edges say where it lies along y.
+    cams = [camera_at((0.2, 1.5, 0.15), target=(2.0, 1.5, 0.15))]
+    pts = seen(Robot.box(CART.dims, "cart"), (2.0, 1.5, 0.0), cams)
+    got = fit(pts, CART, (2.02, 1.505, 0.15), 0.0, cams)
+    assert abs(got.position[0] - 2.0) < 0.003
+    assert abs(got.position[1] - 1.505) < 0.006, got.position  # no drift along the unseen axis
+
+
+def test_a_drone_in_the_air_gets_its_height_fitted():
+    drone = RobotModel("drone", 0.3, 0.3, 0.1)
+    cams = [camera_at((0.3, 0.2, 2.0), target=(2.0, 1.5, 1.0))]
+    shape = Robot.box(drone.dims, "drone").posed(2.0, 1.5, 1.2, 0.3)
+    pts = cams[0].scan([shape], np.random.default_rng(0)).points.astype(np.float32)
+    got = fit(pts, drone, (2.02, 1.48, 1.22), 0.3, cams, free_z=True)
+    assert np.linalg.norm(got.position - [2.0, 1.5, 1.2]) < 0.004, got.position
+
+
+def test_no_fit_from_too_few_points_or_points_away_from_the_model():
+    cams = [camera_at((0.3, 0.2, 1.2))]
+    assert fit(np.zeros((5, 3), np.float32) + [2.0, 1.5, 0.15], CART, (2.0, 1.5, 0.15), 0.0, cams) is None
+    far = np.random.default_rng(0).uniform(-3, 3, (200, 3)).astype(np.float32) + [8.0, 8.0, 0.0]
+    assert fit(far, CART, (2.0, 1.5, 0.15), 0.0, cams) is None
+
+
+def test_the_noise_model_follows_the_sensor_kind():
+    assert noise_of(RefineConfig(sensor="tof")) == (0.005, 0.005)
+    assert noise_of(RefineConfig(sensor="lidar")) == (0.0, 0.02)
+    assert noise_of(RefineConfig(sensor="lidar", noise_abs=0.03)) == (0.0, 0.03)
+
+
+def test_the_fit_variance_replaces_the_point_count_rule_in_the_filter_noise():
+    cfg = motion.MotionConfig(base_std=0.01, point_std=0.1, fit_std=0.6)
+    # sqrt(0.01^2 + 0.002^2 + (0.6 * 0.05)^2) and, without a fit, sqrt(0.01^2 + 0.1^2 / 400 + ...)
+    assert motion.measurement_std(400, 0.05, cfg, fit_var=0.002**2) == pytest.approx(
+        math.sqrt(1e-4 + 4e-6 + 0.03**2))
+    assert motion.measurement_std(400, 0.05, cfg) == pytest.approx(math.sqrt(1e-4 + 0.01 / 400 + 0.03**2))
+
+
+def _fit_with(normalized: float) -> ShapeFit:
+    return ShapeFit(np.zeros(3), 0.0, np.zeros((4, 4)), 0.01, normalized, 100, 100)
+
+
+def test_a_robot_its_model_only_bounds_keeps_the_model_aware_box():
+    trust = ShapeTrust(1.0)
+    assert all(trust.use(_fit_with(0.6)) for _ in range(10))
+    assert not trust.use(_fit_with(2.0))  # one bad frame (a merge) is not used ...
+    assert trust.use(_fit_with(0.6))  # ... and does not change what the robot is
+    bounded = ShapeTrust(1.0)
+    assert not any(bounded.use(_fit_with(1.6)) for _ in range(10))
+
+
+def test_a_humanoid_in_its_box_is_not_fitted():
+    # Pepper's box model bounds it; the fit's residuals show it, and the box is not laid on its torso.
+    from rptrack.sim.robots import pepper
+
+    robot = pepper()
+    cams = [camera_at((0.3, 0.2, 1.5), target=(2.0, 1.5, 0.6))]
+    pts = cams[0].scan([robot.at(2.0, 1.5, 0.0)], np.random.default_rng(0)).points.astype(np.float32)
+    model = robot.model
+    got = fit(pts, model, (2.0, 1.5, model.height / 2), 0.0, cams)
+    assert got is not None and got.normalized_rms > 1.2, got
+
+
+@pytest.mark.parametrize("bad", [
+    dict(shape="sphere"), dict(dims=(0.0, 1.0, 1.0)), dict(start=(0.0, math.nan, 0.0, 0.0)),
+    dict(points=np.array([[0.0, math.nan, 0.0]], np.float32)), dict(noise_rel=0.0, noise_abs=0.0),
+    dict(viewpoints=np.array([[math.inf, 0.0, 0.0]])),
+])
+def test_bad_arguments_are_value_errors(bad):
+    args = dict(points=np.zeros((3, 3), np.float32), shape="box", dims=(1.0, 1.0, 1.0), start=(0.0, 0.0, 0.0, 0.0),
+                viewpoints=np.zeros((0, 3)))
+    extra = {k: bad.pop(k) for k in ("noise_rel", "noise_abs") if k in bad}
+    args.update(bad)
+    with pytest.raises(ValueError):
+        _core.fit_pose(args["points"], args["shape"], args["dims"], args["start"], args["viewpoints"], **extra)
+
+
+def _cart_recording() -> Scenario:
+    cam = corner_camera(resolution=(176, 144), position=(0.1, 0.1, 1.0), target=(1.9, 1.9, 0.1))
+    return Scenario(room=Room(), cameras=[cam], robot=Robot.box(CART.dims, "cart"), path=PATHS["square"](),
+                    rate_hz=5.0, duration=16.0, seed=2, name="cart_square")
+
+
+def _toward_sensor(sc, poses) -> tuple[float, float]:
+    """RMSE (m) and the mean horizontal error along the direction to the camera (> 0: toward it)."""
+    at = np.array([p.stamp for p in poses])
+    gt = ground_truth(sc, at)
+    d = np.array([p.position for p in poses]) - gt[:, 1:4]
+    ray = np.asarray(sc.cameras[0].position)[:2] - gt[:, 1:3]
+    ray /= np.linalg.norm(ray, axis=1, keepdims=True)
+    return float(np.sqrt(np.mean(np.sum(d**2, axis=1)))), float(np.mean(np.sum(d[:, :2] * ray, axis=1)))
+
+
+def test_the_fit_removes_the_pull_toward_the_sensor_on_a_recording():
+    sc = _cart_recording()
+    runs = {}
+    for centring in ("model", "fit"):
+        tracker = Tracker([sc.robot.model], TrackerConfig(refine={"centring": centring}),
+                          viewpoints=[c.position for c in sc.cameras])
+        live = []
+        for points, stamp in iter_frames(sc):
+            live += tracker.process(points, stamp)
+        runs[centring] = (_toward_sensor(sc, tracker.smoothed("cart")), _toward_sensor(sc, live))
+    (rmse, pull), (live_rmse, _) = runs["fit"]
+    (rmse_model, pull_model), _ = runs["model"]
+    assert rmse < 0.01 and live_rmse < 0.015, runs
+    assert abs(pull) < 0.003 < pull_model, runs  # the model-aware box alone sits toward the camera
+    assert rmse < 0.6 * rmse_model, runs
