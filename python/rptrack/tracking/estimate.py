@@ -119,6 +119,11 @@ class RobotEstimator:
             position = place_model(center, dims, box_yaw, extents, view_direction(center, viewpoints),
                                    cfg.refine.full_shift_angle)
         floor = on_floor(center, dims, self.model)
+        standing = None if floor is not None or cfg.refine.floor_contact is None else \
+            self._standing(center, dims, on_floor)
+        airborne = floor is None and cfg.refine.floor_contact is not None and standing is None
+        if floor is None and standing is not None and cfg.refine.centring == "fit":
+            floor = standing  # a ground robot seen only from above still stands on the floor
         if floor is not None:
             position = np.array([position[0], position[1], floor])
         extra: dict = {"box_yaw": box_yaw}
@@ -129,7 +134,6 @@ class RobotEstimator:
             if self.model.shape == "box":
                 box_yaw = fit.yaw  # the fitted box's axis: its heading axis (module docstring of shape_fit)
             extra["fit"] = {"rms": fit.rms, "inliers": fit.inliers, "points": fit.n_points, "yaw": fit.yaw}
-        airborne = floor is None and cfg.refine.floor_contact is not None and self._airborne(center, dims, on_floor)
         raw = position
         velocity, velocity_std = None, 0.0
         extra["raw_position"] = raw
@@ -157,14 +161,14 @@ class RobotEstimator:
             return None
         return cluster.fit
 
-    def _airborne(self, center, dims, on_floor: FloorFn) -> bool:
-        """Whether a box that does not reach the floor is a robot in the air (nothing then shows which way it
-        faces, module docstring) rather than a ground robot seen only from above: the model's box hung from
-        the seen top would not stand on the floor either."""
+    def _standing(self, center, dims, on_floor: FloorFn) -> float | None:
+        """For a box that does not reach the floor: the centre height of a ground robot seen only from above
+        (the model's box hung from the seen top stands on the floor), or None for a robot in the air (nothing
+        then shows which way it faces, module docstring)."""
         h = float(self.model.height)
         top = float(center[2]) + 0.5 * float(dims[2])
         hung = np.array([float(center[0]), float(center[1]), top - 0.5 * h])
-        return on_floor(hung, np.array([float(dims[0]), float(dims[1]), h]), self.model) is None
+        return on_floor(hung, np.array([float(dims[0]), float(dims[1]), h]), self.model)
 
     def _excess_fit(self, dims) -> float:
         """How much worse than usual this box fits the robot's model: the fit error of the noise model.
