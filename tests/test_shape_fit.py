@@ -188,3 +188,17 @@ def test_the_fit_removes_the_pull_toward_the_sensor_on_a_recording():
     assert rmse < 0.01 and live_rmse < 0.015, runs
     assert abs(pull) < 0.003 < pull_model, runs  # the model-aware box alone sits toward the camera
     assert rmse < 0.6 * rmse_model, runs
+
+
+@pytest.mark.parametrize("scenario,kind", [("tof_turtlebot_square", "tof"), ("spinning_turtlebot_circle", "lidar")])
+def test_the_sensor_kind_of_the_noise_model_comes_from_the_recording(tmp_path, scenario, kind):
+    from rptrack.offline import track_recording
+    from rptrack.sim.bag import write_bag
+    from rptrack.sim.scenarios import make_scenario
+
+    sc = make_scenario(scenario, duration=1.0)
+    write_bag(sc, tmp_path / "rec", organised=True)
+    cfg = TrackerConfig()
+    summary = track_recording(tmp_path / "rec", [sc.robot.model], tmp_path / "out.tum", config=cfg, velocity=None)
+    assert summary.sensor_kind == kind
+    assert cfg.refine.sensor == "auto"  # the caller's configuration is left as it was, for its next recording

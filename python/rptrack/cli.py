@@ -56,10 +56,11 @@ def demo(
     verbose: Verbose = 0,
 ):
     """Simulate a Turtlebot in a ToF-camera lab, track it and compare with the ground truth."""
-    from rptrack import RobotModel, Tracker, TrackerConfig
+    from rptrack import Tracker, TrackerConfig
     from rptrack.diagnostics import RunDiagnostics
     from rptrack.eval import evaluate
     from rptrack.io.tum import TumWriter, write_tum
+    from rptrack.models import library
     from rptrack.offline import FORWARD_NOTE, write_smoothed
     from rptrack.plot import plot_trajectory
     from rptrack.sim import ground_truth, iter_frames, turtlebot_scenario
@@ -78,7 +79,7 @@ def demo(
             viewer = RerunView("rptrack demo", save=save_view)
         except ViewError as e:
             fail(str(e))
-    model = RobotModel("turtlebot", 0.36, 0.354, 0.354)
+    model = library()["turtlebot"]  # a round robot: the model fit places a cylinder
     cfg = TrackerConfig(profile=profile)
     tracker = Tracker([model], cfg, viewpoints=[c.position for c in scenario.cameras])
     if viewer is not None:

@@ -27,7 +27,7 @@ from rptrack.diagnostics import RunDiagnostics, plural
 from rptrack.io.files import replacing
 from rptrack.io.tum import TumWriter
 from rptrack.io.velocity import VelocityWriter, velocity_path, write_velocities
-from rptrack.pipeline.flying_pixels import RawFilter
+from rptrack.pipeline.flying_pixels import RawFilter, sensor_kind
 from rptrack.sensors.extrinsics import Extrinsics, ExtrinsicsError
 from rptrack.sensors.floor import parse_up
 from rptrack.sensors.integration import ScanIntegrator
@@ -73,6 +73,7 @@ class TrackSummary:
     start_stamp: float | None = None  # the first tracked frame's stamp
     stage_seconds: dict[str, float] = field(default_factory=dict)  # per pipeline stage: its time over all frames
     raw: str = ""  # what the range gate and the flying-pixel filter removed (pipeline.flying_pixels)
+    sensor_kind: str = ""  # whose noise model the model fit used (RefineConfig.sensor), where it fits
     broken: str = ""  # where a damaged recording broke off (the reader's warning), "" when it did not
 
     def stage_ms(self) -> dict[str, float]:
@@ -208,7 +209,8 @@ def track_recording(
 
     ext = Extrinsics.load(extrinsics) if extrinsics is not None else None
     summary = TrackSummary() if summary is None else summary
-    tracker = Tracker(list(models), config)
+    # A copy: settings found in the recording (the sensor kind) must not carry over to the caller's next one.
+    tracker = Tracker(list(models), None if config is None else config.model_copy(deep=True))
     cfg = tracker.config
     summary.diagnostics = diag = RunDiagnostics(models, cfg)
     paths = {n: Path(p) for n, p in out.items()} if isinstance(out, dict) else output_paths(Path(out), models)
@@ -239,6 +241,10 @@ def track_recording(
                 window = " in the --start/--duration window" if start is not None or duration is not None else ""
                 raise SetupError(f"{path}: no point cloud frames to track{window}")
             order = [t for t in chosen if t in first]
+            if cfg.refine.sensor == "auto":  # the model fit's noise model, from the main sensor's first cloud
+                cfg.refine.sensor = sensor_kind(first[order[0]].points, first[order[0]].grid)
+                log.info("%s: %s noise model for the model fit", order[0], cfg.refine.sensor)
+            summary.sensor_kind = cfg.refine.sensor
             missing = [t for t in chosen if t not in first]
             if missing:
                 log.warning("no messages on %s; tracking with %s", ", ".join(missing), ", ".join(order))

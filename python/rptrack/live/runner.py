@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from rptrack.pipeline.flying_pixels import RawFilter
+from rptrack.pipeline.flying_pixels import RawFilter, sensor_kind
 from rptrack.sensors.integration import ScanIntegrator
 from rptrack.sensors.rig import SensorRig
 from rptrack.tracker import Tracker
@@ -103,6 +103,9 @@ class LiveTracker:
                 if f.topic not in self.rig.topics:
                     continue
                 pts, stamp, times = f.points, f.stamp, f.times
+                refine = self.tracker.config.refine
+                if refine.sensor == "auto" and f.topic == self.rig.main:  # the fit's noise model, as track does
+                    refine.sensor = sensor_kind(pts, f.grid)
                 if self.raw.active:
                     keep = self.raw.mask(pts, grid=f.grid, sensor=f.topic)
                     if not keep.all():

@@ -80,6 +80,16 @@ class RawStats:
         return "raw data: " + "; ".join(out)
 
 
+def sensor_kind(points: np.ndarray, grid: PixelGrid | None) -> str:
+    """The kind of sensor a message comes from, for the model fit's noise model (RefineConfig.sensor):
+    "tof" for a cloud on a camera's image grid (:func:`camera_like`), "lidar" otherwise (an unorganised
+    cloud, or a LiDAR's rings published as an image)."""
+    if grid is None or len(grid.pixels) != len(points):
+        return "lidar"
+    pts = np.ascontiguousarray(points, np.float32)
+    return "tof" if camera_like(pts, grid, np.zeros(3), np.isfinite(pts).all(axis=1)) else "lidar"
+
+
 def camera_like(points: np.ndarray, grid: PixelGrid, origin, keep: np.ndarray | None = None) -> bool:
     """Whether an organised cloud's grid is a camera image: among the pixels whose right and lower
     neighbours are there too, the median step to the one below is 0.5 to 2 times the step to the one to the

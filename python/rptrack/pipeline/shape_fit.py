@@ -55,7 +55,7 @@ class ShapeFit:
 
 def noise_of(config: RefineConfig) -> tuple[float, float]:
     """The (relative, absolute) range noise the fit weights points by: the sensor kind's, or as set."""
-    rel, absolute = NOISE[config.sensor]
+    rel, absolute = NOISE["tof" if config.sensor == "auto" else config.sensor]
     return (rel if config.noise_rel is None else config.noise_rel,
             absolute if config.noise_abs is None else config.noise_abs)
 
