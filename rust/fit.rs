@@ -67,6 +67,9 @@ pub struct FitResult {
     /// surface (range noise along slanted rays is partly across the surface), clearly more where the
     /// model only bounds it (a humanoid, a drone's arms in its box).
     pub normalized_rms: f64,
+    /// Mean signed residual of the inliers over their RMS (-1..1): about 0 where the points scatter about
+    /// the surface, clearly negative where most lie inside it (a model that only bounds the robot).
+    pub skew: f64,
     pub inliers: usize,
     pub iterations: usize,
     pub converged: bool,
@@ -79,6 +82,7 @@ struct Eval {
     inliers: usize,
     sq: f64,
     sq_std: f64,
+    sum: f64,
     chi2: f64,
 }
 
@@ -119,6 +123,7 @@ fn evaluate(
         inliers: 0,
         sq: 0.0,
         sq_std: 0.0,
+        sum: 0.0,
         chi2: 0.0,
     };
     for (p, &sigma) in points.iter().zip(sigmas) {
@@ -149,6 +154,7 @@ fn evaluate(
         ev.inliers += 1;
         ev.sq += r * r;
         ev.sq_std += e * e;
+        ev.sum += r;
         ev.chi2 += w * r * r;
     }
     ev
@@ -287,6 +293,7 @@ pub fn fit_pose(
         covariance,
         rms: (ev.sq / ev.inliers.max(1) as f64).sqrt(),
         normalized_rms: (ev.sq_std / ev.inliers.max(1) as f64).sqrt(),
+        skew: ev.sum / (ev.sq * ev.inliers.max(1) as f64).sqrt().max(1e-12),
         inliers: ev.inliers,
         iterations,
         converged,

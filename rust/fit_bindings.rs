@@ -36,7 +36,7 @@ fn at_least(value: f64, low: f64, what: &str) -> PyResult<f64> {
 /// x, y, z) or "cylinder" (diameter the mean of dims[0] and dims[1], height dims[2]). `free` says which of
 /// (x, y, z, yaw) are fitted; `viewpoints` ((K,3) float64, possibly empty: the origin) decide which parts
 /// of the surface can have been seen. Returns (pose (4,), covariance (4,4), rms (m), rms in noise widths,
-/// inliers, iterations, converged) or None when no point lies near a seen part at the start.
+/// skew (mean residual over rms), inliers, iterations, converged) or None when no point lies near a seen part at the start.
 #[pyfunction]
 #[pyo3(signature = (points, shape, dims, start, viewpoints, free=(true, true, false, true), noise_rel=0.005,
                     noise_abs=0.005, huber=1.345, cutoff_sigmas=4.0, min_cutoff=0.02, prior_position=0.1,
@@ -62,6 +62,7 @@ pub fn fit_pose<'py>(
     Option<(
         Bound<'py, numpy::PyArray1<f64>>,
         Bound<'py, PyArray2<f64>>,
+        f64,
         f64,
         f64,
         usize,
@@ -128,6 +129,7 @@ pub fn fit_pose<'py>(
             cov.into_pyarray(py),
             r.rms,
             r.normalized_rms,
+            r.skew,
             r.inliers,
             r.iterations,
             r.converged,

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import struct
-import time
 from types import SimpleNamespace
 
 import numpy as np
@@ -199,7 +198,8 @@ def test_time_field_follows_dropped_points():
     assert len(points) == 3
 
 
-def test_five_million_points_fast():
+def test_five_million_points_decode():
+    # Its speed is benches/bench_io's: tests do not time.
     n = 5_000_000
     dt = np.dtype({"names": ["x", "y", "z", "intensity", "t"], "formats": ["<f4"] * 4 + ["<u4"],
                    "offsets": [0, 4, 8, 16, 20], "itemsize": 32})
@@ -207,9 +207,7 @@ def test_five_million_points_fast():
     arr["x"] = np.linspace(1, 2, n, dtype=np.float32)
     arr["t"] = np.arange(n, dtype=np.uint32) * 20
     data = arr.tobytes()
-    t0 = time.perf_counter()
     points, times = decode_fields(fields_of(dt), point_step=32, row_step=32 * n, width=n, height=1, data=data,
                                   stamp=1.7e9)
-    elapsed = time.perf_counter() - t0
     assert points.shape == (n, 3) and times.shape == (n,)
-    assert elapsed < 2.0, f"5M points took {elapsed:.2f} s"
+    np.testing.assert_array_equal(points[[0, n // 2, n - 1], 0], arr["x"][[0, n // 2, n - 1]])

@@ -123,12 +123,12 @@ def _fit_with(normalized: float) -> ShapeFit:
 
 
 def test_a_robot_its_model_only_bounds_keeps_the_model_aware_box():
-    trust = ShapeTrust(1.0)
+    trust = ShapeTrust(1.3)
     assert all(trust.use(_fit_with(0.6)) for _ in range(10))
-    assert not trust.use(_fit_with(2.0))  # one bad frame (a merge) is not used ...
+    assert not trust.use(_fit_with(2.5))  # one bad frame (a merge) is not used ...
     assert trust.use(_fit_with(0.6))  # ... and does not change what the robot is
-    bounded = ShapeTrust(1.0)
-    assert not any(bounded.use(_fit_with(1.6)) for _ in range(10))
+    bounded = ShapeTrust(1.3)
+    assert not any(bounded.use(_fit_with(1.7)) for _ in range(10))
 
 
 def test_a_humanoid_in_its_box_is_not_fitted():

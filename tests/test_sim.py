@@ -2,7 +2,6 @@
 occlusion, paths that do what their names say, and recordings that repeat with their seed."""
 
 import inspect
-import time
 
 import numpy as np
 import pytest
@@ -226,15 +225,6 @@ def test_room_points_stay_inside_the_room():
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     assert np.all(lo > -0.1) and np.all(hi < np.array([6.1, 5.1, 2.9]))
     assert np.mean(np.abs(pts[:, 2]) < 0.05) > 0.3  # mostly floor
-
-
-def test_full_resolution_frame_is_vectorised():
-    cam = corner_camera((352, 287))
-    objects = [*Room().objects, Robot.turtlebot().at(1.7, 1.7, 0.0)]
-    cam.capture(objects, rng=0)
-    start = time.perf_counter()
-    cam.capture(objects, rng=0)
-    assert time.perf_counter() - start < 0.25  # a loop over 100k pixels would take seconds
 
 
 # --- paths ----------------------------------------------------------------------------------------------

@@ -46,6 +46,7 @@ class ShapeFit:
     normalized_rms: float  # the inliers' RMS distance in noise widths (see ShapeTrust)
     inliers: int
     n_points: int
+    skew: float = 0.0  # the inliers' mean signed residual over their RMS (< 0: most lie inside the surface)
 
     @property
     def position_var(self) -> float:
@@ -90,9 +91,9 @@ def fit_shape(points: np.ndarray, model: RobotModel, extents, start, yaw: float,
                          min_cutoff=config.fit_min_cutoff)
     if res is None:
         return None
-    pose, cov, rms, normalized, inliers, _, _ = res
+    pose, cov, rms, normalized, skew, inliers, _, _ = res
     fit = ShapeFit(np.asarray(pose[:3], np.float64), float(pose[3]), np.asarray(cov), float(rms), float(normalized),
-                   int(inliers), len(pts))
+                   int(inliers), len(pts), float(skew))
     if inliers < config.fit_min_inlier_share * len(pts):
         return None
     if np.linalg.norm(fit.position - start) > 0.25 * float(np.max(model.dims)):
@@ -110,6 +111,8 @@ class ShapeTrust:
     faces onto whatever parts it sees, the residuals are clearly larger, and the model-aware box is the
     better centre. The median over the robot's recent fits decides (one frame's residual would flicker
     between the two centres); a frame whose own residual is far above it (a merge) is not used either.
+    Measured (noise widths, median): a Turtlebot or a cart 0.6 (1.3 with twice the configured noise), a
+    Tello's box 0.6, an X500's 1.45, a Pepper's 1.75 (1.8 with twice the noise).
     """
 
     def __init__(self, max_residual: float):

@@ -133,7 +133,8 @@ class RobotEstimator:
             position = fit.position if floor is None else np.array([fit.position[0], fit.position[1], floor])
             if self.model.shape == "box":
                 box_yaw = fit.yaw  # the fitted box's axis: its heading axis (module docstring of shape_fit)
-            extra["fit"] = {"rms": fit.rms, "inliers": fit.inliers, "points": fit.n_points, "yaw": fit.yaw}
+            extra["fit"] = {"rms": fit.rms, "inliers": fit.inliers, "points": fit.n_points, "yaw": fit.yaw,
+                            "normalized_rms": fit.normalized_rms, "skew": fit.skew}
         raw = position
         velocity, velocity_std = None, 0.0
         extra["raw_position"] = raw
