@@ -262,7 +262,8 @@ impl MeshSurface {
             let nrm = cross(sub(b, a), sub(c, a));
             let len = dot(nrm, nrm).sqrt();
             let longest = dist2(a, b).max(dist2(b, c)).max(dist2(c, a));
-            if !(len > DEGENERATE * longest) {
+            // Also true for a NaN length (an overflow of huge coordinates): no usable normal either.
+            if len.partial_cmp(&(DEGENERATE * longest)) != Some(std::cmp::Ordering::Greater) {
                 normals.push([0.0; 3]);
                 continue;
             }

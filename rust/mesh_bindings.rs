@@ -76,7 +76,7 @@ fn index_rows(a: &Bound<'_, PyAny>) -> PyResult<Vec<[u32; 3]>> {
             Err(PyValueError::new_err(describe_bad(
                 a,
                 "triangles",
-                "an integer",
+                "integer",
             )))
         })
 }

@@ -182,7 +182,7 @@ fn closed_shells_are_made_outward_whatever_the_winding() {
     let some: Vec<[u32; 3]> = t
         .iter()
         .map(|&[a, b, c]| {
-            if rng.next() % 3 == 0 {
+            if rng.next().is_multiple_of(3) {
                 [a, c, b]
             } else {
                 [a, b, c]

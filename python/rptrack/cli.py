@@ -160,9 +160,10 @@ def track(
              "one results folder per recording under --out, and a table over them.", show_default=False,
         metavar="INPUT")],
     model: Annotated[list[str], typer.Option("--model", "-m", metavar="MODEL", help="Robot to track: a name "
-                                             "from `rptrack models`, or L,W,H in metres (NAME=L,W,H to name "
-                                             "it). Repeat for several robots; NAME:3 for three of one model "
-                                             "(NAME_1..NAME_3).", show_default=False)],
+                                             "from `rptrack models`, L,W,H in metres (NAME=L,W,H to name it), "
+                                             "or the robot's mesh (NAME=robot.stl, .obj, .ply; robot.stl@mm "
+                                             "in millimetres). Repeat for several robots; NAME:3 for three of "
+                                             "one model (NAME_1..NAME_3).", show_default=False)],
     out: Annotated[Path | None, typer.Option("--out", "-o", metavar="PATH", show_default=False, help=(
         "One recording: the TUM trajectory to write, one file per robot when several (OUT_name.tum) "
         "[default: trajectory.tum]. A dataset: the results folder, OUT/RECORDING/ROBOT.tum, "

@@ -1,4 +1,4 @@
-"""The built-in robot model library, and parsing of ``--model NAME|L,W,H``.
+"""The built-in robot model library, and parsing of ``--model NAME|L,W,H|MESH``.
 
 Dimensions are datasheet length, width and height in metres. The first six are the reference's examples
 (DESIGN.md section 4); the rest are common lab platforms, from their makers' datasheets.
@@ -6,7 +6,9 @@ Dimensions are datasheet length, width and height in metres. The first six are t
 
 from __future__ import annotations
 
+import dataclasses
 import re
+from pathlib import Path
 
 from rptrack.types import RobotModel
 
@@ -45,8 +47,34 @@ def describe(name: str) -> str:
     return _LIBRARY[name][3]
 
 
+# A mesh file, optionally with its unit: robot.stl, robot.stl@mm, robot.stl@0.001.
+_MESH = re.compile(r"^(?P<path>.+\.(?:stl|obj|ply))(?:@(?P<scale>[^@]+))?$", re.IGNORECASE)
+
+
+def _mesh_model(spec: str, name: str | None, path: str, scale_text: str | None) -> RobotModel:
+    """A ``--model`` mesh spec's model; one-line errors naming the file."""
+    from rptrack.mesh import parse_scale
+
+    scale = 1.0 if scale_text is None else parse_scale(scale_text)
+    if name is None:
+        stem = Path(path).stem
+        name = stem if _NAME.fullmatch(stem) else "robot"
+    try:
+        model = RobotModel.from_mesh(name, path, scale)
+    except ImportError as e:
+        raise ValueError(f"model {spec!r}: {e}") from e
+    dims = model.dims
+    if not all(MIN_DIM <= v <= MAX_DIM for v in dims):
+        unit = "" if scale_text is not None else f"; a file in millimetres is {path}@mm"
+        raise ValueError(f"{path}: its bounding box is {dims[0]:g} x {dims[1]:g} x {dims[2]:g} m, outside "
+                         f"{MIN_DIM:g} to {MAX_DIM:g} m for a robot{unit}")
+    return model
+
+
 def parse_model(spec: str) -> RobotModel:
-    """A model from a library name, ``L,W,H`` in metres, or ``NAME=L,W,H`` to name custom dimensions."""
+    """A model from a library name, ``L,W,H`` in metres, or ``NAME=L,W,H`` to name custom dimensions, or a
+    mesh file of the robot's surface (``.stl``, ``.obj``, ``.ply``, ``NAME=robot.stl``), in metres unless
+    ``@mm``, ``@cm`` or ``@SCALE`` (metres per file unit) follows it."""
     text = spec.strip()
     name = None
     if "=" in text:
@@ -54,6 +82,11 @@ def parse_model(spec: str) -> RobotModel:
         if not _NAME.fullmatch(name):
             raise ValueError(f"model {spec!r}: a robot's name names its output files; use letters, digits, '_', "
                              "'-' and '.'")
+    mesh = _MESH.match(text)
+    if mesh is not None:
+        return _mesh_model(spec, name, mesh["path"], mesh["scale"])
+    if re.search(r"\.(dae|glb|gltf|3mf|off|fbx|step|stp)$", text, re.IGNORECASE):
+        raise ValueError(f"model {spec!r}: mesh files must be STL, OBJ or PLY; convert {Path(text).suffix} first")
     if "," in text:
         parts = [p.strip() for p in text.split(",")]
         try:
@@ -83,7 +116,8 @@ MAX_FLEET = 64
 
 def parse_models(specs) -> list[RobotModel]:
     """Models from ``--model`` specs (see :func:`parse_model`), where ``SPEC:N`` is a fleet of ``N`` robots of
-    one model, named ``NAME_1`` .. ``NAME_N`` (``turtlebot:3``, ``bot=0.5,0.4,0.3:2``). Identical robots are
+    one model, named ``NAME_1`` .. ``NAME_N`` (``turtlebot:3``, ``bot=0.5,0.4,0.3:2``, ``bot=bot.stl:2``, the
+mesh read once). Identical robots are
     told apart only by their motion; the tracker gives the names in the order it finds them."""
     out: list[RobotModel] = []
     for spec in specs:
@@ -95,7 +129,7 @@ def parse_models(specs) -> list[RobotModel]:
         if not 1 <= count <= MAX_FLEET:
             raise ValueError(f"model {spec!r}: a fleet has 1 to {MAX_FLEET} robots, got {count}")
         base = parse_model(match["spec"])
-        out += [RobotModel(f"{base.name}_{k + 1}", base.length, base.width, base.height) for k in range(count)]
+        out += [dataclasses.replace(base, name=f"{base.name}_{k + 1}") for k in range(count)]
     names = [m.name for m in out]
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:

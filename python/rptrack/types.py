@@ -3,8 +3,12 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from rptrack.mesh import MeshShape
 
 
 @dataclass(frozen=True)
@@ -13,12 +17,17 @@ class RobotModel:
 
     The paper's errors compare sorted dimensions, so for them the order does not matter; the ``default``
     profile's centring, heading and floor height read them as length (forward), width and height.
+
+    A model made from the robot's own surface (:meth:`from_mesh`) also carries that ``mesh``, expressed in
+    the frame of its bounding box centre, whose extents are the length, width and height: detection keeps
+    using the box, and a pose is that of the box's centre and axes, as for a box model.
     """
 
     name: str
     length: float
     width: float
     height: float
+    mesh: MeshShape | None = None
 
     def __post_init__(self):
         for label, value in (("length", self.length), ("width", self.width), ("height", self.height)):
@@ -28,6 +37,34 @@ class RobotModel:
     @property
     def dims(self) -> np.ndarray:
         return np.array([self.length, self.width, self.height], dtype=np.float64)
+
+    @classmethod
+    def from_triangles(cls, name: str, vertices, triangles, scale: float = 1.0) -> RobotModel:
+        """A model of the surface given as vertices (V, 3) in the mesh's unit (``scale`` metres each) and
+        triangles (T, 3) of vertex indices; its dims are the surface's bounding box."""
+        from rptrack.mesh import centred
+
+        if not (np.isfinite(scale) and scale > 0):
+            raise ValueError(f"robot model {name!r}: mesh scale must be a positive number, got {scale!r}")
+        mesh, dims = centred(np.asarray(vertices, dtype=np.float64) * scale, triangles)
+        flat = [label for label, d in zip(("x (length)", "y (width)", "z (height)"), dims, strict=True)
+                if not d > 0]
+        if flat:
+            raise ValueError(f"robot model {name!r}: the mesh is flat along {', '.join(flat)}; a robot has a volume")
+        mesh.surface  # noqa: B018 - built now, so that a broken mesh is refused here rather than mid-run
+        return cls(name, float(dims[0]), float(dims[1]), float(dims[2]), mesh=mesh)
+
+    @classmethod
+    def from_mesh(cls, name: str, path, scale: float = 1.0) -> RobotModel:
+        """A model of the robot's own surface from an STL, OBJ or PLY file (``scale``: metres per file unit,
+        0.001 for millimetres). Needs the ``mesh`` extra (trimesh)."""
+        from rptrack.mesh import load_mesh
+
+        vertices, triangles = load_mesh(path, scale)
+        try:
+            return cls.from_triangles(name, vertices, triangles)
+        except ValueError as e:
+            raise ValueError(f"{path}: {e}") from e
 
 
 @dataclass
