@@ -66,6 +66,8 @@ struct Tri {
     a: V3,
     b: V3,
     c: V3,
+    /// The unit normal of the triangle's plane (as wound), for a cheap lower bound of its distance.
+    n: V3,
     index: u32,
 }
 
@@ -272,7 +274,8 @@ impl MeshSurface {
             normals.push(nrm.map(|x| x * s));
             let centre = [0, 1, 2].map(|i| (a[i] + b[i] + c[i]) / 3.0);
             let index = k as u32;
-            items.push((Tri { a, b, c, index }, centre));
+            let n = nrm.map(|x| x / len);
+            items.push((Tri { a, b, c, n, index }, centre));
         }
         if items.is_empty() {
             return Err(format!(
@@ -316,18 +319,27 @@ impl MeshSurface {
             f64::INFINITY
         };
         let mut best: Option<(V3, u32)> = None;
-        let mut stack = [0u32; MAX_DEPTH];
+        // Nodes still to search, with their boxes' squared distances (computed once, when pushed).
+        let mut stack = [(0u32, 0f64); MAX_DEPTH];
+        let root = &self.nodes[0];
+        stack[0] = (0, box_dist2(q, root.lo, root.hi));
         let mut top = 1usize;
         while top > 0 {
             top -= 1;
-            let node = &self.nodes[stack[top] as usize];
-            let d2 = box_dist2(q, node.lo, node.hi);
+            let (at, d2) = stack[top];
+            // Nothing in a box farther than the best so far can be nearer (an equal one can only tie).
             if d2 > best2 || (d2 == best2 && best.is_some()) {
                 continue;
             }
+            let node = &self.nodes[at as usize];
             if node.count > 0 {
                 let s = node.start as usize;
                 for t in &self.tris[s..s + node.count as usize] {
+                    // The distance to the triangle's plane bounds the distance to the triangle.
+                    let h = dot(sub(q, t.a), t.n);
+                    if h * h > best2 {
+                        continue;
+                    }
                     let p = closest_on_triangle(q, t.a, t.b, t.c);
                     let d2 = dist2(p, q);
                     if d2 < best2 || (best.is_none() && d2 <= best2) {
@@ -337,16 +349,16 @@ impl MeshSurface {
                 }
                 continue;
             }
-            let first = stack[top] + 1;
-            let second = node.second;
+            let (first, second) = (at + 1, node.second);
             let n1 = &self.nodes[first as usize];
             let n2 = &self.nodes[second as usize];
-            let (near, far) = if box_dist2(q, n1.lo, n1.hi) <= box_dist2(q, n2.lo, n2.hi) {
-                (first, second)
-            } else {
-                (second, first)
-            };
+            let (d1, d2) = (box_dist2(q, n1.lo, n1.hi), box_dist2(q, n2.lo, n2.hi));
             // Far first, so that the near child is searched first and shrinks the bound for the far one.
+            let (near, far) = if d1 <= d2 {
+                ((first, d1), (second, d2))
+            } else {
+                ((second, d2), (first, d1))
+            };
             stack[top] = far;
             stack[top + 1] = near;
             top += 2;
