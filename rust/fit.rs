@@ -207,6 +207,19 @@ fn noise(points: &[P3], views: &[V3], o: &FitOptions) -> Vec<f64> {
         .collect()
 }
 
+/// The largest distance (m) from the surface at which any of `points` is still an inlier.
+pub fn max_cutoff(points: &[P3], viewpoints: &[V3], o: &FitOptions) -> f64 {
+    let origin = [V3::zeros()];
+    let views = if viewpoints.is_empty() {
+        &origin[..]
+    } else {
+        viewpoints
+    };
+    noise(points, views, o)
+        .into_iter()
+        .fold(o.min_cutoff, |m, sigma| m.max(o.cutoff_sigmas * sigma))
+}
+
 /// Fits `surface` to `points` from the pose `start` seen from `viewpoints` (world frame; the origin
 /// when empty). None without any inlier at the start.
 pub fn fit_pose(

@@ -9,7 +9,8 @@ use pyo3::prelude::*;
 
 use crate::args::{detached, finite_points_of, points_of};
 use crate::fit::{fit_pose as core_fit, FitOptions};
-use crate::surfaces::{BoxSurface, CylinderSurface, Surface, V3};
+use crate::mesh_bindings::Mesh;
+use crate::surfaces::{BoxSurface, CylinderSurface, MeshFitSurface, Surface, V3};
 
 fn finite_in(values: &[f64], what: &str) -> PyResult<()> {
     if values.iter().all(|v| v.is_finite()) {
@@ -33,14 +34,15 @@ fn at_least(value: f64, low: f64, what: &str) -> PyResult<f64> {
 
 /// Fits the robot's surface to its `points` ((N,3) float32, world frame) from the starting pose
 /// `start` = (x, y, z, yaw) of its bounding box's centre: `shape` "box" (extents `dims` along the body's
-/// x, y, z) or "cylinder" (diameter the mean of dims[0] and dims[1], height dims[2]). `free` says which of
+/// x, y, z), "cylinder" (diameter the mean of dims[0] and dims[1], height dims[2]) or "mesh" (`mesh`, in
+/// the frame of its bounding box's centre). `free` says which of
 /// (x, y, z, yaw) are fitted; `viewpoints` ((K,3) float64, possibly empty: the origin) decide which parts
 /// of the surface can have been seen. Returns (pose (4,), covariance (4,4), rms (m), rms in noise widths,
 /// skew (mean residual over rms), inliers, iterations, converged) or None when no point lies near a seen part at the start.
 #[pyfunction]
 #[pyo3(signature = (points, shape, dims, start, viewpoints, free=(true, true, false, true), noise_rel=0.005,
                     noise_abs=0.005, huber=1.345, cutoff_sigmas=4.0, min_cutoff=0.02, prior_position=0.1,
-                    prior_yaw=0.3, max_iterations=30))]
+                    prior_yaw=0.3, max_iterations=30, mesh=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn fit_pose<'py>(
     py: Python<'py>,
@@ -58,6 +60,7 @@ pub fn fit_pose<'py>(
     prior_position: f64,
     prior_yaw: f64,
     max_iterations: usize,
+    mesh: Option<PyRef<'py, Mesh>>,
 ) -> PyResult<
     Option<(
         Bound<'py, numpy::PyArray1<f64>>,
@@ -77,20 +80,6 @@ pub fn fit_pose<'py>(
         )));
     }
     finite_in(&start, "start")?;
-    let surface: Box<dyn Surface> = match shape {
-        "box" => Box::new(BoxSurface {
-            half: [0.5 * dims[0], 0.5 * dims[1], 0.5 * dims[2]],
-        }),
-        "cylinder" => Box::new(CylinderSurface {
-            radius: 0.25 * (dims[0] + dims[1]),
-            half_height: 0.5 * dims[2],
-        }),
-        other => {
-            return Err(PyValueError::new_err(format!(
-                "shape must be 'box' or 'cylinder', got {other:?}"
-            )))
-        }
-    };
     let options = FitOptions {
         free: [free.0, free.1, free.2, free.3],
         noise_rel: at_least(noise_rel, 0.0, "noise_rel")?,
@@ -107,7 +96,6 @@ pub fn fit_pose<'py>(
             "noise_rel + noise_abs must be positive (a point's noise weights its residual)",
         ));
     }
-    let pts = finite_points_of(&points, "points")?;
     let views = points_of(&viewpoints, "viewpoints")?;
     let views: Vec<V3> = views.iter().map(|v| V3::new(v[0], v[1], v[2])).collect();
     finite_in(
@@ -119,6 +107,39 @@ pub fn fit_pose<'py>(
             .as_slice(),
         "viewpoints",
     )?;
+    let pts = finite_points_of(&points, "points")?;
+    // The farthest a point can lie from the surface and still count: the mesh search stops there.
+    let reach = crate::fit::max_cutoff(&pts, &views, &options);
+    let surface: Box<dyn Surface + '_> = match (shape, mesh.as_ref()) {
+        ("mesh", Some(m)) => Box::new(MeshFitSurface {
+            mesh: m.surface(),
+            reach,
+        }),
+        ("mesh", None) => {
+            return Err(PyValueError::new_err(
+                "shape 'mesh' needs its mesh (rptrack._core.Mesh)",
+            ))
+        }
+        (_, Some(_)) => {
+            return Err(PyValueError::new_err(format!(
+                "a mesh was given with shape {shape:?}: use shape 'mesh'"
+            )))
+        }
+        (shape, None) => match shape {
+            "box" => Box::new(BoxSurface {
+                half: [0.5 * dims[0], 0.5 * dims[1], 0.5 * dims[2]],
+            }),
+            "cylinder" => Box::new(CylinderSurface {
+                radius: 0.25 * (dims[0] + dims[1]),
+                half_height: 0.5 * dims[2],
+            }),
+            other => {
+                return Err(PyValueError::new_err(format!(
+                    "shape must be 'box', 'cylinder' or 'mesh', got {other:?}"
+                )))
+            }
+        },
+    };
     let result = detached(py, || {
         core_fit(&pts, surface.as_ref(), start, &views, &options)
     })?;

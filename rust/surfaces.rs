@@ -1,5 +1,5 @@
 //! The surfaces a robot's points are fitted to (`fit`), in the robot's body frame: its box, a vertical
-//! cylinder for a round robot, and (through the `Surface` trait) any other shape such as a mesh.
+//! cylinder for a round robot, and its own triangle mesh (`crate::mesh`).
 //!
 //! Only the parts that face a sensor can have returned points. A point is therefore matched to the
 //! nearest part of the surface that one of the viewpoints sees: on a box the faces turned to a sensor, on
@@ -8,6 +8,8 @@
 //! search would for a thin robot, would pull the fit toward the sensor.
 
 use nalgebra::Vector3;
+
+use crate::mesh::MeshSurface;
 
 pub type V3 = Vector3<f64>;
 
@@ -150,6 +152,26 @@ impl Surface for CylinderSurface {
             self.cap(q, -1.0, views),
         ];
         nearest(parts.into_iter().flatten(), q)
+    }
+}
+
+/// A robot's own surface: the mesh's nearest point, where its triangle faces a sensor. Points farther
+/// than `reach` from the mesh are not searched for (they are the fit's outliers anyway).
+pub struct MeshFitSurface<'a> {
+    pub mesh: &'a MeshSurface,
+    pub reach: f64,
+}
+
+impl Surface for MeshFitSurface<'_> {
+    fn nearest_seen(&self, q: &V3, views: &[V3]) -> Option<Contact> {
+        let c = self.mesh.closest_within([q.x, q.y, q.z], self.reach)?;
+        let at = V3::from(c.point);
+        let normal = V3::from(c.normal);
+        // A point-to-plane residual on the triangle: the mesh's faces are small, its edges many.
+        views
+            .iter()
+            .any(|v| (v - at).dot(&normal) > 0.0)
+            .then_some(Contact { at, dir: normal })
     }
 }
 

@@ -65,7 +65,8 @@ def fit_shape(points: np.ndarray, model: RobotModel, extents, start, yaw: float,
               config: RefineConfig) -> ShapeFit | None:
     """The model's surface fitted to the robot's ``points`` ((n,3)), or None when the fit is not to be used.
 
-    ``extents`` are the model's extents along the box's axes (yaw, across, up); ``start`` the model-aware
+    ``extents`` are the model's extents along the box's axes (yaw, across, up), which for a mesh model says
+    whether its length lies along the box's yaw axis or across it; ``start`` the model-aware
     centre (3,) and ``yaw`` the box's yaw it starts from; ``viewpoints`` the sensors' positions ((K,3) or
     None: the frame's origin); ``free_z`` fits the height too (a robot in the air). A round model's yaw is
     held (nothing on a cylinder shows it).
@@ -84,16 +85,19 @@ def fit_shape(points: np.ndarray, model: RobotModel, extents, start, yaw: float,
     rel, absolute = noise_of(config)
     start = np.asarray(start, np.float64)
     round_ = model.shape == "cylinder"
+    # A mesh lies in its own frame (x along the robot's length); the box's axis may carry its width.
+    turn = 0.5 * np.pi if model.shape == "mesh" and not np.isclose(extents[0], model.length) else 0.0
     res = _core.fit_pose(np.ascontiguousarray(pts), model.shape, tuple(float(v) for v in extents),
-                         (float(start[0]), float(start[1]), float(start[2]), float(yaw)), views,
+                         (float(start[0]), float(start[1]), float(start[2]), float(yaw) + turn), views,
                          free=(True, True, bool(free_z), not round_), noise_rel=rel, noise_abs=absolute,
                          huber=config.fit_huber, cutoff_sigmas=config.fit_cutoff_sigmas,
-                         min_cutoff=config.fit_min_cutoff)
+                         min_cutoff=config.fit_min_cutoff,
+                         mesh=model.mesh.surface if model.shape == "mesh" else None)
     if res is None:
         return None
     pose, cov, rms, normalized, skew, inliers, _, _ = res
-    fit = ShapeFit(np.asarray(pose[:3], np.float64), float(pose[3]), np.asarray(cov), float(rms), float(normalized),
-                   int(inliers), len(pts), float(skew))
+    fit = ShapeFit(np.asarray(pose[:3], np.float64), float(pose[3]) - turn, np.asarray(cov), float(rms),
+                   float(normalized), int(inliers), len(pts), float(skew))
     if inliers < config.fit_min_inlier_share * len(pts):
         return None
     if np.linalg.norm(fit.position - start) > 0.25 * float(np.max(model.dims)):

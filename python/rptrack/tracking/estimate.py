@@ -131,7 +131,7 @@ class RobotEstimator:
             if cfg.refine.centring == "fit" else None
         if fit is not None:
             position = fit.position if floor is None else np.array([fit.position[0], fit.position[1], floor])
-            if self.model.shape == "box":
+            if self.model.shape in ("box", "mesh"):
                 box_yaw = fit.yaw  # the fitted box's axis: its heading axis (module docstring of shape_fit)
             extra["fit"] = {"rms": fit.rms, "inliers": fit.inliers, "points": fit.n_points, "yaw": fit.yaw,
                             "normalized_rms": fit.normalized_rms, "skew": fit.skew}
