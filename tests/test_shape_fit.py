@@ -123,11 +123,11 @@ def _fit_with(normalized: float) -> ShapeFit:
 
 
 def test_a_robot_its_model_only_bounds_keeps_the_model_aware_box():
-    trust = ShapeTrust(1.3)
+    trust = ShapeTrust(1.0)
     assert all(trust.use(_fit_with(0.6)) for _ in range(10))
     assert not trust.use(_fit_with(2.5))  # one bad frame (a merge) is not used ...
     assert trust.use(_fit_with(0.6))  # ... and does not change what the robot is
-    bounded = ShapeTrust(1.3)
+    bounded = ShapeTrust(1.0)
     assert not any(bounded.use(_fit_with(1.7)) for _ in range(10))
 
 
@@ -249,3 +249,19 @@ def test_a_mesh_is_refused_with_another_shape_and_needed_for_the_mesh_shape():
         _core.fit_pose(args[0], "mesh", *args[1:])
     with pytest.raises(ValueError):
         RobotModel("x", 1, 1, 1, shape="mesh")
+
+
+def test_a_humanoid_with_its_own_mesh_is_fitted_where_it_stands():
+    # Its box only bounds it (see above); its mesh is its surface, and the fit finds it.
+    from rptrack.sim.meshes import robot_mesh
+    from rptrack.sim.robots import pepper
+
+    robot = pepper()
+    model = RobotModel.from_triangles("pepper", *robot_mesh(robot))
+    np.testing.assert_allclose(model.dims, robot.extents, atol=1e-9)  # the mesh's box is the robot's
+    cams = [camera_at((0.3, 0.2, 1.5), target=(2.0, 1.5, 0.6))]
+    pts = cams[0].scan([robot.at(2.0, 1.5, 0.3)], np.random.default_rng(0)).points.astype(np.float32)
+    got = fit(pts, model, (2.03, 1.47, model.height / 2), 0.35, cams)
+    assert got is not None and got.normalized_rms < 1.0
+    assert np.hypot(got.position[0] - 2.0, got.position[1] - 1.5) < 0.005, got.position
+    assert abs(got.yaw - 0.3) < math.radians(2.0)

@@ -250,11 +250,12 @@ class RefineConfig(_Section):
                                 "subsample of this many points.")
     fit_min_inlier_share: float = Field(0.3, ge=0, le=1, description="With 'fit': a fit with fewer of the points "
                                         "near the surface is not used (the cluster is not the robot's shape).")
-    fit_max_residual: float = Field(1.3, gt=0, description="With 'fit': a robot whose recent fits leave a median "
+    fit_max_residual: float = Field(1.0, gt=0, description="With 'fit': a robot whose recent fits leave a median "
                                     "RMS residual above this many noise widths is not its model's surface (the "
                                     "model only bounds it): it keeps the model-aware box. A robot that is its "
-                                    "surface leaves about 0.6 with the sensor's noise as configured, so a sensor "
-                                    "twice as noisy still passes; a humanoid leaves 1.7-1.8 whatever the noise.")
+                                    "surface leaves about 0.6 with the sensor's noise as configured (so a sensor "
+                                    "up to 1.6 times noisier passes: set noise_rel/noise_abs for a noisier one); "
+                                    "a drone's box 1.1-1.7, a humanoid's 1.7-1.8 whatever the noise.")
     full_shift_angle: float = Field(
         20.0, gt=0, le=90, description="With 'model': sensors looking this many degrees or more off an axis' "
         "perpendicular see only its near face; closer to the perpendicular the missing part is added in part.",

@@ -116,7 +116,8 @@ class ShapeTrust:
     better centre. The median over the robot's recent fits decides (one frame's residual would flicker
     between the two centres); a frame whose own residual is far above it (a merge) is not used either.
     Measured (noise widths, median): a Turtlebot or a cart 0.6 (1.3 with twice the configured noise), a
-    Tello's box 0.6, an X500's 1.45, a Pepper's 1.75 (1.8 with twice the noise).
+    Tello's box 0.6, an X500's 1.45 (10 % of its frames below 1.1), a Pepper's 1.75 (1.8 with twice the
+    noise). A mesh model (the robot's own surface) passes where its box would not.
     """
 
     def __init__(self, max_residual: float):
@@ -126,7 +127,7 @@ class ShapeTrust:
     def use(self, fit: ShapeFit) -> bool:
         self._recent.append(fit.normalized_rms)
         typical = float(np.median(self._recent))
-        return typical <= self.max_residual and fit.normalized_rms <= 1.5 * self.max_residual
+        return typical <= self.max_residual and fit.normalized_rms <= 2.0 * self.max_residual
 
     def reset(self):
         self._recent.clear()

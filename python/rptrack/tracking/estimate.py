@@ -88,7 +88,8 @@ class RobotEstimator:
         self._usual_fit: float | None = None  # running mean of this robot's model error
         self._last_yaw: float | None = None  # the last heading published live
         self._first_heading = _FirstHeading()
-        self.shape_trust = ShapeTrust(config.refine.fit_max_residual)
+        # A mesh is the robot's own surface: only residuals twice the limit (the wrong mesh or scale) set it aside.
+        self.shape_trust = ShapeTrust(config.refine.fit_max_residual * (2.0 if model.shape == "mesh" else 1.0))
 
     def reset(self):
         self.heading.reset()
