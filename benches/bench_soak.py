@@ -81,38 +81,47 @@ def main():
     worker.start()
     tracker = Tracker(models, TrackerConfig(), viewpoints=[c.position for c in sc.cameras], history=False)
     diag, stats = RunDiagnostics(models, tracker.config), LiveStats()
-    rows = []  # per frame: stamp, RSS, model points, tracks, then per robot visible and posed
+    # Per frame: stamp, RSS, model points, tracks, then per robot visible and posed; allocated up front, so
+    # that the bench's own bookkeeping does not grow the RSS it measures.
+    r = np.zeros((sc.n_frames, 4 + 2 * len(models)))
+    k = 0
     t_wall = t0 = None
     tracking = 0.0
-    while (item := queue.get()) is not None:
-        points, stamp, visible = item
-        if t_wall is None:
-            t_wall, t0 = time.monotonic(), stamp
-        stats.received += 1
-        if args.rate > 0:
-            due = t_wall + (stamp - t0) / args.rate
-            if time.monotonic() > due + 1.0 / (args.hz * args.rate):
-                stats.dropped += 1  # too late: a live run would have dropped it
-                continue
-            time.sleep(max(0.0, due - time.monotonic()))
-        start = time.perf_counter()
-        poses = tracker.process(points, stamp)
-        diag(stamp, tracker, poses)
-        tracking += time.perf_counter() - start
-        stats.processed += 1
-        stats.poses += len(poses)
-        stats.add_latency(time.perf_counter() - start)
-        posed = {p.robot for p in poses}
-        rows.append([stamp - t0, rss_mib(), len(tracker.background), len(tracker.tracks.tracks),
-                     *visible, *(m.name in posed for m in models)])
-    worker.join()
+    try:
+        while (item := queue.get()) is not None:
+            points, stamp, visible = item
+            if t_wall is None:
+                t_wall, t0 = time.monotonic(), stamp
+            stats.received += 1
+            if args.rate > 0:
+                due = t_wall + (stamp - t0) / args.rate
+                if time.monotonic() > due + 1.0 / (args.hz * args.rate):
+                    stats.dropped += 1  # too late: a live run would have dropped it
+                    continue
+                time.sleep(max(0.0, due - time.monotonic()))
+            start = time.perf_counter()
+            poses = tracker.process(points, stamp)
+            diag(stamp, tracker, poses)
+            tracking += time.perf_counter() - start
+            stats.processed += 1
+            stats.poses += len(poses)
+            stats.add_latency(time.perf_counter() - start)
+            posed = {p.robot for p in poses}
+            r[k, :4] = stamp - t0, rss_mib(), len(tracker.background), len(tracker.tracks.tracks)
+            r[k, 4:] = [*visible, *(m.name in posed for m in models)]
+            k += 1
+    finally:
+        worker.terminate()  # stopped early (Ctrl-C): the worker would wait on the full queue for ever
+    r = r[:k]
     wall = time.monotonic() - t_wall
-    r = np.array(rows, dtype=np.float64)
     n = len(models)
     span = r[-1, 0] if len(r) else 0.0
     print(f"{args.duration:.0f} s of recording at {args.hz:g} Hz ({args.resolution[0]}x{args.resolution[1]} ToF, "
           f"{n} robots and a person) in {wall:.0f} s ({span / wall:.1f}x real time; tracking {tracking:.0f} s, "
           f"{1000 * tracking / max(stats.processed, 1):.1f} ms a frame); {stats.line()}")
+    slot = np.minimum((r[:, 0] // window).astype(int), max(int(span // window) - 1, 0))
+    print("RSS (MiB) / model points by window: " + ", ".join(
+        f"{r[slot == j, 1].mean():.1f} / {r[slot == j, 2].mean():.0f}" for j in np.unique(slot)))
     windows = {"first": r[:, 0] < window, "last": r[:, 0] >= span - window}
     means = {}
     for label, sel in windows.items():
