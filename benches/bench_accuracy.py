@@ -9,6 +9,13 @@ identity swaps, and the first-pose delay (first pose stamp minus the first visib
 Writes a Markdown table (default docs/accuracy.md) with the command that regenerates it, followed by the
 acceptance figures computed from the same run.
 
+Rows named ``SCENARIO+raw`` (issue 13) are single-ToF scenarios whose camera returns raw flying pixels (a third
+of its depth-edge pixels, as without the driver's filter, ``ToFCamera.raw``), each image read as `rptrack
+track` reads an organised recording (the range gate and the flying-pixel filter of the run's configuration, on
+the camera's pixel grid), with the default profile, the default with the filter off, and the paper profile;
+their verdict lines compare them with the driver-filtered scenario's default row (whose clouds, as in every
+other row, reach the tracker without that read-time filter). They are kept out of the other verdict lines.
+
     python benches/bench_accuracy.py [--out docs/accuracy.md] [--duration 40] [--scenarios NAME ...]
 """
 
@@ -23,14 +30,21 @@ from pathlib import Path
 import numpy as np
 
 from rptrack import Tracker, TrackerConfig
+from rptrack.io.frames import PixelGrid
+from rptrack.pipeline.flying_pixels import RawFilter
 from rptrack.sensors.integration import ScanIntegrator
-from rptrack.sim import iter_frames
+from rptrack.sim import iter_frames, iter_scans
+from rptrack.sim.camera import RAW_MIXED_PIXELS
 
 DEFAULT_SET = ("tof_turtlebot_square", "tof_dual_turtlebot", "avia_tello_flight", "avia_x500_flight",
                "spinning_turtlebot_circle", "tof_person_distractor", "tof_stop_and_go", "tof_two_robots",
                "tof_pepper_person", "tof_cart_square", "tof_leave_reenter", "tof_slalom", "tof_turtlebot_pass",
                "tof_three_turtlebots_pass", "tof_standing_start", "tof_never_moves", "spinning_far_turtlebot",
-               "avia_tello_flight_fast", "avia_tello_flight_dense")
+               "avia_tello_flight_fast", "avia_tello_flight_dense", "tof_turtlebot_square+raw", "tof_cart_square+raw",
+               "tof_slalom+raw")
+RAW = "+raw"  # a single-ToF scenario with raw flying pixels (see the module docstring)
+RAW_RUNS = {"default": ("default", {}), "default, filter off": ("default", {"input": {"flying_pixels": "off"}}),
+            "paper": ("paper", {})}  # row's profile name -> (profile, overrides)
 SWAP_DISTANCE = 0.3  # m: a pose this much closer to another robot's truth than to its own is a swap
 
 
@@ -38,7 +52,27 @@ def scenario_set():
     """name -> (factory(duration, seed) -> Scenario, description)."""
     from rptrack.sim.scenarios import SCENARIOS, describe, make_scenario
 
-    return {name: ((lambda d, s, n=name: make_scenario(n, duration=d, seed=s)), describe(name)) for name in SCENARIOS}
+    out = {name: ((lambda d, s, n=name: make_scenario(n, duration=d, seed=s)), describe(name)) for name in SCENARIOS}
+    for name in ("tof_turtlebot_square", "tof_cart_square", "tof_slalom"):
+        out[name + RAW] = (lambda d, s, n=name: raw_scenario(make_scenario(n, duration=d, seed=s)),
+                           describe(name) + " [raw flying pixels]")
+    return out
+
+
+def raw_scenario(scenario):
+    """``scenario`` with its ToF cameras returning raw flying pixels (``ToFCamera.raw``)."""
+    scenario.cameras = [c.raw(RAW_MIXED_PIXELS) for c in scenario.cameras]
+    return scenario
+
+
+def read_raw(scenario, frames, config):
+    """``(frame, points)`` with each camera's image through :class:`RawFilter` (its position the origin, its
+    pixel grid), as `rptrack track` reads an organised recording; the same draws as ``frames``."""
+    raw = RawFilter(config)
+    for frame, (_, _, scans) in zip(frames, iter_scans(scenario), strict=True):
+        keep = np.concatenate([raw.mask(s.points, c.position, PixelGrid(c.height, c.width, s.index), sensor=str(i))
+                               for i, (c, s) in enumerate(zip(scenario.cameras, scans, strict=True))])
+        yield frame, frame.points[keep]
 
 
 def actors_of(scenario):
@@ -106,12 +140,13 @@ def pose_metrics(scenario, pairs, i: int, poses, flying: bool, model) -> dict:
     }
 
 
-def run(scenario, profile: str, overrides: dict | None = None) -> tuple[list[dict], float, int]:
+def run(scenario, profile: str, overrides: dict | None = None, raw: bool = False) -> tuple[list[dict], float, int]:
     """Tracks one scenario with every robot in it; one stats dict per robot.
 
     Errors are taken against each robot's truth at the pose's own stamp (for integrated LiDAR clouds, the
     mean measurement time of their points). Offline, the smoothed trajectory is what a user gets; live, the
     forward filter's poses. Each frame counts at the stamp its cloud was tracked at (merged, for integration).
+    ``raw``: the frames go through the run's range gate and flying-pixel filter first (:func:`read_raw`).
     """
     pairs = actors_of(scenario)
     models = [m for _, m in pairs]
@@ -122,8 +157,9 @@ def run(scenario, profile: str, overrides: dict | None = None) -> tuple[list[dic
     live = {m.name: [] for m in models}  # the forward filter's poses, as a live run publishes them
     visible, stamps = [], []  # per frame: which robots it shows, and the stamp its cloud was tracked at
     t0 = time.perf_counter()
-    for frame in iter_frames(scenario, info=True):
-        pts, stamp = frame.points, frame.stamp
+    frames = iter_frames(scenario, info=True)
+    for frame, pts in read_raw(scenario, frames, tracker.config.input) if raw else ((f, f.points) for f in frames):
+        stamp = frame.stamp
         if integ is not None:
             pts, stamp = integ.push(pts, stamp, frame.stamp + frame.times)
         for pose in tracker.process(pts, stamp):
@@ -178,6 +214,9 @@ def main():
         overrides.setdefault(section, {})[field_] = parsed
     scenarios = scenario_set()
     names = args.scenarios or [n for n in DEFAULT_SET if n in scenarios] or list(scenarios)
+    for name in [n for n in names if n.endswith(RAW)]:  # a raw row is compared with its driver-filtered one
+        if name[:-len(RAW)] not in names:
+            names.insert(names.index(name), name[:-len(RAW)])
     lines = [
         "# Accuracy on simulated recordings",
         "",
@@ -200,16 +239,20 @@ def main():
         "| first pose after first visible (s) |",
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    results = {}
+    results, raw_results = {}, {}
     for name in names:
         if name not in scenarios:
             sys.exit(f"unknown scenario {name!r}; choose from {', '.join(scenarios)}")
         factory, desc = scenarios[name]
-        for profile in args.profiles:
-            per_robot, seconds, n = run(factory(args.duration, args.seed), profile,
-                                        overrides if profile == "default" else None)
+        raw = name.endswith(RAW)
+        runs = {p: (p, overrides if p == "default" else None) for p in args.profiles}
+        if raw:  # --set overrides the default profile here too, section by section
+            runs = {k: (p, {sec: {**overrides.get(sec, {}), **o.get(sec, {})} for sec in {*overrides, *o}}
+                        if p == "default" else o) for k, (p, o) in RAW_RUNS.items() if p in args.profiles}
+        for profile, (base_profile, settings) in runs.items():
+            per_robot, seconds, n = run(factory(args.duration, args.seed), base_profile, settings, raw=raw)
             for st in per_robot:
-                results[(name, st["robot"], profile)] = st
+                (raw_results if raw else results)[(name, st["robot"], profile)] = st
                 yaw = "-" if st["flying"] else f"{st['yaw_offline']:.1f} / {st['yaw_driving_offline']:.1f}"
                 row = (f"| {name} | {st['robot']} | {profile} | {100 * st['tracked_offline']:.1f}% / "
                        f"{100 * st['tracked_live']:.1f}% | {100 * st['rmse_offline']:.2f} / "
@@ -219,10 +262,11 @@ def main():
                        f"| {st['delay_offline']:.2f} |")
                 lines.append(row)
                 print(row, f"  ({n} frames in {seconds:.1f} s; {desc})", flush=True)
-    lines += ["", *verdict(results)]
+    verdicts = [*verdict(results), *raw_verdict(results, raw_results)]
+    lines += ["", *verdicts]
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text("\n".join(lines) + "\n", encoding="utf-8")
-    print("\n".join(verdict(results)))
+    print("\n".join(verdicts))
     print(f"wrote {args.out}")
 
 
@@ -268,6 +312,22 @@ def verdict(results: dict) -> list[str]:
     swaps = sum(st["swaps_offline"] for st in default.values())
     switches = sum(st["switches_offline"] for st in default.values())
     out.append(f"- Swapped poses, default, offline: {swaps} over all scenarios; identity switches: {switches}.")
+    return out
+
+
+def raw_verdict(results: dict, raw_results: dict) -> list[str]:
+    """Issue 13's figures for the raw rows (default profile, filter on, offline): at least 95% of the visible
+    frames tracked and an RMSE within 1.3 times the driver-filtered scenario's default row."""
+    out = []
+    for (name, robot, profile), st in raw_results.items():
+        base = results.get((name[:-len(RAW)], robot, "default"))
+        if profile != "default" or base is None:
+            continue
+        ratio = st["rmse_offline"] / base["rmse_offline"]
+        ok = st["tracked_offline"] >= 0.95 and ratio <= 1.3
+        out.append(f"- {name}, {robot}, default (flying-pixel filter on): tracked {100 * st['tracked_offline']:.1f}% "
+                   f"(>= 95%), RMSE {100 * st['rmse_offline']:.2f} cm = {ratio:.2f} x the driver-filtered "
+                   f"{100 * base['rmse_offline']:.2f} cm (<= 1.3): {'PASS' if ok else 'FAIL'}.")
     return out
 
 
