@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import multiprocessing as mp
+import sys
 import time
 
 import numpy as np
@@ -110,6 +111,9 @@ def main():
             r[k, :4] = stamp - t0, rss_mib(), len(tracker.background), len(tracker.tracks.tracks)
             r[k, 4:] = [*visible, *(m.name in posed for m in models)]
             k += 1
+            if k % int(round(window * args.hz)) == 0:  # progress, one line a window
+                print(f"  {r[k - 1, 0] / 60:.1f} min: RSS {r[k - 1, 1]:.1f} MiB, model {r[k - 1, 2]:.0f} points",
+                      file=sys.stderr, flush=True)
     finally:
         worker.terminate()  # stopped early (Ctrl-C): the worker would wait on the full queue for ever
     r = r[:k]
