@@ -82,9 +82,10 @@ def main():
     worker.start()
     tracker = Tracker(models, TrackerConfig(), viewpoints=[c.position for c in sc.cameras], history=False)
     diag, stats = RunDiagnostics(models, tracker.config), LiveStats()
-    # Per frame: stamp, RSS, model points, tracks, then per robot visible and posed; allocated up front, so
-    # that the bench's own bookkeeping does not grow the RSS it measures.
-    r = np.zeros((sc.n_frames, 4 + 2 * len(models)))
+    # Per frame: stamp, RSS, model points, tracks, then per robot visible and posed; allocated and written up
+    # front (np.zeros' pages would only count once touched), so that the bench's own bookkeeping does not
+    # grow the RSS it measures.
+    r = np.full((sc.n_frames, 4 + 2 * len(models)), np.nan)
     k = 0
     t_wall = t0 = None
     tracking = 0.0
