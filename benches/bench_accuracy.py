@@ -41,11 +41,25 @@ DEFAULT_SET = ("tof_turtlebot_square", "tof_dual_turtlebot", "avia_tello_flight"
                "tof_pepper_person", "tof_cart_square", "tof_leave_reenter", "tof_slalom", "tof_turtlebot_pass",
                "tof_three_turtlebots_pass", "tof_standing_start", "tof_never_moves", "spinning_far_turtlebot",
                "avia_tello_flight_fast", "avia_tello_flight_dense", "tof_turtlebot_square+raw", "tof_cart_square+raw",
-               "tof_slalom+raw")
+               "tof_slalom+raw", "avia_x500_flight+mesh", "avia_tello_flight+mesh", "tof_pepper_person+mesh")
 RAW = "+raw"  # a single-ToF scenario with raw flying pixels (see the module docstring)
+MESH = "+mesh"  # a scenario whose robots are given as their meshes (issue 11)
+MESH_SCENARIOS = ("avia_x500_flight", "avia_tello_flight", "tof_pepper_person")
 RAW_RUNS = {"default": ("default", {}), "default, filter off": ("default", {"input": {"flying_pixels": "off"}}),
             "paper": ("paper", {})}  # row's profile name -> (profile, overrides)
 SWAP_DISTANCE = 0.3  # m: a pose this much closer to another robot's truth than to its own is a swap
+# --profiles names beyond paper and default: the default profile without the model fit (issue 11's baseline)
+PROFILE_LABELS = {"nofit": "default, no fit"}
+BASE_PROFILE = {"nofit": "default"}
+
+
+def profile_overrides(name: str, overrides: dict) -> dict | None:
+    """The configuration overrides of a --profiles entry: --set's for the default profile and its variants."""
+    if name == "paper":
+        return None
+    if name == "nofit":
+        return {**overrides, "refine": {**overrides.get("refine", {}), "centring": "model"}}
+    return overrides
 
 
 def scenario_set():
@@ -56,7 +70,17 @@ def scenario_set():
     for name in ("tof_turtlebot_square", "tof_cart_square", "tof_slalom"):
         out[name + RAW] = (lambda d, s, n=name: raw_scenario(make_scenario(n, duration=d, seed=s)),
                            describe(name) + " [raw flying pixels]")
+    for name in MESH_SCENARIOS:
+        out[name + MESH] = (lambda d, s, n=name: mesh_scenario(make_scenario(n, duration=d, seed=s)),
+                            describe(name) + " [the robots' own meshes as models]")
     return out
+
+
+def mesh_scenario(scenario):
+    """``scenario`` tracked with each robot's own surface as its model (``RobotModel.from_triangles`` of the
+    simulator's mesh of it, sim/meshes.py) instead of its datasheet box."""
+    scenario.mesh_models = True
+    return scenario
 
 
 def raw_scenario(scenario):
@@ -76,8 +100,37 @@ def read_raw(scenario, frames, config):
 
 
 def actors_of(scenario):
-    """The tracked robots of a scenario: (actor, model) pairs, robot 0 first."""
+    """The tracked robots of a scenario: (actor, model) pairs, robot 0 first (mesh models for ``+mesh``)."""
+    if getattr(scenario, "mesh_models", False):
+        from rptrack.sim.meshes import robot_mesh
+        from rptrack.types import RobotModel
+
+        return [(a, RobotModel.from_triangles(a.robot.model.name, *robot_mesh(a.robot))) for a in scenario.actors]
     return [(a, a.robot.model) for a in scenario.actors]
+
+
+def aligned_rmse(est: np.ndarray, truth: np.ndarray) -> float:
+    """RMSE after the rigid motion that best maps the estimate onto the truth (Umeyama, no scale): what is
+    left when a constant offset and rotation are taken out, as evo's ``--align`` does."""
+    if len(est) < 3:
+        return float("nan")
+    me, mt = est.mean(axis=0), truth.mean(axis=0)
+    u, _, vt = np.linalg.svd((truth - mt).T @ (est - me))
+    d = np.diag([1.0, 1.0, np.sign(np.linalg.det(u @ vt))])
+    r = u @ d @ vt
+    return rms(np.linalg.norm((est - me) @ r.T + mt - truth, axis=1))
+
+
+def toward_sensor(scenario, est: np.ndarray, truth: np.ndarray) -> float:
+    """Mean horizontal error (m) along the direction from the robot's true position to its nearest sensor:
+    > 0 is a pull toward the sensor."""
+    if not len(est):
+        return float("nan")
+    sensors = np.array([c.position for c in scenario.cameras], float)[:, :2]
+    ray = sensors[None, :, :] - truth[:, None, :2]
+    nearest = ray[np.arange(len(truth)), np.argmin(np.linalg.norm(ray, axis=2), axis=1)]
+    nearest /= np.linalg.norm(nearest, axis=1, keepdims=True)
+    return float(np.mean(np.sum((est - truth)[:, :2] * nearest, axis=1)))
 
 
 def yaw_symmetry(model) -> int:
@@ -130,8 +183,18 @@ def pose_metrics(scenario, pairs, i: int, poses, flying: bool, model) -> dict:
             if dist[nearest, k] + SWAP_DISTANCE < dist[current, k]:
                 switches += 1
                 current = nearest
+    # Per frame, the box's axis as the minimum-area rectangle and as the fit give it (before the heading is
+    # resolved), modulo the model's symmetry: what the fit's yaw adds (issue 11).
+    box_axis = [p.extra.get("box_yaw", np.nan) for p in poses]
+    fit_axis = [p.extra["fit"]["yaw"] if "fit" in p.extra else np.nan for p in poses]
+    k = yaw_symmetry(model)
+    axis_box = yaw_error(box_axis, truth[:, 4], k) if len(poses) else np.zeros(0)
+    axis_fit = yaw_error(fit_axis, truth[:, 4], k) if len(poses) else np.zeros(0)
     return {
         "switches": switches,
+        "aligned": aligned_rmse(est, truth[:, 1:4]), "toward": toward_sensor(scenario, est, truth[:, 1:4]),
+        "axis_box": float(np.degrees(rms(axis_box[np.isfinite(axis_box)]))) if not flying else float("nan"),
+        "axis_fit": float(np.degrees(rms(axis_fit[np.isfinite(axis_fit)]))) if not flying else float("nan"),
         "rmse": rms(e), "rmse_xy": rms(np.linalg.norm(d[:, :2], axis=1)),
         "mean": float(e.mean()) if len(e) else float("nan"), "max": float(e.max()) if len(e) else float("nan"),
         "yaw": float(np.degrees(rms(yaw_e[heading_known]))) if not flying else float("nan"),
@@ -200,7 +263,8 @@ def main():
     ap.add_argument("--duration", type=float, default=40.0)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--scenarios", nargs="*")
-    ap.add_argument("--profiles", nargs="*", default=["paper", "default"])
+    ap.add_argument("--profiles", nargs="*", default=["paper", "default", "nofit"],
+                    help="paper, default, nofit (the default profile without the model fit)")
     ap.add_argument("--set", nargs="*", default=[], metavar="SECTION.KEY=VALUE",
                     help="override the default profile, e.g. tracking.validation_time=1.0 (for experiments)")
     args = ap.parse_args()
@@ -238,10 +302,11 @@ def main():
         "names a tracker gives in the order it finds them). First pose: seconds "
         "from the first frame in which the robot is visible to its first pose.",
         "",
-        "| scenario | robot | profile | tracked offline / live | RMSE offline / live (cm) | horizontal RMSE (cm) "
-        "| mean (cm) | max (cm) | yaw RMS (deg): all / driving | swaps / identity switches "
-        "| first pose after first visible (s) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "| scenario | robot | profile | tracked offline / live | RMSE offline / live (cm) | aligned RMSE (cm) "
+        "| toward the sensor (mm) | horizontal RMSE (cm) "
+        "| mean (cm) | max (cm) | yaw RMS (deg): all / driving | box axis RMS (deg): min-area / fit "
+        "| swaps / identity switches | first pose after first visible (s) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     results, raw_results = {}, {}
     for name in names:
@@ -249,7 +314,8 @@ def main():
             sys.exit(f"unknown scenario {name!r}; choose from {', '.join(scenarios)}")
         factory, desc = scenarios[name]
         raw = name.endswith(RAW)
-        runs = {p: (p, overrides if p == "default" else None) for p in args.profiles}
+        runs = {PROFILE_LABELS.get(p, p): (BASE_PROFILE.get(p, p), profile_overrides(p, overrides))
+                for p in args.profiles}
         if raw:  # --set overrides the default profile here too, section by section
             runs = {k: (p, {sec: {**overrides.get(sec, {}), **o.get(sec, {})} for sec in {*overrides, *o}}
                         if p == "default" else o) for k, (p, o) in RAW_RUNS.items() if p in args.profiles}
@@ -258,15 +324,17 @@ def main():
             for st in per_robot:
                 (raw_results if raw else results)[(name, st["robot"], profile)] = st
                 yaw = "-" if st["flying"] else f"{st['yaw_offline']:.1f} / {st['yaw_driving_offline']:.1f}"
+                axis = "-" if st["flying"] else f"{st['axis_box_live']:.1f} / {st['axis_fit_live']:.1f}"
                 row = (f"| {name} | {st['robot']} | {profile} | {100 * st['tracked_offline']:.1f}% / "
                        f"{100 * st['tracked_live']:.1f}% | {100 * st['rmse_offline']:.2f} / "
-                       f"{100 * st['rmse_live']:.2f} "
+                       f"{100 * st['rmse_live']:.2f} | {100 * st['aligned_offline']:.2f} "
+                       f"| {1000 * st['toward_offline']:+.1f} "
                        f"| {100 * st['rmse_xy_offline']:.2f} | {100 * st['mean_offline']:.2f} "
-                       f"| {100 * st['max_offline']:.2f} | {yaw} | {st['swaps_offline']} / {st['switches_offline']} "
-                       f"| {st['delay_offline']:.2f} |")
+                       f"| {100 * st['max_offline']:.2f} | {yaw} | {axis} "
+                       f"| {st['swaps_offline']} / {st['switches_offline']} | {st['delay_offline']:.2f} |")
                 lines.append(row)
                 print(row, f"  ({n} frames in {seconds:.1f} s; {desc})", flush=True)
-    verdicts = [*verdict(results), *raw_verdict(results, raw_results)]
+    verdicts = [*verdict(results), *fit_verdict(results, scenarios), *raw_verdict(results, raw_results)]
     lines += ["", *verdicts]
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text("\n".join(lines) + "\n", encoding="utf-8")
@@ -316,6 +384,57 @@ def verdict(results: dict) -> list[str]:
     swaps = sum(st["swaps_offline"] for st in default.values())
     switches = sum(st["switches_offline"] for st in default.values())
     out.append(f"- Swapped poses, default, offline: {swaps} over all scenarios; identity switches: {switches}.")
+    return out
+
+
+def sensor_class(name: str) -> str:
+    """The issue-11 target class of a scenario: its robot kind and sensor."""
+    if name.startswith("avia_"):
+        return "drone, rosette LiDAR"
+    if name.startswith("spinning_"):
+        return "ground robot, spinning LiDAR"
+    return "ground robot, ToF"
+
+
+FIT_TARGETS = {  # class -> (offline RMSE, live RMSE) targets in m (issue 11); max error 5 cm everywhere
+    "ground robot, ToF": (0.010, 0.015), "ground robot, spinning LiDAR": (0.020, None),
+    "drone, rosette LiDAR": (0.015, None),
+}
+
+
+def fit_verdict(results: dict, scenarios: dict) -> list[str]:
+    """Issue 11's figures from the default rows: RMSE per sensor class against its target, the max error
+    (5 cm), the mean offset toward the sensor (3 mm) and what the fit changed (against the no-fit rows)."""
+    out = []
+    rows = {k: st for k, st in results.items() if k[2] == "default"}
+    for cls, (off_target, live_target) in FIT_TARGETS.items():
+        sel = {k: st for k, st in rows.items() if sensor_class(k[0]) == cls and np.isfinite(st["rmse_offline"])}
+        if not sel:
+            continue
+        within = sum(st["rmse_offline"] <= off_target for st in sel.values())
+        worst = max(sel, key=lambda k: sel[k]["rmse_offline"])
+        line = (f"- Model fit, {cls}, offline RMSE: {within}/{len(sel)} rows within {100 * off_target:.1f} cm, worst "
+                f"{100 * sel[worst]['rmse_offline']:.2f} cm ({worst[0]}, {worst[1]})")
+        if live_target is not None:
+            lw = sum(st["rmse_live"] <= live_target for st in sel.values())
+            line += f"; live {lw}/{len(sel)} within {100 * live_target:.1f} cm"
+        out.append(line + ".")
+    tracked = {k: st for k, st in rows.items() if np.isfinite(st["max_offline"])}
+    if tracked:
+        within = sum(st["max_offline"] <= 0.05 for st in tracked.values())
+        worst = max(tracked, key=lambda k: tracked[k]["max_offline"])
+        out.append(f"- Max error, default, offline: {within}/{len(tracked)} rows within 5 cm, worst "
+                   f"{100 * tracked[worst]['max_offline']:.1f} cm ({worst[0]}, {worst[1]}).")
+        toward = [st["toward_offline"] for st in tracked.values()]
+        out.append(f"- Mean offset toward the sensor, default, offline: {sum(abs(t) < 0.003 for t in toward)}/"
+                   f"{len(toward)} rows under 3 mm, mean {1000 * np.mean(toward):+.1f} mm.")
+    pairs = [(st["rmse_offline"], results[(k[0], k[1], 'default, no fit')]["rmse_offline"])
+             for k, st in rows.items() if (k[0], k[1], "default, no fit") in results]
+    pairs = [(a, b) for a, b in pairs if np.isfinite(a) and np.isfinite(b)]
+    if pairs:
+        out.append(f"- The fit against the model-aware box alone, offline RMSE over {len(pairs)} rows: mean "
+                   f"{100 * np.mean([a for a, _ in pairs]):.2f} cm against {100 * np.mean([b for _, b in pairs]):.2f} "
+                   f"cm, better in {sum(a < b for a, b in pairs)}.")
     return out
 
 
