@@ -246,8 +246,9 @@ class RefineConfig(_Section):
     fit_min_cutoff: float = Field(0.02, ge=0, description="With 'fit': the smallest such distance (m): a robot is "
                                   "not exactly its datasheet shape.")
     fit_min_points: int = Field(10, ge=3, description="With 'fit': fewer points keep the model-aware box.")
-    fit_max_points: int = Field(2000, ge=10, description="With 'fit': larger clusters are fitted on an even "
-                                "subsample of this many points.")
+    fit_max_points: int = Field(500, ge=10, description="With 'fit': larger clusters are fitted on an even "
+                                "subsample of this many points (about 0.7 ms; 2000 points gave the same RMSE on the "
+                                "accuracy set's ToF and spinning-LiDAR Turtlebots and cart, 300 within 0.02 cm).")
     fit_min_inlier_share: float = Field(0.3, ge=0, le=1, description="With 'fit': a fit with fewer of the points "
                                         "near the surface is not used (the cluster is not the robot's shape).")
     fit_max_residual: float = Field(1.0, gt=0, description="With 'fit': a robot whose recent fits leave a median "
