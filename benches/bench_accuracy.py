@@ -188,13 +188,14 @@ def pose_metrics(scenario, pairs, i: int, poses, flying: bool, model) -> dict:
     box_axis = [p.extra.get("box_yaw", np.nan) for p in poses]
     fit_axis = [p.extra["fit"]["yaw"] if "fit" in p.extra else np.nan for p in poses]
     k = yaw_symmetry(model)
+    axes = not flying and model.shape != "cylinder"  # a round robot's box has no axes to speak of
     axis_box = yaw_error(box_axis, truth[:, 4], k) if len(poses) else np.zeros(0)
     axis_fit = yaw_error(fit_axis, truth[:, 4], k) if len(poses) else np.zeros(0)
     return {
         "switches": switches,
         "aligned": aligned_rmse(est, truth[:, 1:4]), "toward": toward_sensor(scenario, est, truth[:, 1:4]),
-        "axis_box": float(np.degrees(rms(axis_box[np.isfinite(axis_box)]))) if not flying else float("nan"),
-        "axis_fit": float(np.degrees(rms(axis_fit[np.isfinite(axis_fit)]))) if not flying else float("nan"),
+        "axis_box": float(np.degrees(rms(axis_box[np.isfinite(axis_box)]))) if axes else float("nan"),
+        "axis_fit": float(np.degrees(rms(axis_fit[np.isfinite(axis_fit)]))) if axes else float("nan"),
         "rmse": rms(e), "rmse_xy": rms(np.linalg.norm(d[:, :2], axis=1)),
         "mean": float(e.mean()) if len(e) else float("nan"), "max": float(e.max()) if len(e) else float("nan"),
         "yaw": float(np.degrees(rms(yaw_e[heading_known]))) if not flying else float("nan"),
@@ -324,7 +325,8 @@ def main():
             for st in per_robot:
                 (raw_results if raw else results)[(name, st["robot"], profile)] = st
                 yaw = "-" if st["flying"] else f"{st['yaw_offline']:.1f} / {st['yaw_driving_offline']:.1f}"
-                axis = "-" if st["flying"] else f"{st['axis_box_live']:.1f} / {st['axis_fit_live']:.1f}"
+                axis = "-" if not np.isfinite(st["axis_box_live"]) else \
+                    f"{st['axis_box_live']:.1f} / {st['axis_fit_live']:.1f}"
                 row = (f"| {name} | {st['robot']} | {profile} | {100 * st['tracked_offline']:.1f}% / "
                        f"{100 * st['tracked_live']:.1f}% | {100 * st['rmse_offline']:.2f} / "
                        f"{100 * st['rmse_live']:.2f} | {100 * st['aligned_offline']:.2f} "

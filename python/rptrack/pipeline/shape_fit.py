@@ -72,8 +72,9 @@ def fit_shape(points: np.ndarray, model: RobotModel, extents, start, yaw: float,
     held (nothing on a cylinder shows it).
 
     Not used (None): too few points, too few of them near the fitted surface (the cluster is not the
-    robot's shape: a merge, a person), or a fit that moved further than a quarter of the robot's size from
-    the model-aware box (it slid onto something else).
+    robot's shape: a merge, a person), or a fit that moved further than half the robot's size from the
+    model-aware box (it slid onto something else; a partly hidden robot's model-aware box is often 10 cm
+    off, which the fit corrects).
     """
     pts = np.asarray(points, np.float32).reshape(-1, 3)
     n = len(pts)
@@ -100,7 +101,7 @@ def fit_shape(points: np.ndarray, model: RobotModel, extents, start, yaw: float,
                    float(normalized), int(inliers), len(pts), float(skew))
     if inliers < config.fit_min_inlier_share * len(pts):
         return None
-    if np.linalg.norm(fit.position - start) > 0.25 * float(np.max(model.dims)):
+    if np.linalg.norm(fit.position - start) > 0.5 * float(np.max(model.dims)):
         return None
     return fit
 
