@@ -66,7 +66,11 @@ def test_model_specs():
     assert (m.length, m.width, m.height) == (0.36, 0.354, 0.354)
     assert parse_model("box=0.5,0.4,0.3").name == "box"
     assert parse_model("0.5,0.4,0.3").dims.tolist() == [0.5, 0.4, 0.3]
-    for bad in ("0.5,0.4", "a,b,c", "unicorn", "0,1,1"):
+    assert m.shape == "cylinder" and parse_model("box=0.5,0.4,0.3").shape == "box"  # the Kobuki base is round
+    disc = parse_model("bot=0.35,0.2")  # D,H: a round robot
+    assert disc.dims.tolist() == [0.35, 0.35, 0.2] and disc.shape == "cylinder" and disc.name == "bot"
+    assert parse_model("jackal").shape == "box"
+    for bad in ("0.5", "0.5,0.4,0.3,0.2", "a,b,c", "unicorn", "0,1,1", "35,20"):
         with pytest.raises(ValueError):
             parse_model(bad)
 

@@ -270,26 +270,29 @@ def test_bad_arrays_are_value_errors():
 
 @needs_trimesh
 def test_track_with_a_mesh_model_on_the_command_line(tmp_path):
-    """``--model tb=turtlebot.stl@mm`` tracks as the box model of the mesh's bounding box does: the mesh is a
-    box, so the model fit of its triangles and of the box agree to within the difference of their residuals
-    (point-to-plane on the nearest triangle, point-to-edge beyond a box face) on a round robot's points."""
+    """``--model tb=turtlebot.stl@mm`` (the simulated Turtlebot's own surface, a 24-sided prism in millimetres)
+    tracks it as the round model of the same size does (``tb=0.354,0.354``, an exact cylinder): both fit the
+    robot's surface, and the prism's flats lie at most 1.5 mm inside the cylinder."""
     from typer.testing import CliRunner
 
     from rptrack.cli import app
     from rptrack.sim.bag import write_bag
+    from rptrack.sim.meshes import robot_mesh
     from rptrack.sim.scenarios import make_scenario
+    from rptrack.sim.scene import Robot
 
     write_bag(make_scenario("tof_turtlebot_square", duration=4.0, seed=0), tmp_path / "rec", "mcap")
-    write_stl_ascii(tmp_path / "turtlebot.stl", box_corners((360, 354, 354), (0, 0, 177)), TRIANGLES)
+    v, t = robot_mesh(Robot.turtlebot())
+    write_stl_ascii(tmp_path / "turtlebot.stl", 1000.0 * (v + [0.0, 0.0, 0.177]), t)  # standing on z = 0, in mm
     runs = {}
-    for label, spec in (("mesh", f"tb={tmp_path / 'turtlebot.stl'}@mm"), ("box", "tb=0.36,0.354,0.354")):
+    for label, spec in (("mesh", f"tb={tmp_path / 'turtlebot.stl'}@mm"), ("round", "tb=0.354,0.354")):
         out = tmp_path / f"{label}.tum"
         res = CliRunner().invoke(app, ["track", str(tmp_path / "rec"), "--all-topics", "--model", spec,
                                        "--out", str(out)])
         assert res.exit_code == 0, res.output
         runs[label] = np.loadtxt(out, ndmin=2)
     assert len(runs["mesh"]) > 5
-    np.testing.assert_allclose(runs["mesh"][:, :4], runs["box"][:, :4], atol=0.01)
+    np.testing.assert_allclose(runs["mesh"][:, :4], runs["round"][:, :4], atol=0.004)
     res = CliRunner().invoke(app, ["track", str(tmp_path / "rec"), "--model", f"tb={tmp_path / 'gone.stl'}"])
     assert res.exit_code != 0
     assert "gone.stl: no such mesh file" in res.output and "Traceback" not in res.output

@@ -259,4 +259,4 @@ def test_simulate_command_lists_every_robot(tmp_path):
         assert_tum_is_truth(robot["ground_truth"], ground_truth(sc, robot=i))
     assert desc["robot"]["name"] == "turtlebot" and desc["ground_truth"] == desc["robots"][0]["ground_truth"]
     assert not (tmp_path / "o" / "ground_truth.tum").exists()
-    assert "--model turtlebot=0.354,0.354,0.354 --model pepper=0.425,0.48,1.21" in desc["track_with"]
+    assert "--model turtlebot=0.354,0.354 --model pepper=0.425,0.48,1.21" in desc["track_with"]

@@ -161,7 +161,8 @@ def track(
              "one results folder per recording under --out, and a table over them.", show_default=False,
         metavar="INPUT")],
     model: Annotated[list[str], typer.Option("--model", "-m", metavar="MODEL", help="Robot to track: a name "
-                                             "from `rptrack models`, L,W,H in metres (NAME=L,W,H to name it), "
+                                             "from `rptrack models`, L,W,H in metres (NAME=L,W,H to name it; "
+                                             "D,H for a round robot), "
                                              "or the robot's mesh (NAME=robot.stl, .obj, .ply; robot.stl@mm "
                                              "in millimetres). Repeat for several robots; NAME:3 for three of "
                                              "one model (NAME_1..NAME_3).", show_default=False)],

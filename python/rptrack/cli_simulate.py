@@ -70,10 +70,13 @@ def simulate(
     robots = [{"name": m.name, "length": m.length, "width": m.width, "height": m.height, "ground_truth": str(gt)}
               for m, gt in zip(models, gts, strict=True)]
     integrate = getattr(sc, "integrate", None)
+    def spec(m) -> str:  # D,H for a round robot (the model fit then places a cylinder), else L,W,H
+        return f"{m.length:g},{m.height:g}" if m.shape == "cylinder" else f"{m.length:g},{m.width:g},{m.height:g}"
+
     if len(models) == 1:
-        model_args = f"--model {models[0].length:g},{models[0].width:g},{models[0].height:g}"
+        model_args = f"--model {spec(models[0])}"
     else:  # one named model per robot; track then writes OUT_<name>.tum for each
-        model_args = " ".join(f"--model {m.name}={m.length:g},{m.width:g},{m.height:g}" for m in models)
+        model_args = " ".join(f"--model {m.name}={spec(m)}" for m in models)
     cmd = (f"rptrack track {bag} --all-topics {model_args}"
            + (f" --integrate {integrate:g}" if integrate else "") + f" --out {out / 'estimate.tum'}")
     desc = {

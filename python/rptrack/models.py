@@ -77,7 +77,8 @@ def _mesh_model(spec: str, name: str | None, path: str, scale_text: str | None) 
 
 
 def parse_model(spec: str) -> RobotModel:
-    """A model from a library name, ``L,W,H`` in metres, or ``NAME=L,W,H`` to name custom dimensions, or a
+    """A model from a library name, ``L,W,H`` in metres (``D,H`` for a round robot of diameter D), or
+    ``NAME=L,W,H`` to name custom dimensions, or a
     mesh file of the robot's surface (``.stl``, ``.obj``, ``.ply``, ``NAME=robot.stl``), in metres unless
     ``@mm``, ``@cm`` or ``@SCALE`` (metres per file unit) follows it."""
     text = spec.strip()
@@ -98,14 +99,17 @@ def parse_model(spec: str) -> RobotModel:
             values = [float(p) for p in parts]
         except ValueError:
             values = []
-        if len(values) != 3:
-            raise ValueError(f"model {spec!r}: give three numbers L,W,H in metres, e.g. 0.36,0.354,0.354")
+        if len(values) not in (2, 3):
+            raise ValueError(f"model {spec!r}: give three numbers L,W,H in metres, e.g. 0.36,0.354,0.354 (or two, "
+                             "D,H, for a round robot)")
         if not all(MIN_DIM <= v <= MAX_DIM for v in values):
             # A box of centimetres read as metres still matches small cube-like clusters (Eq. 5 compares
             # shapes, not sizes) and the model-aware centre then lays the huge box against them: poses
             # metres off, with no other sign of the mistake.
             raise ValueError(f"model {spec!r}: L,W,H are metres, each between {MIN_DIM:g} and {MAX_DIM:g} for a "
                              f"robot (centimetres? 36,35.4,35.4 cm is 0.36,0.354,0.354)")
+        if len(values) == 2:  # D,H: a round robot (the model fit places a cylinder)
+            return RobotModel(name or "robot", values[0], values[0], values[1], shape="cylinder")
         return RobotModel(name or "robot", *values)
     models = library()
     key = text.lower().replace("-", "_").replace(" ", "_")
