@@ -105,9 +105,9 @@ def main(argv: list[str] | None = None) -> list[dict]:
         anywhere = rng.uniform(-2 * HALF, 2 * HALF, (args.queries, 3))
         for label, q in (("near", near), ("box", anywhere)):
             _core.set_threads(1)
-            tree = median_time(lambda q=q: mesh.closest(q), args.repeat)
+            tree = median_time(lambda q=q, mesh=mesh: mesh.closest(q), args.repeat)
             _core.set_threads(2)
-            tree2 = median_time(lambda q=q: mesh.closest(q), args.repeat)
+            tree2 = median_time(lambda q=q, mesh=mesh: mesh.closest(q), args.repeat)
             _core.set_threads(1)
             sub = q[: args.brute]
             t0 = time.perf_counter()

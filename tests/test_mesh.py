@@ -96,6 +96,19 @@ def test_each_format_loads_the_cube_in_metres(cube_file):
 
 
 @needs_trimesh
+def test_corners_repeated_per_face_are_merged(tmp_path):
+    """Exporters write each face's corners with their own texture coordinates: merged, the cube is closed."""
+    lines = []
+    for f, quad in enumerate(QUADS):
+        lines += [f"v {x:.17g} {y:.17g} {z:.17g}" for x, y, z in CORNERS[quad]]
+        lines += ["vt 0 0", "vt 1 0", "vt 1 1", "vt 0 1"]
+        lines.append("f " + " ".join(f"{4 * f + k + 1}/{4 * f + k + 1}" for k in range(4)))
+    (tmp_path / "seams.obj").write_text("\n".join(lines) + "\n")
+    v, t = load_mesh(tmp_path / "seams.obj")
+    assert len(v) == 8 and len(t) == 12 and _core.Mesh(v, t).closed
+
+
+@needs_trimesh
 def test_a_mesh_model_is_centred_on_its_bounding_box(cube_file):
     model = RobotModel.from_mesh("bot", cube_file, scale=0.001)
     np.testing.assert_allclose(model.dims, [0.36, 0.354, 0.2], atol=1e-7)

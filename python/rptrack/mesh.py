@@ -1,11 +1,11 @@
 """A robot's own surface from its description package's mesh file (STL, OBJ, PLY).
 
 Files are read with trimesh (the ``mesh`` extra), which knows the formats' variants (ASCII and binary STL
-and PLY, OBJ with several objects) and merges the corners that STL repeats per triangle, so that the
-triangles share edges and a closed surface is seen to be closed. The mesh is then expressed in the frame
-of its axis-aligned bounding box centre: a mesh model's pose is that of the box's centre and axes, the same
-as a box model's, and its length, width and height are the box's extents along x, y and z (x forward, z up
-in ROS descriptions). Nearest-point queries run in Rust (``rptrack._core.Mesh``).
+and PLY, OBJ with several objects); the corners that STL repeats per triangle, and exporters per face, are
+merged, so that the triangles share edges and a closed surface is seen to be closed. The mesh is then
+expressed in the frame of its axis-aligned bounding box centre: a mesh model's pose is that of the box's
+centre and axes, the same as a box model's, and its length, width and height are the box's extents along x,
+y and z (x forward, z up in ROS descriptions). Nearest-point queries run in Rust (``rptrack._core.Mesh``).
 """
 
 from __future__ import annotations
@@ -114,8 +114,10 @@ def load_mesh(path, scale: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
     except ImportError as e:
         raise ImportError(EXTRA) from e
     try:
-        # process=True merges corners repeated per triangle (STL) so that shared edges are shared.
+        # Corners repeated per triangle (STL) or per face for its texture coordinates and normals (OBJ, PLY
+        # exporters) are merged, so that shared edges are shared and a closed surface is seen to be closed.
         mesh = trimesh.load(path, force="mesh", process=True)
+        mesh.merge_vertices(merge_tex=True, merge_norm=True)
         vertices = np.asarray(mesh.vertices, dtype=np.float64)
         triangles = np.asarray(mesh.faces, dtype=np.int64)
     except Exception as e:  # a parser's error of any kind means the file is not readable
