@@ -7,6 +7,8 @@ points near the surface (within about 3 cm, as a cluster's points lie after a fi
 harder case, points anywhere in a box twice the robot's size. Both sides run in the same process; the
 brute force (vectorised over triangles, one query at a time) runs on a subset of the queries and its time
 is given per query (one run) and scaled to the whole set. Distances of the two are compared on that subset.
+Wall times are medians; ``cpu us/q`` is the tree's process CPU time per query with one thread, the steadier
+figure on a shared machine. The speed-up is the brute force's time per query over the tree's (wall).
 
     python benches/bench_mesh.py [--triangles 10000 100000] [--queries 10000] [--brute 300] [--repeat 3]
     python benches/bench_mesh.py --triangles 2000 --queries 500 --brute 50 --repeat 1   # smoke test
@@ -72,12 +74,12 @@ def brute_distances(q: np.ndarray, tris: np.ndarray) -> np.ndarray:
     return out
 
 
-def median_time(f, repeat: int) -> float:
+def median_time(f, repeat: int, clock=time.perf_counter) -> float:
     times = []
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0 = clock()
         f()
-        times.append(time.perf_counter() - t0)
+        times.append(clock() - t0)
     return statistics.median(times)
 
 
@@ -91,9 +93,9 @@ def main(argv: list[str] | None = None) -> list[dict]:
     rng = np.random.default_rng(0)
     print(f"python {platform.python_version()}, numpy {np.__version__}, {os.cpu_count()} cores; "
           f"{args.queries} queries, brute force on {args.brute}, median of {args.repeat}")
-    header = (f"{'triangles':>9} {'queries':>8} {'build ms':>8} {'tree ms':>8} {'2 thr ms':>8} "
-              f"{'us/query':>8} {'brute us/q':>10} {'brute s (all)':>13} {'speed-up':>8} {'max |dd|':>9}")
-    print(header)
+    cols = [("triangles", 9), ("queries", 10), ("build ms", 8), ("tree ms", 8), ("2 thr ms", 8), ("us/query", 8),
+            ("cpu us/q", 8), ("brute us/q", 10), ("brute s (all)", 13), ("speed-up", 8), ("max |dd|", 9)]
+    print(" ".join(f"{name:>{w}}" for name, w in cols))
     rows = []
     for n_tri in args.triangles:
         v, t = robot_mesh(n_tri)
@@ -106,6 +108,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
         for label, q in (("near", near), ("box", anywhere)):
             _core.set_threads(1)
             tree = median_time(lambda q=q, mesh=mesh: mesh.closest(q), args.repeat)
+            cpu = median_time(lambda q=q, mesh=mesh: mesh.closest(q), args.repeat, time.process_time)
             _core.set_threads(2)
             tree2 = median_time(lambda q=q, mesh=mesh: mesh.closest(q), args.repeat)
             _core.set_threads(1)
@@ -114,15 +117,13 @@ def main(argv: list[str] | None = None) -> list[dict]:
             want = brute_distances(sub, v[t])
             brute = time.perf_counter() - t0
             err = float(np.abs(mesh.closest(sub)[2] - want).max())
-            per_q = tree / len(q) * 1e6
-            brute_q = brute / len(sub) * 1e6
-            row = dict(triangles=len(t), queries=label, build_ms=build * 1e3, tree_ms=tree * 1e3,
-                       tree2_ms=tree2 * 1e3, us_per_query=per_q, brute_us_per_query=brute_q,
-                       brute_s_all=brute_q * len(q) * 1e-6, speedup=brute_q / per_q, max_err=err)
+            row = dict(triangles=len(t), queries=f"{label} {len(q)}", build_ms=build * 1e3, tree_ms=tree * 1e3,
+                       tree2_ms=tree2 * 1e3, us_per_query=tree / len(q) * 1e6, cpu_us_per_query=cpu / len(q) * 1e6,
+                       brute_us_per_query=brute / len(sub) * 1e6, brute_s_all=brute / len(sub) * len(q),
+                       speedup=(brute / len(sub)) / (tree / len(q)), max_err=err)
             rows.append(row)
-            print(f"{len(t):>9} {label + ' ' + str(len(q)):>8} {build * 1e3:>8.1f} {tree * 1e3:>8.2f} "
-                  f"{tree2 * 1e3:>8.2f} {per_q:>8.2f} {brute_q:>10.0f} {row['brute_s_all']:>13.1f} "
-                  f"{row['speedup']:>7.0f}x {err:>9.1e}")
+            fmt = ["", "", ".1f", ".2f", ".2f", ".2f", ".2f", ".0f", ".1f", ".0f", ".1e"]
+            print(" ".join(f"{val:>{w}{f}}" for val, (_, w), f in zip(row.values(), cols, fmt, strict=True)))
     return rows
 
 
