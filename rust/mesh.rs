@@ -6,9 +6,10 @@
 //! side) answers one query in about log2(T) box tests plus a few triangle tests, against T triangle tests
 //! by brute force.
 //!
-//! The tree is our own rather than parry3d's: parry3d computes in f32 (its f64 build is a second crate),
-//! brings about thirty crates of its own math and spatial libraries, and a median-split tree is some
-//! hundred lines. Everything is f64 here, the coordinates of the fit.
+//! The tree is our own rather than parry3d's: parry3d 0.31 computes in f32 (its f64 build is another
+//! crate), does its math in glamx rather than nalgebra (no second nalgebra, but a second math library to
+//! convert to), brings 43 crates of its own (two hashbrown versions among them), and a median-split tree
+//! is some hundred lines. Everything is f64 here, the coordinates of the fit.
 //!
 //! Normals are per triangle, unit length. For an open mesh they follow its winding (counter-clockwise seen
 //! from outside, as STL, OBJ and PLY specify). Each closed shell (every edge shared by exactly two

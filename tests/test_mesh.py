@@ -176,6 +176,18 @@ def test_closest_matches_a_slow_numpy_search():
     np.testing.assert_allclose(np.linalg.norm(normals, axis=1), 1.0, atol=1e-12)
     # Non-contiguous queries read the same rows.
     np.testing.assert_array_equal(mesh.closest(np.asfortranarray(q))[2], dist)
+    # Split over two threads (past 256 queries), the answers are the same.
+    many = np.tile(q, (4, 1))
+    try:
+        _core.set_threads(1)
+        one = mesh.closest(many)
+        _core.set_threads(2)
+        two = mesh.closest(many)
+    finally:
+        _core.set_threads(0)
+    for x, y in zip(one, two, strict=True):
+        np.testing.assert_array_equal(x, y)
+    np.testing.assert_array_equal(one[2][:300], dist)
 
 
 def test_a_mesh_cube_gives_the_box_analytic_nearest_points():
