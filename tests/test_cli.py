@@ -86,7 +86,7 @@ def test_bad_inputs_get_one_line_errors(dual_bag, tmp_path):
     one_line_error(run("track", bag, "-m", "turtlebot", "-o", out), "/sensor0/points", "/sensor1/points")
     one_line_error(run("track", bag, "-t", "/nope", "-m", "turtlebot", "-o", out), "/nope")
     one_line_error(run("track", bag, "-t", "/sensor0/points", "-m", "unicorn", "-o", out), "unicorn")
-    one_line_error(run("track", bag, "-t", "/sensor0/points", "-m", "1,2", "-o", out), "L,W,H")
+    one_line_error(run("track", bag, "-t", "/sensor0/points", "-m", "1,2,3,4", "-o", out), "L,W,H")
     bad_cfg = tmp_path / "c.toml"
     bad_cfg.write_text("[background]\ncorr_dist = -1\n")
     one_line_error(run("track", bag, "-t", "/sensor0/points", "-m", "turtlebot", "-o", out, "--config", bad_cfg),
