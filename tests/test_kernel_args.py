@@ -90,6 +90,10 @@ def test_large_radius_queries_match_brute_force(cell, radius):
 # ----------------------------------------------------------------------------------------------------------
 
 
+TETRA = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], np.float64)
+TETRA_FACES = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])
+
+
 def with_bad_row(value, row=3):
     a = P.copy()
     a[row, 1] = value
@@ -113,7 +117,12 @@ FINITE_POINTS = {
     "PointGrid.within": ("queries", lambda a: _core.PointGrid(P, 0.1).within(a, 0.1)),
     "PointGrid.nearest_within": ("queries", lambda a: _core.PointGrid(P, 0.1).nearest_within(a, 0.1)),
     "BackgroundModel first frame": ("points", lambda a: _core.BackgroundModel().process(a, 0.0)),
+    "fit_pose": ("points", lambda a: _core.fit_pose(a, "box", (1, 1, 1), (0.5, 0.5, 0.5, 0.0), np.zeros((0, 3)))),
+    "Mesh.closest": ("points", lambda a: _core.Mesh(TETRA, TETRA_FACES).closest(a.astype(np.float64))),
+    "flying_pixel_mask_rays": ("points", lambda a: _core.flying_pixel_mask_rays(a, (0, 0, 0), 50.0, 0.005, 0.005,
+                                                                                 3.0, 3, 2, 8)),
 }
+# transform_points is left out on purpose: a pure rigid transform passes an organised image's NaN pixels through.
 
 
 @pytest.mark.parametrize("value", [np.nan, np.inf, -np.inf])
