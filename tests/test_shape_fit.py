@@ -265,3 +265,20 @@ def test_a_humanoid_with_its_own_mesh_is_fitted_where_it_stands():
     assert got is not None and got.normalized_rms < 1.0
     assert np.hypot(got.position[0] - 2.0, got.position[1] - 1.5) < 0.005, got.position
     assert abs(got.yaw - 0.3) < math.radians(2.0)
+
+
+def test_the_run_summary_says_how_often_the_fit_was_used_and_why_not(tmp_path):
+    from rptrack.offline import track_recording
+    from rptrack.sim.bag import write_bag
+    from rptrack.sim.scenarios import make_scenario
+
+    for scenario, robot in (("tof_cart_square", "cart"), ("tof_pepper_person", "pepper")):
+        sc = make_scenario(scenario, duration=4.0)
+        write_bag(sc, tmp_path / scenario)
+        summary = track_recording(tmp_path / scenario, [sc.robot.model], tmp_path / f"{robot}.tum", velocity=None)
+        line = summary.fit[robot]
+        assert line in "\n".join(summary.lines())
+        if robot == "cart":  # a box robot is its box
+            assert "model fit (box) used for 100%" in line and "only bounds" not in line, line
+        else:  # Pepper's box only bounds it: set aside, and the line says what to do
+            assert "used for 0%" in line and "--model NAME=robot.stl" in line, line

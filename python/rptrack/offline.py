@@ -74,6 +74,7 @@ class TrackSummary:
     stage_seconds: dict[str, float] = field(default_factory=dict)  # per pipeline stage: its time over all frames
     raw: str = ""  # what the range gate and the flying-pixel filter removed (pipeline.flying_pixels)
     sensor_kind: str = ""  # whose noise model the model fit used (RefineConfig.sensor), where it fits
+    fit: dict[str, str] = field(default_factory=dict)  # per robot: how often its model fit was used, and why not
     broken: str = ""  # where a damaged recording broke off (the reader's warning), "" when it did not
 
     def stage_ms(self) -> dict[str, float]:
@@ -103,6 +104,8 @@ class TrackSummary:
             extra = f" ({filled} of them filled offline around the track)" if filled > 0 else ""
             out.append(f"{robot}: {plural(n, 'pose')}{extra}, tracked in {100 * self.tracked_fraction(robot):.1f}% of "
                        f"frames{when} {where}")
+            if robot in self.fit:
+                out.append(f"  {self.fit[robot]}")
             if self.diagnostics is not None:
                 out.extend(f"  why: {line}" for line in self.diagnostics.reasons(robot, n))
         if self.smoothed and any(self.written.values()):
@@ -337,6 +340,9 @@ def track_recording(
                 vel.discard()
             summary.written[name] = False
             continue
+        fit_line = tracker.estimators[name].shape_trust.line(tracker.estimators[name].model.shape)
+        if fit_line is not None:
+            summary.fit[name] = fit_line
         smoothed = tracker.smoothed(name) if smooth and not tracker.restarts else []
         if smoothed:
             if vel is not None:

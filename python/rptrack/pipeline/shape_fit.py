@@ -124,11 +124,33 @@ class ShapeTrust:
     def __init__(self, max_residual: float):
         self.max_residual = max_residual
         self._recent: deque[float] = deque(maxlen=TRUST_FITS_KEPT)
+        self.used = 0  # fits used since construction (a run's count: reset keeps it)
+        self.set_aside = 0  # fits made and not used
 
     def use(self, fit: ShapeFit) -> bool:
         self._recent.append(fit.normalized_rms)
         typical = float(np.median(self._recent))
-        return typical <= self.max_residual and fit.normalized_rms <= 2.0 * self.max_residual
+        ok = typical <= self.max_residual and fit.normalized_rms <= 2.0 * self.max_residual
+        self.used += ok
+        self.set_aside += not ok
+        return ok
+
+    @property
+    def typical(self) -> float:
+        """The median residual (noise widths) of the latest fits, nan before any."""
+        return float(np.median(self._recent)) if self._recent else float("nan")
+
+    def line(self, shape: str) -> str | None:
+        """What the run's summary says about this robot's fits, or None when none was made."""
+        made = self.used + self.set_aside
+        if not made:
+            return None
+        text = (f"model fit ({shape}) used for {100 * self.used / made:.0f}% of {made} measurements, latest "
+                f"residuals {self.typical:.2f} noise widths")
+        if self.set_aside > self.used:
+            text += (f" (above {self.max_residual:g}: the model only bounds the robot, or its sensor is noisier than "
+                     "configured; give its mesh, --model NAME=robot.stl, or its sensor's [refine] noise_rel/noise_abs)")
+        return text
 
     def reset(self):
         self._recent.clear()
