@@ -456,6 +456,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     crate::class_bindings::add_to(m)?;
     crate::flying_pixels_bindings::add_to(m)?;
     crate::fit_bindings::add_to(m)?;
+    crate::lsap_bindings::add_to(m)?;
     crate::mesh_bindings::add_to(m)?;
     Ok(())
 }

@@ -14,6 +14,8 @@ pub mod flying_pixels;
 mod flying_pixels_bindings;
 pub mod grid;
 pub mod ground;
+pub mod lsap;
+mod lsap_bindings;
 pub mod mesh;
 pub mod mesh_bindings;
 mod mesh_orient;
