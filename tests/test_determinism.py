@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
-from rptrack import TrackerConfig, _core
+from rptrack import TrackerConfig
 from rptrack.cli import app
 from rptrack.io.tum import read_tum
 from rptrack.offline import track_recording
@@ -26,14 +26,6 @@ from rptrack.sim.scenarios import make_scenario
 # name -> (duration (s), profiles that track it in that time: the paper profile finds no drone in 6 s)
 SCENARIOS = {"tof_two_robots": (8.0, ("default", "paper")), "avia_random_flight": (6.0, ("default",))}
 THREADS = (1, 3, 1, 0)  # one thread twice (run to run), a pool larger than this machine's cores, every core
-
-
-@pytest.fixture(autouse=True)
-def _restore_threads():
-    """The tracker sets the calling thread's kernel threads from its config: put back what was there."""
-    before = _core.get_threads()
-    yield
-    _core.set_threads(before)
 
 
 @pytest.fixture(scope="module")

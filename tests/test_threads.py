@@ -19,13 +19,6 @@ from rptrack.sim import iter_frames, turtlebot_scenario
 TURTLEBOT = RobotModel("turtlebot", 0.36, 0.354, 0.354)
 
 
-@pytest.fixture(autouse=True)
-def _restore_threads():
-    before = _core.get_threads()
-    yield
-    _core.set_threads(before)
-
-
 @pytest.fixture(scope="module")
 def frames():
     sc = turtlebot_scenario("square", duration=6.0, resolution=(264, 215), seed=3)
