@@ -25,6 +25,7 @@ from rptrack import __version__
 from rptrack.config import TrackerConfig
 from rptrack.diagnostics import RunDiagnostics, plural
 from rptrack.io.files import replacing
+from rptrack.io.prefetch import prefetched
 from rptrack.io.tum import TumWriter
 from rptrack.io.velocity import VelocityWriter, velocity_path, write_velocities
 from rptrack.pipeline.flying_pixels import RawFilter, sensor_kind
@@ -292,7 +293,7 @@ def track_recording(
 
             def all_frames():
                 yield from pending
-                yield from frames
+                yield from prefetched(frames)  # read ahead in a thread while tracking (io.prefetch)
 
             for frame in all_frames():
                 if frame.topic not in rig.topics:
