@@ -443,5 +443,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     crate::raycast_bindings::add_to(m)?;
     crate::class_bindings::add_to(m)?;
     crate::flying_pixels_bindings::add_to(m)?;
+    crate::split::add_to(m)?;
     Ok(())
 }

@@ -16,4 +16,5 @@ pub mod par;
 pub mod raycast;
 pub mod raycast_bindings;
 pub mod registration;
+pub mod split;
 pub mod voxel;
