@@ -20,6 +20,7 @@ from rptrack.pipeline.ground import GroundRemoval
 from rptrack.pipeline.refine import refind, refine
 from rptrack.tracking.estimate import RobotEstimator
 from rptrack.tracking.fill import TrajectoryFill
+from rptrack.tracking.fleet import splitter
 from rptrack.tracking.search import ShapeSearch
 from rptrack.tracking.tracks import Track, TrackManager, cluster_shape_error
 from rptrack.types import Cluster, Pose, RobotModel
@@ -228,7 +229,9 @@ class Tracker:
                 self._add_floor_dims([found])
             return found
 
-        found = self.tracks.update(clusters, stamp, self.models, refind=_refind)
+        floor_dims = self._add_floor_dims if cfg.tracking.floor_match else None
+        split = splitter(self.clusters.last, clusters, method, floor_dims)
+        found = self.tracks.update(clusters, stamp, self.models, refind=_refind, split=split)
         if self.search is not None:
             found.update(self._shape_search(no_ground, stamp))
         t5 = time.perf_counter()
@@ -238,9 +241,10 @@ class Tracker:
             if model.name not in found:
                 continue
             track, cluster = found[model.name]
-            final = self._refined(no_ground, cluster, model)
+            final = cluster if track.split else self._refined(no_ground, cluster, model)  # a part regrows the merge
             measured[model.name] = (final, track.id)
             poses.append(self.estimators[model.name].measure(stamp, final, track.id, self._on_floor, self.viewpoints))
+            poses[-1].extra["split"] = track.split
         if self.fill is not None:
             self.fill.frame(self._frame, stamp, no_ground, measured)
         self._frame += 1

@@ -38,6 +38,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rptrack.config import TrackingConfig
+from rptrack.tracking import fleet as fleet_mod
 from rptrack.tracking.assignment import min_cost_matching
 from rptrack.tracking.errors import DEFAULT_MIN_DIM, continuous_error, static_error
 from rptrack.types import Cluster, RobotModel
@@ -45,6 +46,7 @@ from rptrack.types import Cluster, RobotModel
 __all__ = ["Track", "TrackManager"]
 
 RefindFn = Callable[["Track"], "Cluster | None"]
+SplitFn = Callable[[Cluster, np.ndarray], "list[Cluster | None]"]  # (merged cluster, seeds (k, 3)) -> parts
 
 
 @dataclass(eq=False)
@@ -73,17 +75,25 @@ class Track:
     refound: bool = False  # this frame's cluster came from re-finding
     floor_history: deque | None = None  # the clusters' floor-extended dims, beside dims_history
     points_history: deque | None = None  # the clusters' point counts, beside dims_history
+    motion: fleet_mod.TrackMotion | None = None  # the box centre's filter (fleets: identity from motion)
+    held: bool = False  # a fleet robot's ambiguous match, held on its prediction this frame
+    split: bool = False  # this frame's cluster is a part of a merged cluster (tracking.fleet)
 
     @classmethod
     def start(cls, track_id: int, cluster: Cluster, stamp: float, history: int,
-              min_dim: float = DEFAULT_MIN_DIM, floor: bool = True, points: bool = True) -> Track:
+              min_dim: float = DEFAULT_MIN_DIM, floor: bool = True, points: bool = True,
+              motion: bool = False) -> Track:
         """A new track from its first cluster; ``floor``/``points`` keep the floor-extended dims and the
-        point counts beside the dims (for ``tracking.floor_match`` and ``robot_min_point_share``)."""
+        point counts beside the dims (for ``tracking.floor_match`` and ``robot_min_point_share``); ``motion``
+        filters its centre (tracks of fleets, :mod:`.fleet`)."""
         track = cls(id=track_id, cluster=cluster, first_seen=stamp, last_update=stamp,
                     dims_history=deque(maxlen=history), min_dim=min_dim,
                     floor_history=deque(maxlen=history) if floor else None,
-                    points_history=deque(maxlen=history) if points else None)
+                    points_history=deque(maxlen=history) if points else None,
+                    motion=fleet_mod.TrackMotion() if motion else None)
         track._remember(cluster)
+        if track.motion is not None:
+            track.motion.update(stamp, cluster.center)
         track.updated = True
         track.assigned = cluster
         return track
@@ -114,6 +124,8 @@ class Track:
         self.assigned = cluster
         self.assigned_error = None if error is None else float(error)
         self.refound = refound
+        if self.motion is not None:
+            self.motion.update(stamp, cluster.center)
 
     def _remember(self, cluster: Cluster):
         dims = np.array(cluster.dims, dtype=np.float64, copy=True)
@@ -153,6 +165,8 @@ class Track:
         self.assigned = None
         self.assigned_error = None
         self.refound = False
+        self.held = False
+        self.split = False
 
 
 def shape_error(dims, floor_dims, model_dims, min_dim: float = DEFAULT_MIN_DIM):
@@ -219,23 +233,34 @@ class TrackManager:
     tracks: list[Track] = field(default_factory=list, init=False)
     # The robots of the last update, updated this frame or not.
     selected: dict[str, Track] = field(default_factory=dict, init=False)
+    # Where robots of a fleet start (name -> (x, y)): which of several identical robots is which (--start).
+    starts: dict[str, tuple[float, float]] = field(default_factory=dict)
     _next_id: int = field(default=0, init=False, repr=False)
+    _fleet: set[str] = field(default_factory=set, init=False, repr=False)  # models sharing their dims
+    _last_seen: dict[str, np.ndarray] = field(default_factory=dict, init=False, repr=False)
+    _split_ids: set[int] = field(default_factory=set, init=False, repr=False)  # this frame's split parts
 
     def reset(self):
         """Forget every track and selection (the pipeline calls this when stamps go backwards)."""
         self.tracks = []
         self.selected = {}
         self._next_id = 0
+        self._last_seen = {}
+
+    def _start(self, cluster: Cluster, stamp: float) -> Track:
+        cfg = self.config
+        track = Track.start(self._next_id, cluster, stamp, cfg.model_error_history, cfg.min_box_dim,
+                            floor=cfg.floor_match, points=cfg.robot_min_point_share is not None,
+                            motion=bool(self._fleet))
+        self._next_id += 1
+        return track
 
     def adopt(self, cluster: Cluster, stamp: float, model: RobotModel) -> Track:
         """A new valid track for ``cluster``, selected as ``model`` (a robot found by its shape alone, see
         :mod:`rptrack.tracking.search`). A track that held the cluster this frame gives it up."""
-        cfg = self.config
         self.tracks = [t for t in self.tracks if t.assigned is not cluster or t.valid]
-        track = Track.start(self._next_id, cluster, float(stamp), cfg.model_error_history, cfg.min_box_dim,
-                            floor=cfg.floor_match, points=cfg.robot_min_point_share is not None)
+        track = self._start(cluster, float(stamp))
         track.valid = True
-        self._next_id += 1
         self.tracks.append(track)
         self.selected[model.name] = track
         return track
@@ -246,10 +271,11 @@ class TrackManager:
         return {t.id for t in self.selected.values()}
 
     def update(self, clusters: Sequence[Cluster], stamp: float, models: Sequence[RobotModel],
-               refind: RefindFn | None = None) -> dict[str, tuple[Track, Cluster]]:
+               refind: RefindFn | None = None, split: SplitFn | None = None) -> dict[str, tuple[Track, Cluster]]:
         """Process one frame's clusters; return ``{model name: (track, cluster used this frame)}``.
 
         Only robots whose track got a cluster this frame (by assignment or re-find) are in the result.
+        ``split(cluster, seeds)`` divides a cluster among robots of a fleet predicted inside it (:mod:`.fleet`).
         """
         names = [m.name for m in models]
         if len(set(names)) != len(names):
@@ -262,6 +288,10 @@ class TrackManager:
         # Clusters with non-finite centre or dims cannot be compared; they are ignored.
         # The canonical order makes new-track ids and tie-breaks independent of the input order.
         frame = sorted((c for c in clusters if _finite_cluster(c)), key=_content_key)
+        self._fleet = fleet_mod.fleet_names(models) if cfg.assignment == "global" else set()
+        self._split_ids = set()
+        if split is not None and self._fleet:
+            frame = sorted(self._split_merged(frame, stamp, models, split), key=_content_key)
 
         self._assign(frame, stamp, models)
         self._bookkeeping(stamp)
@@ -272,7 +302,7 @@ class TrackManager:
             track = self.selected.get(model.name)
             if track is None:
                 continue
-            if not track.updated and refind is not None:
+            if not track.updated and not track.held and refind is not None:
                 found = refind(track)
                 if found is not None and (self._too_few_points(found, track) or not self._fits_robot(found, model)):
                     found = None  # what the crop grew into is not the robot (a wall, a merge, stray points)
@@ -283,7 +313,35 @@ class TrackManager:
                         track.apply(found, stamp, error=error, refound=True)
             if track.updated:
                 result[model.name] = (track, track.assigned)
+                self._last_seen[model.name] = np.asarray(track.center, np.float64)
         return result
+
+    def _predictions(self, stamp: float) -> dict[int, tuple[str, np.ndarray, np.ndarray]]:
+        """Track id -> (model name, predicted centre, covariance) of the fleet robots' tracks."""
+        return {t.id: (name, *t.motion.predict(stamp)) for name, t in self.selected.items()
+                if name in self._fleet and t.motion is not None and t.motion.filter.initialized}
+
+    def _split_merged(self, frame: list[Cluster], stamp: float, models: Sequence[RobotModel],
+                      split: SplitFn) -> list[Cluster]:
+        """``frame`` with every cluster that holds two or more fleet robots' predicted centres and fits no
+        one of them (its model error at least ``search_max_error``) replaced by its parts."""
+        preds = self._predictions(stamp)
+        if len(preds) < 2:
+            return frame
+        by_name = {m.name: m for m in models}
+        names = [p[0] for p in preds.values()]
+        centers = np.stack([p[1] for p in preds.values()])
+        out = []
+        for c in frame:
+            inside = fleet_mod.parts_inside(c, centers)
+            model = by_name[names[inside[0]]] if inside else None
+            if len(inside) < 2 or cluster_shape_error(c, model, self.config.min_box_dim) < self.config.search_max_error:
+                out.append(c)
+                continue
+            parts = [p for p in split(c, centers[inside]) if p is not None and _finite_cluster(p)]
+            out.extend(parts or [c])
+            self._split_ids.update(id(p) for p in parts)
+        return out
 
     # --- 1. assignment -------------------------------------------------------------------------------
 
@@ -299,8 +357,11 @@ class TrackManager:
             t_dims = np.stack([np.asarray(t.dims, dtype=np.float64) for t in tracks])[None, :, :]
             t_cent = np.stack([np.asarray(t.center, dtype=np.float64) for t in tracks])[None, :, :]
             err = continuous_error(c_dims, c_cent, t_dims, t_cent, cfg.min_box_dim)  # (clusters, tracks)
+            gated = self._motion_columns(err, c_dims[:, 0], c_cent[:, 0], stamp)
 
             allowed = err < cfg.max_continuous_error
+            for ti, d2 in gated.items():
+                allowed[:, ti] &= d2 < fleet_mod.GATE
             for ci, c in enumerate(frame):
                 if c.n_points < cfg.sparse_points:
                     allowed[ci] &= [t.id in robot_ids and self._sparse_near(c, t) for t in tracks]
@@ -316,15 +377,35 @@ class TrackManager:
                 if tracks[ti].id in robot_ids and self._too_few_points(frame[ci], tracks[ti]):
                     tracks[ti].last_update = stamp  # kept alive where it is; re-finding looks for the robot
                     continue
+                if ti in gated:
+                    others = {holder[tj] for tj in gated if tj != ti and holder[tj] is not None}
+                    if fleet_mod.ambiguous(np.where(allowed[:, ti], gated[ti], np.inf), ci, others):
+                        tracks[ti].last_update = stamp  # held on its prediction until the ambiguity resolves
+                        tracks[ti].held = True
+                        continue
                 tracks[ti].apply(frame[ci], stamp, error=float(err[ci, ti]))
+                tracks[ti].split = id(frame[ci]) in self._split_ids
 
         taken = {ci for ci in holder if ci is not None}
         for ci, c in enumerate(frame):
             if ci in taken or c.n_points < cfg.sparse_points:
                 continue  # sparse clusters never start a track
-            self.tracks.append(Track.start(self._next_id, c, stamp, cfg.model_error_history, cfg.min_box_dim,
-                                           floor=cfg.floor_match, points=cfg.robot_min_point_share is not None))
-            self._next_id += 1
+            self.tracks.append(self._start(c, stamp))
+
+    def _motion_columns(self, err: np.ndarray, dims: np.ndarray, centers: np.ndarray,
+                        stamp: float) -> dict[int, np.ndarray]:
+        """For each fleet robot's track (column of ``err``): its continuous errors taken against the centre
+        its filter predicts for ``stamp`` (``err`` is changed in place), and the clusters' squared
+        Mahalanobis distances from that prediction (its gate, :mod:`.fleet`)."""
+        preds = self._predictions(stamp)
+        out = {}
+        for ti, t in enumerate(self.tracks):
+            if t.id in preds:
+                _name, pos, cov = preds[t.id]
+                t_dims = np.asarray(t.dims, np.float64)
+                err[:, ti] = continuous_error(dims, centers, t_dims, pos, self.config.min_box_dim)
+                out[ti] = fleet_mod.mahalanobis2(centers, pos, cov)
+        return out
 
     def _robot_shape_cost(self, err: np.ndarray, allowed: np.ndarray, frame: list[Cluster],
                           models: Sequence[RobotModel]) -> tuple[np.ndarray, np.ndarray]:
@@ -463,5 +544,7 @@ class TrackManager:
             for ti, t in enumerate(valid):
                 if prev is t:
                     cost[mi, ti] -= cfg.keep_bonus
+        if self._fleet:
+            cost += fleet_mod.identity_cost(models, valid, self._fleet, self._last_seen, self.starts)
         pairs = min_cost_matching(cost, cfg.max_model_error, allowed)
         return {models[mi].name: valid[ti] for mi, ti in pairs}

@@ -1,0 +1,170 @@
+"""Identical robots (a fleet of one model): identity from motion, and merged clusters split (issue 17).
+
+Robots of one model have the same box, so the model errors cannot tell them apart: only motion can.
+
+* **Prediction.** Every track keeps a constant-velocity Kalman filter of its box centre
+  (:class:`TrackMotion`). For the track of a fleet robot (a model whose dims another model shares), the
+  assignment compares clusters with the position the filter predicts for this frame, not with the last
+  box, and allows only clusters inside the prediction's Mahalanobis gate (:func:`mahalanobis2`): two robots
+  passing head-on are, at their closest, nearer to each other's last box than the other robot will be.
+* **Ambiguity.** A fleet track whose matched cluster has a rival in its gate that is about as likely
+  (:data:`AMBIGUITY`) and that no other robot took is held on its prediction for the frame instead of
+  taking either blob (:func:`ambiguous`).
+* **Merged clusters.** Robots passing close form one cluster. A cluster that holds the predicted centres of
+  two or more fleet robots and does not fit one robot is split among them (:func:`split_cluster`, k-means
+  of its points seeded by the predictions, a box per part; the per-point work is the Rust kernel
+  ``_core.split_cluster``), so that each robot keeps a measurement; such measurements are marked as from
+  a split.
+* **Names.** Robots of one model found at once are told apart by where they start (``starts``, the
+  ``--start name=x,y`` option) or, without it, get the names in the order the tracker finds them; a robot
+  whose track was lost is given back its own name by where it was last seen (:func:`identity_cost`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from rptrack import _core
+from rptrack.tracking import motion
+from rptrack.types import Cluster, RobotModel
+
+__all__ = ["TrackMotion", "ambiguous", "fleet_names", "identity_cost", "mahalanobis2", "parts_inside",
+           "split_cluster"]
+
+SAME_DIMS = 0.005  # m: models whose dims all agree this closely are one model (a fleet)
+MEASUREMENT_STD = 0.04  # m: a box centre's noise (partial views shift it by a few centimetres)
+ACCEL_STD = 1.0  # m/s^2: a robot's white-noise acceleration in the track's filter
+GATE = 16.3  # squared Mahalanobis distance (chi-square, 3 dof, 0.999): a fleet track's gate
+GATE_FLOOR = 0.12  # m: the gate is never narrower than this (a box's centre jumps with partial views)
+AMBIGUITY = 2.0  # a rival this close in squared Mahalanobis distance makes a match ambiguous
+SPLIT_MARGIN = 0.1  # m: a predicted centre this far outside a cluster's box still counts as inside it
+IDENTITY_WEIGHT = 0.1  # model-error units per metre: how much a robot prefers the track nearest its own past
+IDENTITY_CAP = 2.0  # m: beyond this the distance adds nothing more
+
+
+def fleet_names(models: Sequence[RobotModel]) -> set[str]:
+    """Names of the models whose dims another model shares (within :data:`SAME_DIMS`)."""
+    dims = [np.sort(np.asarray(m.dims, np.float64)) for m in models]
+    out = set()
+    for i, m in enumerate(models):
+        if any(j != i and np.all(np.abs(dims[i] - dims[j]) <= SAME_DIMS) for j in range(len(models))):
+            out.add(m.name)
+    return out
+
+
+class TrackMotion:
+    """A track's box centre under a constant-velocity Kalman filter (:class:`~rptrack.tracking.motion.MotionFilter`
+    without history): its prediction for the next frame and how sure it is."""
+
+    def __init__(self):
+        cfg = motion.MotionConfig(accel_std=ACCEL_STD, base_std=MEASUREMENT_STD, max_rejects=2, max_gap=1.0)
+        self.filter = motion.MotionFilter(cfg, keep_history=False)
+        self.stamp = -np.inf
+
+    def update(self, stamp: float, center) -> None:
+        if stamp < self.stamp:
+            return  # a frame taken as simultaneous with the previous one
+        self.filter.update(stamp, np.asarray(center, np.float64), MEASUREMENT_STD)
+        self.stamp = stamp
+
+    def predict(self, stamp: float) -> tuple[np.ndarray, np.ndarray]:
+        """(position (3,), covariance (3, 3)) at ``stamp``, the covariance with the measurement noise added."""
+        pos, _vel, cov = self.filter.predict(max(stamp, self.stamp))
+        return pos, cov[:3, :3] + MEASUREMENT_STD**2 * np.eye(3)
+
+
+def mahalanobis2(points, mean, cov) -> np.ndarray:
+    """Squared Mahalanobis distances of ``points`` (n, 3) from ``mean`` under ``cov``, whose spread is at least
+    :data:`GATE_FLOOR` over the gate (so a track that stood still does not lose a robot to box noise)."""
+    floor = GATE_FLOOR**2 / GATE
+    c = np.asarray(cov, np.float64) + floor * np.eye(3)
+    d = np.asarray(points, np.float64).reshape(-1, 3) - np.asarray(mean, np.float64)
+    return np.einsum("ij,ij->i", d, np.linalg.solve(c, d.T).T)
+
+
+def ambiguous(d2: np.ndarray, chosen: int, others_taken: set[int]) -> bool:
+    """Whether a fleet track's match ``chosen`` (an index into ``d2``, the squared Mahalanobis distances of
+    every candidate cluster from its prediction, inf outside the gate) is ambiguous: another candidate in
+    the gate, not taken by another robot, is about as near (within :data:`AMBIGUITY`) or nearer."""
+    if not np.isfinite(d2[chosen]):
+        return False
+    for ci in np.flatnonzero(d2 < GATE):
+        if ci != chosen and ci not in others_taken and d2[ci] < d2[chosen] + AMBIGUITY:
+            return True
+    return False
+
+
+def parts_inside(cluster: Cluster, centers: np.ndarray) -> list[int]:
+    """Indices of the predicted ``centers`` (k, 3) whose x-y lies in ``cluster``'s box inflated by
+    :data:`SPLIT_MARGIN`."""
+    c, s = np.cos(cluster.yaw), np.sin(cluster.yaw)
+    d = np.asarray(centers, np.float64).reshape(-1, 3)[:, :2] - np.asarray(cluster.center, np.float64)[:2]
+    local = np.stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]], axis=1)
+    half = 0.5 * np.asarray(cluster.dims, np.float64)[:2] + SPLIT_MARGIN
+    return [int(i) for i in np.flatnonzero(np.all(np.abs(local) <= half, axis=1))]
+
+
+def split_cluster(points: np.ndarray, cluster: Cluster, seeds: np.ndarray, method: str, planar: bool = True,
+                  min_points: int = 1) -> list[Cluster | None]:
+    """``cluster`` split among ``seeds`` (k, 3), the positions predicted for the robots inside it: one box per
+    part of its points in ``points`` (the cloud it was found in), in seed order, None for a part with fewer
+    than ``min_points`` points."""
+    seeds = np.ascontiguousarray(seeds, np.float32).reshape(-1, 3)
+    pts = np.ascontiguousarray(points, np.float32)
+    labels = _core.split_cluster(pts, np.asarray(cluster.center, np.float32), np.asarray(cluster.dims, np.float32),
+                                 float(cluster.yaw), SPLIT_MARGIN, seeds, planar=planar)
+    k = len(seeds)
+    counts = np.bincount(labels[labels >= 0], minlength=k)
+    if not len(pts) or counts.sum() == 0:
+        return [None] * k
+    centers, dims, yaw, centroids, n = _core.cluster_boxes(pts, labels, k, method)
+    return [Cluster(center=centers[i].astype(np.float64), dims=dims[i].astype(np.float64), yaw=float(yaw[i]),
+                    n_points=int(n[i]), centroid=centroids[i].astype(np.float64), stamp=cluster.stamp)
+            if counts[i] >= max(min_points, 1) else None for i in range(k)]
+
+
+def identity_cost(models: Sequence[RobotModel], tracks: Sequence, fleet: set[str], last_seen: dict,
+                  starts: dict) -> np.ndarray:
+    """Per (model, track): :data:`IDENTITY_WEIGHT` times the distance (capped at :data:`IDENTITY_CAP`) from
+    where the fleet robot was last seen (or, before that, from its given start) to the track's box; 0 for
+    models outside a fleet or with neither. Added to the model errors when robots are given tracks, it gives
+    each of several identical robots the track that continues its own past."""
+    out = np.zeros((len(models), len(tracks)))
+    if not tracks:
+        return out
+    centers = np.stack([np.asarray(t.center, np.float64) for t in tracks])
+    for mi, m in enumerate(models):
+        if m.name not in fleet:
+            continue
+        ref = last_seen.get(m.name)
+        if ref is None and m.name in starts:
+            ref = np.asarray(starts[m.name], np.float64)
+        if ref is None:
+            continue
+        ref = np.asarray(ref, np.float64)
+        d = np.linalg.norm(centers[:, :len(ref[:2])][:, :2] - ref[:2], axis=1)
+        out[mi] = IDENTITY_WEIGHT * np.minimum(d, IDENTITY_CAP)
+    return out
+
+
+def splitter(seen, clusters: Sequence[Cluster], method: str, add_floor_dims=None):
+    """The ``split`` callback of :meth:`~rptrack.tracking.tracks.TrackManager.update` for one frame: ``seen`` is
+    the cluster detector's :class:`~rptrack.pipeline.clusters.ClusterFrame` and ``clusters`` the clusters it
+    returned. A cluster is split over its own voxels only (not everything in its box: mixed pixels and the
+    floor's edge would skew the parts' boxes), in x-y (robots' points spread over their height), with
+    floor-extended dims added where the tracker matches them; a cluster the detector did not return is
+    not split."""
+    index = {id(c): i for i, c in enumerate(clusters)}
+    keep = np.flatnonzero(seen.valid) if seen is not None else None
+
+    def split(cluster: Cluster, seeds: np.ndarray) -> list[Cluster | None]:
+        i = index.get(id(cluster))
+        if i is None or keep is None:
+            return [None] * len(seeds)
+        parts = split_cluster(seen.points[seen.labels == keep[i]], cluster, seeds, method)
+        if add_floor_dims is not None:
+            add_floor_dims([p for p in parts if p is not None])
+        return parts
+    return split
