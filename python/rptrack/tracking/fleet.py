@@ -28,10 +28,11 @@ import numpy as np
 
 from rptrack import _core
 from rptrack.tracking import motion
+from rptrack.tracking.errors import continuous_error, static_error
 from rptrack.types import Cluster, RobotModel
 
-__all__ = ["TrackMotion", "ambiguous", "fleet_names", "identity_cost", "mahalanobis2", "parts_inside",
-           "split_cluster"]
+__all__ = ["TrackMotion", "ambiguous", "fleet_names", "identity_cost", "mahalanobis2", "motion_columns",
+           "parts_inside", "predictions", "split_cluster", "split_merged", "splitter"]
 
 SAME_DIMS = 0.005  # m: models whose dims all agree this closely are one model (a fleet)
 MEASUREMENT_STD = 0.04  # m: a box centre's noise (partial views shift it by a few centimetres)
@@ -168,3 +169,54 @@ def splitter(seen, clusters: Sequence[Cluster], method: str, add_floor_dims=None
             add_floor_dims([p for p in parts if p is not None])
         return parts
     return split
+
+
+def predictions(selected: dict, fleet: set[str], stamp: float) -> dict[int, tuple[str, np.ndarray, np.ndarray]]:
+    """Track id -> (model name, predicted centre, covariance) of the fleet robots' tracks (``selected``: model
+    name -> track)."""
+    return {t.id: (name, *t.motion.predict(stamp)) for name, t in selected.items()
+            if name in fleet and t.motion is not None and t.motion.filter.initialized}
+
+
+def motion_columns(tracks: Sequence, preds: dict, err: np.ndarray, dims: np.ndarray, centers: np.ndarray,
+                   min_dim: float) -> dict[int, np.ndarray]:
+    """For each fleet robot's track (a column of the clusters x tracks ``err``): its continuous errors taken
+    against the centre its filter predicts (``err`` is changed in place), and the clusters' squared
+    Mahalanobis distances from that prediction (its gate). ``dims``/``centers``: the clusters' (n, 3)."""
+    out = {}
+    for ti, t in enumerate(tracks):
+        if t.id in preds:
+            _name, pos, cov = preds[t.id]
+            err[:, ti] = continuous_error(dims, centers, np.asarray(t.dims, np.float64), pos, min_dim)
+            out[ti] = mahalanobis2(centers, pos, cov)
+    return out
+
+
+def _shape_error(c: Cluster, model: RobotModel, min_dim: float) -> float:
+    """The better model error of a cluster's box and its floor-extended box (as the tracks compare them)."""
+    err = static_error(c.dims, model.dims, min_dim)
+    if c.floor_dims is not None:
+        err = min(err, static_error(c.floor_dims, model.dims, min_dim))
+    return float(err)
+
+
+def split_merged(frame: list[Cluster], preds: dict, models: Sequence[RobotModel], split, min_dim: float,
+                 max_error: float) -> tuple[list[Cluster], set[int]]:
+    """``frame`` with every cluster that holds two or more fleet robots' predicted centres (``preds``, as
+    :func:`predictions` gives them) and fits none of them alone (model error at least ``max_error``) replaced
+    by its parts (``split(cluster, seeds)``), and the ids of those parts."""
+    if len(preds) < 2:
+        return frame, set()
+    by_name = {m.name: m for m in models}
+    names = [p[0] for p in preds.values()]
+    centers = np.stack([p[1] for p in preds.values()])
+    out, ids = [], set()
+    for c in frame:
+        inside = parts_inside(c, centers)
+        if len(inside) < 2 or _shape_error(c, by_name[names[inside[0]]], min_dim) < max_error:
+            out.append(c)
+            continue
+        parts = [p for p in split(c, centers[inside]) if p is not None]
+        out.extend(parts or [c])
+        ids.update(id(p) for p in parts)
+    return out, ids

@@ -291,7 +291,10 @@ class TrackManager:
         self._fleet = fleet_mod.fleet_names(models) if cfg.assignment == "global" else set()
         self._split_ids = set()
         if split is not None and self._fleet:
-            frame = sorted(self._split_merged(frame, stamp, models, split), key=_content_key)
+            preds = fleet_mod.predictions(self.selected, self._fleet, stamp)
+            frame, self._split_ids = fleet_mod.split_merged(frame, preds, models, split, cfg.min_box_dim,
+                                                            cfg.search_max_error)
+            frame = sorted((c for c in frame if _finite_cluster(c)), key=_content_key)
 
         self._assign(frame, stamp, models)
         self._bookkeeping(stamp)
@@ -316,33 +319,6 @@ class TrackManager:
                 self._last_seen[model.name] = np.asarray(track.center, np.float64)
         return result
 
-    def _predictions(self, stamp: float) -> dict[int, tuple[str, np.ndarray, np.ndarray]]:
-        """Track id -> (model name, predicted centre, covariance) of the fleet robots' tracks."""
-        return {t.id: (name, *t.motion.predict(stamp)) for name, t in self.selected.items()
-                if name in self._fleet and t.motion is not None and t.motion.filter.initialized}
-
-    def _split_merged(self, frame: list[Cluster], stamp: float, models: Sequence[RobotModel],
-                      split: SplitFn) -> list[Cluster]:
-        """``frame`` with every cluster that holds two or more fleet robots' predicted centres and fits no
-        one of them (its model error at least ``search_max_error``) replaced by its parts."""
-        preds = self._predictions(stamp)
-        if len(preds) < 2:
-            return frame
-        by_name = {m.name: m for m in models}
-        names = [p[0] for p in preds.values()]
-        centers = np.stack([p[1] for p in preds.values()])
-        out = []
-        for c in frame:
-            inside = fleet_mod.parts_inside(c, centers)
-            model = by_name[names[inside[0]]] if inside else None
-            if len(inside) < 2 or cluster_shape_error(c, model, self.config.min_box_dim) < self.config.search_max_error:
-                out.append(c)
-                continue
-            parts = [p for p in split(c, centers[inside]) if p is not None and _finite_cluster(p)]
-            out.extend(parts or [c])
-            self._split_ids.update(id(p) for p in parts)
-        return out
-
     # --- 1. assignment -------------------------------------------------------------------------------
 
     def _assign(self, frame: list[Cluster], stamp: float, models: Sequence[RobotModel] = ()):
@@ -357,7 +333,8 @@ class TrackManager:
             t_dims = np.stack([np.asarray(t.dims, dtype=np.float64) for t in tracks])[None, :, :]
             t_cent = np.stack([np.asarray(t.center, dtype=np.float64) for t in tracks])[None, :, :]
             err = continuous_error(c_dims, c_cent, t_dims, t_cent, cfg.min_box_dim)  # (clusters, tracks)
-            gated = self._motion_columns(err, c_dims[:, 0], c_cent[:, 0], stamp)
+            preds = fleet_mod.predictions(self.selected, self._fleet, stamp)
+            gated = fleet_mod.motion_columns(tracks, preds, err, c_dims[:, 0], c_cent[:, 0], cfg.min_box_dim)
 
             allowed = err < cfg.max_continuous_error
             for ti, d2 in gated.items():
@@ -391,21 +368,6 @@ class TrackManager:
             if ci in taken or c.n_points < cfg.sparse_points:
                 continue  # sparse clusters never start a track
             self.tracks.append(self._start(c, stamp))
-
-    def _motion_columns(self, err: np.ndarray, dims: np.ndarray, centers: np.ndarray,
-                        stamp: float) -> dict[int, np.ndarray]:
-        """For each fleet robot's track (column of ``err``): its continuous errors taken against the centre
-        its filter predicts for ``stamp`` (``err`` is changed in place), and the clusters' squared
-        Mahalanobis distances from that prediction (its gate, :mod:`.fleet`)."""
-        preds = self._predictions(stamp)
-        out = {}
-        for ti, t in enumerate(self.tracks):
-            if t.id in preds:
-                _name, pos, cov = preds[t.id]
-                t_dims = np.asarray(t.dims, np.float64)
-                err[:, ti] = continuous_error(dims, centers, t_dims, pos, self.config.min_box_dim)
-                out[ti] = fleet_mod.mahalanobis2(centers, pos, cov)
-        return out
 
     def _robot_shape_cost(self, err: np.ndarray, allowed: np.ndarray, frame: list[Cluster],
                           models: Sequence[RobotModel]) -> tuple[np.ndarray, np.ndarray]:
