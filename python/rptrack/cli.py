@@ -196,6 +196,9 @@ def track(
         "paper (the reference) or default [default: the config file's, else default]."))] = None,
     start: Annotated[float | None, typer.Option(metavar="S", show_default=False, help=(
         "Skip the first S seconds [default: 0]."))] = None,
+    start_at: Annotated[list[str] | None, typer.Option("--start-at", metavar="NAME=X,Y", show_default=False, help=(
+        "Where robot NAME starts (m, output frame): tells identical robots apart; repeat per robot "
+        "[default: named in the order found]."))] = None,
     duration: Annotated[float | None, typer.Option(metavar="S", show_default=False, help=(
         "Track only S seconds [default: to the end]."))] = None,
     tolerance: Annotated[float, typer.Option(metavar="S", help=(
@@ -228,7 +231,9 @@ def track(
 
     from rptrack import TrackerConfig
     from rptrack.batch import default_jobs, find_recordings
+    from rptrack.cli_fleet import parse_start_at
     from rptrack.models import parse_models
+    from rptrack.tracking.fleet import check_starts
 
     set_output(quiet, verbose)
     if profile is not None and profile not in ("paper", "default"):
@@ -253,6 +258,10 @@ def track(
     if len({m.name for m in models}) != len(models):
         fail("each --model needs its own name: use NAME=L,W,H for custom dimensions")
     try:
+        starts = check_starts(parse_start_at(start_at), models)
+    except ValueError as e:
+        fail(str(e))
+    try:
         if config is not None:
             if not config.is_file():
                 fail(f"{config}: no such configuration file")
@@ -273,7 +282,8 @@ def track(
     options = dict(topics=topic, all_topics=all_topics, integrate=integrate, extrinsics=extrinsics, start=start,
                    duration=duration, tolerance=tolerance, velocity=None if velocity == "none" else velocity, up=up)
     if found.many or layout:
-        for flag, given in (("--view", view), ("--rrd", rrd), ("--save-extrinsics", save_extrinsics)):
+        for flag, given in (("--view", view), ("--rrd", rrd), ("--save-extrinsics", save_extrinsics),
+                            ("--start-at", starts)):
             if given:
                 fail(f"{flag} is for one recording; track that one on its own to see it")
         from rptrack.cli_dataset import run_dataset
@@ -284,8 +294,8 @@ def track(
         fail(f"{found.missing[0][0]}: {found.missing[0][1]}")
     if ground_truth is not None:
         fail("--ground-truth is for a dataset run; for one recording use `rptrack eval TRAJECTORY GROUND_TRUTH`")
-    _track_one(found.recordings[0], models, out or Path("trajectory.tum"), cfg, options, save_extrinsics,
-               progress and not quiet and sys.stderr.isatty(), view, rrd)
+    _track_one(found.recordings[0], models, out or Path("trajectory.tum"), cfg, {**options, "starts": starts},
+               save_extrinsics, progress and not quiet and sys.stderr.isatty(), view, rrd)
 
 
 def _track_one(path: Path, models, out: Path, cfg, options: dict, save_extrinsics, progress: bool, view: bool,
@@ -324,6 +334,10 @@ def _track_one(path: Path, models, out: Path, cfg, options: dict, save_extrinsic
             result(f"{robot}: {plural(n, 'pose')} -> {where}")
     else:
         for line in summary.lines():
+            result(line)
+        from rptrack.cli_fleet import naming_line
+
+        if (line := naming_line(models, options.get("starts") or {})) is not None:
             result(line)
     if rrd is not None:
         note(f"view: {rrd} (open it with `rerun {rrd}`)")

@@ -193,6 +193,7 @@ def track_recording(
     summary: TrackSummary | None = None,
     up: str | None = None,
     sinks: Sequence = (),
+    starts: dict | None = None,
 ) -> TrackSummary:
     """Tracks ``models`` through the recording at ``path``; see the module docstring for the outputs.
 
@@ -202,13 +203,14 @@ def track_recording(
     also map each robot's name to its TUM file (a dataset run's ``OUT/<recording>/<robot>.tum``).
     ``sinks``: called as ``sink(stamp, tracker, poses)`` after every frame (a view, see :mod:`rptrack.viz`);
     one with ``attach(tracker)`` / ``sensors(poses, frame)`` methods gets the tracker before the first frame
-    and the sensors' poses once they are known.
+    and the sensors' poses once they are known. ``starts`` (robot name -> (x, y)): where robots of one model
+    start, which tells them apart (:class:`~rptrack.tracker.Tracker`).
     """
     from rptrack.io import open_recording
 
     ext = Extrinsics.load(extrinsics) if extrinsics is not None else None
     summary = TrackSummary() if summary is None else summary
-    tracker = Tracker(list(models), config)
+    tracker = Tracker(list(models), config, starts=starts)  # starts: which identical robot is which
     cfg = tracker.config
     summary.diagnostics = diag = RunDiagnostics(models, cfg)
     paths = {n: Path(p) for n, p in out.items()} if isinstance(out, dict) else output_paths(Path(out), models)

@@ -20,7 +20,7 @@ from rptrack.pipeline.ground import GroundRemoval
 from rptrack.pipeline.refine import refind, refine
 from rptrack.tracking.estimate import RobotEstimator
 from rptrack.tracking.fill import TrajectoryFill
-from rptrack.tracking.fleet import splitter
+from rptrack.tracking.fleet import check_starts, splitter
 from rptrack.tracking.search import ShapeSearch
 from rptrack.tracking.tracks import Track, TrackManager, cluster_shape_error
 from rptrack.types import Cluster, Pose, RobotModel
@@ -66,11 +66,12 @@ class Tracker:
     Offline, :meth:`smoothed` gives every robot's poses once more, smoothed forward and backward, with the
     frames around its track in which it was seen but not reported filled in where ``tracking.fill_span`` is
     set (:mod:`rptrack.tracking.fill`); a live run that never asks for it passes ``history=False``, so that
-    memory stays flat however long it runs.
+    memory stays flat however long it runs. ``starts`` (name -> (x, y)) tells several robots of one model
+    apart by where they start (:mod:`rptrack.tracking.fleet`); without it they are named in the order found.
     """
 
     def __init__(self, models: Sequence[RobotModel], config: TrackerConfig | None = None, viewpoints=None,
-                 history: bool = True):
+                 history: bool = True, starts: dict | None = None):
         models = list(models)
         if not models:
             raise ValueError("give at least one robot model to track")
@@ -83,7 +84,7 @@ class Tracker:
         self.ground = GroundRemoval(cfg.ground)
         self.background = BackgroundRemoval(cfg.background)
         self.clusters = ClusterDetection(cfg.clusters)
-        self.tracks = TrackManager(cfg.tracking)
+        self.tracks = TrackManager(cfg.tracking, starts=check_starts(starts, models))  # identical robots: who is who
         self.estimators = {m.name: RobotEstimator(m, cfg, history=history) for m in models}
         self.fill = TrajectoryFill(models, cfg, self._fill_find) if history and cfg.tracking.fill_span else None
         self._fill_tracking = cfg.tracking.model_copy(update={"refind_margin": cfg.tracking.fill_margin})
@@ -139,7 +140,8 @@ class Tracker:
         out = {}
         for name, cluster in self.search.step(clusters, missing, taken, stamp).items():
             model = next(m for m in missing if m.name == name)
-            out[name] = (self.tracks.adopt(cluster, stamp, model), cluster)
+            model = self.tracks.identity_for(cluster, model, [m for m in missing if m.name not in out])  # fleets
+            out[model.name] = (self.tracks.adopt(cluster, stamp, model), cluster)
         return out
 
     def _refined(self, no_ground: np.ndarray, cluster: Cluster, model: RobotModel) -> Cluster:

@@ -31,8 +31,8 @@ from rptrack.tracking import motion
 from rptrack.tracking.errors import continuous_error, static_error
 from rptrack.types import Cluster, RobotModel
 
-__all__ = ["TrackMotion", "ambiguous", "fleet_names", "identity_cost", "mahalanobis2", "motion_columns",
-           "parts_inside", "predictions", "split_cluster", "split_merged", "splitter"]
+__all__ = ["TrackMotion", "ambiguous", "check_starts", "fleet_names", "identity_cost", "mahalanobis2", "motion_columns",
+           "nearest_identity", "parts_inside", "predictions", "split_cluster", "split_merged", "splitter"]
 
 SAME_DIMS = 0.005  # m: models whose dims all agree this closely are one model (a fleet)
 MEASUREMENT_STD = 0.04  # m: a box centre's noise (partial views shift it by a few centimetres)
@@ -43,6 +43,26 @@ AMBIGUITY = 2.0  # a rival this close in squared Mahalanobis distance makes a ma
 SPLIT_MARGIN = 0.1  # m: a predicted centre this far outside a cluster's box still counts as inside it
 IDENTITY_WEIGHT = 0.1  # model-error units per metre: how much a robot prefers the track nearest its own past
 IDENTITY_CAP = 2.0  # m: beyond this the distance adds nothing more
+TIE_BREAK = 1e-5  # model-error units: orders the names of identical robots never seen before
+
+
+def check_starts(starts, models: Sequence[RobotModel]) -> dict[str, tuple[float, float]]:
+    """``starts`` (robot name -> (x, y) in metres, in the output frame) checked against ``models``: a
+    ValueError for a name that is not a robot or a position that is not two finite numbers."""
+    names = {m.name for m in models}
+    out = {}
+    for name, xy in dict(starts or {}).items():
+        if name not in names:
+            raise ValueError(f"a start is given for {name!r}, which is not a tracked robot "
+                             f"({', '.join(sorted(names))})")
+        try:
+            v = np.asarray(xy, dtype=np.float64).reshape(-1)
+        except (TypeError, ValueError):
+            v = np.zeros(0)
+        if v.shape != (2,) or not np.isfinite(v).all():
+            raise ValueError(f"the start of {name} must be two finite numbers x, y in metres, got {xy!r}")
+        out[name] = (float(v[0]), float(v[1]))
+    return out
 
 
 def fleet_names(models: Sequence[RobotModel]) -> set[str]:
@@ -143,6 +163,9 @@ def identity_cost(models: Sequence[RobotModel], tracks: Sequence, fleet: set[str
         if ref is None and m.name in starts:
             ref = np.asarray(starts[m.name], np.float64)
         if ref is None:
+            # Never seen, no start: names go in model order to tracks in id order (the order first found);
+            # the term is far below any difference of model errors, so it only breaks ties.
+            out[mi] = -TIE_BREAK * (mi + 1) * np.arange(1, len(tracks) + 1)
             continue
         ref = np.asarray(ref, np.float64)
         d = np.linalg.norm(centers[:, :len(ref[:2])][:, :2] - ref[:2], axis=1)
@@ -220,3 +243,18 @@ def split_merged(frame: list[Cluster], preds: dict, models: Sequence[RobotModel]
         out.extend(parts or [c])
         ids.update(id(p) for p in parts)
     return out, ids
+
+
+def nearest_identity(cluster: Cluster, model: RobotModel, candidates: Sequence[RobotModel], last_seen: dict,
+                     starts: dict) -> RobotModel:
+    """Which robot of ``model``'s fleet among ``candidates`` (robots without a track) a cluster found by its
+    shape alone is: the one last seen (or, never seen, starting) nearest it; ``model`` when none has either."""
+    best, best_d = model, np.inf
+    for m in candidates:
+        if m is not model and m.name not in fleet_names([model, m]):
+            continue
+        ref = last_seen.get(m.name, starts.get(m.name))
+        d = np.inf if ref is None else float(np.linalg.norm(np.asarray(cluster.center)[:2] - np.asarray(ref)[:2]))
+        if d < best_d:
+            best, best_d = m, d
+    return best

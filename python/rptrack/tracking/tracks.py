@@ -265,6 +265,10 @@ class TrackManager:
         self.selected[model.name] = track
         return track
 
+    def identity_for(self, cluster: Cluster, model: RobotModel, candidates: Sequence[RobotModel]) -> RobotModel:
+        """Which robot of ``model``'s fleet among ``candidates`` a cluster found by its shape is (:mod:`.fleet`)."""
+        return fleet_mod.nearest_identity(cluster, model, candidates, self._last_seen, self.starts)
+
     @property
     def selected_ids(self) -> set[int]:
         """Ids of the tracks selected as robots by the last update (the next frame's sparse rule)."""
