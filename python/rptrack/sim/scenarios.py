@@ -34,6 +34,7 @@ from rptrack.sim.paths import (
     Path3D,
     PathBuilder,
     default_realdata_root,
+    flight_path,
     mocap_flight_path,
     mocap_flights,
     random_flight_path,
@@ -281,6 +282,74 @@ def tof_three_turtlebots_pass(duration=None, seed: int = 0, resolution=PICO_MONS
     return dataclasses.replace(sc, name="tof_three_turtlebots_pass", description=describe("tof_three_turtlebots_pass"))
 
 
+def crossing_lanes(center=WORK_AREA_CENTER, closest: float = 0.5, length: float = 1.4,
+                   speed: float = TURTLEBOT_SPEED, initial_wait: float = 1.0) -> tuple[Path, Path]:
+    """Two straight lanes crossing at right angles in their middles, driven back and forth at ``speed``:
+    the second robot starts ``closest * sqrt(2) / speed`` s after the first, so that each time they cross
+    their centres come no closer than ``closest`` m (the relative motion is the same on every crossing)."""
+    cx, cy = map(float, center)
+    half = length / 2
+    lag = closest * np.sqrt(2.0) / speed
+    first = waypoint_path([(cx - half, cy), (cx + half, cy)], speed=speed, initial_wait=initial_wait,
+                          name="cross_x")
+    second = waypoint_path([(cx, cy - half), (cx, cy + half)], speed=speed, initial_wait=initial_wait + lag,
+                           name="cross_y")
+    return first, second
+
+
+def _turtlebot_fleet(paths, name: str, duration, seed, resolution, rate_hz) -> Scenario:
+    robots = [Robot("cylinder", Robot.turtlebot().dims, f"turtlebot_{k + 1}") for k in range(len(paths))]
+    others = tuple(Actor(r, p) for r, p in zip(robots[1:], paths[1:], strict=True))
+    return Scenario(room=Room(), cameras=[tof_corner(resolution, rate_hz=rate_hz)], robot=robots[0],
+                    path=paths[0], others=others, rate_hz=rate_hz, duration=_ground_duration(paths[0], duration),
+                    seed=seed, name=name, description=describe(name))
+
+
+def tof_turtlebots_close_pass(duration=None, seed: int = 0, resolution=PICO_MONSTAR_RESOLUTION,
+                              rate_hz: float = 5.0) -> Scenario:
+    """Two identical Turtlebots on lanes 0.45 m apart (10 cm between their bodies), passing head-on twice a
+    lap, seen by the corner pico Monstar (5 Hz): their clusters merge at every pass."""
+    return _turtlebot_fleet(passing_lanes(separation=0.45), "tof_turtlebots_close_pass", duration, seed,
+                            resolution, rate_hz)
+
+
+def tof_turtlebots_cross(duration=None, seed: int = 0, resolution=PICO_MONSTAR_RESOLUTION,
+                         rate_hz: float = 5.0) -> Scenario:
+    """Two identical Turtlebots on lanes crossing at right angles, the second 2.8 s behind, so that they
+    pass 0.5 m apart at every crossing (corner pico Monstar, 5 Hz)."""
+    return _turtlebot_fleet(crossing_lanes(closest=0.5), "tof_turtlebots_cross", duration, seed, resolution, rate_hz)
+
+
+def tof_three_turtlebots_close(duration=None, seed: int = 0, resolution=PICO_MONSTAR_RESOLUTION,
+                               rate_hz: float = 5.0) -> Scenario:
+    """Three identical Turtlebots on lanes 0.5 m apart, the middle one passing both others head-on at once,
+    twice a lap (corner pico Monstar, 5 Hz)."""
+    return _turtlebot_fleet(passing_lanes(separation=0.5, count=3), "tof_three_turtlebots_close", duration, seed,
+                            resolution, rate_hz)
+
+
+TELLO_PAIR_HEIGHT = 1.2  # m: the drones' lowest points while they fly
+
+
+def avia_tello_pair(duration=None, seed: int = 0, rate_hz: float = 10.0, closest: float = 0.4,
+                    speed: float = 0.4) -> Scenario:
+    """Two identical Tello-sized drones flying lines that cross at right angles at one height, the second
+    behind the first so that their centres pass 0.4 m apart, back and forth, under the Livox Avia
+    (10 Hz rosette, --integrate 0.2)."""
+    cx, cy, z = 4.5, 3.0, TELLO_PAIR_HEIGHT
+    lag = closest * np.sqrt(2.0) / speed
+    first = flight_path([(cx - 1.0, cy, z), (cx + 1.0, cy, z)], speed=speed, hover=0.5, initial_wait=1.0, loop=True,
+                        name="tello_x")
+    second = flight_path([(cx, cy - 1.0, z), (cx, cy + 1.0, z)], speed=speed, hover=0.5, initial_wait=1.0 + lag,
+                         loop=True, name="tello_y")
+    drones = [tello("tello_1"), tello("tello_2")]
+    return Scenario(room=flight_room(), cameras=[avia(rate_hz=rate_hz)], robot=drones[0], path=first,
+                    others=(Actor(drones[1], second),), rate_hz=rate_hz,
+                    duration=float(duration) if duration is not None else 2 * first.period + 2.0, seed=seed,
+                    name="avia_tello_pair", min_visible_points=5, integrate=AVIA_INTEGRATE,
+                    description=describe("avia_tello_pair"))
+
+
 def spinning_turtlebot_circle(duration=None, seed: int = 0, rate_hz: float = 10.0, **path_kwargs) -> Scenario:
     """Turtlebot 2 driving 0.6 m circles around a spinning 32-beam LiDAR on a 0.55 m stand (10 Hz, 1024 columns)."""
     path = PATHS["circle"](**path_kwargs)
@@ -398,6 +467,10 @@ SCENARIOS: dict[str, Callable[..., Scenario]] = {
     "avia_tello_flight_fast": avia_tello_flight_fast,
     "avia_tello_flight_dense": avia_tello_flight_dense,
     "tof_three_turtlebots_pass": tof_three_turtlebots_pass,
+    "tof_turtlebots_close_pass": tof_turtlebots_close_pass,
+    "tof_turtlebots_cross": tof_turtlebots_cross,
+    "tof_three_turtlebots_close": tof_three_turtlebots_close,
+    "avia_tello_pair": avia_tello_pair,
     "tof_pepper_person": tof_pepper_person,
     "tof_cart_square": tof_cart_square,
     "spinning_turtlebot_circle": spinning_turtlebot_circle,
