@@ -31,8 +31,9 @@ from rptrack.tracking import motion
 from rptrack.tracking.errors import continuous_error, static_error
 from rptrack.types import Cluster, RobotModel
 
-__all__ = ["TrackMotion", "ambiguous", "check_starts", "fleet_names", "identity_cost", "mahalanobis2", "motion_columns",
-           "nearest_identity", "parts_inside", "predictions", "split_cluster", "split_merged", "splitter"]
+__all__ = ["TrackMotion", "ambiguous", "check_starts", "fleet_names", "identity_cost", "mahalanobis2",
+           "motion_columns", "nearest_identity", "parts_inside", "predictions", "refound_part", "split_cluster",
+           "split_merged", "splitter"]
 
 SAME_DIMS = 0.005  # m: models whose dims all agree this closely are one model (a fleet)
 MEASUREMENT_STD = 0.04  # m: a box centre's noise (partial views shift it by a few centimetres)
@@ -179,15 +180,17 @@ def splitter(seen, clusters: Sequence[Cluster], method: str, add_floor_dims=None
     returned. A cluster is split over its own voxels only (not everything in its box: mixed pixels and the
     floor's edge would skew the parts' boxes), in x-y (robots' points spread over their height), with
     floor-extended dims added where the tracker matches them; a cluster the detector did not return is
-    not split."""
+    split over every voxel in its box (a robot re-found around its last box)."""
     index = {id(c): i for i, c in enumerate(clusters)}
     keep = np.flatnonzero(seen.valid) if seen is not None else None
 
     def split(cluster: Cluster, seeds: np.ndarray) -> list[Cluster | None]:
-        i = index.get(id(cluster))
-        if i is None or keep is None:
+        if seen is None:
             return [None] * len(seeds)
-        parts = split_cluster(seen.points[seen.labels == keep[i]], cluster, seeds, method)
+        i = index.get(id(cluster))
+        # A re-found cluster (not the detector's) is split over the voxels in its box.
+        pts = seen.points if i is None else seen.points[seen.labels == keep[i]]
+        parts = split_cluster(pts, cluster, seeds, method)
         if add_floor_dims is not None:
             add_floor_dims([p for p in parts if p is not None])
         return parts
@@ -258,3 +261,22 @@ def nearest_identity(cluster: Cluster, model: RobotModel, candidates: Sequence[R
         if d < best_d:
             best, best_d = m, d
     return best
+
+
+def refound_part(found: Cluster, track_id: int, preds: dict, split) -> tuple[Cluster | None, bool]:
+    """What a fleet robot's track takes of the cluster re-found around its last box (a robot that stood, or
+    whose clusters were not foreground): nothing when the cluster lies outside the prediction's gate; its
+    own part (and True) when the cluster holds other fleet robots' predicted centres too (the crop grew
+    into a robot beside it); else the cluster."""
+    ids = list(preds)
+    centers = np.stack([preds[k][1] for k in ids])
+    inside = parts_inside(found, centers)
+    k = ids.index(track_id)
+    if len(inside) >= 2 and k in inside and split is not None:
+        parts = split(found, centers[inside])
+        part = parts[inside.index(k)]
+        return part, part is not None
+    _name, pos, cov = preds[track_id]
+    if mahalanobis2(np.asarray(found.center)[None], pos, cov)[0] >= GATE:
+        return None, False
+    return found, False

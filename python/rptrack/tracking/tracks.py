@@ -294,8 +294,8 @@ class TrackManager:
         frame = sorted((c for c in clusters if _finite_cluster(c)), key=_content_key)
         self._fleet = fleet_mod.fleet_names(models) if cfg.assignment == "global" else set()
         self._split_ids = set()
+        preds = fleet_mod.predictions(self.selected, self._fleet, stamp) if self._fleet else {}
         if split is not None and self._fleet:
-            preds = fleet_mod.predictions(self.selected, self._fleet, stamp)
             frame, self._split_ids = fleet_mod.split_merged(frame, preds, models, split, cfg.min_box_dim,
                                                             cfg.search_max_error)
             frame = sorted((c for c in frame if _finite_cluster(c)), key=_content_key)
@@ -311,6 +311,9 @@ class TrackManager:
                 continue
             if not track.updated and not track.held and refind is not None:
                 found = refind(track)
+                part = False
+                if found is not None and track.id in preds:  # a fleet robot: its own part of a merge, in its gate
+                    found, part = fleet_mod.refound_part(found, track.id, preds, split)
                 if found is not None and (self._too_few_points(found, track) or not self._fits_robot(found, model)):
                     found = None  # what the crop grew into is not the robot (a wall, a merge, stray points)
                 if found is not None:
@@ -318,6 +321,7 @@ class TrackManager:
                                                    cfg.min_box_dim))
                     if not self._claimed(found, track):
                         track.apply(found, stamp, error=error, refound=True)
+                        track.split = part
             if track.updated:
                 result[model.name] = (track, track.assigned)
                 self._last_seen[model.name] = np.asarray(track.center, np.float64)
