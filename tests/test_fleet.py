@@ -74,3 +74,130 @@ def test_a_model_in_centimetres_is_refused():
     with pytest.raises(ValueError, match="metres"):
         parse_model("bot=0.5,0.4,0.001")
     assert parse_model("crazyflie").height == pytest.approx(0.029)
+
+
+def _box_points(center, dims, spacing=0.02):
+    """The surface-filling grid of points of an axis-aligned box (a robot's body as a sensor sees it)."""
+    axes = [np.arange(-d / 2, d / 2 + 1e-9, spacing) for d in dims]
+    g = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+    return g + np.asarray(center)
+
+
+def test_a_merged_cluster_of_two_model_boxes_is_split_into_both():
+    from rptrack import _core
+    from rptrack.tracking.fleet import split_cluster
+    from rptrack.types import Cluster
+
+    dims = (0.36, 0.354, 0.354)
+    a, b = np.array([1.0, 1.0, 0.177]), np.array([1.45, 1.0, 0.177])  # 0.45 m apart: 9 cm between the bodies
+    pts = np.vstack([_box_points(a, dims), _box_points(b, dims)]).astype(np.float32)
+    center, box_dims, yaw = _core.yaw_box(pts)
+    merged = Cluster(center=np.asarray(center, np.float64), dims=np.asarray(box_dims, np.float64), yaw=float(yaw),
+                     n_points=len(pts))
+    assert merged.dims.max() > 0.8  # one cluster of both robots
+    # The tracks' predictions lie 6 cm off the true centres, towards each other.
+    seeds = np.array([a + [0.06, 0.02, 0], b - [0.06, 0.02, 0]])
+    parts = split_cluster(pts, merged, seeds, "pca")
+    for part, truth in zip(parts, (a, b), strict=True):
+        assert part is not None
+        assert np.linalg.norm(part.center[:2] - truth[:2]) < 0.01
+        assert sorted(part.dims[:2]) == pytest.approx(sorted(dims[:2]), abs=0.03)
+        assert part.n_points == len(pts) // 2
+
+
+def test_the_split_kernel_refuses_bad_input():
+    from rptrack import _core
+
+    pts = np.zeros((4, 3), np.float32)
+    seeds = np.zeros((2, 3), np.float32)
+    with pytest.raises(ValueError, match="seeds"):
+        _core.split_cluster(pts, [0, 0, 0], [1, 1, 1], 0.0, 0.1, np.zeros((0, 3), np.float32))
+    with pytest.raises(ValueError, match="margin"):
+        _core.split_cluster(pts, [0, 0, 0], [1, 1, 1], 0.0, -1.0, seeds)
+    with pytest.raises(ValueError, match="center"):
+        _core.split_cluster(pts, [np.nan, 0, 0], [1, 1, 1], 0.0, 0.1, seeds)
+    with pytest.raises(ValueError, match="seeds"):
+        _core.split_cluster(pts, [0, 0, 0], [1, 1, 1], 0.0, 0.1, np.full((1, 3), np.inf, np.float32))
+
+
+def _track_fleet(sc, starts=None):
+    tracker = Tracker(sc.models, TrackerConfig(), viewpoints=[c.position for c in sc.cameras], starts=starts)
+    live = {m.name: [] for m in sc.models}
+    for points, stamp in iter_frames(sc):
+        for pose in tracker.process(points, stamp):
+            live[pose.robot].append(pose)
+    return tracker, live
+
+
+def _nearest_robot(sc, poses):
+    at = np.array([p.stamp for p in poses])
+    est = np.array([p.position for p in poses])
+    return np.stack([np.linalg.norm(est - ground_truth(sc, at, robot=j)[:, 1:4], axis=1)
+                     for j in range(len(sc.models))])
+
+
+def test_a_pass_at_half_a_metre_keeps_identities_live_and_offline():
+    """Two identical Turtlebots passing head-on 0.5 m apart (their clusters merge), named by where they start:
+    every live and every offline pose lies on its own robot, and the merged frames were split."""
+    sc = make_scenario("tof_turtlebot_pass", duration=16.0, seed=0, separation=0.5)
+    starts = {m.name: tuple(ground_truth(sc, np.array([0.0]), robot=j)[0, 1:3]) for j, m in enumerate(sc.models)}
+    starts = dict(zip(starts, list(starts.values())[::-1], strict=True))  # names the other way round than robots
+    tracker, live = _track_fleet(sc, starts)
+    for j, m in enumerate(sc.models):
+        own = 1 - j
+        for kind, poses in (("live", live[m.name]), ("offline", tracker.smoothed(m.name))):
+            dist = _nearest_robot(sc, poses)
+            assert len(poses) > 60, (m.name, kind, len(poses))
+            assert (dist[own] < 0.1).all(), (m.name, kind, dist[own].max())
+        assert any(p.extra.get("split") for p in live[m.name])  # the merge was split, not skipped
+
+
+def test_identical_robots_without_starts_are_named_in_the_order_found():
+    from rptrack.cli_fleet import naming_line
+    from rptrack.models import parse_models
+
+    sc = make_scenario("tof_turtlebots_cross", duration=14.0, seed=0)  # the second robot starts 2.8 s later
+    tracker, _live = _track_fleet(sc)
+    for j, m in enumerate(sc.models):
+        poses = tracker.smoothed(m.name)
+        assert (_nearest_robot(sc, poses)[j] < 0.1).all(), m.name  # turtlebot_1 is the one that moved first
+    assert "order the tracker first found them" in naming_line(parse_models(["turtlebot:2"]), {})
+    assert naming_line(parse_models(["turtlebot", "pepper"]), {}) is None
+
+
+def test_starts_are_checked():
+    from rptrack.cli_fleet import parse_start_at
+    from rptrack.models import parse_models
+
+    models = parse_models(["turtlebot:2"])
+    assert parse_start_at(["turtlebot_1=1.5,-0.25"]) == {"turtlebot_1": (1.5, -0.25)}
+    for bad in (["turtlebot_1=1"], ["turtlebot_1"], ["=1,2"], ["turtlebot_1=a,b"], ["turtlebot_1=nan,1"]):
+        with pytest.raises(ValueError, match="NAME=X,Y"):
+            parse_start_at(bad)
+    with pytest.raises(ValueError, match="twice"):
+        parse_start_at(["turtlebot_1=1,2", "turtlebot_1=2,3"])
+    with pytest.raises(ValueError, match="not a tracked robot"):
+        Tracker(models, starts={"turtlebot_3": (1.0, 2.0)})
+    with pytest.raises(ValueError, match="two finite numbers"):
+        Tracker(models, starts={"turtlebot_1": (1.0, np.inf)})
+
+
+def test_track_names_and_writes_three_trajectories(tmp_path):
+    from typer.testing import CliRunner
+
+    from rptrack.cli import app
+    from rptrack.sim.bag import write_bag
+
+    write_bag(make_scenario("tof_three_turtlebots_pass", duration=5.0, seed=0), tmp_path / "rec", "mcap")
+    res = CliRunner().invoke(app, ["track", str(tmp_path / "rec"), "--all-topics", "--model", "turtlebot:3",
+                                   "--start-at", "turtlebot_3=1.0,1.15", "--out", str(tmp_path / "est.tum")])
+    assert res.exit_code == 0, res.output
+    assert "identical robots turtlebot_1, turtlebot_2, turtlebot_3: turtlebot_3 by --start-at" in res.output
+    for name in ("turtlebot_1", "turtlebot_2", "turtlebot_3"):
+        rows = np.loadtxt(tmp_path / f"est_{name}.tum", ndmin=2)
+        assert len(rows) > 10, name
+    # turtlebot_3 is the robot told: the one on the southern lane (y = 1.15 m) from its first pose to its last
+    assert np.abs(np.loadtxt(tmp_path / "est_turtlebot_3.tum", ndmin=2)[:, 2] - 1.15).max() < 0.1
+    res = CliRunner().invoke(app, ["track", str(tmp_path / "rec"), "--model", "turtlebot:3",
+                                   "--start-at", "robot=1,2"])
+    assert res.exit_code == 2 and "not a tracked robot" in res.output

@@ -44,7 +44,7 @@ AMBIGUITY = 2.0  # a rival this close in squared Mahalanobis distance makes a ma
 SPLIT_MARGIN = 0.1  # m: a predicted centre this far outside a cluster's box still counts as inside it
 IDENTITY_WEIGHT = 0.1  # model-error units per metre: how much a robot prefers the track nearest its own past
 IDENTITY_CAP = 2.0  # m: beyond this the distance adds nothing more
-TIE_BREAK = 1e-5  # model-error units: orders the names of identical robots never seen before
+TIE_BREAK = 1e-6  # model-error units: orders the names of identical robots never seen before
 
 
 def check_starts(starts, models: Sequence[RobotModel]) -> dict[str, tuple[float, float]]:
@@ -164,9 +164,10 @@ def identity_cost(models: Sequence[RobotModel], tracks: Sequence, fleet: set[str
         if ref is None and m.name in starts:
             ref = np.asarray(starts[m.name], np.float64)
         if ref is None:
-            # Never seen, no start: names go in model order to tracks in id order (the order first found);
-            # the term is far below any difference of model errors, so it only breaks ties.
-            out[mi] = -TIE_BREAK * (mi + 1) * np.arange(1, len(tracks) + 1)
+            # Never seen, no start: names go in model order to tracks in id order (the order first found).
+            # Identical models have identical model errors, so which of them gets which track is a tie; this
+            # term, far below any other, breaks it (the k-th name prefers the k-th track).
+            out[mi] = TIE_BREAK * (mi - np.arange(len(tracks))) ** 2
             continue
         ref = np.asarray(ref, np.float64)
         d = np.linalg.norm(centers[:, :len(ref[:2])][:, :2] - ref[:2], axis=1)
