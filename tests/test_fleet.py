@@ -156,11 +156,13 @@ def test_identical_robots_without_starts_are_named_in_the_order_found():
     from rptrack.cli_fleet import naming_line
     from rptrack.models import parse_models
 
-    sc = make_scenario("tof_turtlebots_cross", duration=14.0, seed=0)  # the second robot starts 2.8 s later
+    # Both stand in view at the start and are found together by their shape: turtlebot_1 is the one further
+    # west (robot 0 starts at x = 1.0 m, robot 1 at x = 1.7 m), and each name stays on its robot.
+    sc = make_scenario("tof_turtlebots_cross", duration=14.0, seed=0)
     tracker, _live = _track_fleet(sc)
     for j, m in enumerate(sc.models):
         poses = tracker.smoothed(m.name)
-        assert (_nearest_robot(sc, poses)[j] < 0.1).all(), m.name  # turtlebot_1 is the one that moved first
+        assert (_nearest_robot(sc, poses)[j] < 0.1).all(), m.name
     assert "order the tracker first found them" in naming_line(parse_models(["turtlebot:2"]), {})
     assert naming_line(parse_models(["turtlebot", "pepper"]), {}) is None
 

@@ -336,11 +336,11 @@ def avia_tello_pair(duration=None, seed: int = 0, rate_hz: float = 10.0, closest
     """Two identical Tello-sized drones flying lines that cross at right angles at one height, the second
     behind the first so that their centres pass 0.4 m apart, back and forth, under the Livox Avia
     (10 Hz rosette, --integrate 0.2)."""
-    cx, cy, z = 4.5, 3.0, TELLO_PAIR_HEIGHT
+    cx, cy, z, half = 3.8, 3.0, TELLO_PAIR_HEIGHT, 0.7  # where the rosette covers the drones best
     lag = closest * np.sqrt(2.0) / speed
-    first = flight_path([(cx - 1.0, cy, z), (cx + 1.0, cy, z)], speed=speed, hover=0.5, initial_wait=1.0, loop=True,
+    first = flight_path([(cx - half, cy, z), (cx + half, cy, z)], speed=speed, hover=0.5, initial_wait=1.0, loop=True,
                         name="tello_x")
-    second = flight_path([(cx, cy - 1.0, z), (cx, cy + 1.0, z)], speed=speed, hover=0.5, initial_wait=1.0 + lag,
+    second = flight_path([(cx, cy - half, z), (cx, cy + half, z)], speed=speed, hover=0.5, initial_wait=1.0 + lag,
                          loop=True, name="tello_y")
     drones = [tello("tello_1"), tello("tello_2")]
     return Scenario(room=flight_room(), cameras=[avia(rate_hz=rate_hz)], robot=drones[0], path=first,

@@ -44,6 +44,7 @@ AMBIGUITY = 2.0  # a rival this close in squared Mahalanobis distance makes a ma
 SPLIT_MARGIN = 0.1  # m: a predicted centre this far outside a cluster's box still counts as inside it
 IDENTITY_WEIGHT = 0.1  # model-error units per metre: how much a robot prefers the track nearest its own past
 IDENTITY_CAP = 2.0  # m: beyond this the distance adds nothing more
+NEAR_OWN = 0.5  # m: a robot found this near where one of a fleet was last seen (or starts) is that one
 TIE_BREAK = 1e-6  # model-error units: orders the names of identical robots never seen before
 
 
@@ -131,8 +132,8 @@ def parts_inside(cluster: Cluster, centers: np.ndarray) -> list[int]:
 def split_cluster(points: np.ndarray, cluster: Cluster, seeds: np.ndarray, method: str, planar: bool = True,
                   min_points: int = 1) -> list[Cluster | None]:
     """``cluster`` split among ``seeds`` (k, 3), the positions predicted for the robots inside it: one box per
-    part of its points in ``points`` (the cloud it was found in), in seed order, None for a part with fewer
-    than ``min_points`` points."""
+    part of its points in ``points`` (the cloud it was found in), with the part's points, in seed order, None
+    for a part with fewer than ``min_points`` points."""
     seeds = np.ascontiguousarray(seeds, np.float32).reshape(-1, 3)
     pts = np.ascontiguousarray(points, np.float32)
     labels = _core.split_cluster(pts, np.asarray(cluster.center, np.float32), np.asarray(cluster.dims, np.float32),
@@ -142,8 +143,10 @@ def split_cluster(points: np.ndarray, cluster: Cluster, seeds: np.ndarray, metho
     if not len(pts) or counts.sum() == 0:
         return [None] * k
     centers, dims, yaw, centroids, n = _core.cluster_boxes(pts, labels, k, method)
+    # Each part keeps its points, for the model fit (``refine.centring="fit"``) in place of the regrowth.
     return [Cluster(center=centers[i].astype(np.float64), dims=dims[i].astype(np.float64), yaw=float(yaw[i]),
-                    n_points=int(n[i]), centroid=centroids[i].astype(np.float64), stamp=cluster.stamp)
+                    n_points=int(n[i]), centroid=centroids[i].astype(np.float64), stamp=cluster.stamp,
+                    points=np.ascontiguousarray(pts[labels == i]))
             if counts[i] >= max(min_points, 1) else None for i in range(k)]
 
 
@@ -251,17 +254,24 @@ def split_merged(frame: list[Cluster], preds: dict, models: Sequence[RobotModel]
 
 def nearest_identity(cluster: Cluster, model: RobotModel, candidates: Sequence[RobotModel], last_seen: dict,
                      starts: dict) -> RobotModel:
-    """Which robot of ``model``'s fleet among ``candidates`` (robots without a track) a cluster found by its
-    shape alone is: the one last seen (or, never seen, starting) nearest it; ``model`` when none has either."""
-    best, best_d = model, np.inf
-    for m in candidates:
-        if m is not model and m.name not in fleet_names([model, m]):
-            continue
+    """Which robot of ``model``'s fleet among ``candidates`` (robots without a track, in model order) a cluster
+    found by its shape alone is: the one last seen (or, never seen, starting) within :data:`NEAR_OWN` of it,
+    the nearest such; else the first one with neither (names go in the order robots are found); else the
+    nearest. ``model`` when no candidate is of its fleet."""
+    fleet = [m for m in candidates if m is model or m.name in fleet_names([model, m])]
+    if not fleet:
+        return model
+    where = np.asarray(cluster.center, np.float64)[:2]
+    dist = {}
+    for m in fleet:
         ref = last_seen.get(m.name, starts.get(m.name))
-        d = np.inf if ref is None else float(np.linalg.norm(np.asarray(cluster.center)[:2] - np.asarray(ref)[:2]))
-        if d < best_d:
-            best, best_d = m, d
-    return best
+        if ref is not None:
+            dist[m.name] = float(np.linalg.norm(where - np.asarray(ref, np.float64)[:2]))
+    near = [m for m in fleet if dist.get(m.name, np.inf) <= NEAR_OWN]
+    if near:
+        return min(near, key=lambda m: dist[m.name])
+    free = [m for m in fleet if m.name not in dist]
+    return free[0] if free else min(fleet, key=lambda m: dist[m.name])
 
 
 def refound_part(found: Cluster, track_id: int, preds: dict, split) -> tuple[Cluster | None, bool]:

@@ -9,6 +9,12 @@ it fits the model below ``search_max_error``, every other cluster fits at least 
 and the same cluster (within ``_HOLD`` m) wins in ``search_frames`` frames in a row. A robot-sized box
 standing beside a robot of the same size is never adopted while both stand: neither is clearly better.
 
+Several robots of one model (a fleet) are looked for together: while ``k`` of them have no track, the
+largest set of at most ``k`` clusters that fit the model below ``search_max_error`` and that every other
+cluster fits at least ``search_margin`` worse are all winners, each held by the robot whose running
+candidate it continues (three identical Turtlebots standing in view are each found; with ``k`` robot-sized
+objects for ``k`` missing robots the search cannot tell a box from a robot either, as for one robot).
+
 Clusters of fewer than ``sparse_points`` voxels are left out (a lone voxel's clamped box is a cube, which
 matches any cube-like robot), and so is any cluster lying in a box that another robot's track holds.
 """
@@ -66,25 +72,70 @@ class ShapeSearch:
         floor = np.stack([np.asarray(c.dims if c.floor_dims is None else c.floor_dims, dtype=np.float64)
                           for c in pool])
         used: set[int] = set()
-        for model in models:
-            err = np.atleast_1d(shape_error(dims, floor, model.dims, cfg.min_box_dim)).astype(np.float64)
+        for group in _fleets(models):
+            err = np.atleast_1d(shape_error(dims, floor, group[0].dims, cfg.min_box_dim)).astype(np.float64)
             err[list(used)] = math.inf  # a cluster another robot was just found in
-            order = np.argsort(err, kind="stable")
-            best = float(err[order[0]])
-            second = float(err[order[1]]) if len(order) > 1 else math.inf
-            if best >= cfg.search_max_error or second - best < cfg.search_margin:
-                self._candidates.pop(model.name, None)  # nothing like it, or ambiguous
-                continue
-            winner = pool[int(order[0])]
-            center = np.asarray(winner.center, dtype=np.float64)
+            winners = _clear_winners(err, len(group), cfg.search_max_error, cfg.search_margin)
+            for model, wi in self._match(group, winners, pool):
+                if wi is None:
+                    self._candidates.pop(model.name, None)  # nothing like it, or ambiguous
+                    continue
+                winner = pool[wi]
+                center = np.asarray(winner.center, dtype=np.float64)
+                prev = self._candidates.get(model.name)
+                if prev is not None and np.linalg.norm(center[:2] - prev.center[:2]) <= _HOLD:
+                    prev.center, prev.frames, prev.stamp = center, prev.frames + 1, stamp
+                else:
+                    prev = self._candidates[model.name] = _Candidate(center, 1, stamp)
+                if prev.frames >= cfg.search_frames:
+                    found[model.name] = winner
+                    used.add(wi)
+                    del self._candidates[model.name]
+                    self.adopted += 1
+        # Robots found in one frame in the order of their positions (x, then y), which names a fleet's robots.
+        return dict(sorted(found.items(), key=lambda kv: tuple(np.asarray(kv[1].center, np.float64)[:2])))
+
+    def _match(self, group: list[RobotModel], winners: list[int], pool: list[Cluster]):
+        """(model, pool index or None) for each robot of a group of one model: a winner near the robot's running
+        candidate stays its own; the others go to the robots left in the order of their positions (x, then y,
+        as new tracks are numbered), so robots of one model found together are named the same way every run."""
+        free = sorted(winners, key=lambda wi: tuple(np.asarray(pool[wi].center, np.float64)[:2]))
+        out: dict[str, int | None] = {}
+        for model in group:
             prev = self._candidates.get(model.name)
-            if prev is not None and np.linalg.norm(center[:2] - prev.center[:2]) <= _HOLD:
-                prev.center, prev.frames, prev.stamp = center, prev.frames + 1, stamp
-            else:
-                prev = self._candidates[model.name] = _Candidate(center, 1, stamp)
-            if prev.frames >= cfg.search_frames:
-                found[model.name] = winner
-                used.add(int(order[0]))
-                del self._candidates[model.name]
-                self.adopted += 1
-        return found
+            if prev is None:
+                continue
+            near = [wi for wi in free if np.linalg.norm(np.asarray(pool[wi].center)[:2] - prev.center[:2]) <= _HOLD]
+            if near:
+                out[model.name] = near[0]
+                free.remove(near[0])
+        for model in group:
+            if model.name not in out:
+                out[model.name] = free.pop(0) if free else None
+        return [(m, out[m.name]) for m in group]
+
+
+def _fleets(models: list[RobotModel]) -> list[list[RobotModel]]:
+    """The models grouped by their dims (several robots of one model form one group), in model order."""
+    groups: list[list[RobotModel]] = []
+    for m in models:
+        for g in groups:
+            if np.allclose(np.sort(g[0].dims), np.sort(m.dims), atol=0.005):
+                g.append(m)
+                break
+        else:
+            groups.append([m])
+    return groups
+
+
+def _clear_winners(err: np.ndarray, k: int, max_error: float, margin: float) -> list[int]:
+    """The clusters (indices into ``err``) that clearly fit a model of which ``k`` robots are missing: the
+    largest set of at most ``k`` best ones, all below ``max_error``, that every other cluster fits at least
+    ``margin`` worse. With ``k`` = 1 that is the single-robot rule."""
+    order = np.argsort(err, kind="stable")
+    for j in range(min(k, len(order)), 0, -1):
+        worst = float(err[order[j - 1]])
+        rest = float(err[order[j]]) if len(order) > j else math.inf
+        if worst < max_error and rest - worst >= margin:
+            return [int(i) for i in order[:j]]
+    return []
