@@ -203,3 +203,24 @@ def test_track_names_and_writes_three_trajectories(tmp_path):
     res = CliRunner().invoke(app, ["track", str(tmp_path / "rec"), "--model", "turtlebot:3",
                                    "--start-at", "robot=1,2"])
     assert res.exit_code == 2 and "not a tracked robot" in res.output
+
+
+def test_the_offline_fill_never_takes_a_box_holding_another_robot():
+    """A robot looked for offline where it was last measured, in a frame where the other robot of its model
+    was measured close beside it: a box holding the other robot's centre is refused (the smoothed trajectory
+    would blend the two), though it is shaped like the robot and lies near its place; its own box is taken."""
+    from rptrack.models import parse_models
+    from rptrack.tracking.fill import TrajectoryFill
+    from rptrack.types import Cluster
+
+    models = parse_models(["turtlebot:2"])
+
+    def box(x, dims=(0.36, 0.354, 0.354)):
+        return Cluster(center=np.array([x, 1.0, 0.177]), dims=np.asarray(dims, np.float64), yaw=0.0, n_points=150)
+
+    cloud = np.zeros((1, 3), np.float32)
+    for grown, taken in ((box(1.1, (0.42, 0.36, 0.354)), False), (box(1.02), True)):
+        fill = TrajectoryFill(models, TrackerConfig(), lambda cloud, last, stamp, model, g=grown: g)
+        fill.frame(0, 0.0, cloud, {"turtlebot_1": (box(1.0), 0), "turtlebot_2": (box(1.6), 1)})
+        fill.frame(1, 0.2, cloud, {"turtlebot_2": (box(1.3), 1)})  # turtlebot_1 not measured: filled?
+        assert (1 in fill.measured["turtlebot_1"]) is taken

@@ -13,7 +13,8 @@ measurement we can look for it where the tracker did not report it, from its kno
 ``refind_margin``, cut from the no-ground cloud, grown from the point nearest its centre, then refined at full
 resolution like every measurement), gated by the model's shape error (``fill_max_shape_error``), by the
 robot's usual point count (``robot_min_point_share``), by how far the robot can have moved
-(``fill_max_speed``) and by the other robots' boxes in that frame (no pose on another robot). Each
+(``fill_max_speed``) and by the other robots' boxes in that frame (no pose on another robot, and none from a
+box that holds another robot's centre: identical robots passing close merge, and a fill must not blend them). Each
 propagation stops at the first frame where the robot is not found, so a fill never crosses a stretch in
 which the robot was not seen, and never starts where it has no measurement at all.
 
@@ -129,8 +130,9 @@ class TrajectoryFill:
             return None
         for other, got in self.measured.items():
             m = got.get(k)
-            if other != name and m is not None and m.cluster.contains(found.center):
-                return None  # another robot
+            if other != name and m is not None and (m.cluster.contains(found.center)
+                                                    or found.contains(m.cluster.center)):
+                return None  # another robot, or a box holding it too (two robots merged: never blend them)
         out = FilledMeasurement(k, stamp, found, last.track_id, filled=True)
         self.measured[name][k] = out
         self.filled[name] += 1
