@@ -156,14 +156,14 @@ def test_identical_robots_without_starts_are_named_in_the_order_found():
     from rptrack.cli_fleet import naming_line
     from rptrack.models import parse_models
 
-    # Both stand in view at the start and are found together by their shape: turtlebot_1 is the one further
-    # west (robot 0 starts at x = 1.0 m, robot 1 at x = 1.7 m), and each name stays on its robot.
-    sc = make_scenario("tof_turtlebots_cross", duration=14.0, seed=0)
+    # Both stand in view at the start and are seen together by the shape search: turtlebot_1 is the one further
+    # west (robot 0 starts at x = 1.0 m, robot 1 at x = 2.4 m), and each name stays on its robot.
+    sc = make_scenario("tof_turtlebot_pass", duration=14.0, seed=0, separation=0.5)
     tracker, _live = _track_fleet(sc)
     for j, m in enumerate(sc.models):
         poses = tracker.smoothed(m.name)
         assert (_nearest_robot(sc, poses)[j] < 0.1).all(), m.name
-    assert "order the tracker first found them" in naming_line(parse_models(["turtlebot:2"]), {})
+    assert "order the tracker first saw them" in naming_line(parse_models(["turtlebot:2"]), {})
     assert naming_line(parse_models(["turtlebot", "pepper"]), {}) is None
 
 

@@ -2,8 +2,8 @@
 
 Robots of one model (``--model turtlebot:3``) have the same box; the tracker tells them apart by their
 motion, but which *name* goes to which robot needs something outside the recording: where each starts.
-Without it the names go in the order the tracker first finds the robots (robots found in the same frame
-by their x, then y), and the run says so.
+Without it the names go in the order the tracker first sees the robots (robots seen in the same frame by
+their x, then y), and the run says so.
 (``--start`` was taken: it skips the first seconds of a recording.)
 """
 
@@ -46,7 +46,7 @@ def naming_line(models: Sequence[RobotModel], starts: dict) -> str | None:
     free = [n for n in fleet if n not in starts]
     if not free:
         return f"identical robots {', '.join(fleet)}: named by their --start-at positions"
-    how = "named in the order the tracker first found them (found together: by x, then y)"
+    how = "named in the order the tracker first saw them (seen together: by x, then y)"
     if len(free) < len(fleet):
         how = f"{', '.join(n for n in fleet if n in starts)} by --start-at, the others {how}"
     return f"identical robots {', '.join(fleet)}: {how} (--start-at NAME=X,Y fixes which is which)"

@@ -256,8 +256,8 @@ def nearest_identity(cluster: Cluster, model: RobotModel, candidates: Sequence[R
                      starts: dict) -> RobotModel:
     """Which robot of ``model``'s fleet among ``candidates`` (robots without a track, in model order) a cluster
     found by its shape alone is: the one last seen (or, never seen, starting) within :data:`NEAR_OWN` of it,
-    the nearest such; else the first one with neither (names go in the order robots are found); else the
-    nearest. ``model`` when no candidate is of its fleet."""
+    the nearest such; else ``model`` (the search's own choice: names in the order the search first saw the
+    robots) if it has neither; else the first with neither; else the nearest."""
     fleet = [m for m in candidates if m is model or m.name in fleet_names([model, m])]
     if not fleet:
         return model
@@ -271,6 +271,8 @@ def nearest_identity(cluster: Cluster, model: RobotModel, candidates: Sequence[R
     if near:
         return min(near, key=lambda m: dist[m.name])
     free = [m for m in fleet if m.name not in dist]
+    if model in free:
+        return model
     return free[0] if free else min(fleet, key=lambda m: dist[m.name])
 
 

@@ -92,13 +92,13 @@ class ShapeSearch:
                     used.add(wi)
                     del self._candidates[model.name]
                     self.adopted += 1
-        # Robots found in one frame in the order of their positions (x, then y), which names a fleet's robots.
-        return dict(sorted(found.items(), key=lambda kv: tuple(np.asarray(kv[1].center, np.float64)[:2])))
+        return found
 
     def _match(self, group: list[RobotModel], winners: list[int], pool: list[Cluster]):
         """(model, pool index or None) for each robot of a group of one model: a winner near the robot's running
         candidate stays its own; the others go to the robots left in the order of their positions (x, then y,
-        as new tracks are numbered), so robots of one model found together are named the same way every run."""
+        as new tracks are numbered): robots of one model are named in the order the search first sees them,
+        those seen together by position."""
         free = sorted(winners, key=lambda wi: tuple(np.asarray(pool[wi].center, np.float64)[:2]))
         out: dict[str, int | None] = {}
         for model in group:
