@@ -191,7 +191,13 @@ mod tests {
         }
         pts.push([5.0, 5.0, 0.2]); // outside the box
         let crop = CropBox::new([0.25, 0.0, 0.2], [0.8, 0.3, 0.1], 0.0, 0.05);
-        let labels = split_points(&pts, &crop, &[[0.1, 0.05, 0.2], [0.4, -0.05, 0.2]], true, 20);
+        let labels = split_points(
+            &pts,
+            &crop,
+            &[[0.1, 0.05, 0.2], [0.4, -0.05, 0.2]],
+            true,
+            20,
+        );
         assert!(labels[..49].iter().all(|&l| l == 0));
         assert!(labels[49..98].iter().all(|&l| l == 1));
         assert_eq!(labels[98], -1);
@@ -199,7 +205,12 @@ mod tests {
 
     #[test]
     fn a_rotated_crop_holds_what_lies_in_it() {
-        let crop = CropBox::new([0.0, 0.0, 0.0], [1.0, 0.2, 1.0], std::f32::consts::FRAC_PI_2, 0.0);
+        let crop = CropBox::new(
+            [0.0, 0.0, 0.0],
+            [1.0, 0.2, 1.0],
+            std::f32::consts::FRAC_PI_2,
+            0.0,
+        );
         assert!(crop.contains(&[0.0, 0.45, 0.0])); // the box's long axis is y
         assert!(!crop.contains(&[0.45, 0.0, 0.0]));
     }

@@ -1,23 +1,27 @@
 """Identical robots (a fleet of one model): identity from motion, and merged clusters split (issue 17).
 
-Robots of one model have the same box, so the model errors cannot tell them apart: only motion can.
+Robots of one model have the same box, so the model errors cannot tell them apart: only motion can. All of
+this applies only where two or more tracked models share their dims (:func:`fleet_names`, with the global
+assignment of the default profile); other runs are unchanged.
 
-* **Prediction.** Every track keeps a constant-velocity Kalman filter of its box centre
-  (:class:`TrackMotion`). For the track of a fleet robot (a model whose dims another model shares), the
-  assignment compares clusters with the position the filter predicts for this frame, not with the last
-  box, and allows only clusters inside the prediction's Mahalanobis gate (:func:`mahalanobis2`): two robots
-  passing head-on are, at their closest, nearer to each other's last box than the other robot will be.
+* **Prediction.** Every track then keeps a constant-velocity Kalman filter of its box centre
+  (:class:`TrackMotion`). For the track of a fleet robot, the assignment compares clusters with the
+  position the filter predicts for this frame, not with the last box, and allows only clusters inside the
+  prediction's Mahalanobis gate (:func:`mahalanobis2`): two robots meeting head-on are, for a frame or two,
+  nearer to each other's last box than to their own.
 * **Ambiguity.** A fleet track whose matched cluster has a rival in its gate that is about as likely
   (:data:`AMBIGUITY`) and that no other robot took is held on its prediction for the frame instead of
   taking either blob (:func:`ambiguous`).
 * **Merged clusters.** Robots passing close form one cluster. A cluster that holds the predicted centres of
   two or more fleet robots and does not fit one robot is split among them (:func:`split_cluster`, k-means
   of its points seeded by the predictions, a box per part; the per-point work is the Rust kernel
-  ``_core.split_cluster``), so that each robot keeps a measurement; such measurements are marked as from
-  a split.
-* **Names.** Robots of one model found at once are told apart by where they start (``starts``, the
-  ``--start name=x,y`` option) or, without it, get the names in the order the tracker finds them; a robot
-  whose track was lost is given back its own name by where it was last seen (:func:`identity_cost`).
+  ``_core.split_cluster``), so that each robot keeps a measurement; such poses carry
+  ``Pose.extra["split"] = True``. A robot re-found around its last box takes its own part in the same way
+  (:func:`refound_part`).
+* **Names.** Which of several identical robots is which comes from where they start (``starts``, the
+  ``--start-at NAME=X,Y`` option) or, without it, from the order the tracker first sees them; a robot whose
+  track was lost gets its own name back by where it was last seen (:func:`identity_cost`,
+  :func:`nearest_identity`).
 """
 
 from __future__ import annotations
