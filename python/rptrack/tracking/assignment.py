@@ -8,13 +8,18 @@ margins allow). Pairs at or above the maximum are not allowed, and it is always 
 column unmatched, so the problem is a maximum-weight matching with weight ``limit - cost`` on the allowed
 pairs: a forbidden pair has weight 0, which is the same as leaving
 both unmatched, so :func:`scipy.optimize.linear_sum_assignment` on the weights solves it exactly.
+
+:func:`deferred_acceptance` is the reference profile's proposal-based matching (Algorithm 2 made
+order-independent, see :mod:`rptrack.tracking.tracks`).
 """
 
 from __future__ import annotations
 
+from collections import deque
+
 import numpy as np
 
-__all__ = ["min_cost_matching"]
+__all__ = ["deferred_acceptance", "min_cost_matching"]
 
 
 def min_cost_matching(cost, limit, allowed=None) -> list[tuple[int, int]]:
@@ -42,3 +47,31 @@ def min_cost_matching(cost, limit, allowed=None) -> list[tuple[int, int]]:
     weight = np.where(ok, lim - np.where(ok, c, 0.0), 0.0)
     rows, cols = linear_sum_assignment(weight, maximize=True)
     return [(int(r), int(k)) for r, k in zip(rows, cols, strict=True) if ok[r, k]]
+
+
+def deferred_acceptance(err: np.ndarray, allowed: np.ndarray, track_ids: list[int]) -> list[int | None]:
+    """The cluster-optimal stable matching of Algorithm 2 (deferred acceptance, clusters proposing; see
+    :mod:`rptrack.tracking.tracks`): ``holder[track] = cluster or None``. ``err`` (clusters, tracks), pairs
+    only where ``allowed``; ties go to the lower track id and to the cluster first in content order."""
+    n_c, n_t = err.shape
+    prefs = []
+    for ci in range(n_c):
+        cand = [ti for ti in range(n_t) if allowed[ci, ti]]
+        cand.sort(key=lambda ti, ci=ci: (err[ci, ti], track_ids[ti]))
+        prefs.append(cand)
+    holder: list[int | None] = [None] * n_t
+    nxt = [0] * n_c
+    free = deque(range(n_c))
+    while free:
+        ci = free.popleft()
+        while nxt[ci] < len(prefs[ci]):
+            ti = prefs[ci][nxt[ci]]
+            nxt[ci] += 1
+            h = holder[ti]
+            # Lower error wins; equal errors go to the cluster first in content order (index).
+            if h is None or (err[ci, ti], ci) < (err[h, ti], h):
+                holder[ti] = ci
+                if h is not None:
+                    free.append(h)  # displaced: continues after the track it lost
+                break
+    return holder

@@ -39,6 +39,7 @@ import numpy as np
 
 from rptrack.config import TrackingConfig
 from rptrack.tracking import fleet as fleet_mod
+from rptrack.tracking.assignment import deferred_acceptance as _deferred_acceptance
 from rptrack.tracking.assignment import min_cost_matching
 from rptrack.tracking.errors import DEFAULT_MIN_DIM, continuous_error, static_error
 from rptrack.types import Cluster, RobotModel
@@ -197,32 +198,6 @@ def _content_key(c: Cluster) -> tuple:
     center = np.asarray(c.center, dtype=np.float64)
     dims = np.asarray(c.dims, dtype=np.float64)
     return (*map(float, center), *map(float, dims), float(c.yaw), int(c.n_points))
-
-
-def _deferred_acceptance(err: np.ndarray, allowed: np.ndarray, track_ids: list[int]) -> list[int | None]:
-    """The cluster-optimal stable matching (see the module docstring): ``holder[track] = cluster or None``."""
-    n_c, n_t = err.shape
-    prefs = []
-    for ci in range(n_c):
-        cand = [ti for ti in range(n_t) if allowed[ci, ti]]
-        cand.sort(key=lambda ti, ci=ci: (err[ci, ti], track_ids[ti]))
-        prefs.append(cand)
-    holder: list[int | None] = [None] * n_t
-    nxt = [0] * n_c
-    free = deque(range(n_c))
-    while free:
-        ci = free.popleft()
-        while nxt[ci] < len(prefs[ci]):
-            ti = prefs[ci][nxt[ci]]
-            nxt[ci] += 1
-            h = holder[ti]
-            # Lower error wins; equal errors go to the cluster first in content order (index).
-            if h is None or (err[ci, ti], ci) < (err[h, ti], h):
-                holder[ti] = ci
-                if h is not None:
-                    free.append(h)  # displaced: continues after the track it lost
-                break
-    return holder
 
 
 @dataclass
