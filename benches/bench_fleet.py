@@ -10,7 +10,8 @@ For every fleet scenario (robots of one model) it tracks
 * **alone**: each robot in the same recording with the others removed (the issue's RMSE reference).
 
 and prints, per robot: tracked fraction of its visible frames (offline / live), RMSE offline, the RMSE
-alone and the ratio, swapped poses (nearer another robot's truth by 30 cm) and identity switches, then
+alone and the ratio, swapped poses (nearer another robot's truth by 30 cm), identity switches and the
+live poses measured on a part of a split cluster, then
 the issue's targets (no swapped pose, >= 95% tracked, RMSE within 1.3x alone) for the fleet run.
 
     python benches/bench_fleet.py [--duration 30] [--scenarios NAME ...]
@@ -70,7 +71,8 @@ def track(scenario, starts: dict | None) -> tuple[list[dict], float]:
             st[f"tracked_{kind}"] = float((covered & visible[:, i]).sum() / max(visible[:, i].sum(), 1))
             if kind == "offline":
                 st.update(pose_metrics(scenario, pairs, i, poses, flying, m))
-                st["split"] = sum(bool(p.extra.get("split")) for p in poses)
+            else:
+                st["split"] = sum(bool(p.extra.get("split")) for p in poses)  # live poses from a split cluster
         out.append(st)
     return out, seconds
 
@@ -88,7 +90,7 @@ def main():
     ap.add_argument("--scenarios", nargs="*", default=list(FLEET_SET))
     args = ap.parse_args()
     print("| scenario | robot | run | tracked offline / live | RMSE (cm) | alone RMSE (cm) | ratio | swaps / switches "
-          "| split poses |")
+          "| live poses from a split |")
     print("|---|---|---|---|---|---|---|---|---|")
     misses = []
     for name in args.scenarios:
