@@ -224,3 +224,34 @@ def test_the_offline_fill_never_takes_a_box_holding_another_robot():
         fill.frame(0, 0.0, cloud, {"turtlebot_1": (box(1.0), 0), "turtlebot_2": (box(1.6), 1)})
         fill.frame(1, 0.2, cloud, {"turtlebot_2": (box(1.3), 1)})  # turtlebot_1 not measured: filled?
         assert (1 in fill.measured["turtlebot_1"]) is taken
+
+
+def test_the_gate_and_the_ambiguity_rule_by_hand():
+    from rptrack.tracking import fleet
+
+    # A prediction 0.1 m std on every axis: a cluster 0.1 m off along x is one standard deviation away, widened
+    # by the gate's floor (0.12 m over the whole gate).
+    floor = fleet.GATE_FLOOR**2 / fleet.GATE
+    d2 = fleet.mahalanobis2([[0.1, 0.0, 0.0], [0.0, 0.0, 0.0]], [0.0, 0.0, 0.0], 0.01 * np.eye(3))
+    assert d2 == pytest.approx([0.01 / (0.01 + floor), 0.0])
+    # Matched to cluster 0 at d2 = 1: a rival at 2.5 (within AMBIGUITY = 2) makes it ambiguous unless another
+    # robot took the rival; one at 5 does not; one outside the gate never does.
+    assert fleet.ambiguous(np.array([1.0, 2.5, np.inf]), 0, set())
+    assert not fleet.ambiguous(np.array([1.0, 2.5, np.inf]), 0, {1})
+    assert not fleet.ambiguous(np.array([1.0, 5.0]), 0, set())
+    assert not fleet.ambiguous(np.array([1.0, fleet.GATE + 0.5]), 0, set())
+
+
+def test_a_robot_found_again_gets_its_own_name():
+    from rptrack.models import parse_models
+    from rptrack.tracking import fleet
+    from rptrack.types import Cluster
+
+    a, b, pepper = parse_models(["turtlebot:2", "pepper"])
+    assert fleet.fleet_names([a, b, pepper]) == {a.name, b.name}
+    seen = {a.name: np.array([1.0, 1.0, 0.2]), b.name: np.array([3.0, 1.0, 0.2])}
+    here = Cluster(center=np.array([2.8, 1.1, 0.2]), dims=np.array(a.dims), yaw=0.0, n_points=100)
+    assert fleet.nearest_identity(here, a, [a, b], seen, {}) is b  # 0.22 m from where b was last seen
+    assert fleet.nearest_identity(here, a, [a, b], {}, {b.name: (2.9, 1.0)}) is b  # ... or from b's start
+    assert fleet.nearest_identity(here, a, [a, b], {}, {}) is a  # neither: the search's own choice
+    assert fleet.nearest_identity(here, pepper, [a, b, pepper], seen, {}) is pepper  # not of the fleet
