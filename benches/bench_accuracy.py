@@ -30,7 +30,8 @@ DEFAULT_SET = ("tof_turtlebot_square", "tof_dual_turtlebot", "avia_tello_flight"
                "spinning_turtlebot_circle", "tof_person_distractor", "tof_stop_and_go", "tof_two_robots",
                "tof_pepper_person", "tof_cart_square", "tof_leave_reenter", "tof_slalom", "tof_turtlebot_pass",
                "tof_three_turtlebots_pass", "tof_standing_start", "tof_never_moves", "spinning_far_turtlebot",
-               "avia_tello_flight_fast", "avia_tello_flight_dense")
+               "avia_tello_flight_fast", "avia_tello_flight_dense", "tof_turtlebots_close_pass", "tof_turtlebots_cross",
+               "tof_three_turtlebots_close", "avia_tello_pair")
 SWAP_DISTANCE = 0.3  # m: a pose this much closer to another robot's truth than to its own is a swap
 
 
