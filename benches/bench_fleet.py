@@ -9,8 +9,8 @@ For every fleet scenario (robots of one model) it tracks
   every robot is matched as a robot of a unique model would be), the baseline of the same run;
 * **alone**: each robot in the same recording with the others removed (the issue's RMSE reference).
 
-and prints, per robot: tracked fraction of its visible frames (offline / live), RMSE offline, the RMSE
-alone and the ratio, swapped poses (nearer another robot's truth by 30 cm), identity switches and the
+and prints, per robot: tracked fraction of its visible frames (offline / live, and offline alone), RMSE
+offline, the RMSE alone and the ratio, swapped poses (nearer another robot's truth by 30 cm), identity switches and the
 live poses measured on a part of a split cluster, then
 the issue's targets (no swapped pose, >= 95% tracked, RMSE within 1.3x alone) for the fleet run.
 
@@ -89,14 +89,14 @@ def main():
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--scenarios", nargs="*", default=list(FLEET_SET))
     args = ap.parse_args()
-    print("| scenario | robot | run | tracked offline / live | RMSE (cm) | alone RMSE (cm) | ratio | swaps / switches "
-          "| live poses from a split |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("| scenario | robot | run | tracked offline / live | alone tracked | RMSE (cm) | alone RMSE (cm) | ratio "
+          "| swaps / switches | live poses from a split |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     misses = []
     for name in args.scenarios:
         sc = make_scenario(name, duration=args.duration, seed=args.seed)
         starts = {m.name: tuple(ground_truth(sc, np.array([0.0]), robot=i)[0, 1:3]) for i, m in enumerate(sc.models)}
-        ref = [track(alone(sc, i), None)[0][0]["rmse"] for i in range(len(sc.models))]
+        solo = [track(alone(sc, i), None)[0][0] for i in range(len(sc.models))]
         with_fleet, s1 = track(sc, starts)
         names = fleet.fleet_names
         fleet.fleet_names = lambda models: set()  # the tracker without its fleet handling
@@ -105,10 +105,12 @@ def main():
         finally:
             fleet.fleet_names = names
         for run, rows in (("fleet", with_fleet), ("no fleet handling", without)):
-            for st, r in zip(rows, ref, strict=True):
+            for st, own in zip(rows, solo, strict=True):
+                r = own["rmse"]
                 ratio = st["rmse"] / r if r > 0 else float("nan")
                 print(f"| {name} | {st['robot']} | {run} | {100 * st['tracked_offline']:.1f}% / "
-                      f"{100 * st['tracked_live']:.1f}% | {100 * st['rmse']:.2f} | {100 * r:.2f} | {ratio:.2f} "
+                      f"{100 * st['tracked_live']:.1f}% | {100 * own['tracked_offline']:.1f}% | {100 * st['rmse']:.2f} "
+                      f"| {100 * r:.2f} | {ratio:.2f} "
                       f"| {st['swaps']} / {st['switches']} | {st['split']} |", flush=True)
                 if run == "fleet":
                     for ok, what in ((st["swaps"] == 0, f"{st['swaps']} swapped poses"),
