@@ -457,5 +457,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     crate::flying_pixels_bindings::add_to(m)?;
     crate::split::add_to(m)?;
     crate::fit_bindings::add_to(m)?;
+    crate::mesh_bindings::add_to(m)?;
     Ok(())
 }

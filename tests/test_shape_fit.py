@@ -125,10 +125,10 @@ def _fit_with(normalized: float) -> ShapeFit:
 def test_a_robot_its_model_only_bounds_keeps_the_model_aware_box():
     trust = ShapeTrust(1.0)
     assert all(trust.use(_fit_with(0.6)) for _ in range(10))
-    assert not trust.use(_fit_with(2.0))  # one bad frame (a merge) is not used ...
+    assert not trust.use(_fit_with(2.5))  # one bad frame (a merge) is not used ...
     assert trust.use(_fit_with(0.6))  # ... and does not change what the robot is
     bounded = ShapeTrust(1.0)
-    assert not any(bounded.use(_fit_with(1.6)) for _ in range(10))
+    assert not any(bounded.use(_fit_with(1.7)) for _ in range(10))
 
 
 def test_a_humanoid_in_its_box_is_not_fitted():
@@ -188,3 +188,80 @@ def test_the_fit_removes_the_pull_toward_the_sensor_on_a_recording():
     assert rmse < 0.01 and live_rmse < 0.015, runs
     assert abs(pull) < 0.003 < pull_model, runs  # the model-aware box alone sits toward the camera
     assert rmse < 0.6 * rmse_model, runs
+
+
+@pytest.mark.parametrize("scenario,kind", [("tof_turtlebot_square", "tof"), ("spinning_turtlebot_circle", "lidar")])
+def test_the_sensor_kind_of_the_noise_model_comes_from_the_recording(tmp_path, scenario, kind):
+    from rptrack.offline import track_recording
+    from rptrack.sim.bag import write_bag
+    from rptrack.sim.scenarios import make_scenario
+
+    sc = make_scenario(scenario, duration=1.0)
+    write_bag(sc, tmp_path / "rec", organised=True)
+    cfg = TrackerConfig()
+    summary = track_recording(tmp_path / "rec", [sc.robot.model], tmp_path / "out.tum", config=cfg, velocity=None)
+    assert summary.sensor_kind == kind
+    assert cfg.refine.sensor == "auto"  # the caller's configuration is left as it was, for its next recording
+
+
+def _box_triangles(dims):
+    """A closed box mesh of ``dims`` centred on the origin: 8 corners, 12 triangles wound outward."""
+    corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float) * 0.5 * np.asarray(dims)
+    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    return corners, np.array([t for a, b, c, d in quads for t in ((a, b, c), (a, c, d))])
+
+
+@pytest.mark.parametrize("views", [[(0.3, 0.2, 1.2)], [(0.3, 0.2, 1.2), (3.8, 3.2, 1.2)]],
+                         ids=["one_side", "two_sides"])
+def test_a_mesh_cube_gives_the_box_answer(views):
+    cams = [camera_at(v) for v in views]
+    pts = seen(Robot.box(CART.dims, "cart"), (2.0, 1.5, 0.35), cams, seed=7)
+    mesh_model = RobotModel.from_triangles("cart", *_box_triangles(CART.dims))
+    assert mesh_model.shape == "mesh" and np.allclose(mesh_model.dims, CART.dims)
+    box = fit(pts, CART, (2.04, 1.47, 0.15), 0.40, cams)
+    mesh = fit(pts, mesh_model, (2.04, 1.47, 0.15), 0.40, cams)
+    assert mesh is not None
+    np.testing.assert_allclose(mesh.position, box.position, atol=0.001)
+    assert abs(mesh.yaw - box.yaw) < math.radians(0.2)
+    assert np.hypot(mesh.position[0] - 2.0, mesh.position[1] - 1.5) < 0.003
+
+
+def test_a_mesh_whose_length_lies_across_the_box_axis_keeps_the_box_axis_convention():
+    # The seen box's yaw axis carries the cart's width: the mesh is turned by 90 degrees to start from it,
+    # and its yaw is reported back along the box's axis.
+    cams = [camera_at((0.3, 0.2, 1.2))]
+    pts = seen(Robot.box(CART.dims, "cart"), (2.0, 1.5, 0.35), cams, seed=8)
+    mesh_model = RobotModel.from_triangles("cart", *_box_triangles(CART.dims))
+    across = (CART.width, CART.length, CART.height)
+    got = fit_shape(pts, mesh_model, across, (2.03, 1.48, 0.15), 0.35 + math.pi / 2 + 0.03,
+                    [c.position for c in cams], False, RefineConfig(centring="fit"))
+    assert np.hypot(got.position[0] - 2.0, got.position[1] - 1.5) < 0.003
+    assert abs(math.remainder(got.yaw - (0.35 + math.pi / 2), 2 * math.pi)) < math.radians(1.0)
+
+
+def test_a_mesh_is_refused_with_another_shape_and_needed_for_the_mesh_shape():
+    v, t = _box_triangles((1, 1, 1))
+    m = _core.Mesh(v, t)
+    args = (np.zeros((3, 3), np.float32), (1.0, 1.0, 1.0), (0.0, 0.0, 0.0, 0.0), np.zeros((0, 3)))
+    with pytest.raises(ValueError, match="use shape 'mesh'"):
+        _core.fit_pose(args[0], "box", *args[1:], mesh=m)
+    with pytest.raises(ValueError, match="needs its mesh"):
+        _core.fit_pose(args[0], "mesh", *args[1:])
+    with pytest.raises(ValueError):
+        RobotModel("x", 1, 1, 1, shape="mesh")
+
+
+def test_a_humanoid_with_its_own_mesh_is_fitted_where_it_stands():
+    # Its box only bounds it (see above); its mesh is its surface, and the fit finds it.
+    from rptrack.sim.meshes import robot_mesh
+    from rptrack.sim.robots import pepper
+
+    robot = pepper()
+    model = RobotModel.from_triangles("pepper", *robot_mesh(robot))
+    np.testing.assert_allclose(model.dims, robot.extents, atol=1e-9)  # the mesh's box is the robot's
+    cams = [camera_at((0.3, 0.2, 1.5), target=(2.0, 1.5, 0.6))]
+    pts = cams[0].scan([robot.at(2.0, 1.5, 0.3)], np.random.default_rng(0)).points.astype(np.float32)
+    got = fit(pts, model, (2.03, 1.47, model.height / 2), 0.35, cams)
+    assert got is not None and got.normalized_rms < 1.0
+    assert np.hypot(got.position[0] - 2.0, got.position[1] - 1.5) < 0.005, got.position
+    assert abs(got.yaw - 0.3) < math.radians(2.0)

@@ -230,9 +230,10 @@ class RefineConfig(_Section):
         "'fit': from there, the model's surface fitted to the points (pipeline.shape_fit), which also removes the "
         "pull of range noise on the seen extremes and gives the heading axis of a box-shaped robot.",
     )
-    sensor: Literal["tof", "lidar"] = Field(
-        "tof", description="With 'fit': the sensor kind whose range noise weights the points (ToF: growing with "
-        "range, 0.5 % + 5 mm; LiDAR: 2 cm at any range).",
+    sensor: Literal["auto", "tof", "lidar"] = Field(
+        "auto", description="With 'fit': the sensor kind whose range noise weights the points (ToF: growing with "
+        "range, 0.5 % + 5 mm; LiDAR: 2 cm at any range). 'auto': what a recording's main sensor shows (a "
+        "camera's image grid: ToF; else LiDAR); ToF for clouds given to Tracker.process directly.",
     )
     noise_rel: float | None = Field(None, ge=0, le=0.2, description="With 'fit': range noise per metre of range "
                                     "(None: the sensor kind's).")
@@ -245,13 +246,17 @@ class RefineConfig(_Section):
     fit_min_cutoff: float = Field(0.02, ge=0, description="With 'fit': the smallest such distance (m): a robot is "
                                   "not exactly its datasheet shape.")
     fit_min_points: int = Field(10, ge=3, description="With 'fit': fewer points keep the model-aware box.")
-    fit_max_points: int = Field(2000, ge=10, description="With 'fit': larger clusters are fitted on an even "
-                                "subsample of this many points.")
+    fit_max_points: int = Field(500, ge=10, description="With 'fit': larger clusters are fitted on an even "
+                                "subsample of this many points (about 0.7 ms; 2000 points gave the same RMSE on the "
+                                "accuracy set's ToF and spinning-LiDAR Turtlebots and cart, 300 within 0.02 cm).")
     fit_min_inlier_share: float = Field(0.3, ge=0, le=1, description="With 'fit': a fit with fewer of the points "
                                         "near the surface is not used (the cluster is not the robot's shape).")
     fit_max_residual: float = Field(1.0, gt=0, description="With 'fit': a robot whose recent fits leave a median "
                                     "RMS residual above this many noise widths is not its model's surface (the "
-                                    "model only bounds it): it keeps the model-aware box.")
+                                    "model only bounds it): it keeps the model-aware box. A robot that is its "
+                                    "surface leaves about 0.6 with the sensor's noise as configured (so a sensor "
+                                    "up to 1.6 times noisier passes: set noise_rel/noise_abs for a noisier one); "
+                                    "a drone's box 1.1-1.7, a humanoid's 1.7-1.8 whatever the noise.")
     full_shift_angle: float = Field(
         20.0, gt=0, le=90, description="With 'model': sensors looking this many degrees or more off an axis' "
         "perpendicular see only its near face; closer to the perpendicular the missing part is added in part.",

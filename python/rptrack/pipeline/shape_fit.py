@@ -46,6 +46,7 @@ class ShapeFit:
     normalized_rms: float  # the inliers' RMS distance in noise widths (see ShapeTrust)
     inliers: int
     n_points: int
+    skew: float = 0.0  # the inliers' mean signed residual over their RMS (< 0: most lie inside the surface)
 
     @property
     def position_var(self) -> float:
@@ -55,7 +56,7 @@ class ShapeFit:
 
 def noise_of(config: RefineConfig) -> tuple[float, float]:
     """The (relative, absolute) range noise the fit weights points by: the sensor kind's, or as set."""
-    rel, absolute = NOISE[config.sensor]
+    rel, absolute = NOISE["tof" if config.sensor == "auto" else config.sensor]
     return (rel if config.noise_rel is None else config.noise_rel,
             absolute if config.noise_abs is None else config.noise_abs)
 
@@ -64,14 +65,16 @@ def fit_shape(points: np.ndarray, model: RobotModel, extents, start, yaw: float,
               config: RefineConfig) -> ShapeFit | None:
     """The model's surface fitted to the robot's ``points`` ((n,3)), or None when the fit is not to be used.
 
-    ``extents`` are the model's extents along the box's axes (yaw, across, up); ``start`` the model-aware
+    ``extents`` are the model's extents along the box's axes (yaw, across, up), which for a mesh model says
+    whether its length lies along the box's yaw axis or across it; ``start`` the model-aware
     centre (3,) and ``yaw`` the box's yaw it starts from; ``viewpoints`` the sensors' positions ((K,3) or
     None: the frame's origin); ``free_z`` fits the height too (a robot in the air). A round model's yaw is
     held (nothing on a cylinder shows it).
 
     Not used (None): too few points, too few of them near the fitted surface (the cluster is not the
-    robot's shape: a merge, a person), or a fit that moved further than a quarter of the robot's size from
-    the model-aware box (it slid onto something else).
+    robot's shape: a merge, a person), or a fit that moved further than half the robot's size from the
+    model-aware box (it slid onto something else; a partly hidden robot's model-aware box is often 10 cm
+    off, which the fit corrects).
     """
     pts = np.asarray(points, np.float32).reshape(-1, 3)
     n = len(pts)
@@ -83,19 +86,22 @@ def fit_shape(points: np.ndarray, model: RobotModel, extents, start, yaw: float,
     rel, absolute = noise_of(config)
     start = np.asarray(start, np.float64)
     round_ = model.shape == "cylinder"
+    # A mesh lies in its own frame (x along the robot's length); the box's axis may carry its width.
+    turn = 0.5 * np.pi if model.shape == "mesh" and not np.isclose(extents[0], model.length) else 0.0
     res = _core.fit_pose(np.ascontiguousarray(pts), model.shape, tuple(float(v) for v in extents),
-                         (float(start[0]), float(start[1]), float(start[2]), float(yaw)), views,
+                         (float(start[0]), float(start[1]), float(start[2]), float(yaw) + turn), views,
                          free=(True, True, bool(free_z), not round_), noise_rel=rel, noise_abs=absolute,
                          huber=config.fit_huber, cutoff_sigmas=config.fit_cutoff_sigmas,
-                         min_cutoff=config.fit_min_cutoff)
+                         min_cutoff=config.fit_min_cutoff,
+                         mesh=model.mesh.surface if model.shape == "mesh" else None)
     if res is None:
         return None
-    pose, cov, rms, normalized, inliers, _, _ = res
-    fit = ShapeFit(np.asarray(pose[:3], np.float64), float(pose[3]), np.asarray(cov), float(rms), float(normalized),
-                   int(inliers), len(pts))
+    pose, cov, rms, normalized, skew, inliers, _, _ = res
+    fit = ShapeFit(np.asarray(pose[:3], np.float64), float(pose[3]) - turn, np.asarray(cov), float(rms),
+                   float(normalized), int(inliers), len(pts), float(skew))
     if inliers < config.fit_min_inlier_share * len(pts):
         return None
-    if np.linalg.norm(fit.position - start) > 0.25 * float(np.max(model.dims)):
+    if np.linalg.norm(fit.position - start) > 0.5 * float(np.max(model.dims)):
         return None
     return fit
 
@@ -110,6 +116,9 @@ class ShapeTrust:
     faces onto whatever parts it sees, the residuals are clearly larger, and the model-aware box is the
     better centre. The median over the robot's recent fits decides (one frame's residual would flicker
     between the two centres); a frame whose own residual is far above it (a merge) is not used either.
+    Measured (noise widths, median): a Turtlebot or a cart 0.6 (1.3 with twice the configured noise), a
+    Tello's box 0.6, an X500's 1.45 (10 % of its frames below 1.1), a Pepper's 1.75 (1.8 with twice the
+    noise). A mesh model (the robot's own surface) passes where its box would not.
     """
 
     def __init__(self, max_residual: float):
@@ -119,7 +128,7 @@ class ShapeTrust:
     def use(self, fit: ShapeFit) -> bool:
         self._recent.append(fit.normalized_rms)
         typical = float(np.median(self._recent))
-        return typical <= self.max_residual and fit.normalized_rms <= 1.5 * self.max_residual
+        return typical <= self.max_residual and fit.normalized_rms <= 2.0 * self.max_residual
 
     def reset(self):
         self._recent.clear()
