@@ -41,7 +41,8 @@ DEFAULT_SET = ("tof_turtlebot_square", "tof_dual_turtlebot", "avia_tello_flight"
                "tof_pepper_person", "tof_cart_square", "tof_leave_reenter", "tof_slalom", "tof_turtlebot_pass",
                "tof_three_turtlebots_pass", "tof_standing_start", "tof_never_moves", "spinning_far_turtlebot",
                "avia_tello_flight_fast", "avia_tello_flight_dense", "tof_turtlebot_square+raw", "tof_cart_square+raw",
-               "tof_slalom+raw", "avia_x500_flight+mesh", "avia_tello_flight+mesh", "tof_pepper_person+mesh")
+               "tof_slalom+raw", "avia_x500_flight+mesh", "avia_tello_flight+mesh", "tof_pepper_person+mesh",
+               "tof_turtlebots_close_pass", "tof_turtlebots_cross", "tof_three_turtlebots_close", "avia_tello_pair")
 RAW = "+raw"  # a single-ToF scenario with raw flying pixels (see the module docstring)
 MESH = "+mesh"  # a scenario whose robots are given as their meshes (issue 11)
 MESH_SCENARIOS = ("avia_x500_flight", "avia_tello_flight", "tof_pepper_person")

@@ -25,5 +25,6 @@ pub mod par;
 pub mod raycast;
 pub mod raycast_bindings;
 pub mod registration;
+pub mod split;
 pub mod surfaces;
 pub mod voxel;

@@ -20,6 +20,7 @@ from rptrack.pipeline.ground import GroundRemoval
 from rptrack.pipeline.refine import refind, refine
 from rptrack.tracking.estimate import RobotEstimator
 from rptrack.tracking.fill import TrajectoryFill
+from rptrack.tracking.fleet import check_starts, splitter
 from rptrack.tracking.search import ShapeSearch
 from rptrack.tracking.tracks import Track, TrackManager, cluster_shape_error
 from rptrack.types import Cluster, Pose, RobotModel
@@ -65,11 +66,12 @@ class Tracker:
     Offline, :meth:`smoothed` gives every robot's poses once more, smoothed forward and backward, with the
     frames around its track in which it was seen but not reported filled in where ``tracking.fill_span`` is
     set (:mod:`rptrack.tracking.fill`); a live run that never asks for it passes ``history=False``, so that
-    memory stays flat however long it runs.
+    memory stays flat however long it runs. ``starts`` (name -> (x, y)) tells several robots of one model
+    apart by where they start (:mod:`rptrack.tracking.fleet`); without it they are named in the order found.
     """
 
     def __init__(self, models: Sequence[RobotModel], config: TrackerConfig | None = None, viewpoints=None,
-                 history: bool = True):
+                 history: bool = True, starts: dict | None = None):
         models = list(models)
         if not models:
             raise ValueError("give at least one robot model to track")
@@ -82,7 +84,7 @@ class Tracker:
         self.ground = GroundRemoval(cfg.ground)
         self.background = BackgroundRemoval(cfg.background)
         self.clusters = ClusterDetection(cfg.clusters)
-        self.tracks = TrackManager(cfg.tracking)
+        self.tracks = TrackManager(cfg.tracking, starts=check_starts(starts, models))  # identical robots: who is who
         self.estimators = {m.name: RobotEstimator(m, cfg, history=history) for m in models}
         self.fill = TrajectoryFill(models, cfg, self._fill_find) if history and cfg.tracking.fill_span else None
         self._fill_tracking = cfg.tracking.model_copy(update={"refind_margin": cfg.tracking.fill_margin})
@@ -138,7 +140,8 @@ class Tracker:
         out = {}
         for name, cluster in self.search.step(clusters, missing, taken, stamp).items():
             model = next(m for m in missing if m.name == name)
-            out[name] = (self.tracks.adopt(cluster, stamp, model), cluster)
+            model = self.tracks.identity_for(cluster, model, [m for m in missing if m.name not in out])  # fleets
+            out[model.name] = (self.tracks.adopt(cluster, stamp, model), cluster)
         return out
 
     def _refined(self, no_ground: np.ndarray, cluster: Cluster, model: RobotModel) -> Cluster:
@@ -228,7 +231,9 @@ class Tracker:
                 self._add_floor_dims([found])
             return found
 
-        found = self.tracks.update(clusters, stamp, self.models, refind=_refind)
+        floor_dims = self._add_floor_dims if cfg.tracking.floor_match else None
+        split = splitter(self.clusters.last, clusters, method, floor_dims)
+        found = self.tracks.update(clusters, stamp, self.models, refind=_refind, split=split)
         if self.search is not None:
             found.update(self._shape_search(no_ground, stamp))
         t5 = time.perf_counter()
@@ -238,9 +243,10 @@ class Tracker:
             if model.name not in found:
                 continue
             track, cluster = found[model.name]
-            final = self._refined(no_ground, cluster, model)
+            final = cluster if track.split else self._refined(no_ground, cluster, model)  # a part regrows the merge
             measured[model.name] = (final, track.id)
             poses.append(self.estimators[model.name].measure(stamp, final, track.id, self._on_floor, self.viewpoints))
+            poses[-1].extra["split"] = track.split
         if self.fill is not None:
             self.fill.frame(self._frame, stamp, no_ground, measured)
         self._frame += 1
