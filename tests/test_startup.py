@@ -24,6 +24,23 @@ def test_no_scipy_at_import(module):
     assert out.strip() == "[]", out
 
 
+def test_no_scipy_while_tracking_two_robots_with_the_default_profile():
+    # The global assignment (two robots) solves with rptrack's own linear sum assignment, not scipy's.
+    code = (
+        "import sys\n"
+        "from rptrack import Tracker, TrackerConfig\n"
+        "from rptrack.sim import iter_frames\n"
+        "from rptrack.sim.scenarios import make_scenario\n"
+        "sc = make_scenario('tof_two_robots', duration=3.0)\n"
+        "tr = Tracker(sc.models, TrackerConfig(), viewpoints=[c.position for c in sc.cameras])\n"
+        "mods = set(sys.modules)\n"
+        "n = sum(len(tr.process(p, t)) for p, t in iter_frames(sc))\n"
+        "print(n, sorted(m for m in set(sys.modules) - mods if m.split('.')[0] == 'scipy'))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert int(out[0]) > 10 and out[1:] == ["[]"], out
+
+
 def test_quaternion_matrix_is_scipys():
     from scipy.spatial.transform import Rotation
 

@@ -89,10 +89,6 @@ class Tracker:
         self.fill = TrajectoryFill(models, cfg, self._fill_find) if history and cfg.tracking.fill_span else None
         self._fill_tracking = cfg.tracking.model_copy(update={"refind_margin": cfg.tracking.fill_margin})
         self.search = ShapeSearch(cfg.tracking) if cfg.tracking.shape_search else None
-        if cfg.tracking.assignment == "global":
-            # The global assignment's solver (scipy.optimize, 0.3-0.6 s of imports) is loaded here, at
-            # start-up, not on the first frame with a candidate: a live run would drop frames meanwhile.
-            import scipy.optimize  # noqa: F401
         self._search_clusters = ClusterDetection(cfg.clusters)  # whole-cloud clustering, apart from the viewer's
         self.viewpoints = None if viewpoints is None else np.asarray(viewpoints, np.float64).reshape(-1, 3)
         self.last_stamp: float | None = None

@@ -7,7 +7,8 @@ makes (so a pair well below the limit counts for more than one near it, and a se
 margins allow). Pairs at or above the maximum are not allowed, and it is always allowed to leave a row or
 column unmatched, so the problem is a maximum-weight matching with weight ``limit - cost`` on the allowed
 pairs: a forbidden pair has weight 0, which is the same as leaving
-both unmatched, so :func:`scipy.optimize.linear_sum_assignment` on the weights solves it exactly.
+both unmatched, so a linear sum assignment on the negated weights solves it exactly (``_core``'s, the
+algorithm of :func:`scipy.optimize.linear_sum_assignment` without its 0.3-0.6 s of imports).
 
 :func:`deferred_acceptance` is the reference profile's proposal-based matching (Algorithm 2 made
 order-independent, see :mod:`rptrack.tracking.tracks`).
@@ -18,6 +19,8 @@ from __future__ import annotations
 from collections import deque
 
 import numpy as np
+
+from rptrack import _core
 
 __all__ = ["deferred_acceptance", "min_cost_matching"]
 
@@ -42,10 +45,8 @@ def min_cost_matching(cost, limit, allowed=None) -> list[tuple[int, int]]:
         ok &= np.asarray(allowed, dtype=bool)
     if not ok.any():
         return []
-    from scipy.optimize import linear_sum_assignment  # imported on first use: the paper profile never needs it
-
     weight = np.where(ok, lim - np.where(ok, c, 0.0), 0.0)
-    rows, cols = linear_sum_assignment(weight, maximize=True)
+    rows, cols = _core.linear_sum_assignment(np.ascontiguousarray(-weight))  # maximise the weights
     return [(int(r), int(k)) for r, k in zip(rows, cols, strict=True) if ok[r, k]]
 
 
