@@ -205,6 +205,26 @@ def pose_metrics(scenario, pairs, i: int, poses, flying: bool, model) -> dict:
     }
 
 
+def replay(scenario, tracker, integ=None, raw: bool = False):
+    """Every frame of ``scenario`` through ``tracker`` (merged by ``integ`` where given, read as a raw recording
+    with ``raw``): the forward filter's poses per robot, which robots each frame shows, the stamp each frame
+    was tracked at, and the seconds it all took."""
+    live = {name: [] for name in tracker.estimators}  # the forward filter's poses, as a live run publishes them
+    visible, stamps = [], []  # per frame: which robots it shows, and the stamp its cloud was tracked at
+    t0 = time.perf_counter()
+    frames = iter_frames(scenario, info=True)
+    for frame, pts in read_raw(scenario, frames, tracker.config.input) if raw else ((f, f.points) for f in frames):
+        stamp = frame.stamp
+        if integ is not None:
+            pts, stamp = integ.push(pts, stamp, frame.stamp + frame.times)
+        for pose in tracker.process(pts, stamp):
+            live[pose.robot].append(pose)
+        visible.append(frame.visible_robots)
+        stamps.append(stamp)
+    seconds = time.perf_counter() - t0
+    return live, np.array(visible).reshape(len(stamps), -1), np.array(stamps), seconds
+
+
 def run(scenario, profile: str, overrides: dict | None = None, raw: bool = False) -> tuple[list[dict], float, int]:
     """Tracks one scenario with every robot in it; one stats dict per robot.
 
@@ -223,20 +243,7 @@ def run(scenario, profile: str, overrides: dict | None = None, raw: bool = False
     tracker = Tracker(models, TrackerConfig(profile=profile, **overrides), viewpoints=viewpoints)
     window = getattr(scenario, "integrate", None)
     integ = ScanIntegrator(window) if window else None
-    live = {m.name: [] for m in models}  # the forward filter's poses, as a live run publishes them
-    visible, stamps = [], []  # per frame: which robots it shows, and the stamp its cloud was tracked at
-    t0 = time.perf_counter()
-    frames = iter_frames(scenario, info=True)
-    for frame, pts in read_raw(scenario, frames, tracker.config.input) if raw else ((f, f.points) for f in frames):
-        stamp = frame.stamp
-        if integ is not None:
-            pts, stamp = integ.push(pts, stamp, frame.stamp + frame.times)
-        for pose in tracker.process(pts, stamp):
-            live[pose.robot].append(pose)
-        visible.append(frame.visible_robots)
-        stamps.append(stamp)
-    seconds = time.perf_counter() - t0
-    stamps, visible = np.array(stamps), np.array(visible).reshape(len(stamps), -1)
+    live, visible, stamps, seconds = replay(scenario, tracker, integ, raw)
     half_period = 0.5 * float(np.median(np.diff(stamps))) if len(stamps) > 1 else 0.0
     results = []
     for i, (actor, model) in enumerate(pairs):

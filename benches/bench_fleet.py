@@ -22,16 +22,15 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_accuracy import pose_metrics  # noqa: E402  (the accuracy bench's swap and switch counts)
+from bench_accuracy import pose_metrics, replay  # noqa: E402  (the accuracy bench's metrics and frame loop)
 from rptrack import Tracker, TrackerConfig  # noqa: E402
 from rptrack.sensors.integration import ScanIntegrator  # noqa: E402
-from rptrack.sim import ground_truth, iter_frames  # noqa: E402
+from rptrack.sim import ground_truth  # noqa: E402
 from rptrack.sim.scenarios import make_scenario  # noqa: E402
 from rptrack.tracking import fleet  # noqa: E402
 
@@ -44,20 +43,7 @@ def track(scenario, starts: dict | None) -> tuple[list[dict], float]:
     models = scenario.models
     tracker = Tracker(models, TrackerConfig(), viewpoints=[c.position for c in scenario.cameras], starts=starts)
     window = getattr(scenario, "integrate", None)
-    integ = ScanIntegrator(window) if window else None
-    live = {m.name: [] for m in models}
-    visible, stamps = [], []
-    t0 = time.perf_counter()
-    for frame in iter_frames(scenario, info=True):
-        pts, stamp = frame.points, frame.stamp
-        if integ is not None:
-            pts, stamp = integ.push(pts, stamp, frame.stamp + frame.times)
-        for pose in tracker.process(pts, stamp):
-            live[pose.robot].append(pose)
-        visible.append(frame.visible_robots)
-        stamps.append(stamp)
-    seconds = time.perf_counter() - t0
-    stamps, visible = np.array(stamps), np.array(visible).reshape(len(stamps), -1)
+    live, visible, stamps, seconds = replay(scenario, tracker, ScanIntegrator(window) if window else None)
     half = 0.5 * float(np.median(np.diff(stamps)))
     pairs = [(a, a.robot.model) for a in scenario.actors]
     out = []
