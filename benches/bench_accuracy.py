@@ -205,6 +205,36 @@ def pose_metrics(scenario, pairs, i: int, poses, flying: bool, model) -> dict:
     }
 
 
+def name_truths(scenario, pairs, trajectories: dict) -> dict[str, int]:
+    """Which robot of the scenario each tracked name is measured against: its own, except among identical
+    robots, whose names the tracker gives in the order it finds them (``--start-at`` fixes them; the bench
+    gives none): there each name takes the truth its whole trajectory lies nearest, one name per truth (the
+    least summed mean distance). Identity switches along a trajectory are counted all the same."""
+    from rptrack import _core
+    from rptrack.sim import ground_truth
+
+    out = {m.name: i for i, (_, m) in enumerate(pairs)}
+    groups: dict = {}
+    for i, (_, m) in enumerate(pairs):
+        groups.setdefault((tuple(np.round(m.dims, 6)), m.shape), []).append(i)
+    for members in groups.values():
+        if len(members) < 2:
+            continue
+        cost = np.full((len(members), len(members)), 1e9)
+        for a, i in enumerate(members):
+            poses = trajectories[pairs[i][1].name]
+            if not poses:
+                continue
+            at = np.array([p.stamp for p in poses])
+            est = np.array([p.position for p in poses])
+            for b, j in enumerate(members):
+                cost[a, b] = float(np.mean(np.linalg.norm(est - ground_truth(scenario, at, robot=j)[:, 1:4], axis=1)))
+        rows, cols = _core.linear_sum_assignment(cost)
+        for a, b in zip(rows, cols, strict=True):
+            out[pairs[members[a]][1].name] = members[b]
+    return out
+
+
 def replay(scenario, tracker, integ=None, raw: bool = False):
     """Every frame of ``scenario`` through ``tracker`` (merged by ``integ`` where given, read as a raw recording
     with ``raw``): the forward filter's poses per robot, which robots each frame shows, the stamp each frame
@@ -246,7 +276,9 @@ def run(scenario, profile: str, overrides: dict | None = None, raw: bool = False
     live, visible, stamps, seconds = replay(scenario, tracker, integ, raw)
     half_period = 0.5 * float(np.median(np.diff(stamps))) if len(stamps) > 1 else 0.0
     results = []
-    for i, (actor, model) in enumerate(pairs):
+    truth_of = name_truths(scenario, pairs, {m.name: tracker.smoothed(m.name) for m in models})
+    for actor, model in pairs:
+        i = truth_of[model.name]
         flying = bool(getattr(actor.robot, "flying", False))
         seen = visible[:, i]
         first_seen = stamps[np.argmax(seen)] if seen.any() else float("nan")
@@ -307,8 +339,15 @@ def main():
         "over those where the robot drives (a round robot's heading cannot be seen while it stands or turns in "
         "place). Swaps (offline): poses nearer "
         f"another robot's truth than their own by more than {100 * SWAP_DISTANCE:.0f} cm; identity switches: "
-        "times the robot a pose is clearly nearest changes along the trajectory (for identical robots, whose "
-        "names a tracker gives in the order it finds them). First pose: seconds "
+        "times the robot a pose is clearly nearest changes along the trajectory. Identical robots are named "
+        "in the order the tracker finds them (no --start-at here): each name is measured against the robot "
+        "its whole trajectory lies nearest, one name per robot. Aligned RMSE: after the rigid motion that "
+        "best maps the trajectory onto the truth (evo's --align). Toward the sensor: the mean horizontal "
+        "error along the direction to the nearest sensor (> 0: pulled toward it). Box axis: the per-frame "
+        "axis of the minimum-area rectangle and of the model fit against the true heading, modulo the "
+        "model's symmetry (box robots). 'default, no fit' is the default profile with refine.centring = "
+        "'model' (the model-aware box without the model fit). Rows SCENARIO+raw: raw flying pixels; "
+        "SCENARIO+mesh: the robots' own meshes as their models. First pose: seconds "
         "from the first frame in which the robot is visible to its first pose.",
         "",
         "| scenario | robot | profile | tracked offline / live | RMSE offline / live (cm) | aligned RMSE (cm) "
