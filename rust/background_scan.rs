@@ -1,0 +1,175 @@
+//! Phase 1 of background matching: each input point's nearest point of the model as it stood at the
+//! start of the frame, within `corr_dist`.
+//!
+//! The input is visited cell by cell (cells of `corr_dist`: the 27 cells around a point's own hold all
+//! its candidates). A cell's candidates are gathered once, ascending by index, and its input points are
+//! copied into contiguous coordinate arrays (structure of arrays), so that the scan runs over
+//! [`LANES`] input points at a time against one candidate after another: each lane keeps its best
+//! distance and index with branch-free selects, which the compiler turns into vector instructions. The
+//! previous layout scanned one input point against a padded buffer of candidates and then searched that
+//! buffer again for the minimum's position; with the few candidates a voxelised model has per block
+//! (about one per cell) that spent most of its time on per-point overhead (measured in
+//! benches/bench_kernels.py, "background sequence").
+//!
+//! The result is that of a sequential scan: candidates are visited ascending by index and a lane only
+//! moves on a strictly smaller distance, so the nearest candidate wins and on a tie the lowest index,
+//! with the squared distance computed by the same expression as everywhere else in the module.
+
+use crate::grid::{assign_slots_of_cells, CellBox, Grid, P3};
+
+use super::NONE;
+
+/// Input points scanned together; eight f32 lanes fill an AVX register, two SSE registers.
+const LANES: usize = 8;
+
+/// For every point of `cloud` (whose cells at `1 / r` are `cells`, inside `bounds`), the nearest point of
+/// `model` within `r` (inclusive) as (index, squared distance), or (NONE, r²).
+pub(super) fn nearest_existing(
+    model: &[P3],
+    cloud: &[P3],
+    cells: &[[i32; 3]],
+    bounds: Option<CellBox>,
+    r: f32,
+) -> Vec<(u32, f32)> {
+    let r2 = r * r;
+    let mut out = vec![(NONE, r2); cloud.len()];
+    if model.is_empty() || cloud.is_empty() {
+        return out;
+    }
+    let mut grid = Grid::with_bounds(r, bounds, model.len());
+    for q in model {
+        grid.insert(*q);
+    }
+    // The input grouped by cell (a counting sort on the cells' slots), as coordinate arrays.
+    let (slots, n_slots) = assign_slots_of_cells(cells, bounds);
+    let mut start = vec![0u32; n_slots + 1];
+    for &s in &slots {
+        start[s as usize + 1] += 1;
+    }
+    for k in 0..n_slots {
+        start[k + 1] += start[k];
+    }
+    let mut fill = start.clone();
+    let mut order = vec![0u32; cloud.len()];
+    for (i, &s) in slots.iter().enumerate() {
+        order[fill[s as usize] as usize] = i as u32;
+        fill[s as usize] += 1;
+    }
+    let coord = |k: usize| -> Vec<f32> { order.iter().map(|&i| cloud[i as usize][k]).collect() };
+    let (xs, ys, zs) = (coord(0), coord(1), coord(2));
+
+    // `best[k]` is the match of the input point at position `k` of `order`, for positions from
+    // `start[slots.start]` on.
+    let scan = |slots: std::ops::Range<usize>, best: &mut [(u32, f32)]| {
+        let base = start[slots.start] as usize;
+        let mut cand = Candidates::default();
+        for s in slots {
+            let (a, b) = (start[s] as usize, start[s + 1] as usize);
+            cand.gather(&grid, cells[order[a] as usize]);
+            if !cand.idx.is_empty() {
+                let run = [&xs[a..b], &ys[a..b], &zs[a..b]];
+                cand.nearest_of_run(run, r2, &mut best[a - base..b - base]);
+            }
+        }
+    };
+    let mut best = vec![(NONE, r2); cloud.len()];
+    if crate::par::parallel_for(cloud.len()) {
+        // Slots split into runs of about equal numbers of input points, a few per worker; each run
+        // scans as the sequential loop does, into its own part of `best`.
+        use rayon::prelude::*;
+        let parts = 4 * crate::par::workers();
+        let cuts: Vec<usize> = crate::par::chunks(cloud.len(), parts)
+            .iter()
+            .map(|r| start.partition_point(|&p| (p as usize) < r.start))
+            .chain(std::iter::once(n_slots))
+            .collect();
+        let mut jobs = Vec::with_capacity(cuts.len());
+        let mut rest: &mut [(u32, f32)] = &mut best;
+        for w in cuts.windows(2) {
+            let len = (start[w[1]] - start[w[0]]) as usize;
+            let (head, tail) = std::mem::take(&mut rest).split_at_mut(len);
+            jobs.push((w[0]..w[1], head));
+            rest = tail;
+        }
+        crate::par::install(|| jobs.into_par_iter().for_each(|(s, b)| scan(s, b)));
+    } else {
+        scan(0..n_slots, &mut best);
+    }
+    for (&i, &m) in order.iter().zip(&best) {
+        out[i as usize] = m;
+    }
+    out
+}
+
+/// One cell's candidates: the model points of the 27 cells around it, ascending by index, with their
+/// coordinates.
+#[derive(Default)]
+struct Candidates {
+    idx: Vec<u32>,
+    xyz: Vec<P3>,
+}
+
+impl Candidates {
+    fn gather(&mut self, grid: &Grid, cell: [i32; 3]) {
+        grid.block_candidates(cell, &mut self.idx);
+        self.xyz.clear();
+        self.xyz
+            .extend(self.idx.iter().map(|&j| grid.points()[j as usize]));
+    }
+
+    /// The nearest candidate within `r2` (squared) of each point of a run of one cell's input points
+    /// (coordinate arrays of equal length), written to `best` where there is one.
+    ///
+    /// Compiled twice: for AVX2 where the processor has it (eight lanes in one register, blends and
+    /// unsigned minima in one instruction each) and for the baseline. Both do the same IEEE operations
+    /// in the same order (Rust never fuses a multiply and an add on its own), so the results are the
+    /// same bit for bit.
+    fn nearest_of_run(&self, run: [&[f32]; 3], r2: f32, best: &mut [(u32, f32)]) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the processor has AVX2 (checked just above).
+            return unsafe { self.nearest_of_run_avx2(run, r2, best) };
+        }
+        self.nearest_of_run_body(run, r2, best)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn nearest_of_run_avx2(&self, run: [&[f32]; 3], r2: f32, best: &mut [(u32, f32)]) {
+        self.nearest_of_run_body(run, r2, best)
+    }
+
+    #[inline(always)]
+    fn nearest_of_run_body(&self, run: [&[f32]; 3], r2: f32, best: &mut [(u32, f32)]) {
+        let [xs, ys, zs] = run;
+        for (c, out) in best.chunks_mut(LANES).enumerate() {
+            let lanes = c * LANES..c * LANES + out.len();
+            // The lanes past the run's end hold 0 (a finite point whose result is dropped).
+            let load = |v: &[f32]| -> [f32; LANES] {
+                let mut a = [0.0f32; LANES];
+                a[..out.len()].copy_from_slice(&v[lanes.clone()]);
+                a
+            };
+            let (qx, qy, qz) = (load(xs), load(ys), load(zs));
+            let mut bd = [f32::INFINITY; LANES];
+            let mut bj = [NONE; LANES];
+            for (&j, b) in self.idx.iter().zip(&self.xyz) {
+                for l in 0..LANES {
+                    let (dx, dy, dz) = (b[0] - qx[l], b[1] - qy[l], b[2] - qz[l]);
+                    let d2 = dx * dx + dy * dy + dz * dz;
+                    // Nearer, or as near with a lower index; as a bit mask, so that the
+                    // selects stay in vector registers (a bool select was done lane by lane).
+                    let take = (d2 < bd[l]) | ((d2 == bd[l]) & (j < bj[l]));
+                    let m = (take as u32).wrapping_neg();
+                    bd[l] = f32::from_bits((d2.to_bits() & m) | (bd[l].to_bits() & !m));
+                    bj[l] = (j & m) | (bj[l] & !m);
+                }
+            }
+            for (l, o) in out.iter_mut().enumerate() {
+                if bd[l] <= r2 {
+                    *o = (bj[l], bd[l]);
+                }
+            }
+        }
+    }
+}
