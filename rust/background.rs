@@ -34,7 +34,7 @@
 //! Phase 2 walks the input in order and only looks at the points added so far in this frame, and only
 //! where one was added nearby: usually a few hundred points, so it costs one table look-up per point.
 
-use crate::grid::{block_around, cell_coords, dist2, CellBox, CellTable, Grid, P3};
+use crate::grid::{block_around, cell_coord, cell_coords, dist2, CellBox, CellTable, Grid, P3};
 use crate::voxel::voxel_downsample;
 
 #[path = "background_scan.rs"]
@@ -71,6 +71,9 @@ pub struct BackgroundModel {
     points: Vec<P3>,
     prob: Vec<f32>,
     last_stamp: Option<f64>,
+    /// Buffers reused from frame to frame (no state: each frame overwrites them).
+    cells: Vec<[i32; 3]>,
+    scan: scan::Scratch,
 }
 
 impl BackgroundModel {
@@ -80,6 +83,8 @@ impl BackgroundModel {
             points: Vec::new(),
             prob: Vec::new(),
             last_stamp: None,
+            cells: Vec::new(),
+            scan: scan::Scratch::default(),
         }
     }
 
@@ -116,10 +121,16 @@ impl BackgroundModel {
         self.last_stamp = Some(stamp);
     }
 
-    /// The cells of a frame's points (cells of `corr_dist`) and the bounds of those and the model's.
-    fn cells_of(&self, cloud: &[P3]) -> (Vec<[i32; 3]>, Option<CellBox>) {
+    /// The cells of a frame's points (cells of `corr_dist`), into `cells`, and the bounds of those and
+    /// the model's.
+    fn cells_of(&self, cloud: &[P3], cells: &mut Vec<[i32; 3]>) -> Option<CellBox> {
         let inv = 1.0 / self.params.corr_dist;
-        let cells = cell_coords(cloud, inv);
+        if crate::par::parallel_streaming(cloud.len()) {
+            *cells = cell_coords(cloud, inv);
+        } else {
+            cells.clear();
+            cells.extend(cloud.iter().map(|p| cell_coord(p, inv)));
+        }
         let mut bounds = CellBox::of_points(&self.points, inv);
         if let Some(cb) = CellBox::of_cells(cells.iter().copied()) {
             match bounds.as_mut() {
@@ -130,7 +141,7 @@ impl BackgroundModel {
                 None => bounds = Some(cb),
             }
         }
-        (cells, bounds)
+        bounds
     }
 
     /// Matches one frame against the model and updates it; returns the foreground mask of `cloud`.
@@ -156,9 +167,11 @@ impl BackgroundModel {
         };
         let r2 = p.corr_dist * p.corr_dist;
 
-        let (cells, bounds) = self.cells_of(cloud);
+        let mut cells = std::mem::take(&mut self.cells);
+        let bounds = self.cells_of(cloud, &mut cells);
         let n_old = self.points.len();
-        let nearest_old = scan::nearest_existing(&self.points, cloud, &cells, bounds, p.corr_dist);
+        let mut scan = std::mem::take(&mut self.scan);
+        let nearest_old = scan.nearest_existing(&self.points, cloud, &cells, bounds, p.corr_dist);
 
         // Phase 2, in input order: the points added during this frame. Only cells next to an added
         // point ("dirty") can find one, so every other input point keeps its phase-1 match untouched.
@@ -223,6 +236,8 @@ impl BackgroundModel {
         self.points = points;
         self.prob = prob;
         self.last_stamp = Some(stamp);
+        self.cells = cells;
+        self.scan = scan;
         fg
     }
 }

@@ -22,83 +22,159 @@ use super::NONE;
 /// Input points scanned together; eight f32 lanes fill an AVX register, two SSE registers.
 const LANES: usize = 8;
 
-/// For every point of `cloud` (whose cells at `1 / r` are `cells`, inside `bounds`), the nearest point of
-/// `model` within `r` (inclusive) as (index, squared distance), or (NONE, r²).
-pub(super) fn nearest_existing(
-    model: &[P3],
-    cloud: &[P3],
-    cells: &[[i32; 3]],
-    bounds: Option<CellBox>,
-    r: f32,
-) -> Vec<(u32, f32)> {
-    let r2 = r * r;
-    let mut out = vec![(NONE, r2); cloud.len()];
-    if model.is_empty() || cloud.is_empty() {
-        return out;
-    }
-    let mut grid = Grid::with_bounds(r, bounds, model.len());
-    for q in model {
-        grid.insert(*q);
-    }
-    // The input grouped by cell (a counting sort on the cells' slots), as coordinate arrays.
-    let (slots, n_slots) = assign_slots_of_cells(cells, bounds);
-    let mut start = vec![0u32; n_slots + 1];
-    for &s in &slots {
-        start[s as usize + 1] += 1;
-    }
-    for k in 0..n_slots {
-        start[k + 1] += start[k];
-    }
-    let mut fill = start.clone();
-    let mut order = vec![0u32; cloud.len()];
-    for (i, &s) in slots.iter().enumerate() {
-        order[fill[s as usize] as usize] = i as u32;
-        fill[s as usize] += 1;
-    }
-    let coord = |k: usize| -> Vec<f32> { order.iter().map(|&i| cloud[i as usize][k]).collect() };
-    let (xs, ys, zs) = (coord(0), coord(1), coord(2));
+/// The buffers of phase 1, kept by the model from frame to frame: a frame's input is about as large as
+/// the last one's, and allocating them afresh cost page faults on every frame (a tenth of the kernel's
+/// time in a profile of 45k-point frames).
+#[derive(Clone, Debug, Default)]
+pub(super) struct Scratch {
+    keys: Vec<u32>,
+    start: Vec<u32>,
+    fill: Vec<u32>,
+    order: Vec<u32>,
+    xs: Vec<f32>,
+    ys: Vec<f32>,
+    zs: Vec<f32>,
+    best: Vec<(u32, f32)>,
+    out: Vec<(u32, f32)>,
+}
 
-    // `best[k]` is the match of the input point at position `k` of `order`, for positions from
-    // `start[slots.start]` on.
-    let scan = |slots: std::ops::Range<usize>, best: &mut [(u32, f32)]| {
-        let base = start[slots.start] as usize;
-        let mut cand = Candidates::default();
-        for s in slots {
-            let (a, b) = (start[s] as usize, start[s + 1] as usize);
-            cand.gather(&grid, cells[order[a] as usize]);
-            if !cand.idx.is_empty() {
-                let run = [&xs[a..b], &ys[a..b], &zs[a..b]];
-                cand.nearest_of_run(run, r2, &mut best[a - base..b - base]);
+/// `v` as `n` copies of `x`, in its own allocation when that is large enough.
+fn refill<T: Copy>(v: &mut Vec<T>, n: usize, x: T) {
+    v.clear();
+    v.resize(n, x);
+}
+
+impl Scratch {
+    /// For every point of `cloud` (whose cells at `1 / r` are `cells`, inside `bounds`), the nearest
+    /// point of `model` within `r` (inclusive) as (index, squared distance), or (NONE, r²).
+    pub(super) fn nearest_existing(
+        &mut self,
+        model: &[P3],
+        cloud: &[P3],
+        cells: &[[i32; 3]],
+        bounds: Option<CellBox>,
+        r: f32,
+    ) -> &[(u32, f32)] {
+        let r2 = r * r;
+        refill(&mut self.out, cloud.len(), (NONE, r2));
+        if model.is_empty() || cloud.is_empty() {
+            return &self.out;
+        }
+        let mut grid = Grid::with_bounds(r, bounds, model.len());
+        for q in model {
+            grid.insert(*q);
+        }
+        // The input grouped by cell, as coordinate arrays.
+        self.group_by_cell(cells, bounds);
+        let Scratch {
+            start,
+            order,
+            xs,
+            ys,
+            zs,
+            best,
+            out,
+            ..
+        } = self;
+        let n_slots = start.len() - 1;
+        for (v, k) in [(&mut *xs, 0), (&mut *ys, 1), (&mut *zs, 2)] {
+            v.clear();
+            v.extend(order.iter().map(|&i| cloud[i as usize][k]));
+        }
+        let (start, order, xs, ys, zs) = (&*start, &*order, &*xs, &*ys, &*zs);
+
+        // `best[k]` is the match of the input point at position `k` of `order`, for positions from
+        // `start[slots.start]` on.
+        let scan = |slots: std::ops::Range<usize>, best: &mut [(u32, f32)]| {
+            let base = start[slots.start] as usize;
+            let mut cand = Candidates::default();
+            for s in slots {
+                let (a, b) = (start[s] as usize, start[s + 1] as usize);
+                if a == b {
+                    continue;
+                }
+                cand.gather(&grid, cells[order[a] as usize]);
+                if !cand.idx.is_empty() {
+                    let run = [&xs[a..b], &ys[a..b], &zs[a..b]];
+                    cand.nearest_of_run(run, r2, &mut best[a - base..b - base]);
+                }
             }
+        };
+        refill(best, cloud.len(), (NONE, r2));
+        if crate::par::parallel_for(cloud.len()) {
+            // Slots split into runs of about equal numbers of input points, a few per worker; each
+            // run scans as the sequential loop does, into its own part of `best`.
+            use rayon::prelude::*;
+            let parts = 4 * crate::par::workers();
+            let cuts: Vec<usize> = crate::par::chunks(cloud.len(), parts)
+                .iter()
+                .map(|r| start.partition_point(|&p| (p as usize) < r.start))
+                .chain(std::iter::once(n_slots))
+                .collect();
+            let mut jobs = Vec::with_capacity(cuts.len());
+            let mut rest: &mut [(u32, f32)] = best;
+            for w in cuts.windows(2) {
+                let len = (start[w[1]] - start[w[0]]) as usize;
+                let (head, tail) = std::mem::take(&mut rest).split_at_mut(len);
+                jobs.push((w[0]..w[1], head));
+                rest = tail;
+            }
+            crate::par::install(|| jobs.into_par_iter().for_each(|(s, b)| scan(s, b)));
+        } else {
+            scan(0..n_slots, best);
         }
-    };
-    let mut best = vec![(NONE, r2); cloud.len()];
-    if crate::par::parallel_for(cloud.len()) {
-        // Slots split into runs of about equal numbers of input points, a few per worker; each run
-        // scans as the sequential loop does, into its own part of `best`.
-        use rayon::prelude::*;
-        let parts = 4 * crate::par::workers();
-        let cuts: Vec<usize> = crate::par::chunks(cloud.len(), parts)
-            .iter()
-            .map(|r| start.partition_point(|&p| (p as usize) < r.start))
-            .chain(std::iter::once(n_slots))
-            .collect();
-        let mut jobs = Vec::with_capacity(cuts.len());
-        let mut rest: &mut [(u32, f32)] = &mut best;
-        for w in cuts.windows(2) {
-            let len = (start[w[1]] - start[w[0]]) as usize;
-            let (head, tail) = std::mem::take(&mut rest).split_at_mut(len);
-            jobs.push((w[0]..w[1], head));
-            rest = tail;
+        for (&i, &m) in order.iter().zip(best.iter()) {
+            out[i as usize] = m;
         }
-        crate::par::install(|| jobs.into_par_iter().for_each(|(s, b)| scan(s, b)));
-    } else {
-        scan(0..n_slots, &mut best);
+        out
     }
-    for (&i, &m) in order.iter().zip(&best) {
-        out[i as usize] = m;
+
+    /// The input points grouped by cell: group `s` is `order[start[s]..start[s + 1]]` (ascending,
+    /// some groups empty). A counting sort keyed by the cell's index in a dense table over `bounds`
+    /// where that table is small (two streaming passes, no table look-ups); by the cells' slots
+    /// otherwise.
+    fn group_by_cell(&mut self, cells: &[[i32; 3]], bounds: Option<CellBox>) {
+        let dense = bounds.filter(|b| b.n_cells() <= (4 * cells.len() + (1 << 16)) as u128);
+        let n_groups = match dense {
+            Some(b) => {
+                let d = [
+                    (b.hi[0] as i64 - b.lo[0] as i64 + 1) as u32,
+                    (b.hi[1] as i64 - b.lo[1] as i64 + 1) as u32,
+                ];
+                // Every cell lies inside the bounds (they were made to include them).
+                let key = |c: &[i32; 3]| {
+                    let x = (c[0] as i64 - b.lo[0] as i64) as u32;
+                    let y = (c[1] as i64 - b.lo[1] as i64) as u32;
+                    let z = (c[2] as i64 - b.lo[2] as i64) as u32;
+                    (z * d[1] + y) * d[0] + x
+                };
+                self.keys.clear();
+                self.keys.extend(cells.iter().map(key));
+                b.n_cells() as usize
+            }
+            None => {
+                let (slots, n) = assign_slots_of_cells(cells, bounds);
+                self.keys = slots;
+                n
+            }
+        };
+        let (keys, start, fill, order) =
+            (&self.keys, &mut self.start, &mut self.fill, &mut self.order);
+        refill(start, n_groups + 1, 0);
+        for &k in keys {
+            start[k as usize + 1] += 1;
+        }
+        for k in 0..n_groups {
+            start[k + 1] += start[k];
+        }
+        fill.clear();
+        fill.extend_from_slice(start);
+        refill(order, cells.len(), 0);
+        for (i, &k) in keys.iter().enumerate() {
+            order[fill[k as usize] as usize] = i as u32;
+            fill[k as usize] += 1;
+        }
     }
-    out
 }
 
 /// One cell's candidates: the model points of the 27 cells around it, ascending by index, with their

@@ -326,6 +326,7 @@ fn the_scan_matches_the_previous_scan_bit_for_bit() {
     for matching in [Matching::Reference, Matching::Nearest] {
         let mut m = BackgroundModel::new(params(matching));
         let mut matched = 0usize;
+        let mut scratch = [(); 3].map(|_| scan::Scratch::default()); // reused, as the model does
         for f in 0..12 {
             let mut cloud = room_frame(f, 3);
             assert!(
@@ -341,12 +342,14 @@ fn the_scan_matches_the_previous_scan_bit_for_bit() {
                 m.prob.push(0.6);
                 cloud.push([9.05, 9.0, 1.0]);
             }
-            let (cells, bounds) = m.cells_of(&cloud);
+            let mut cells = Vec::new();
+            let bounds = m.cells_of(&cloud, &mut cells);
             let r = m.params.corr_dist;
             let old = scan_old::nearest_existing(&m.points, &cloud, &cells, bounds, r);
-            for threads in 1..=3 {
+            for (threads, s) in (1..=3).zip(&mut scratch) {
                 let new = crate::par::run_with(threads, || {
-                    scan::nearest_existing(&m.points, &cloud, &cells, bounds, r)
+                    s.nearest_existing(&m.points, &cloud, &cells, bounds, r)
+                        .to_vec()
                 });
                 assert!(new == old, "{matching:?} frame {f}, {threads} threads");
             }
