@@ -22,6 +22,9 @@ Steps and baselines:
                                     queried at once, the unmatched ones handled greedily in input order
                                     (a point becomes new unless an earlier new point is within corr_dist),
                                     then a tree of the new points for the later points that match them
+* BackgroundModel.process over an 8-frame recording (robot and person moving; both matchings, per-frame
+  median with the model's buffers warm)
+                                  vs the same cKDTree version chained over the frames
 * grow_clusters (20 cm, on the cloud without the floor; foreground: robot + person + 100 stray points)
                                   vs breadth-first region growing on a cKDTree, one query_ball_point per
                                     frontier (level-synchronous, share checked per level)
@@ -315,6 +318,32 @@ def bench_size(n: int, repeat: int, seed: int = 0) -> list[Row]:
     bg_pts, bg_prob = init.points(), init.probabilities().astype(np.float64)
     t_base, (fg_base, _, _) = timed(lambda: kd_background(bg_pts, bg_prob, f2, 0.1), repeat)
     rows.append(Row("background process", n, t_ours, t_base, f"fg {fg_ours.mean():.3f} / {fg_base.mean():.3f}"))
+
+    # The background model over a recording: 8 frames, 5 Hz, the robot and the person moving, per-frame
+    # medians (frames 2 on) of both matchings against the cKDTree version chained over the same frames.
+    # What the tracker's background stage runs every frame, with the model's buffers warm.
+    seq = [room_frame(n, seed + 10 + k, robot=(1.5 + 0.1 * k, 1.8, 0.4), person=(4.2, 2.0 + 0.1 * k))[0]
+           for k in range(8)]
+    for matching in ("nearest", "reference"):
+        m = _core.BackgroundModel(corr_dist=CORR_DIST, matching=matching)
+        times, fgs = [], []
+        for k, f in enumerate(seq):
+            t0 = time.perf_counter()
+            fgs.append(m.process(f, 0.2 * k))
+            times.append((time.perf_counter() - t0) * 1e3)
+        init = _core.BackgroundModel(corr_dist=CORR_DIST)
+        init.process(seq[0], 0.0)
+        pts, prob = init.points(), init.probabilities().astype(np.float64)
+        base_times, base_fg = [], []
+        for f in seq[1:]:
+            t0 = time.perf_counter()
+            fg, pts, prob = kd_background(pts, prob, f, 0.2)
+            base_times.append((time.perf_counter() - t0) * 1e3)
+            base_fg.append(fg)
+        rows.append(Row(f"background seq ({matching[:3]})", n, statistics.median(times[1:]),
+                        statistics.median(base_times),
+                        f"fg {np.mean(np.concatenate(fgs[1:])):.3f} / {np.mean(np.concatenate(base_fg)):.3f}, "
+                        f"{len(m)} model points"))
 
     # Region growing on the cloud without the floor: foreground = robot + person + 100 stray points.
     above = f2[:, 2] > 0.05
