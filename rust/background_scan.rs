@@ -15,7 +15,7 @@
 //! moves on a strictly smaller distance, so the nearest candidate wins and on a tie the lowest index,
 //! with the squared distance computed by the same expression as everywhere else in the module.
 
-use crate::grid::{assign_slots_of_cells, CellBox, Grid, P3};
+use crate::grid::{assign_slots_of_cells, cell_coord, CellBox, Grid, P3};
 
 use super::NONE;
 
@@ -36,6 +36,9 @@ pub(super) struct Scratch {
     zs: Vec<f32>,
     best: Vec<(u32, f32)>,
     out: Vec<(u32, f32)>,
+    model_start: Vec<u32>,
+    model_order: Vec<u32>,
+    model_pts: Vec<P3>,
 }
 
 /// `v` as `n` copies of `x`, in its own allocation when that is large enough.
@@ -60,12 +63,36 @@ impl Scratch {
         if model.is_empty() || cloud.is_empty() {
             return &self.out;
         }
-        let mut grid = Grid::with_bounds(r, bounds, model.len());
-        for q in model {
-            grid.insert(*q);
+        // Dense tables over the bounds where they are small: the input and the model grouped by
+        // cell with counting sorts; a hashed grid of the model otherwise.
+        let dense = bounds.filter(|b| b.n_cells() <= (4 * cloud.len() + (1 << 16)) as u128);
+        let model_grid = match dense {
+            Some(_) => None,
+            None => {
+                let mut grid = Grid::with_bounds(r, bounds, model.len());
+                for q in model {
+                    grid.insert(*q);
+                }
+                Some(grid)
+            }
+        };
+        if let Some(b) = dense {
+            let inv = 1.0 / r;
+            let model_cells: Vec<[i32; 3]> = model.iter().map(|p| cell_coord(p, inv)).collect();
+            counting_sort(
+                &mut self.keys,
+                &model_cells,
+                b,
+                &mut self.fill,
+                &mut self.model_start,
+                &mut self.model_order,
+            );
+            self.model_pts.clear();
+            self.model_pts
+                .extend(self.model_order.iter().map(|&j| model[j as usize]));
         }
         // The input grouped by cell, as coordinate arrays.
-        self.group_by_cell(cells, bounds);
+        self.group_by_cell(cells, bounds, dense);
         let Scratch {
             start,
             order,
@@ -74,8 +101,23 @@ impl Scratch {
             zs,
             best,
             out,
+            model_start,
+            model_order,
+            model_pts,
             ..
         } = self;
+        let index = match (&model_grid, dense) {
+            (Some(grid), _) => ModelIndex::Grid(grid),
+            (None, Some(b)) => ModelIndex::Dense {
+                lo: b.lo,
+                dims: dims_of(&b),
+                start: model_start,
+                order: model_order,
+                pts: model_pts,
+            },
+            (None, None) => unreachable!("a grid is made unless the bounds are dense"),
+        };
+
         let n_slots = start.len() - 1;
         for (v, k) in [(&mut *xs, 0), (&mut *ys, 1), (&mut *zs, 2)] {
             v.clear();
@@ -93,7 +135,7 @@ impl Scratch {
                 if a == b {
                     continue;
                 }
-                cand.gather(&grid, cells[order[a] as usize]);
+                cand.gather(&index, cells[order[a] as usize]);
                 if !cand.idx.is_empty() {
                     let run = [&xs[a..b], &ys[a..b], &zs[a..b]];
                     cand.nearest_of_run(run, r2, &mut best[a - base..b - base]);
@@ -130,55 +172,104 @@ impl Scratch {
     }
 
     /// The input points grouped by cell: group `s` is `order[start[s]..start[s + 1]]` (ascending,
-    /// some groups empty). A counting sort keyed by the cell's index in a dense table over `bounds`
-    /// where that table is small (two streaming passes, no table look-ups); by the cells' slots
-    /// otherwise.
-    fn group_by_cell(&mut self, cells: &[[i32; 3]], bounds: Option<CellBox>) {
-        let dense = bounds.filter(|b| b.n_cells() <= (4 * cells.len() + (1 << 16)) as u128);
-        let n_groups = match dense {
-            Some(b) => {
-                let d = [
-                    (b.hi[0] as i64 - b.lo[0] as i64 + 1) as u32,
-                    (b.hi[1] as i64 - b.lo[1] as i64 + 1) as u32,
-                ];
-                // Every cell lies inside the bounds (they were made to include them).
-                let key = |c: &[i32; 3]| {
-                    let x = (c[0] as i64 - b.lo[0] as i64) as u32;
-                    let y = (c[1] as i64 - b.lo[1] as i64) as u32;
-                    let z = (c[2] as i64 - b.lo[2] as i64) as u32;
-                    (z * d[1] + y) * d[0] + x
-                };
-                self.keys.clear();
-                self.keys.extend(cells.iter().map(key));
-                b.n_cells() as usize
-            }
+    /// some groups empty). A counting sort keyed by the cell's index in the dense table over `bounds`
+    /// where there is one (`dense`); by the cells' slots otherwise.
+    fn group_by_cell(
+        &mut self,
+        cells: &[[i32; 3]],
+        bounds: Option<CellBox>,
+        dense: Option<CellBox>,
+    ) {
+        match dense {
+            Some(b) => counting_sort(
+                &mut self.keys,
+                cells,
+                b,
+                &mut self.fill,
+                &mut self.start,
+                &mut self.order,
+            ),
             None => {
                 let (slots, n) = assign_slots_of_cells(cells, bounds);
                 self.keys = slots;
-                n
+                sort_by_keys(
+                    &self.keys,
+                    n,
+                    &mut self.fill,
+                    &mut self.start,
+                    &mut self.order,
+                );
             }
-        };
-        let (keys, start, fill, order) =
-            (&self.keys, &mut self.start, &mut self.fill, &mut self.order);
-        refill(start, n_groups + 1, 0);
-        for &k in keys {
-            start[k as usize + 1] += 1;
-        }
-        for k in 0..n_groups {
-            start[k + 1] += start[k];
-        }
-        fill.clear();
-        fill.extend_from_slice(start);
-        refill(order, cells.len(), 0);
-        for (i, &k) in keys.iter().enumerate() {
-            order[fill[k as usize] as usize] = i as u32;
-            fill[k as usize] += 1;
         }
     }
 }
 
-/// One cell's candidates: the model points of the 27 cells around it, ascending by index, with their
-/// coordinates.
+/// The dimensions of a cell box.
+fn dims_of(b: &CellBox) -> [i64; 3] {
+    std::array::from_fn(|k| b.hi[k] as i64 - b.lo[k] as i64 + 1)
+}
+
+/// Items grouped by their cell in the dense table over `b` (which holds every cell): the items of
+/// table entry `e` are `order[start[e]..start[e + 1]]`, ascending. `keys` and `fill` are scratch.
+fn counting_sort(
+    keys: &mut Vec<u32>,
+    cells: &[[i32; 3]],
+    b: CellBox,
+    fill: &mut Vec<u32>,
+    start: &mut Vec<u32>,
+    order: &mut Vec<u32>,
+) {
+    let d = dims_of(&b);
+    let key = |c: &[i32; 3]| {
+        let x = c[0] as i64 - b.lo[0] as i64;
+        let y = c[1] as i64 - b.lo[1] as i64;
+        let z = c[2] as i64 - b.lo[2] as i64;
+        ((z * d[1] + y) * d[0] + x) as u32
+    };
+    keys.clear();
+    keys.extend(cells.iter().map(key));
+    sort_by_keys(keys, b.n_cells() as usize, fill, start, order);
+}
+
+/// Items `0..keys.len()` grouped by key (keys below `n`), ascending within a group.
+fn sort_by_keys(
+    keys: &[u32],
+    n: usize,
+    fill: &mut Vec<u32>,
+    start: &mut Vec<u32>,
+    order: &mut Vec<u32>,
+) {
+    refill(start, n + 1, 0);
+    for &k in keys {
+        start[k as usize + 1] += 1;
+    }
+    for k in 0..n {
+        start[k + 1] += start[k];
+    }
+    fill.clear();
+    fill.extend_from_slice(start);
+    refill(order, keys.len(), 0);
+    for (i, &k) in keys.iter().enumerate() {
+        order[fill[k as usize] as usize] = i as u32;
+        fill[k as usize] += 1;
+    }
+}
+
+/// Where a cell's candidates come from: the model grouped by cell in a dense table (the 3 cells of a
+/// row of the block are then one contiguous range), or a grid of it.
+enum ModelIndex<'a> {
+    Dense {
+        lo: [i32; 3],
+        dims: [i64; 3],
+        start: &'a [u32],
+        order: &'a [u32],
+        pts: &'a [P3],
+    },
+    Grid(&'a Grid),
+}
+
+/// One cell's candidates: the model points of the 27 cells around it (in no particular order: the
+/// scan breaks ties by index), with their coordinates.
 #[derive(Default)]
 struct Candidates {
     idx: Vec<u32>,
@@ -186,11 +277,38 @@ struct Candidates {
 }
 
 impl Candidates {
-    fn gather(&mut self, grid: &Grid, cell: [i32; 3]) {
-        grid.block_candidates(cell, &mut self.idx);
-        self.xyz.clear();
-        self.xyz
-            .extend(self.idx.iter().map(|&j| grid.points()[j as usize]));
+    fn gather(&mut self, index: &ModelIndex, cell: [i32; 3]) {
+        match *index {
+            ModelIndex::Grid(grid) => {
+                grid.block_candidates(cell, &mut self.idx);
+                self.xyz.clear();
+                self.xyz
+                    .extend(self.idx.iter().map(|&j| grid.points()[j as usize]));
+            }
+            ModelIndex::Dense {
+                lo,
+                dims: d,
+                start,
+                order,
+                pts,
+            } => {
+                self.idx.clear();
+                self.xyz.clear();
+                // The cell lies inside the table; its block, clipped to the table, holds every model
+                // point of the block (the table covers the model).
+                let c: [i64; 3] = std::array::from_fn(|k| cell[k] as i64 - lo[k] as i64);
+                let (x0, x1) = ((c[0] - 1).max(0), (c[0] + 1).min(d[0] - 1));
+                for z in (c[2] - 1).max(0)..=(c[2] + 1).min(d[2] - 1) {
+                    for y in (c[1] - 1).max(0)..=(c[1] + 1).min(d[1] - 1) {
+                        let row = (z * d[1] + y) * d[0];
+                        let a = start[(row + x0) as usize] as usize;
+                        let b = start[(row + x1 + 1) as usize] as usize;
+                        self.idx.extend_from_slice(&order[a..b]);
+                        self.xyz.extend_from_slice(&pts[a..b]);
+                    }
+                }
+            }
+        }
     }
 
     /// The nearest candidate within `r2` (squared) of each point of a run of one cell's input points

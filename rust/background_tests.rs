@@ -321,8 +321,8 @@ fn room_frame(f: usize, seed: u64) -> Vec<P3> {
 fn the_scan_matches_the_previous_scan_bit_for_bit() {
     // Phase 1 (`scan`) against the layout it replaced (`scan_old`) on every frame of a simulated
     // recording, for both matchings and 1 to 3 threads: same index and same squared distance for every
-    // input point, as the model evolves. A point exactly as far from two model points (copies of one
-    // point) checks the lowest-index rule.
+    // input point, as the model evolves, with dense tables and (from frame 6) hashed ones. A point
+    // exactly as far from two model points (copies of one point) checks the lowest-index rule.
     for matching in [Matching::Reference, Matching::Nearest] {
         let mut m = BackgroundModel::new(params(matching));
         let mut matched = 0usize;
@@ -336,6 +336,11 @@ fn the_scan_matches_the_previous_scan_bit_for_bit() {
             if f == 1 {
                 // Two identical model points from now on, and a point equidistant from both.
                 cloud.push([9.0, 9.0, 1.0]);
+            }
+            if f >= 6 {
+                // A point 500 m away: the bounds are then too large for dense tables, and the model
+                // is searched through its hashed grid.
+                cloud.push([400.0, -300.0, 2.0]);
             }
             if f == 2 {
                 m.points.push([9.0, 9.0, 1.0]);
