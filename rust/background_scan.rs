@@ -2,18 +2,22 @@
 //! start of the frame, within `corr_dist`.
 //!
 //! The input is visited cell by cell (cells of `corr_dist`: the 27 cells around a point's own hold all
-//! its candidates). A cell's candidates are gathered once, ascending by index, and its input points are
+//! its candidates). Where the bounds of the input and the model make a small dense table of cells,
+//! both are grouped by cell with counting sorts, so that a cell's candidates are nine contiguous
+//! ranges (one per row of the block) and no per-point table look-up is left; otherwise the model is
+//! searched through its hashed grid. A cell's candidates are gathered once and its input points are
 //! copied into contiguous coordinate arrays (structure of arrays), so that the scan runs over
 //! [`LANES`] input points at a time against one candidate after another: each lane keeps its best
 //! distance and index with branch-free selects, which the compiler turns into vector instructions. The
-//! previous layout scanned one input point against a padded buffer of candidates and then searched that
-//! buffer again for the minimum's position; with the few candidates a voxelised model has per block
-//! (about one per cell) that spent most of its time on per-point overhead (measured in
-//! benches/bench_kernels.py, "background sequence").
+//! previous layout (`background_old.rs`, kept for a test) scanned one input point against a padded
+//! buffer of candidates and then searched that buffer again for the minimum's position; with the few
+//! candidates a voxelised model has per block (about one per cell) that spent most of its time on
+//! per-point overhead and on walking the grid's lists (benches/bench_kernels.py, "background seq").
 //!
-//! The result is that of a sequential scan: candidates are visited ascending by index and a lane only
-//! moves on a strictly smaller distance, so the nearest candidate wins and on a tie the lowest index,
-//! with the squared distance computed by the same expression as everywhere else in the module.
+//! The result is that of a sequential scan: a lane moves to a candidate that is strictly nearer, or
+//! as near with a lower index, so the nearest candidate wins and on a tie the lowest index whatever
+//! the order of the candidates, with the squared distance computed by the same expression as
+//! everywhere else in the module.
 
 use crate::grid::{assign_slots_of_cells, cell_coord, CellBox, Grid, P3};
 
