@@ -222,7 +222,7 @@ def test_a_mesh_cube_gives_the_box_answer(views):
     mesh = fit(pts, mesh_model, (2.04, 1.47, 0.15), 0.40, cams)
     assert mesh is not None
     np.testing.assert_allclose(mesh.position, box.position, atol=0.001)
-    assert abs(mesh.yaw - box.yaw) < math.radians(0.2)
+    assert abs(math.remainder(mesh.yaw - box.yaw, math.pi)) < math.radians(0.2)  # a box mesh is symmetric
     assert np.hypot(mesh.position[0] - 2.0, mesh.position[1] - 1.5) < 0.003
 
 
@@ -282,3 +282,17 @@ def test_the_run_summary_says_how_often_the_fit_was_used_and_why_not(tmp_path):
             assert "model fit (box) used for 100%" in line and "only bounds" not in line, line
         else:  # Pepper's box only bounds it: set aside, and the line says what to do
             assert "used for 0%" in line and "--model NAME=robot.stl" in line, line
+
+
+def test_a_mesh_fit_started_a_quarter_turn_off_finds_the_robots_heading():
+    # A nearly square robot's box axis says nothing of its heading: the mesh fit tries four quarter turns.
+    from rptrack.sim.meshes import robot_mesh
+    from rptrack.sim.robots import pepper
+
+    robot = pepper()
+    model = RobotModel.from_triangles("pepper", *robot_mesh(robot))
+    cams = [camera_at((0.3, 0.2, 1.5), target=(2.0, 1.5, 0.6))]
+    pts = cams[0].scan([robot.at(2.0, 1.5, 0.3)], np.random.default_rng(1)).points.astype(np.float32)
+    got = fit(pts, model, (2.02, 1.48, model.height / 2), 0.3 + math.pi / 2 + 0.1, cams)
+    assert abs(math.remainder(got.axis_yaw - 0.3, 2 * math.pi)) < math.radians(3.0), math.degrees(got.axis_yaw)
+    assert np.hypot(got.position[0] - 2.0, got.position[1] - 1.5) < 0.005

@@ -47,6 +47,7 @@ class ShapeFit:
     inliers: int
     n_points: int
     skew: float = 0.0  # the inliers' mean signed residual over their RMS (< 0: most lie inside the surface)
+    axis_yaw: float = 0.0  # the heading of the model's own x axis (a mesh's length; ``yaw`` is the box axis's)
 
     @property
     def position_var(self) -> float:
@@ -88,17 +89,31 @@ def fit_shape(points: np.ndarray, model: RobotModel, extents, start, yaw: float,
     round_ = model.shape == "cylinder"
     # A mesh lies in its own frame (x along the robot's length); the box's axis may carry its width.
     turn = 0.5 * np.pi if model.shape == "mesh" and not np.isclose(extents[0], model.length) else 0.0
-    res = _core.fit_pose(np.ascontiguousarray(pts), model.shape, tuple(float(v) for v in extents),
-                         (float(start[0]), float(start[1]), float(start[2]), float(yaw) + turn), views,
-                         free=(True, True, bool(free_z), not round_), noise_rel=rel, noise_abs=absolute,
-                         huber=config.fit_huber, cutoff_sigmas=config.fit_cutoff_sigmas,
-                         min_cutoff=config.fit_min_cutoff,
-                         mesh=model.mesh.surface if model.shape == "mesh" else None)
+    pts = np.ascontiguousarray(pts)
+
+    def fitted(offset: float):
+        return _core.fit_pose(pts, model.shape, tuple(float(v) for v in extents),
+                              (float(start[0]), float(start[1]), float(start[2]), float(yaw) + turn + offset), views,
+                              free=(True, True, bool(free_z), not round_), noise_rel=rel, noise_abs=absolute,
+                              huber=config.fit_huber, cutoff_sigmas=config.fit_cutoff_sigmas,
+                              min_cutoff=config.fit_min_cutoff,
+                              mesh=model.mesh.surface if model.shape == "mesh" else None)
+
+    if model.shape == "mesh":
+        # A robot's own surface is not symmetric like its box: the seen box's axis may be a quarter or half turn
+        # from its heading (a nearly square robot's box says nothing of it), and the fit from there can stop
+        # in a local minimum. Four starts a quarter turn apart; of those keeping nearly the most inliers, the
+        # one with the smallest residual wins.
+        tries = [r for r in (fitted(k * 0.5 * np.pi) for k in range(4)) if r is not None]
+        most = max((r[5] for r in tries), default=0)
+        res = min((r for r in tries if r[5] >= 0.95 * most), key=lambda r: r[3]) if tries else None
+    else:
+        res = fitted(0.0)
     if res is None:
         return None
     pose, cov, rms, normalized, skew, inliers, _, _ = res
     fit = ShapeFit(np.asarray(pose[:3], np.float64), float(pose[3]) - turn, np.asarray(cov), float(rms),
-                   float(normalized), int(inliers), len(pts), float(skew))
+                   float(normalized), int(inliers), len(pts), float(skew), float(pose[3]))
     if inliers < config.fit_min_inlier_share * len(pts):
         return None
     if np.linalg.norm(fit.position - start) > 0.5 * float(np.max(model.dims)):

@@ -128,13 +128,21 @@ class RobotEstimator:
         if floor is not None:
             position = np.array([position[0], position[1], floor])
         extra: dict = {"box_yaw": box_yaw}
+        heading_dims = dims  # what the heading reads the box's axes with
         fit = self._fit(cluster, extents, position, box_yaw, floor is None, viewpoints) \
             if cfg.refine.centring == "fit" else None
         if fit is not None:
             position = fit.position if floor is None else np.array([fit.position[0], fit.position[1], floor])
-            if self.model.shape in ("box", "mesh"):
-                box_yaw = fit.yaw  # the fitted box's axis: its heading axis (module docstring of shape_fit)
+            if self.model.shape == "box":
+                # The fitted box's axis is the heading's axis (shape_fit), labelled as the seen box's sides are
+                # (which one is first), which the heading reads with the seen dims.
+                box_yaw += (fit.yaw - box_yaw + 0.25 * math.pi) % (0.5 * math.pi) - 0.25 * math.pi
+            elif self.model.shape == "mesh":
+                # A mesh is the robot's own surface: its fitted x axis is the robot's length, whatever the seen
+                # box shows (a nearly square robot's box cannot tell its length from its width).
+                box_yaw, heading_dims = fit.axis_yaw, self.model.dims
             extra["fit"] = {"rms": fit.rms, "inliers": fit.inliers, "points": fit.n_points, "yaw": fit.yaw,
+                            "yaw_std": math.sqrt(max(float(fit.covariance[3, 3]), 0.0)),
                             "normalized_rms": fit.normalized_rms, "skew": fit.skew}
         raw = position
         velocity, velocity_std = None, 0.0
@@ -145,11 +153,11 @@ class RobotEstimator:
             step = self.filter.update(stamp, raw, std)
             position, velocity, velocity_std = step.position, step.velocity, _horizontal_std(step.covariance)
             extra.update(accepted=step.accepted, std=std, segment=step.segment)
-        yaw = self._yaw(stamp, box_yaw, dims, velocity, velocity_std, airborne)
+        yaw = self._yaw(stamp, box_yaw, heading_dims, velocity, velocity_std, airborne)
         pose = Pose(stamp=stamp, robot=self.model.name, position=np.asarray(position, np.float64), yaw=yaw,
                     dims=dims, track_id=track_id, n_points=int(cluster.n_points), velocity=velocity, extra=extra)
         if self.history:
-            self.measured.append(_Measured(pose, box_yaw, dims, airborne))
+            self.measured.append(_Measured(pose, box_yaw, heading_dims, airborne))
         return pose
 
     def _fit(self, cluster: Cluster, extents, start, box_yaw: float, free_z: bool, viewpoints) -> ShapeFit | None:
