@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 
 from rptrack import Tracker, TrackerConfig, _core
-from rptrack.config import RefineConfig
 from rptrack.pipeline.shape_fit import ShapeFit, ShapeTrust, fit_shape, noise_of
 from rptrack.sim import ground_truth, iter_frames
 from rptrack.sim.camera import ToFCamera
@@ -36,7 +35,7 @@ def camera_at(position, target=(2.0, 1.5, 0.15)) -> ToFCamera:
 
 
 def fit(points, model, start, yaw, cameras, free_z=False, config=None):
-    cfg = config or RefineConfig(centring="fit")
+    cfg = config or TrackerConfig(refine={"centring": "fit"})
     return fit_shape(points, model, model.dims, start, yaw, [c.position for c in cameras], free_z, cfg)
 
 
@@ -105,9 +104,11 @@ def test_no_fit_from_too_few_points_or_points_away_from_the_model():
 
 
 def test_the_noise_model_follows_the_sensor_kind():
-    assert noise_of(RefineConfig(sensor="tof")) == (0.005, 0.005)
-    assert noise_of(RefineConfig(sensor="lidar")) == (0.0, 0.02)
-    assert noise_of(RefineConfig(sensor="lidar", noise_abs=0.03)) == (0.0, 0.03)
+    assert noise_of(TrackerConfig(refine={"sensor": "tof"})) == (0.005, 0.005)
+    assert noise_of(TrackerConfig(refine={"sensor": "lidar"})) == (0.0, 0.02)
+    assert noise_of(TrackerConfig(refine={"sensor": "lidar", "noise_abs": 0.03})) == (0.0, 0.03)
+    # A ToF camera's noise is the one its flying-pixel filter is configured with: one setting for both.
+    assert noise_of(TrackerConfig(input={"noise_rel": 0.01, "noise_abs": 0.002})) == (0.01, 0.002)
 
 
 def test_the_fit_variance_replaces_the_point_count_rule_in_the_filter_noise():
@@ -234,7 +235,7 @@ def test_a_mesh_whose_length_lies_across_the_box_axis_keeps_the_box_axis_convent
     mesh_model = RobotModel.from_triangles("cart", *_box_triangles(CART.dims))
     across = (CART.width, CART.length, CART.height)
     got = fit_shape(pts, mesh_model, across, (2.03, 1.48, 0.15), 0.35 + math.pi / 2 + 0.03,
-                    [c.position for c in cams], False, RefineConfig(centring="fit"))
+                    [c.position for c in cams], False, TrackerConfig(refine={"centring": "fit"}))
     assert np.hypot(got.position[0] - 2.0, got.position[1] - 1.5) < 0.003
     assert abs(math.remainder(got.yaw - (0.35 + math.pi / 2), 2 * math.pi)) < math.radians(1.0)
 

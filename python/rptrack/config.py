@@ -231,9 +231,10 @@ class RefineConfig(_Section):
         "pull of range noise on the seen extremes and gives the heading axis of a box-shaped robot.",
     )
     sensor: Literal["auto", "tof", "lidar"] = Field(
-        "auto", description="With 'fit': the sensor kind whose range noise weights the points (ToF: growing with "
-        "range, 0.5 % + 5 mm; LiDAR: 2 cm at any range). 'auto': what a recording's main sensor shows (a "
-        "camera's image grid: ToF; else LiDAR); ToF for clouds given to Tracker.process directly.",
+        "auto", description="With 'fit': the sensor kind whose range noise weights the points (ToF: [input] "
+        "noise_rel and noise_abs, the flying-pixel filter's, by default 0.5 % + 5 mm; LiDAR: 2 cm at any "
+        "range). 'auto': what a recording's main sensor shows (a camera's image grid: ToF; else LiDAR); ToF "
+        "for clouds given to Tracker.process directly.",
     )
     noise_rel: float | None = Field(None, ge=0, le=0.2, description="With 'fit': range noise per metre of range "
                                     "(None: the sensor kind's).")

@@ -22,16 +22,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from rptrack import _core
-from rptrack.config import RefineConfig
+from rptrack.config import TrackerConfig
 from rptrack.types import RobotModel
 
-__all__ = ["NOISE", "ShapeFit", "ShapeTrust", "fit_shape", "noise_of"]
+__all__ = ["LIDAR_NOISE", "ShapeFit", "ShapeTrust", "fit_shape", "noise_of"]
 
 TRUST_FITS_KEPT = 25  # recent fits whose residuals decide whether a robot is its model's surface
 
-# Range noise (relative to range, absolute in m) of each sensor kind, as datasheets give it: a pico-class
-# ToF camera about 0.5 % of the range plus 5 mm, a Livox or Ouster LiDAR about 2 cm at any range.
-NOISE = {"tof": (0.005, 0.005), "lidar": (0.0, 0.02)}
+# A LiDAR's range noise (relative to range, absolute in m) as datasheets give it: a Livox or Ouster about
+# 2 cm at any range. A ToF camera's is the one the flying-pixel filter is configured with ([input]).
+LIDAR_NOISE = (0.0, 0.02)
 
 
 @dataclass
@@ -55,21 +55,25 @@ class ShapeFit:
         return float(np.max(np.diag(self.covariance)[:3]))
 
 
-def noise_of(config: RefineConfig) -> tuple[float, float]:
-    """The (relative, absolute) range noise the fit weights points by: the sensor kind's, or as set."""
-    rel, absolute = NOISE["tof" if config.sensor == "auto" else config.sensor]
-    return (rel if config.noise_rel is None else config.noise_rel,
-            absolute if config.noise_abs is None else config.noise_abs)
+def noise_of(config: TrackerConfig) -> tuple[float, float]:
+    """The (relative, absolute) range noise the fit weights points by: ``[refine]``'s where set, else the
+    sensor kind's: a ToF camera's as ``[input]`` gives it (the flying-pixel filter's), a LiDAR's 2 cm."""
+    refine = config.refine
+    lidar = refine.sensor == "lidar"  # "auto" that no recording resolved: clouds given directly, as ToF
+    rel, absolute = LIDAR_NOISE if lidar else (config.input.noise_rel, config.input.noise_abs)
+    return (rel if refine.noise_rel is None else refine.noise_rel,
+            absolute if refine.noise_abs is None else refine.noise_abs)
 
 
 def fit_shape(points: np.ndarray, model: RobotModel, extents, start, yaw: float, viewpoints, free_z: bool,
-              config: RefineConfig) -> ShapeFit | None:
+              tracker_config: TrackerConfig) -> ShapeFit | None:
     """The model's surface fitted to the robot's ``points`` ((n,3)), or None when the fit is not to be used.
 
     ``extents`` are the model's extents along the box's axes (yaw, across, up), which for a mesh model says
     whether its length lies along the box's yaw axis or across it; ``start`` the model-aware
     centre (3,) and ``yaw`` the box's yaw it starts from; ``viewpoints`` the sensors' positions ((K,3) or
-    None: the frame's origin); ``free_z`` fits the height too (a robot in the air). A round model's yaw is
+    None: the frame's origin); ``free_z`` fits the height too (a robot in the air); ``tracker_config`` gives the
+    fit's constants (``[refine]``) and the sensor's noise (:func:`noise_of`). A round model's yaw is
     held (nothing on a cylinder shows it).
 
     Not used (None): too few points, too few of them near the fitted surface (the cluster is not the
@@ -77,6 +81,7 @@ def fit_shape(points: np.ndarray, model: RobotModel, extents, start, yaw: float,
     model-aware box (it slid onto something else; a partly hidden robot's model-aware box is often 10 cm
     off, which the fit corrects).
     """
+    config = tracker_config.refine
     pts = np.asarray(points, np.float32).reshape(-1, 3)
     n = len(pts)
     if n < config.fit_min_points:
@@ -84,7 +89,7 @@ def fit_shape(points: np.ndarray, model: RobotModel, extents, start, yaw: float,
     if n > config.fit_max_points:  # an even, deterministic subsample: the fit's cost stays bounded
         pts = pts[np.linspace(0, n - 1, config.fit_max_points).astype(np.int64)]
     views = np.zeros((0, 3)) if viewpoints is None else np.asarray(viewpoints, np.float64).reshape(-1, 3)
-    rel, absolute = noise_of(config)
+    rel, absolute = noise_of(tracker_config)
     start = np.asarray(start, np.float64)
     round_ = model.shape == "cylinder"
     # A mesh lies in its own frame (x along the robot's length); the box's axis may carry its width.

@@ -165,7 +165,7 @@ class RobotEstimator:
         clusters again and reuses it. The points are let go once fitted (a recording's clusters are kept)."""
         if cluster.fit is None and cluster.points is not None:
             cluster.fit = fit_shape(cluster.points, self.model, extents, start, box_yaw, viewpoints, free_z,
-                                    self.config.refine) or False
+                                    self.config) or False
             cluster.points = None
         if not cluster.fit or not self.shape_trust.use(cluster.fit):
             return None
