@@ -193,13 +193,7 @@ fn sequential(
 #[test]
 fn threads_do_not_change_the_result() {
     // Large enough frames (past par::MIN_PARALLEL) that the parallel phase 1 runs.
-    let mut s = 5u64;
-    let mut r = || {
-        s = s
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (s >> 40) as f32 / (1u64 << 24) as f32
-    };
+    let mut r = crate::test_rng::uniform(5u64);
     let frames: Vec<Vec<P3>> = (0..4)
         .map(|f| {
             (0..30_000)
@@ -227,13 +221,7 @@ fn threads_do_not_change_the_result() {
 #[test]
 fn two_phase_matching_equals_the_sequential_algorithm() {
     for matching in [Matching::Reference, Matching::Nearest] {
-        let mut s = 99u64;
-        let mut r = || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 40) as f32 / (1u64 << 24) as f32
-        };
+        let mut r = crate::test_rng::uniform(99u64);
         let p = params(matching);
         let mut fast = BackgroundModel::new(p);
         let first: Vec<P3> = (0..300).map(|_| [r() * 2.0, r() * 2.0, r()]).collect();
@@ -265,13 +253,8 @@ fn two_phase_matching_equals_the_sequential_algorithm() {
 /// pieces of furniture and a robot-sized box driving through, 1 cm noise, the floor cut away (what the
 /// background stage gets). Frame `f` at 5 Hz.
 fn room_frame(f: usize, seed: u64) -> Vec<P3> {
-    let mut s = seed.wrapping_add(f as u64 * 7919);
-    let mut noise = || {
-        s = s
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((s >> 40) as f32 / (1u64 << 24) as f32 - 0.5) * 0.02
-    };
+    let mut u = crate::test_rng::uniform(seed.wrapping_add(f as u64 * 7919));
+    let mut noise = || (u() - 0.5) * 0.02;
     let robot_x = 1.0 + 0.08 * f as f32;
     let solids: [([f32; 3], [f32; 3]); 3] = [
         ([3.0, 1.2, 0.0], [3.8, 1.9, 0.75]),

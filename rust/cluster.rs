@@ -422,13 +422,7 @@ mod tests {
 
     #[test]
     fn component_rule_finds_exactly_the_valid_components_in_any_order() {
-        let mut s = 7u64;
-        let mut r = || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 40) as f32 / (1u64 << 24) as f32
-        };
+        let mut r = crate::test_rng::uniform(7u64);
         for case in 0..40 {
             // Blobs of mixed foreground share on a sparse background, and a few stray points.
             let mut pts: Vec<P3> = Vec::new();
@@ -490,13 +484,7 @@ mod tests {
 
     #[test]
     fn all_foreground_components_equal_growing() {
-        let mut s = 11u64;
-        let mut r = || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 40) as f32 / (1u64 << 24) as f32
-        };
+        let mut r = crate::test_rng::uniform(11u64);
         let pts: Vec<P3> = (0..3000)
             .map(|_| [r() * 4.0 - 1.0, r() * 3.0, r() * 1.5])
             .collect();

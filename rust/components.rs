@@ -152,13 +152,8 @@ mod tests {
 
     #[test]
     fn equal_to_brute_force() {
-        let mut s = 3u64;
-        let mut r = || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 40) as f32 / (1u64 << 24) as f32 - 0.3
-        };
+        let mut u = crate::test_rng::uniform(3u64);
+        let mut r = || u() - 0.3;
         for case in 0..30 {
             let n = 50 + case * 40;
             let spread = 0.5 + case as f32 * 0.1;

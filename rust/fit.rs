@@ -175,7 +175,7 @@ fn prior(pose: &[f64; 4], start: &[f64; 4], o: &FitOptions) -> (Matrix4<f64>, Ve
             o.prior_position
         };
         let d = if i == 3 {
-            crate::fit::wrap(pose[i] - start[i])
+            wrap(pose[i] - start[i])
         } else {
             pose[i] - start[i]
         };

@@ -108,12 +108,11 @@ pub fn fit_pose<'py>(
         "viewpoints",
     )?;
     let pts = finite_points_of(&points, "points")?;
-    // The farthest a point can lie from the surface and still count: the mesh search stops there.
-    let reach = crate::fit::max_cutoff(&pts, &views, &options);
     let surface: Box<dyn Surface + '_> = match (shape, mesh.as_ref()) {
         ("mesh", Some(m)) => Box::new(MeshFitSurface {
             mesh: m.surface(),
-            reach,
+            // The farthest a point can lie from the surface and still count: the mesh search stops there.
+            reach: crate::fit::max_cutoff(&pts, &views, &options),
         }),
         ("mesh", None) => {
             return Err(PyValueError::new_err(

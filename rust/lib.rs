@@ -27,4 +27,6 @@ pub mod raycast_bindings;
 pub mod registration;
 pub mod split;
 pub mod surfaces;
+#[cfg(test)]
+mod test_rng;
 pub mod voxel;

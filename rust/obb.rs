@@ -274,13 +274,7 @@ mod tests {
 
     #[test]
     fn calipers_match_brute_force_over_hull_edges() {
-        let mut s = 11u64;
-        let mut r = || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 40) as f32 / (1u64 << 24) as f32
-        };
+        let mut r = crate::test_rng::uniform(11u64);
         for _ in 0..50 {
             let pts: Vec<P3> = (0..40).map(|_| [r() * 2.0, r(), 0.0]).collect();
             let hull = convex_hull_xy(&pts);
