@@ -17,16 +17,19 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
 
-from rptrack import Tracker, TrackerConfig
-from rptrack.sim import ground_truth, iter_frames
-from rptrack.sim.camera import ToFCamera
-from rptrack.sim.paths import PATHS
-from rptrack.sim.recording import Scenario
-from rptrack.sim.scene import Robot, Room
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_accuracy import rms, toward_sensor, yaw_error  # noqa: E402  (the accuracy bench's metrics)
+from rptrack import Tracker, TrackerConfig  # noqa: E402
+from rptrack.sim import ground_truth, iter_frames  # noqa: E402
+from rptrack.sim.camera import ToFCamera  # noqa: E402
+from rptrack.sim.paths import PATHS  # noqa: E402
+from rptrack.sim.recording import Scenario  # noqa: E402
+from rptrack.sim.scene import Robot, Room  # noqa: E402
 
 CAMERA = (0.2, 3.0, 1.0)
 ROBOTS = {"turtlebot": Robot.turtlebot(), "cart": Robot.box((0.7, 0.4, 0.3), "cart")}
@@ -46,16 +49,14 @@ def metrics(sc: Scenario, poses) -> dict:
     if not len(at):
         return {"rmse": math.nan, "toward": math.nan, "n": 0}
     gt = ground_truth(sc, at)
-    d = np.array([p.position for p in poses]) - gt[:, 1:4]
-    ray = np.asarray(sc.cameras[0].position)[:2] - gt[:, 1:3]
-    ray /= np.linalg.norm(ray, axis=1, keepdims=True)
-    return {"rmse": float(np.sqrt(np.mean(np.sum(d**2, axis=1)))),
-            "toward": float(np.mean(np.sum(d[:, :2] * ray, axis=1))), "n": len(at), "gt": gt}
+    est = np.array([p.position for p in poses])
+    return {"rmse": rms(np.linalg.norm(est - gt[:, 1:4], axis=1)), "toward": toward_sensor(sc, est, gt[:, 1:4]),
+            "n": len(at), "gt": gt}
 
 
 def axis_error(yaw, truth) -> np.ndarray:
     """Yaw error (deg) modulo 180 degrees: a rectangle's axis."""
-    return np.degrees(np.angle(np.exp(2j * (np.asarray(yaw) - np.asarray(truth)))) / 2)
+    return np.degrees(yaw_error(yaw, truth, 2))
 
 
 def run(robot_name: str, distance: float, noise_scale: float, duration: float) -> dict:

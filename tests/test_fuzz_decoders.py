@@ -40,16 +40,23 @@ def layouts(draw):
     return fields, width, height, point_step, row_step, data, draw(st.booleans())
 
 
-@FUZZ
-@given(layouts())
-def test_random_pointcloud2_layouts(case):
+def decoded_or_refused(case):
+    """The cloud a PointCloud2 ``case`` decodes to, checked, or None where the decoder refused it with the
+    project's own error (anything else fails the test)."""
     fields, width, height, point_step, row_step, data, big = case
     try:
         cloud = decode_fields_cloud(fields, point_step=point_step, row_step=row_step, width=width, height=height,
                                     data=data, is_bigendian=big, stamp=100.0)
     except RecordingError:
-        return
+        return None
     check_decoded(cloud, width, height)
+    return cloud
+
+
+@FUZZ
+@given(layouts())
+def test_random_pointcloud2_layouts(case):
+    decoded_or_refused(case)
 
 
 @st.composite
@@ -100,13 +107,10 @@ def mutated_messages(draw):
 @FUZZ
 @given(mutated_messages())
 def test_mutated_pointcloud2_messages(case):
-    fields, width, height, point_step, row_step, data, big = case
-    try:
-        cloud = decode_fields_cloud(fields, point_step=point_step, row_step=row_step, width=width, height=height,
-                                    data=data, is_bigendian=big, stamp=100.0)
-    except RecordingError:
+    cloud = decoded_or_refused(case)
+    if cloud is None:
         return
-    check_decoded(cloud, width, height)
+    fields, width, height, point_step, row_step, data, big = case
     points, _ = decode_fields(fields, point_step=point_step, row_step=row_step, width=width, height=height,
                               data=data, is_bigendian=big, stamp=100.0)
     np.testing.assert_array_equal(points, cloud.points)

@@ -12,6 +12,7 @@ from rptrack import Tracker, TrackerConfig, _core
 from rptrack.pipeline.shape_fit import ShapeFit, ShapeTrust, fit_shape, noise_of
 from rptrack.sim import ground_truth, iter_frames
 from rptrack.sim.camera import ToFCamera
+from rptrack.sim.meshes import box_mesh
 from rptrack.sim.paths import PATHS
 from rptrack.sim.recording import Scenario, corner_camera
 from rptrack.sim.scene import Robot, Room
@@ -205,19 +206,12 @@ def test_the_sensor_kind_of_the_noise_model_comes_from_the_recording(tmp_path, s
     assert cfg.refine.sensor == "auto"  # the caller's configuration is left as it was, for its next recording
 
 
-def _box_triangles(dims):
-    """A closed box mesh of ``dims`` centred on the origin: 8 corners, 12 triangles wound outward."""
-    corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float) * 0.5 * np.asarray(dims)
-    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
-    return corners, np.array([t for a, b, c, d in quads for t in ((a, b, c), (a, c, d))])
-
-
 @pytest.mark.parametrize("views", [[(0.3, 0.2, 1.2)], [(0.3, 0.2, 1.2), (3.8, 3.2, 1.2)]],
                          ids=["one_side", "two_sides"])
 def test_a_mesh_cube_gives_the_box_answer(views):
     cams = [camera_at(v) for v in views]
     pts = seen(Robot.box(CART.dims, "cart"), (2.0, 1.5, 0.35), cams, seed=7)
-    mesh_model = RobotModel.from_triangles("cart", *_box_triangles(CART.dims))
+    mesh_model = RobotModel.from_triangles("cart", *box_mesh(CART.dims))
     assert mesh_model.shape == "mesh" and np.allclose(mesh_model.dims, CART.dims)
     box = fit(pts, CART, (2.04, 1.47, 0.15), 0.40, cams)
     mesh = fit(pts, mesh_model, (2.04, 1.47, 0.15), 0.40, cams)
@@ -232,7 +226,7 @@ def test_a_mesh_whose_length_lies_across_the_box_axis_keeps_the_box_axis_convent
     # and its yaw is reported back along the box's axis.
     cams = [camera_at((0.3, 0.2, 1.2))]
     pts = seen(Robot.box(CART.dims, "cart"), (2.0, 1.5, 0.35), cams, seed=8)
-    mesh_model = RobotModel.from_triangles("cart", *_box_triangles(CART.dims))
+    mesh_model = RobotModel.from_triangles("cart", *box_mesh(CART.dims))
     across = (CART.width, CART.length, CART.height)
     got = fit_shape(pts, mesh_model, across, (2.03, 1.48, 0.15), 0.35 + math.pi / 2 + 0.03,
                     [c.position for c in cams], False, TrackerConfig(refine={"centring": "fit"}))
@@ -241,7 +235,7 @@ def test_a_mesh_whose_length_lies_across_the_box_axis_keeps_the_box_axis_convent
 
 
 def test_a_mesh_is_refused_with_another_shape_and_needed_for_the_mesh_shape():
-    v, t = _box_triangles((1, 1, 1))
+    v, t = box_mesh((1, 1, 1))
     m = _core.Mesh(v, t)
     args = (np.zeros((3, 3), np.float32), (1.0, 1.0, 1.0), (0.0, 0.0, 0.0, 0.0), np.zeros((0, 3)))
     with pytest.raises(ValueError, match="use shape 'mesh'"):

@@ -12,7 +12,7 @@ import numpy as np
 
 from rptrack.sim.shapes import Box, Capsule, Compound, Cylinder, Frustum, Shape, Sphere
 
-__all__ = ["robot_mesh", "shape_mesh"]
+__all__ = ["box_mesh", "robot_mesh", "shape_mesh"]
 
 
 def _ring(radius: float, z: float, n: int) -> np.ndarray:
@@ -54,7 +54,8 @@ def _sphere(radius: float, n: int) -> tuple[np.ndarray, np.ndarray]:
     return v, np.vstack(tris)
 
 
-def _box(size) -> tuple[np.ndarray, np.ndarray]:
+def box_mesh(size) -> tuple[np.ndarray, np.ndarray]:
+    """A closed box of ``size`` centred on the origin: 8 corners, 12 triangles wound outward."""
     corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float) * 0.5 * np.asarray(size)
     quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
     return corners, np.array([t for a, b, c, d in quads for t in ((a, b, c), (a, c, d))])
@@ -76,7 +77,7 @@ def shape_mesh(shape: Shape, segments: int = 24) -> tuple[np.ndarray, np.ndarray
         offsets = np.cumsum([0] + [len(v) for v, _ in parts[:-1]])
         return np.vstack([v for v, _ in parts]), np.vstack([t + o for (_, t), o in zip(parts, offsets, strict=True)])
     if isinstance(shape, Box):
-        v, t = _box(shape.size)
+        v, t = box_mesh(shape.size)
         c, s = np.cos(shape.yaw), np.sin(shape.yaw)
         return v @ np.array([[c, s, 0], [-s, c, 0], [0, 0, 1.0]]) + np.asarray(shape.center), t
     if isinstance(shape, Cylinder):
@@ -91,8 +92,8 @@ def shape_mesh(shape: Shape, segments: int = 24) -> tuple[np.ndarray, np.ndarray
     if isinstance(shape, Capsule):
         p0, p1 = np.asarray(shape.p0, float), np.asarray(shape.p1, float)
         length = float(np.linalg.norm(p1 - p0))
-        shells = [(v + p0, t) for v, t in [_sphere(shape.radius, segments)]]
-        shells.append((_sphere(shape.radius, segments)[0] + p1, _sphere(shape.radius, segments)[1]))
+        ball, ball_tris = _sphere(shape.radius, segments)
+        shells = [(ball + p0, ball_tris), (ball + p1, ball_tris)]
         if length > 0:
             v, t = _tube(shape.radius, shape.radius, 0.0, length, segments)
             shells.append((v @ _frame(p1 - p0).T + p0, t))
