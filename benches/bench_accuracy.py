@@ -3,7 +3,7 @@
 For each scenario and each robot in it, offline (the smoothed trajectory a recording run writes) and live
 (the forward filter's poses as `Tracker.process` returns them) separately: the tracked fraction (visible
 frames with a pose within half a frame period, over all visible frames from the first frame of the
-recording; a robot is visible in a frame when the sensors return more than 20 points on it), RMSE, mean and
+recording; a robot is visible in a frame when the sensors return at least 20 points on it), RMSE, mean and
 max position error against the true box centre at each pose's own stamp, heading error of ground robots,
 identity swaps, and the first-pose delay (first pose stamp minus the first visible frame's stamp).
 Writes a Markdown table (default docs/accuracy.md) with the command that regenerates it, followed by the
@@ -244,10 +244,11 @@ def replay(scenario, tracker, integ=None, raw: bool = False):
     t0 = time.perf_counter()
     frames = iter_frames(scenario, info=True)
     for frame, pts in read_raw(scenario, frames, tracker.config.input) if raw else ((f, f.points) for f in frames):
-        stamp = frame.stamp
+        stamp, times = frame.stamp, None if raw else frame.times  # each point's time after the stamp
         if integ is not None:
-            pts, stamp = integ.push(pts, stamp, frame.stamp + frame.times)
-        for pose in tracker.process(pts, stamp):
+            merged = integ.push(pts, stamp, frame.stamp + frame.times)
+            pts, stamp, times = merged.points, merged.stamp, merged.times
+        for pose in tracker.process(pts, stamp, times):
             live[pose.robot].append(pose)
         visible.append(frame.visible_robots)
         stamps.append(stamp)
@@ -330,7 +331,7 @@ def main():
         "# Accuracy on simulated recordings",
         "",
         f"Regenerate with `python benches/bench_accuracy.py --duration {args.duration:g} --seed {args.seed}`.",
-        "Tracked: share of the frames in which the robot is visible (more than 20 sensor returns on it), from the "
+        "Tracked: share of the frames in which the robot is visible (at least 20 sensor returns on it), from the "
         "first frame of the recording, that have a pose within half a frame period; offline is the smoothed "
         "trajectory a recording run writes, live the forward filter's poses. "
         "Errors are 3-D distances between the published position and the robot's true geometric centre at the "

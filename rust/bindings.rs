@@ -459,5 +459,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     crate::fit_bindings::add_to(m)?;
     crate::lsap_bindings::add_to(m)?;
     crate::mesh_bindings::add_to(m)?;
+    crate::deskew_bindings::add_to(m)?;
     Ok(())
 }

@@ -6,6 +6,8 @@ pub mod bindings;
 mod class_bindings;
 pub mod cluster;
 pub mod components;
+pub mod deskew;
+mod deskew_bindings;
 pub mod fit;
 mod fit_bindings;
 #[cfg(test)]

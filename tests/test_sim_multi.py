@@ -131,7 +131,7 @@ def test_hit_ids_and_masks_per_robot():
         assert not np.any(masks[0] & masks[1])
         assert np.array_equal(masks[0], frame.robot_mask) and np.array_equal(frame.poses[0], frame.pose)
         assert np.allclose(frame.poses, truth[:, 1:])
-        assert np.array_equal(frame.visible_robots, masks.sum(axis=1) > sc.min_visible_points)
+        assert np.array_equal(frame.visible_robots, masks.sum(axis=1) >= sc.min_visible_points)
         assert frame.visible == frame.visible_robots[0]
         for i in range(2):
             assert np.array_equal(masks[i], frame.ids == n_static + i)
@@ -153,7 +153,7 @@ def test_recording_fields_per_robot():
     assert np.array_equal(rec.ground_truth, rec.ground_truths[0])
     assert np.array_equal(rec.visible, rec.visible_robots[:, 0])
     assert np.array_equal(rec.robot_points, rec.robot_counts[:, 0])
-    assert np.array_equal(rec.visible_robots, rec.robot_counts > sc.min_visible_points)
+    assert np.array_equal(rec.visible_robots, rec.robot_counts >= sc.min_visible_points)
     assert [int(m.sum()) for m in rec.robot_masks] == rec.robot_points.tolist()
 
 

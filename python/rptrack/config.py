@@ -177,6 +177,12 @@ class TrackingConfig(_Section):
         "start is then reported from the first frame, and a robot hidden for a frame or two keeps its poses "
         "(rptrack.tracking.fill).",
     )
+    motion_compensation: bool = Field(
+        False, description="A cloud whose points carry measurement times (an integrated LiDAR window, a "
+        "sweep) has the points on each moving robot's path moved by the robot's filtered velocity times their "
+        "age, to where they were at the cloud's stamp: a robot is not smeared over the window "
+        "(rptrack.tracking.deskew; reference: off).",
+    )
     shape_search: bool = Field(
         False, description="While a robot has no track, the whole no-ground cloud (not only the foreground) is "
         "clustered and the clusters matched against its model: a robot standing in view from the start (part of "
@@ -372,7 +378,7 @@ PROFILES: dict[str, dict[str, dict]] = {
         # model error and the motion gate guarding selection, 0.6 s of validation (3 ToF frames) is enough.
         "tracking": {"sparse_max_distance": 0.25, "assignment": "global", "validation_time": 0.6,
                      "robot_shape_weight": 1.0, "robot_max_shape_error": 0.8, "floor_match": True, "fill_span": 8.0,
-                     "shape_search": True,
+                     "shape_search": True, "motion_compensation": True,
                      "robot_min_point_share": 0.1},
         "refine": {"floor_contact": 0.1, "centring": "fit"},
         # Ground truth wants positions without frame-to-frame noise and jumps, a heading and velocities.

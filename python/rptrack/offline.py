@@ -275,12 +275,13 @@ def track_recording(
             bar = _progress(progress, rec.message_count)
             t0 = None
 
-            def track(cloud, stamp, t0):
+            def track(merged, t0):
+                cloud, stamp = merged
                 t0 = stamp if t0 is None else t0
                 summary.start_stamp = t0
                 summary.merged_frames += 1
                 summary.recording_span = stamp - t0
-                poses = tracker.process(cloud, stamp)
+                poses = tracker.process(cloud, stamp, merged.times)
                 for stage, seconds in getattr(tracker, "timings", {}).items():
                     summary.stage_seconds[stage] = summary.stage_seconds.get(stage, 0.0) + seconds
                 diag(stamp, tracker, poses)
@@ -304,23 +305,25 @@ def track_recording(
                 summary.frames += 1
                 if bar is not None:
                     bar.update(1)
-                pts, stamp = frame.points, frame.stamp
+                pts, stamp, times = frame.points, frame.stamp, frame.times
                 if frame.topic in integrators:
-                    merged = integrators[frame.topic].push(pts, stamp, frame.times)
+                    merged = integrators[frame.topic].push(pts, stamp, times)
                     if merged is None:
                         continue  # held until the message period is known (sensors.integration)
-                    pts, stamp = merged
-                for cloud, when in rig.push(frame.topic, pts, stamp):
-                    t0 = track(cloud, when, t0)
+                    pts, stamp, times = merged.points, merged.stamp, merged.times
+                elif times is not None:
+                    times = (times - stamp).astype(np.float32)  # a sweep's point times, relative to its stamp
+                for merged in rig.push(frame.topic, pts, stamp, times):
+                    t0 = track(merged, t0)
                 if bar is not None and summary.merged_frames % 10 == 0:
                     bar.set_postfix_str(f"poses {sum(summary.poses.values())}")
             for topic, integrator in integrators.items():
                 held = integrator.flush()
                 if held is not None:
-                    for cloud, when in rig.push(topic, *held):
-                        t0 = track(cloud, when, t0)
-            for cloud, when in rig.flush():
-                t0 = track(cloud, when, t0)
+                    for merged in rig.push(topic, held.points, held.stamp, held.times):
+                        t0 = track(merged, t0)
+            for merged in rig.flush():
+                t0 = track(merged, t0)
             if bar is not None:
                 bar.close()
             summary.raw = raw.stats.line(cfg.input)

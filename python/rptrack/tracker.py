@@ -18,6 +18,7 @@ from rptrack.pipeline.background import BackgroundRemoval
 from rptrack.pipeline.clusters import ClusterDetection
 from rptrack.pipeline.ground import GroundRemoval
 from rptrack.pipeline.refine import refind, refine
+from rptrack.tracking.deskew import compensate
 from rptrack.tracking.estimate import RobotEstimator
 from rptrack.tracking.fill import TrajectoryFill
 from rptrack.tracking.fleet import check_starts, splitter
@@ -30,8 +31,9 @@ STAGES = ("input", "ground", "background", "clusters", "tracking", "refine")
 log = logging.getLogger("rptrack")
 
 
-def as_cloud(points) -> np.ndarray:
-    """An (N,3) C-contiguous float32 view or copy of ``points`` without non-finite rows.
+def as_cloud(points, times=None) -> tuple[np.ndarray, np.ndarray | None]:
+    """An (N,3) C-contiguous float32 view or copy of ``points`` without non-finite rows, and the ``times`` of
+    the rows kept (float32; None stays None; a row whose time is not finite is dropped too).
 
     Extra columns (intensity, time) are ignored: the first three are x, y, z.
     """
@@ -41,9 +43,18 @@ def as_cloud(points) -> np.ndarray:
     if pts.shape[1] > 3:
         pts = pts[:, :3]
     pts = np.ascontiguousarray(pts, dtype=np.float32)
-    if not np.isfinite(pts).all():  # the flat check is ~10x faster than the per-row one
-        pts = np.ascontiguousarray(pts[np.isfinite(pts).all(axis=1)])
-    return pts
+    if times is not None:
+        times = np.asarray(times, np.float32).reshape(-1)
+        if len(times) != len(pts):
+            raise ValueError(f"times has {len(times)} entries for {len(pts)} points")
+    finite = np.isfinite(pts).all() and (times is None or np.isfinite(times).all())
+    if not finite:  # the flat check is ~10x faster than the per-row one
+        keep = np.isfinite(pts).all(axis=1)
+        if times is not None:
+            keep &= np.isfinite(times)
+            times = np.ascontiguousarray(times[keep])
+        pts = np.ascontiguousarray(pts[keep])
+    return pts, times
 
 
 class Tracker:
@@ -99,6 +110,7 @@ class Tracker:
         self._frame = 0  # frames since the last reset
         self.stamps_back = 0  # frames stamped a little earlier than their predecessor (taken as simultaneous)
         self.restarts = 0  # times the stamps jumped back by restart_after or more and the tracker started anew
+        self.compensated = 0  # points moved by motion compensation (tracking.deskew) over the run
 
     def reset(self):
         """Forget the background and the tracks (the floor plane is kept)."""
@@ -187,17 +199,22 @@ class Tracker:
             top = c.center[2] + 0.5 * c.dims[2]
             c.floor_dims = np.array([c.dims[0], c.dims[1], max(top - floor_z, c.dims[2])])
 
-    def process(self, points, stamp: float) -> list[Pose]:
-        """Runs one frame; returns the poses of the robots found in it (possibly none)."""
+    def process(self, points, stamp: float, times=None) -> list[Pose]:
+        """Runs one frame; returns the poses of the robots found in it (possibly none).
+
+        ``times`` (optional, one per point): each point's measurement time minus ``stamp`` (s), as an
+        integrated or swept LiDAR cloud has them (:class:`rptrack.sensors.integration.Merged`); with
+        ``tracking.motion_compensation`` the points on a moving robot's path are moved to ``stamp``
+        (:mod:`rptrack.tracking.deskew`)."""
         stamp = float(stamp)
         if not np.isfinite(stamp):
             raise ValueError(f"stamp must be a finite number of seconds, got {stamp}")
         cfg = self.config
         t0 = time.perf_counter()
         _core.set_threads(cfg.threads)  # this thread's kernel calls (a per-thread setting: see rust/par.rs)
-        pts = as_cloud(points)
+        pts, times = as_cloud(points, times)
         if cfg.ground.input_voxel:
-            pts = _core.voxel_downsample(pts, cfg.ground.input_voxel)
+            pts, times = _core.voxel_downsample(pts, cfg.ground.input_voxel), None
         if self.last_stamp is not None and stamp < self.last_stamp:
             if stamp <= self.last_stamp - cfg.restart_after:
                 self.restarts += 1
@@ -210,6 +227,9 @@ class Tracker:
                 stamp = self.last_stamp
         self.last_stamp = stamp
         self.frames += 1
+        if times is not None and cfg.tracking.motion_compensation:
+            pts, moved = compensate(pts, times, self.estimators.values(), stamp, cfg.motion.max_gap)
+            self.compensated += moved
         t1 = time.perf_counter()
         no_ground = self.ground.process(pts)
         t2 = time.perf_counter()

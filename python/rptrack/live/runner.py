@@ -85,12 +85,12 @@ class LiveTracker:
         self._reader_error: BaseException | None = None
 
     # -- reader side
-    def _offer(self, cloud: np.ndarray, stamp: float, due: float):
+    def _offer(self, merged, due: float):
         with self._cv:
             if len(self._pending) >= self.max_pending:
                 self._pending.popleft()  # the oldest waiting frame is the least useful now
                 self.stats.dropped += 1
-            self._pending.append((cloud, stamp, due))
+            self._pending.append((merged, due))
             self.stats.received += 1
             self._cv.notify()
 
@@ -117,18 +117,20 @@ class LiveTracker:
                     merged = self.integrators[f.topic].push(pts, stamp, times)
                     if merged is None:
                         continue  # held until the message period is known (sensors.integration)
-                    pts, stamp = merged
+                    pts, stamp, times = merged.points, merged.stamp, merged.times
+                elif times is not None:
+                    times = (times - stamp).astype(np.float32)  # a sweep's point times, relative to its stamp
                 if f.topic == self.rig.main:
                     due_of[stamp] = f.received
-                for cloud, when in self.rig.push(f.topic, pts, stamp):
-                    self._offer(cloud, when, due_of.pop(when, time.monotonic()))
+                for merged in self.rig.push(f.topic, pts, stamp, times):
+                    self._offer(merged, due_of.pop(merged.stamp, time.monotonic()))
             for topic, integrator in self.integrators.items():
                 held = integrator.flush()
                 if held is not None:
-                    for cloud, when in self.rig.push(topic, *held):
-                        self._offer(cloud, when, due_of.pop(when, time.monotonic()))
-            for cloud, when in self.rig.flush():
-                self._offer(cloud, when, due_of.pop(when, time.monotonic()))
+                    for merged in self.rig.push(topic, held.points, held.stamp, held.times):
+                        self._offer(merged, due_of.pop(merged.stamp, time.monotonic()))
+            for merged in self.rig.flush():
+                self._offer(merged, due_of.pop(merged.stamp, time.monotonic()))
         except BaseException as e:  # reported by run() in the main thread
             self._reader_error = e
         finally:
@@ -151,8 +153,9 @@ class LiveTracker:
                         self._cv.wait(0.1)
                     if self._stop.is_set() or (not self._pending and self._reader_done.is_set()):
                         break
-                    cloud, stamp, due = self._pending.popleft()
-                poses = self.tracker.process(cloud, stamp)
+                    merged, due = self._pending.popleft()
+                (cloud, stamp), times = merged, merged.times
+                poses = self.tracker.process(cloud, stamp, times)
                 for sink in self.sinks:
                     sink(stamp, self.tracker, poses)
                 self.stats.processed += 1

@@ -14,6 +14,11 @@ period is known (the first message, with no ``period`` given) the message is hel
 next one's cloud; :meth:`ScanIntegrator.flush` returns a held message at the end of a stream. Merged stamps
 never decrease: a message stamped a little earlier than its predecessor (less than ``restart_after``) is
 merged as if simultaneous; a larger jump back is a new recording or a loop and starts the integration anew.
+
+Each merged cloud also says when its points were measured (:class:`Merged` ``.times``, relative to its
+stamp): the cloud's own per-point times where it has them, else the middle of its message's sweep. The
+tracker moves the points on a moving robot's path by these times (motion compensation: the robot is
+smeared over the window otherwise, see :mod:`rptrack.tracking.deskew`).
 """
 
 from __future__ import annotations
@@ -23,6 +28,28 @@ from collections import deque
 import numpy as np
 
 _SPACINGS = 15  # message spacings the period is the median of
+
+
+class Merged(tuple):
+    """A merged cloud: unpacks as ``(points, stamp)``, and ``times`` says when each point was measured.
+
+    ``times`` is an (N,) float32 array of each point's measurement time minus ``stamp`` (s), or None where
+    that is not known. A 2-tuple with an attribute (as ``os.stat_result``), so that code that only wants
+    the cloud and its stamp unpacks it as before.
+    """
+
+    def __new__(cls, points: np.ndarray, stamp: float, times: np.ndarray | None = None):
+        obj = super().__new__(cls, (points, stamp))
+        obj.times = times
+        return obj
+
+    @property
+    def points(self) -> np.ndarray:
+        return self[0]
+
+    @property
+    def stamp(self) -> float:
+        return self[1]
 
 
 class ScanIntegrator:
@@ -61,9 +88,10 @@ class ScanIntegrator:
         self._last_when = None
         self._held = False
 
-    def push(self, points: np.ndarray, stamp: float, times: np.ndarray | None = None):
-        """Adds one message; returns ``(merged points, stamp)``, or None while the first message is held back
-        (no per-point times and no period known yet)."""
+    def push(self, points: np.ndarray, stamp: float, times: np.ndarray | None = None) -> Merged | None:
+        """Adds one message (``times``: its points' absolute measurement times, s, or None); returns the
+        merged cloud (:class:`Merged`: ``(points, stamp)`` and ``times``), or None while the first message
+        is held back (no per-point times and no period known yet)."""
         stamp = float(stamp)
         if self._buf:
             newest = self._buf[-1][0]
@@ -92,16 +120,19 @@ class ScanIntegrator:
         self._held = False
         return self._merged(all(b[2] is not None for b in self._buf))
 
-    def _merged(self, with_times: bool):
+    def _merged(self, with_times: bool) -> Merged:
         pts = [b[1] for b in self._buf]
         merged = pts[0] if len(pts) == 1 else np.concatenate(pts)
         stamp = self._buf[-1][0]
+        # Each point's measurement time: its own, or the middle of its message's sweep.
+        half = 0.5 * (self.period or 0.0)
+        t = np.concatenate([np.asarray(b[2], np.float64) if b[2] is not None
+                            else np.full(len(b[1]), b[0] + half) for b in self._buf])
         if with_times:
-            t = np.concatenate([b[2] for b in self._buf]) if len(self._buf) > 1 else self._buf[0][2]
             when = float(np.mean(t)) if len(t) else stamp
         else:
             when = 0.5 * (self._buf[0][0] + stamp + (self.period or 0.0))
         if self._last_when is not None:
             when = max(when, self._last_when)
         self._last_when = when
-        return merged, when
+        return Merged(merged, when, (t - when).astype(np.float32))

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from rptrack.sensors.integration import Merged
 from rptrack.sensors.transforms import apply, rotation_angle_deg
 
 log = logging.getLogger(__name__)
@@ -61,18 +62,21 @@ class SensorRig:
     def main(self) -> str:
         return self.topics[0]
 
-    def push(self, topic: str, points: np.ndarray, stamp: float) -> list[tuple[np.ndarray, float]]:
+    def push(self, topic: str, points: np.ndarray, stamp: float, times: np.ndarray | None = None) -> list[Merged]:
         """Adds one (already integrated) message; returns the merged clouds that are complete now.
+
+        ``times``: each point's measurement time minus ``stamp`` (s), or None (see :class:`Merged`); a merged
+        cloud has times where any of its parts has them (the others' points count at their own stamp).
 
         A main message waits until every other sensor has a message within the tolerance of it, or until
         the recording has moved past that window (then it goes out with the sensors it has), so the order
         in which the sensors' messages are read does not matter.
         """
         if topic == self.main:
-            self._pending.append((points, stamp))
+            self._pending.append((points, stamp, times))
             self._last_main = stamp if self._last_main is None else max(self._last_main, stamp)
         else:
-            self._recent.setdefault(topic, deque()).append((points, stamp))
+            self._recent.setdefault(topic, deque()).append((points, stamp, times))
         out = []
         while self._pending:
             parts = self._match(self._pending[0][1], final=stamp > self._pending[0][1] + self.tolerance)
@@ -82,7 +86,7 @@ class SensorRig:
         self._prune()
         return out
 
-    def flush(self) -> list[tuple[np.ndarray, float]]:
+    def flush(self) -> list[Merged]:
         """The main messages still waiting at the end of the recording."""
         out = []
         while self._pending:
@@ -90,24 +94,29 @@ class SensorRig:
             self._pending.popleft()
         return out
 
-    def _match(self, stamp: float, final: bool) -> dict[str, np.ndarray] | None:
+    def _match(self, stamp: float, final: bool) -> dict[str, tuple] | None:
         parts = {}
         for other in self.topics[1:]:
             recent = self._recent.get(other, ())
             best = min(recent, key=lambda m: abs(m[1] - stamp), default=None)
             if best is not None and abs(best[1] - stamp) <= self.tolerance:
-                parts[other] = best[0]
+                parts[other] = best
             elif not final and (not recent or recent[-1][1] < stamp + self.tolerance):
                 return None  # a matching message may still come
         return parts
 
-    def _merge(self, main_msg, parts: dict[str, np.ndarray]):
-        points, stamp = main_msg
-        parts = {self.main: points, **parts}
-        if self.refine and not self._refined and len(parts) == len(self.topics) and len(self.topics) > 1:
-            self._refine(parts)
-        clouds = [apply(self.poses.get(t), p) for t, p in parts.items()]
-        return (clouds[0] if len(clouds) == 1 else np.concatenate(clouds)), stamp
+    def _merge(self, main_msg, parts: dict[str, tuple]) -> Merged:
+        stamp = main_msg[1]
+        msgs = {self.main: main_msg, **parts}
+        clouds = {t: m[0] for t, m in msgs.items()}
+        if self.refine and not self._refined and len(clouds) == len(self.topics) and len(self.topics) > 1:
+            self._refine(clouds)
+        moved = [apply(self.poses.get(t), p) for t, p in clouds.items()]
+        times = None
+        if any(m[2] is not None for m in msgs.values()):
+            times = np.concatenate([np.asarray(m[2], np.float32) + np.float32(m[1] - stamp) if m[2] is not None
+                                    else np.full(len(m[0]), m[1] - stamp, np.float32) for m in msgs.values()])
+        return Merged(moved[0] if len(moved) == 1 else np.concatenate(moved), stamp, times)
 
     def _prune(self):
         """Drops other sensors' messages too old to match any waiting or future main message.

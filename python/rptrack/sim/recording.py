@@ -68,7 +68,7 @@ class Scenario:
     duration: float = 30.0
     seed: int = 0
     start_stamp: float = 0.0
-    min_visible_points: int = 20  # a frame shows a robot when more of its points than this are returned
+    min_visible_points: int = 20  # a frame shows a robot when at least this many of its points are returned
     name: str = "scenario"
     distractors: tuple = ()
     integrate: float | None = None
@@ -154,8 +154,8 @@ class SimFrame:
     ``ids`` gives per point the scene object it lies on (indices into ``Scene.static + actors``);
     ``times`` is each point's measurement time after ``stamp`` (0 for ToF cameras) and ``sensor`` the
     index of the camera it came from. Per tracked robot i: ``poses[i]`` its centre and yaw,
-    ``robot_masks[i]`` its points (a (n_robots, N) bool array) and ``visible_robots[i]`` whether more
-    than ``min_visible_points`` of them were returned. ``pose``, ``robot_mask`` and ``visible`` are robot
+    ``robot_masks[i]`` its points (a (n_robots, N) bool array) and ``visible_robots[i]`` whether at
+    least ``min_visible_points`` of them were returned. ``pose``, ``robot_mask`` and ``visible`` are robot
     0's; frames built with only those get one-robot ``poses``, ``robot_masks`` and ``visible_robots``.
     """
 
@@ -234,7 +234,7 @@ def iter_frames(scenario: Scenario, info: bool = False) -> Iterator:
         times = np.concatenate([s.times for s in scans])
         sensor = np.concatenate([np.full(len(s.ids), i, dtype=np.int16) for i, s in enumerate(scans)])
         masks = ids[None, :] == robot_ids[:, None]
-        visible = masks.sum(axis=1) > scenario.min_visible_points
+        visible = masks.sum(axis=1) >= scenario.min_visible_points
         poses = truth[:, k, 1:].copy()
         yield SimFrame(points, stamp, poses[0].copy(), ids, masks[0], bool(visible[0]), times, sensor,
                        poses=poses, robot_masks=masks, visible_robots=visible)
@@ -245,7 +245,7 @@ class Recording:
     """A simulated recording: frames as the tracker takes them, plus the truth about each.
 
     ``ground_truth`` is (T,5): stamp, x, y, z, yaw of robot 0's geometric centre (z = height / 2);
-    ``visible`` says whether more than ``scenario.min_visible_points`` robot 0 points were returned;
+    ``visible`` says whether at least ``scenario.min_visible_points`` robot 0 points were returned;
     ``robot_points`` counts them; ``robot_masks`` marks them in each frame's cloud. The same per tracked
     robot: ``ground_truths`` (n_robots, T, 5), ``visible_robots`` (T, n_robots) and ``robot_counts``
     (T, n_robots); left out, they are filled from robot 0's fields (a one-robot recording).

@@ -346,7 +346,7 @@ def avia_tello_pair(duration=None, seed: int = 0, rate_hz: float = 10.0, closest
     return Scenario(room=flight_room(), cameras=[avia(rate_hz=rate_hz)], robot=drones[0], path=first,
                     others=(Actor(drones[1], second),), rate_hz=rate_hz,
                     duration=float(duration) if duration is not None else 2 * first.period + 2.0, seed=seed,
-                    name="avia_tello_pair", min_visible_points=5, integrate=AVIA_INTEGRATE,
+                    name="avia_tello_pair", integrate=AVIA_INTEGRATE,
                     description=describe("avia_tello_pair"))
 
 
@@ -422,19 +422,19 @@ def _has_flight(flight: str, root) -> bool:
 def avia_tello_flight(duration=None, seed: int = 0, rate_hz: float = 10.0, flight: str = TELLO_FLIGHT,
                       root=None) -> Scenario:
     """A Tello-sized quadrotor replaying a real motion-capture flight, seen by a Livox Avia (10 Hz rosette)."""
-    return _flight("avia_tello_flight", tello(), flight, duration, seed, rate_hz, root, 5, AVIA_INTEGRATE, 0.5)
+    return _flight("avia_tello_flight", tello(), flight, duration, seed, rate_hz, root, 20, AVIA_INTEGRATE, 0.5)
 
 
 def avia_tello_flight_fast(duration=None, seed: int = 0, rate_hz: float = 10.0, flight: str = TELLO_FLIGHT,
                            root=None) -> Scenario:
     """The Tello flight tracked with --integrate 0.1 (one Avia message: a third of the field of view)."""
-    return _flight("avia_tello_flight_fast", tello(), flight, duration, seed, rate_hz, root, 5, 0.1, 0.5)
+    return _flight("avia_tello_flight_fast", tello(), flight, duration, seed, rate_hz, root, 20, 0.1, 0.5)
 
 
 def avia_tello_flight_dense(duration=None, seed: int = 0, rate_hz: float = 10.0, flight: str = TELLO_FLIGHT,
                             root=None) -> Scenario:
     """The Tello flight tracked with --integrate 0.5 (dense clouds, the drone smeared over its motion)."""
-    return _flight("avia_tello_flight_dense", tello(), flight, duration, seed, rate_hz, root, 5, 0.5, 0.5)
+    return _flight("avia_tello_flight_dense", tello(), flight, duration, seed, rate_hz, root, 20, 0.5, 0.5)
 
 
 def avia_x500_flight(duration=None, seed: int = 0, rate_hz: float = 10.0, flight: str = X500_FLIGHT,
@@ -445,7 +445,7 @@ def avia_x500_flight(duration=None, seed: int = 0, rate_hz: float = 10.0, flight
 
 def avia_random_flight(duration=None, seed: int = 0, rate_hz: float = 10.0) -> Scenario:
     """A Tello-sized quadrotor on a seeded smooth random 3-D flight, seen by a Livox Avia (no data needed)."""
-    return _flight("avia_random_flight", tello(), None, duration, seed, rate_hz, None, 5, AVIA_INTEGRATE, 0.5)
+    return _flight("avia_random_flight", tello(), None, duration, seed, rate_hz, None, 20, AVIA_INTEGRATE, 0.5)
 
 
 SCENARIOS: dict[str, Callable[..., Scenario]] = {

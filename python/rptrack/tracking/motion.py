@@ -391,6 +391,11 @@ class MotionFilter:
         """Whether there is a state to predict from (a measurement since construction or :meth:`reset`)."""
         return self._kf.initialized
 
+    @property
+    def stamp(self) -> float | None:
+        """The stamp of the last measurement (None before the first)."""
+        return self._kf._stamp if self._kf.initialized else None
+
     def update(self, stamp: float, position, std: float) -> FilterStep:
         """Predict to ``stamp``, gate the measured ``position`` (3,) of noise ``std`` (m, per axis), update."""
         z = np.asarray(position, dtype=float).reshape(-1)
