@@ -157,6 +157,10 @@ class TrackingConfig(_Section):
     )
     min_box_dim: float = Field(0.05, gt=0, description="Box dimensions are clamped to at least this (m).")
     max_model_error: float = Field(0.5, gt=0, description="A track is the robot only below this mean model error.")
+    acquire_max_error: float | None = Field(
+        None, gt=0, description="A track is the robot only if at least one of its clusters fitted the model below "
+        "this error (it showed the robot's whole shape once); None: any track (reference). Pieces of a long "
+        "static edge, which a sparse LiDAR shows one at a time, each fit a small robot loosely but never closely.")
     max_continuous_error: float = Field(0.5, gt=0, description="A cluster joins a track only below this error.")
     model_error_history: int = Field(64, ge=1, description="Model errors kept per track for the mean.")
     sparse_points: int = Field(8, ge=0, description="Clusters with fewer points are sparse.")
@@ -377,7 +381,8 @@ PROFILES: dict[str, dict[str, dict]] = {
         # Global assignment keeps identities where several robots (or a robot and a person) meet; with the
         # model error and the motion gate guarding selection, 0.6 s of validation (3 ToF frames) is enough.
         "tracking": {"sparse_max_distance": 0.25, "assignment": "global", "validation_time": 0.6,
-                     "robot_shape_weight": 1.0, "robot_max_shape_error": 0.8, "floor_match": True, "fill_span": 8.0,
+                     "robot_shape_weight": 1.0, "robot_max_shape_error": 0.8, "acquire_max_error": 0.2,
+                     "floor_match": True, "fill_span": 8.0,
                      "shape_search": True, "motion_compensation": True,
                      "robot_min_point_share": 0.1},
         "refine": {"floor_contact": 0.1, "centring": "fit"},

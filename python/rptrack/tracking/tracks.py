@@ -79,6 +79,8 @@ class Track:
     motion: fleet_mod.TrackMotion | None = None  # the box centre's filter (fleets: identity from motion)
     held: bool = False  # a fleet robot's ambiguous match, held on its prediction this frame
     split: bool = False  # this frame's cluster is a part of a merged cluster (tracking.fleet)
+    remembered: int = 0  # clusters added to the history over the track's life
+    best_errors: dict = field(default_factory=dict)  # model dims -> (lowest model error so far, remembered then)
 
     @classmethod
     def start(cls, track_id: int, cluster: Cluster, stamp: float, history: int,
@@ -129,6 +131,7 @@ class Track:
             self.motion.update(stamp, cluster.center)
 
     def _remember(self, cluster: Cluster):
+        self.remembered += 1
         dims = np.array(cluster.dims, dtype=np.float64, copy=True)
         self.dims_history.append(dims)
         if self.points_history is not None:
@@ -160,6 +163,20 @@ class Track:
         if last is not None:
             err = err[-last:]
         return float(np.mean(err))
+
+    def best_model_error(self, model: RobotModel) -> float:
+        """The lowest model error of any of the track's clusters over its whole life (not only the kept history):
+        whether it ever showed the robot's whole shape (``tracking.acquire_max_error``)."""
+        key = tuple(np.round(model.dims, 6))
+        best, at = self.best_errors.get(key, (math.inf, 0))
+        new = min(self.remembered - at, len(self.dims_history))
+        if new > 0:
+            dims = np.stack(list(self.dims_history)[-new:])
+            floor = dims if self.floor_history is None or len(self.floor_history) != len(self.dims_history) \
+                else np.stack(list(self.floor_history)[-new:])
+            best = min(best, float(np.min(shape_error(dims, floor, model.dims, self.min_dim))))
+            self.best_errors[key] = (best, self.remembered)
+        return best
 
     def _begin_frame(self):
         self.updated = False
@@ -465,12 +482,23 @@ class TrackManager:
                 if t.id in used:
                     continue
                 e = t.mean_model_error(model, self.config.selection_history)
-                if e < best_err:
+                if e < best_err and self._acquirable([model], [t])[0, 0]:
                     best, best_err = t, e
             if best is not None:
                 chosen[model.name] = best
                 used.add(best.id)
         return chosen
+
+    def _acquirable(self, models: Sequence[RobotModel], tracks: list[Track]) -> np.ndarray:
+        """(models, tracks) bool: which tracks may be which robot at all. With ``acquire_max_error`` a track must
+        have shown the robot's whole shape at least once (a cluster below that error): the pieces a sparse
+        LiDAR makes of a long static edge (a door frame in a rosette's windows) each fit a small robot's box
+        loosely, on average better than the robot's own partial views, but never closely."""
+        limit = self.config.acquire_max_error
+        if limit is None:
+            return np.ones((len(models), len(tracks)), bool)
+        return np.array([[t.best_model_error(m) <= limit for t in tracks] for m in models], bool).reshape(
+            len(models), len(tracks))
 
     def _select_global(self, models: Sequence[RobotModel], valid: list[Track]) -> dict[str, Track]:
         """Robots to valid tracks by the largest summed margin ``max_model_error - mean model error``.
@@ -483,7 +511,7 @@ class TrackManager:
         cfg = self.config
         last = cfg.selection_history
         cost = np.array([[t.mean_model_error(m, last) for t in valid] for m in models])
-        allowed = cost < cfg.max_model_error
+        allowed = (cost < cfg.max_model_error) & self._acquirable(models, valid)
         for mi, m in enumerate(models):
             prev = self.selected.get(m.name)
             for ti, t in enumerate(valid):
