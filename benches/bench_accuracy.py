@@ -149,6 +149,22 @@ def rms(x) -> float:
     return float(np.sqrt(np.mean(x**2))) if len(x) else float("nan")
 
 
+MOVED = 0.05  # m from where it stood in the first frame: the robot has started moving
+
+
+def motion_start(scenario, i: int, stamps) -> float:
+    """The first of ``stamps`` (robot i's visible frames) at which robot i stands more than ``MOVED`` from where
+    it stood at the first of them, or NaN when it never does."""
+    from rptrack.sim import ground_truth
+
+    stamps = np.asarray(stamps, np.float64)
+    if not len(stamps):
+        return float("nan")
+    truth = ground_truth(scenario, stamps, robot=i)[:, 1:4]
+    moved = np.linalg.norm(truth - truth[0], axis=1) > MOVED
+    return float(stamps[np.argmax(moved)]) if moved.any() else float("nan")
+
+
 def pose_metrics(scenario, pairs, i: int, poses, flying: bool, model) -> dict:
     """Errors of one robot's ``poses`` against its truth at each pose's own stamp, heading errors and swaps."""
     from rptrack.sim import ground_truth
@@ -283,6 +299,7 @@ def run(scenario, profile: str, overrides: dict | None = None, raw: bool = False
         flying = bool(getattr(actor.robot, "flying", False))
         seen = visible[:, i]
         first_seen = stamps[np.argmax(seen)] if seen.any() else float("nan")
+        moves_at = motion_start(scenario, i, stamps[seen]) if seen.any() else float("nan")
         st = {"robot": model.name, "flying": flying}
         for kind, poses in (("offline", tracker.smoothed(model.name)), ("live", live[model.name])):
             m = pose_metrics(scenario, pairs, i, poses, flying, model)
@@ -294,6 +311,10 @@ def run(scenario, profile: str, overrides: dict | None = None, raw: bool = False
                 covered = np.zeros(len(stamps), bool)
             m["tracked"] = float((covered & seen).sum() / max(seen.sum(), 1))
             m["delay"] = float(at.min() - first_seen) if len(at) and seen.any() else float("nan")
+            # From the first visible frame at which the robot has moved (issue 10's live target): the poses
+            # before it count as no delay; a robot that never moves has none.
+            m["motion_delay"] = (float(max(at.min() - moves_at, 0.0)) if len(at) else float("inf")) \
+                if np.isfinite(moves_at) else float("nan")
             st.update({f"{k}_{kind}": v for k, v in m.items()})
         results.append(st)
     return results, seconds, len(stamps)
@@ -349,7 +370,8 @@ def main():
         "model's symmetry (box robots). 'default, no fit' is the default profile with refine.centring = "
         "'model' (the model-aware box without the model fit). Rows SCENARIO+raw: raw flying pixels; "
         "SCENARIO+mesh: the robots' own meshes as their models. First pose: seconds "
-        "from the first frame in which the robot is visible to its first pose.",
+        "from the first frame in which the robot is visible to its first pose; the live one is also counted from "
+        "the first visible frame at which the robot has moved (a verdict line below).",
         "",
         "| scenario | robot | profile | tracked offline / live | RMSE offline / live (cm) | aligned RMSE (cm) "
         "| toward the sensor (mm) | horizontal RMSE (cm) "
@@ -431,6 +453,13 @@ def verdict(results: dict) -> list[str]:
             within = sum(d <= 0.3 for d, _ in delays)
             out.append(f"- First pose after first visibility, default, {kind}: {within}/{len(delays)} robots within "
                        f"0.3 s, worst {worst:.2f} s ({key[0]}, {key[1]}).")
+    moving = [(st["motion_delay_live"], key) for key, st in default.items() if not np.isnan(st["motion_delay_live"])]
+    if moving:
+        worst, key = max(moving)
+        within = sum(d <= 1.0 for d, _ in moving)
+        out.append(f"- First live pose after the robot starts moving (more than {100 * MOVED:.0f} cm from where it "
+                   f"first stood), default: {within}/{len(moving)} robots within 1 s, worst {worst:.2f} s "
+                   f"({key[0]}, {key[1]}).")
     swaps = sum(st["swaps_offline"] for st in default.values())
     switches = sum(st["switches_offline"] for st in default.values())
     out.append(f"- Swapped poses, default, offline: {swaps} over all scenarios; identity switches: {switches}.")
