@@ -165,6 +165,29 @@ def motion_start(scenario, i: int, stamps) -> float:
     return float(stamps[np.argmax(moved)]) if moved.any() else float("nan")
 
 
+UNSEEN = 0.5  # s: a robot out of view longer than this is reported again once seen, and not before
+
+
+def reacquisition(seen_at, returns_at, pose_at, half_period: float) -> tuple[float, int]:
+    """Issue 10 items 5 and 6 for one robot: the longest delay from its reappearance (a visible frame after
+    more than ``UNSEEN`` s without one) to its next pose (NaN when it never reappears; inf when no pose
+    follows), and the number of poses more than ``UNSEEN`` s from every frame in which it returned any point
+    (out of view: a robot a sparse LiDAR returns a few points of in each message is in view, if not visible)."""
+    seen_at, pose_at = np.asarray(seen_at, np.float64), np.sort(np.asarray(pose_at, np.float64))
+    returns_at = np.asarray(returns_at, np.float64)
+    delays = []
+    for g in np.flatnonzero(np.diff(seen_at) > UNSEEN) + 1:
+        k = np.searchsorted(pose_at, seen_at[g] - half_period - 1e-9)
+        delays.append(float(max(pose_at[k] - seen_at[g], 0.0)) if k < len(pose_at) else float("inf"))
+    if not len(pose_at):
+        invented = 0
+    elif not len(returns_at):
+        invented = len(pose_at)
+    else:
+        invented = int(np.sum(np.abs(pose_at[:, None] - returns_at[None, :]).min(axis=1) > UNSEEN + 1e-9))
+    return (max(delays) if delays else float("nan")), invented
+
+
 def pose_metrics(scenario, pairs, i: int, poses, flying: bool, model) -> dict:
     """Errors of one robot's ``poses`` against its truth at each pose's own stamp, heading errors and swaps."""
     from rptrack.sim import ground_truth
@@ -257,6 +280,7 @@ def replay(scenario, tracker, integ=None, raw: bool = False):
     was tracked at, and the seconds it all took."""
     live = {name: [] for name in tracker.estimators}  # the forward filter's poses, as a live run publishes them
     visible, stamps = [], []  # per frame: which robots it shows, and the stamp its cloud was tracked at
+    counts = []  # per frame: how many returns each robot gave (0: out of view)
     t0 = time.perf_counter()
     frames = iter_frames(scenario, info=True)
     for frame, pts in read_raw(scenario, frames, tracker.config.input) if raw else ((f, f.points) for f in frames):
@@ -267,9 +291,11 @@ def replay(scenario, tracker, integ=None, raw: bool = False):
         for pose in tracker.process(pts, stamp, times):
             live[pose.robot].append(pose)
         visible.append(frame.visible_robots)
+        counts.append(frame.robot_masks.sum(axis=1))
         stamps.append(stamp)
     seconds = time.perf_counter() - t0
-    return live, np.array(visible).reshape(len(stamps), -1), np.array(stamps), seconds
+    return (live, np.array(visible).reshape(len(stamps), -1), np.array(stamps), seconds,
+            np.array(counts).reshape(len(stamps), -1))
 
 
 def run(scenario, profile: str, overrides: dict | None = None, raw: bool = False) -> tuple[list[dict], float, int]:
@@ -290,7 +316,7 @@ def run(scenario, profile: str, overrides: dict | None = None, raw: bool = False
     tracker = Tracker(models, TrackerConfig(profile=profile, **overrides), viewpoints=viewpoints)
     window = getattr(scenario, "integrate", None)
     integ = ScanIntegrator(window) if window else None
-    live, visible, stamps, seconds = replay(scenario, tracker, integ, raw)
+    live, visible, stamps, seconds, counts = replay(scenario, tracker, integ, raw)
     half_period = 0.5 * float(np.median(np.diff(stamps))) if len(stamps) > 1 else 0.0
     results = []
     truth_of = name_truths(scenario, pairs, {m.name: tracker.smoothed(m.name) for m in models})
@@ -315,6 +341,7 @@ def run(scenario, profile: str, overrides: dict | None = None, raw: bool = False
             # before it count as no delay; a robot that never moves has none.
             m["motion_delay"] = (float(max(at.min() - moves_at, 0.0)) if len(at) else float("inf")) \
                 if np.isfinite(moves_at) else float("nan")
+            m["reacquire"], m["invented"] = reacquisition(stamps[seen], stamps[counts[:, i] > 0], at, half_period)
             st.update({f"{k}_{kind}": v for k, v in m.items()})
         results.append(st)
     return results, seconds, len(stamps)
@@ -453,6 +480,18 @@ def verdict(results: dict) -> list[str]:
             within = sum(d <= 0.3 for d, _ in delays)
             out.append(f"- First pose after first visibility, default, {kind}: {within}/{len(delays)} robots within "
                        f"0.3 s, worst {worst:.2f} s ({key[0]}, {key[1]}).")
+    for kind in ("offline", "live"):
+        back = [(st[f"reacquire_{kind}"], key) for key, st in default.items() if not np.isnan(st[f"reacquire_{kind}"])]
+        if back:
+            worst, key = max(back)
+            within = sum(d <= UNSEEN for d, _ in back)
+            out.append(f"- Reported again after more than {UNSEEN:g} s out of view, default, {kind}: "
+                       f"{within}/{len(back)} robots within {UNSEEN:g} s of being visible again, worst "
+                       f"{worst:.2f} s ({key[0]}, {key[1]}).")
+        invented = [(st[f"invented_{kind}"], key) for key, st in default.items() if st[f"invented_{kind}"]]
+        where = ", ".join(f"{n} ({k[0]}, {k[1]})" for n, k in sorted(invented, reverse=True))
+        out.append(f"- Poses more than {UNSEEN:g} s from every frame with a return on the robot, default, {kind}: "
+                   f"{sum(n for n, _ in invented)}{': ' + where if where else ''}.")
     moving = [(st["motion_delay_live"], key) for key, st in default.items() if not np.isnan(st["motion_delay_live"])]
     if moving:
         worst, key = max(moving)

@@ -43,7 +43,7 @@ def track(scenario, starts: dict | None) -> tuple[list[dict], float]:
     models = scenario.models
     tracker = Tracker(models, TrackerConfig(), viewpoints=[c.position for c in scenario.cameras], starts=starts)
     window = getattr(scenario, "integrate", None)
-    live, visible, stamps, seconds = replay(scenario, tracker, ScanIntegrator(window) if window else None)
+    live, visible, stamps, seconds, _ = replay(scenario, tracker, ScanIntegrator(window) if window else None)
     half = 0.5 * float(np.median(np.diff(stamps)))
     pairs = [(a, a.robot.model) for a in scenario.actors]
     out = []
