@@ -265,7 +265,7 @@ def test_simulated_flight_says_which_path_it_flies(tmp_path, monkeypatch):
 def test_a_missing_realdata_folder_in_the_environment_is_not_passed_over(tmp_path, monkeypatch):
     """$RPTRACK_REALDATA set to a folder that does not exist: the flight scenario says it is missing there,
     instead of quietly replaying the tracks found somewhere else."""
-    from rptrack.sim.paths import default_realdata_root
+    from rptrack.sim.flights import default_realdata_root
 
     missing = tmp_path / "no-such-folder"
     monkeypatch.setenv("RPTRACK_REALDATA", str(missing))

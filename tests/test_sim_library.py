@@ -44,7 +44,8 @@ from rptrack.sim import (
     tello,
     x500,
 )
-from rptrack.sim.paths import default_realdata_root, wrap_angle
+from rptrack.sim.flights import default_realdata_root
+from rptrack.sim.paths import wrap_angle
 from rptrack.sim.scenarios import FLIGHT_AREA, flight_room
 
 REALDATA = default_realdata_root()

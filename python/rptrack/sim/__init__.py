@@ -11,21 +11,23 @@ scenarios (:mod:`.scenarios`).
 
 from rptrack.sim.camera import Hits, Scan, ToFCamera, look_at_rotation
 from rptrack.sim.distractors import MovedObject, WalkingPerson, chair_parts, person_path
-from rptrack.sim.lidar import RosetteLidar, ScanningLidar, SpinningLidar, lidar_rotation
-from rptrack.sim.paths import (
-    Path,
+from rptrack.sim.flights import (
     Path3D,
-    PathBuilder,
-    circle_path,
-    curve_path,
     flight_path,
-    forward_backward_path,
-    leave_reenter_path,
-    left_right_path,
     load_mocap_csv,
     mocap_flight_path,
     mocap_flights,
     random_flight_path,
+)
+from rptrack.sim.lidar import RosetteLidar, ScanningLidar, SpinningLidar, lidar_rotation
+from rptrack.sim.paths import (
+    Path,
+    PathBuilder,
+    circle_path,
+    curve_path,
+    forward_backward_path,
+    leave_reenter_path,
+    left_right_path,
     random_path,
     slalom_path,
     square_path,

@@ -12,7 +12,7 @@ Two labs are used: the ToF lab (:class:`~rptrack.sim.scene.Room`, 6 x 5 x 2.8 m,
 its south-west corner looking across a work area around (1.7, 1.7)) and a flight lab (8 x 6 x 3.5 m, a
 Livox Avia on a tripod at the west wall looking east over a 4 x 3 m flight area). Real flights come from
 ``../shared/realdata/tiers_mocap_gt`` (``root=`` names another folder, and ``$RPTRACK_REALDATA`` another
-default; :func:`~rptrack.sim.paths.default_realdata_root`); where no flight is found the flight scenarios
+default; :func:`~rptrack.sim.flights.default_realdata_root`); where no flight is found the flight scenarios
 fall back to a seeded random flight and say so in their description (:data:`MOCAP_ABSENT`), which
 ``rptrack simulate`` prints.
 """
@@ -26,18 +26,20 @@ import numpy as np
 
 from rptrack.sim.camera import PICO_MONSTAR_RESOLUTION, ToFCamera
 from rptrack.sim.distractors import MovedObject, WalkingPerson, person_path
-from rptrack.sim.lidar import RosetteLidar, SpinningLidar
-from rptrack.sim.paths import (
-    PATHS,
-    TURTLEBOT_SPEED,
-    Path,
+from rptrack.sim.flights import (
     Path3D,
-    PathBuilder,
     default_realdata_root,
     flight_path,
     mocap_flight_path,
     mocap_flights,
     random_flight_path,
+)
+from rptrack.sim.lidar import RosetteLidar, SpinningLidar
+from rptrack.sim.paths import (
+    PATHS,
+    TURTLEBOT_SPEED,
+    Path,
+    PathBuilder,
     static_path,
     waypoint_path,
 )

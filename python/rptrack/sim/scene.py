@@ -183,14 +183,14 @@ def path_pose(path, t) -> np.ndarray:
 class Actor:
     """A robot and the path it follows; ``path(t)`` gives its (x, y, yaw) at scene time ``t``.
 
-    A 3-D path (one with ``position(t)``, see :class:`rptrack.sim.paths.Path3D`) also lifts the robot: its
+    A 3-D path (one with ``position(t)``, see :class:`rptrack.sim.flights.Path3D`) also lifts the robot: its
     z is the height of the robot's lowest point, so the geometric centre is half the robot's height above.
     Any robot with ``height`` and ``posed(x, y, z, yaw)`` (centre at x, y, z) works, as does one with only
     ``at(x, y, yaw)`` on a ground path.
     """
 
     robot: Robot
-    path: object  # rptrack.sim.paths.Path or Path3D (any callable t -> (..., 3) works)
+    path: object  # rptrack.sim.paths.Path or rptrack.sim.flights.Path3D (any callable t -> (..., 3) works)
 
     def pose(self, t) -> np.ndarray:
         """(..., 4): x, y, z, yaw of the robot's geometric centre at time(s) ``t``."""
