@@ -9,19 +9,10 @@ import time
 import numpy as np
 import pytest
 
-from rptrack.sim import make_scenario, shapes
-from rptrack.sim.shapes import (
-    Box,
-    Capsule,
-    Compound,
-    Cylinder,
-    Frustum,
-    Plane,
-    Shape,
-    Sphere,
-    encode_shapes,
-    nearest_hits,
-)
+from rptrack.sim import make_scenario, raycasting
+from rptrack.sim.primitives import Capsule, Compound, Frustum, Sphere
+from rptrack.sim.raycasting import encode_shapes, nearest_hits
+from rptrack.sim.shapes import Box, Cylinder, Plane, Shape
 
 try:
     from rptrack import _core
@@ -121,7 +112,7 @@ def test_sensor_casts_are_the_same_in_numpy_and_native(scenario, t, monkeypatch)
     static = sensor.cast(list(scene.static), None, t)
     chained = sensor.cast(scene.dynamic_at(t), static, t)
     with monkeypatch.context() as m:
-        m.setattr(shapes, "_NATIVE", False)  # NumPy, with the sensors' bounding-cone culling
+        m.setattr(raycasting, "_NATIVE", False)  # NumPy, with the sensors' bounding-cone culling
         numpy_hits = sensor.cast(objects, None, t)
         brute = nearest_hits(objects, sensor.origin, dirs)
     for hits in (native, chained):
@@ -195,7 +186,7 @@ def test_speed_comparison_printed(scenario, what, capsys, monkeypatch):
     objects = scene.objects_at(0.5)
     t_rust = _best_of(lambda: sensor.cast(objects, None, 0.5))
     with monkeypatch.context() as m:
-        m.setattr(shapes, "_NATIVE", False)
+        m.setattr(raycasting, "_NATIVE", False)
         t_cast = _best_of(lambda: sensor.cast(objects, None, 0.5))
         t_numpy = _best_of(lambda: nearest_hits(objects, sensor.origin, dirs))
     with capsys.disabled():

@@ -35,6 +35,8 @@ from rptrack.sim.paths import (
     stop_and_go_path,
     waypoint_path,
 )
+from rptrack.sim.primitives import Capsule, Compound, Frustum, Sphere
+from rptrack.sim.raycasting import nearest_hits
 from rptrack.sim.recording import (
     Recording,
     Scenario,
@@ -51,7 +53,7 @@ from rptrack.sim.recording import (
 from rptrack.sim.robots import ROBOTS, PartsRobot, make_robot, pepper, tello, x500
 from rptrack.sim.scenarios import SCENARIOS, describe, make_scenario
 from rptrack.sim.scene import Actor, Door, Furniture, Robot, Room, Scene
-from rptrack.sim.shapes import Box, Capsule, Compound, Cylinder, Frustum, Plane, Shape, Sphere, nearest_hits
+from rptrack.sim.shapes import Box, Cylinder, Plane, Shape
 
 __all__ = [
     "Actor",

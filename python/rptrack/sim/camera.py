@@ -28,7 +28,8 @@ from functools import cached_property
 
 import numpy as np
 
-from rptrack.sim.shapes import Shape, native_nearest_hits
+from rptrack.sim.raycasting import native_nearest_hits
+from rptrack.sim.shapes import Shape
 
 PICO_MONSTAR_RESOLUTION = (352, 287)
 PICO_MONSTAR_FOV_DEG = (100.0, 85.0)

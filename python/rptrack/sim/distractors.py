@@ -13,7 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from rptrack.sim.paths import Path, polygon_path, wrap_angle
-from rptrack.sim.shapes import Box, Capsule, Compound, Cylinder, Shape, Sphere
+from rptrack.sim.primitives import Capsule, Compound, Sphere
+from rptrack.sim.shapes import Box, Cylinder, Shape
 
 PERSON_SPEED = 1.2  # m/s, a usual indoor walking speed
 PERSON_HEIGHT = 1.75

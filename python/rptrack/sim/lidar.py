@@ -27,7 +27,8 @@ from functools import cached_property
 import numpy as np
 
 from rptrack.sim.camera import Hits, RangeSensor, Scan, _as_rng
-from rptrack.sim.shapes import cone_candidates, native_nearest_hits
+from rptrack.sim.primitives import cone_candidates
+from rptrack.sim.raycasting import native_nearest_hits
 
 AVIA_FOV_DEG = (70.4, 77.2)
 AVIA_POINTS_PER_SECOND = 240_000

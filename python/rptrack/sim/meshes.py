@@ -1,6 +1,7 @@
 """Triangle meshes of the simulator's robots: what a robot's description package would ship.
 
-A simulated robot is a union of primitives (:mod:`rptrack.sim.shapes`); its mesh tessellates each of them
+A simulated robot is a union of primitives (:mod:`rptrack.sim.shapes`, :mod:`rptrack.sim.primitives`); its
+mesh tessellates each of them
 (``segments`` around every round part) and keeps them as separate closed shells, as a CAD export of an
 assembly does. The tracker's mesh models (:meth:`rptrack.types.RobotModel.from_triangles`) then fit the
 robot's own surface instead of the box that bounds it (benches/bench_accuracy's ``+mesh`` rows).
@@ -10,7 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from rptrack.sim.shapes import Box, Capsule, Compound, Cylinder, Frustum, Shape, Sphere
+from rptrack.sim.primitives import Capsule, Compound, Frustum, Sphere
+from rptrack.sim.shapes import Box, Cylinder, Shape
 
 __all__ = ["box_mesh", "robot_mesh", "shape_mesh"]
 

@@ -16,8 +16,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rptrack.sim.primitives import Capsule, Compound, Frustum, Sphere
 from rptrack.sim.scene import Robot
-from rptrack.sim.shapes import Box, Capsule, Compound, Cylinder, Frustum, Shape, Sphere
+from rptrack.sim.shapes import Box, Cylinder, Shape
 from rptrack.types import RobotModel
 
 PEPPER_DIMS = (0.425, 0.48, 1.21)  # depth, width, height of the solid below (the library's `pepper`, the
