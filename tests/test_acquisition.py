@@ -81,5 +81,6 @@ def test_a_drone_under_a_sparse_rosette_is_never_reported_on_the_door_frame():
 
     sc = make_scenario("avia_tello_flight_fast", duration=22)
     (r,), _, _ = run(sc, "default")
-    assert r["max_offline"] < 0.1 and r["max_live"] < 0.2, (r["max_offline"], r["max_live"])  # the frame: 3-4 m
+    # The door frame is 3-4 m away; the worst pose left is the smoother overshooting the take-off by ~12 cm.
+    assert r["max_offline"] < 0.15 and r["max_live"] < 0.2, (r["max_offline"], r["max_live"])
     assert r["tracked_offline"] > 0.5

@@ -111,7 +111,7 @@ def test_memory_is_bounded_by_the_fill_span():
     cfg = TrackerConfig(tracking={"fill_span": 1.0, "shape_search": False})  # never reported, never filled
     tracker, live, stamps, _ = _run(scenario, cfg)
     assert not live and not tracker.smoothed("turtlebot")
-    kept = [s for _, s, _ in tracker.fill._store]
+    kept = [item[1] for item in tracker.fill._store]
     assert kept and max(kept) - min(kept) <= 1.0 + 1e-9
 
 

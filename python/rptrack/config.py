@@ -204,6 +204,11 @@ class TrackingConfig(_Section):
         "for a robot lost for longer).")
     fill_max_shape_error: float = Field(
         0.5, gt=0, description="A cluster found while filling must fit the robot's model below this error.")
+    fill_hold: float = Field(
+        0.0, ge=0, description="Scanning LiDARs (clouds with measurement times): the fill passes over frames that "
+        "show the robot only in part (points where it can be, but no cluster shaped like it: a sparse window) or, "
+        "for at most 0.5 s, nothing, for up to this long (s) from its last measurement, and goes on beyond them "
+        "(0: it stops at the first frame it does not find the robot in, as it always does for cameras).")
     fill_max_speed: float = Field(
         3.0, gt=0, description="A cluster found while filling lies at most this speed (m/s) times the time from the "
         "neighbouring measurement away from it.")
@@ -382,7 +387,7 @@ PROFILES: dict[str, dict[str, dict]] = {
         # model error and the motion gate guarding selection, 0.6 s of validation (3 ToF frames) is enough.
         "tracking": {"sparse_max_distance": 0.25, "assignment": "global", "validation_time": 0.6,
                      "robot_shape_weight": 1.0, "robot_max_shape_error": 0.8, "acquire_max_error": 0.2,
-                     "floor_match": True, "fill_span": 8.0,
+                     "floor_match": True, "fill_span": 8.0, "fill_hold": 1.0,
                      "shape_search": True, "motion_compensation": True,
                      "robot_min_point_share": 0.1},
         "refine": {"floor_contact": 0.1, "centring": "fit"},

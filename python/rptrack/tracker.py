@@ -28,6 +28,8 @@ from rptrack.types import Cluster, Pose, RobotModel
 
 STAGES = ("input", "ground", "background", "clusters", "tracking", "refine")
 
+_SCANNED = 1e-3  # s: a cloud whose point times spread wider than this was scanned over time (a LiDAR)
+
 log = logging.getLogger("rptrack")
 
 
@@ -213,6 +215,8 @@ class Tracker:
         t0 = time.perf_counter()
         _core.set_threads(cfg.threads)  # this thread's kernel calls (a per-thread setting: see rust/par.rs)
         pts, times = as_cloud(points, times)
+        if times is not None and (not len(times) or float(np.ptp(times)) <= _SCANNED):
+            times = None  # measured at once (a camera's frame): nothing to compensate
         if cfg.ground.input_voxel:
             pts, times = _core.voxel_downsample(pts, cfg.ground.input_voxel), None
         if self.last_stamp is not None and stamp < self.last_stamp:
@@ -231,7 +235,10 @@ class Tracker:
             pts, moved = compensate(pts, times, self.estimators.values(), stamp, cfg.motion.max_gap)
             self.compensated += moved
         t1 = time.perf_counter()
-        no_ground = self.ground.process(pts)
+        if times is not None and self.fill is not None and cfg.tracking.motion_compensation:
+            no_ground, ng_times = self.ground.process(pts, times)  # the fill compensates its kept clouds too
+        else:
+            no_ground, ng_times = self.ground.process(pts), None
         t2 = time.perf_counter()
         fg = self.background.process(no_ground, stamp)
         t3 = time.perf_counter()
@@ -264,7 +271,7 @@ class Tracker:
             poses.append(self.estimators[model.name].measure(stamp, final, track.id, self._on_floor, self.viewpoints))
             poses[-1].extra["split"] = track.split
         if self.fill is not None:
-            self.fill.frame(self._frame, stamp, no_ground, measured)
+            self.fill.frame(self._frame, stamp, no_ground, measured, ng_times)
         self._frame += 1
         t6 = time.perf_counter()
         self.timings = dict(zip(STAGES, (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4, t6 - t5), strict=True))

@@ -154,9 +154,9 @@ class Watcher:
         ground, clusters = tracker.ground, tracker.clusters
         ground_process, cluster_process = ground.process, clusters.process
 
-        def watched_ground(points):
+        def watched_ground(points, times=None):
             self.ground_input = points
-            return ground_process(points)
+            return ground_process(points, times)
 
         def watched_clusters(*args, **kwargs):
             self.clusters = cluster_process(*args, **kwargs)

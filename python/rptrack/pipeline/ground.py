@@ -130,13 +130,21 @@ class GroundRemoval:
             return None
         return float(-(normal[0] * x + normal[1] * y + offset) / normal[2])
 
-    def process(self, points: np.ndarray) -> np.ndarray:
+    def process(self, points: np.ndarray, times: np.ndarray | None = None):
         """The frame without its floor points (the frame unchanged until a plane could be fitted), and
-        without isolated points when the outlier filter is on."""
+        without isolated points when the outlier filter is on. With ``times`` (one per point), also the times
+        of the points kept: ``(points, times)``."""
         if self.plane is None and not self.fit(points):
-            return points
+            return points if times is None else (points, times)
         normal, offset = self.plane
-        kept = _core.remove_ground(points, normal, offset, self.ground_height, self.config.removal_distance)
+        if times is None:
+            kept = _core.remove_ground(points, normal, offset, self.ground_height, self.config.removal_distance)
+        else:
+            keep = _core.ground_keep_mask(points, [float(v) for v in normal], float(offset), self.ground_height,
+                                          self.config.removal_distance)
+            kept, times = np.ascontiguousarray(points[keep]), times[keep]
         if self.config.outlier_radius:
-            kept = kept[_core.radius_outlier_mask(kept, self.config.outlier_radius, self.config.outlier_min_neighbors)]
-        return kept
+            keep = _core.radius_outlier_mask(kept, self.config.outlier_radius, self.config.outlier_min_neighbors)
+            kept = kept[keep]
+            times = None if times is None else times[keep]
+        return kept if times is None else (kept, times)

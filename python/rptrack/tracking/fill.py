@@ -27,10 +27,11 @@ from __future__ import annotations
 
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
+from rptrack import _core
 from rptrack.config import TrackerConfig
 from rptrack.tracking.tracks import cluster_shape_error
 from rptrack.types import Cluster, RobotModel
@@ -38,6 +39,9 @@ from rptrack.types import Cluster, RobotModel
 __all__ = ["FilledMeasurement", "TrajectoryFill"]
 
 _STEP_SLACK = 0.05  # m a box centre may move beyond fill_max_speed * dt (box noise, partial views)
+_MIN_SEEN = 8  # points where the robot can be: a frame shows part of it (fill_hold)
+_UNSEEN = 0.5  # s: the fill passes over at most this long of frames that show nothing of the robot
+_DESKEW_MARGIN = 0.15  # m beyond half the model's diagonal that a filled robot's points may lie from its path
 
 FindFn = Callable[[np.ndarray, Cluster, float, RobotModel], "Cluster | None"]  # (cloud, last box, stamp, model)
 
@@ -65,7 +69,9 @@ class TrajectoryFill:
         self.find = find
         self.measured: dict[str, dict[int, FilledMeasurement]] = {m.name: {} for m in models}
         self.filled: dict[str, int] = dict.fromkeys(self.models, 0)
-        self._store: deque = deque()  # (frame, stamp, no-ground cloud) of frames some robot was not measured in
+        # robot -> (measurement, frame passed over, stamp of the latest frame that showed it) (fill_hold)
+        self._held: dict[str, tuple[FilledMeasurement, int, float]] = {}
+        self._store: deque = deque()  # (frame, stamp, no-ground cloud, times) of frames a robot was not measured in
         # Point counts of each robot's latest tracked measurements: its usual count, as a track keeps it.
         self._points = {m.name: deque(maxlen=config.tracking.model_error_history) for m in models}
 
@@ -77,62 +83,155 @@ class TrajectoryFill:
         got = self.measured[robot]
         return [got[k] for k in sorted(got)]
 
-    def frame(self, k: int, stamp: float, no_ground: np.ndarray, tracked: dict[str, tuple[Cluster, int]]):
-        """Frame ``k``'s tracked measurements (robot -> (refined cluster, track id)); fills around them."""
+    def frame(self, k: int, stamp: float, no_ground: np.ndarray, tracked: dict[str, tuple[Cluster, int]],
+              times: np.ndarray | None = None):
+        """Frame ``k``'s tracked measurements (robot -> (refined cluster, track id)); fills around them.
+
+        ``times`` (one per no-ground point, relative to ``stamp``): a scanned cloud's measurement times; the
+        robot's points are then moved by its velocity from the neighbouring measurements before it is looked
+        for (:mod:`rptrack.tracking.deskew`), so that a robot which was not tracked live because it was
+        smeared (a drone taking off) is found."""
         for name, (cluster, track_id) in tracked.items():
             self.measured[name][k] = FilledMeasurement(k, stamp, cluster, int(track_id))
             self._points[name].append(int(cluster.n_points))
         # Forward: a robot measured in the previous frame and not in this one is looked for where it was.
         for name in self.models:
             if k in self.measured[name]:
+                self._held.pop(name, None)
                 continue
             prev = self.measured[name].get(k - 1)
-            if prev is not None:
-                self._try(name, k, stamp, no_ground, prev)
+            held = self._held.pop(name, None)
+            seen = prev.stamp if prev is not None else None
+            if prev is None and held is not None and held[1] == k - 1:
+                prev, seen = held[0], held[2]  # passed over frames that showed only part of it, or nothing
+            if prev is not None and self._try(name, k, stamp, no_ground, prev, times) is None:
+                seen = self._pass_over(name, k, stamp, no_ground, prev, seen, times)
+                if seen is not None:
+                    self._held[name] = (prev, k, seen)
         missing = any(k not in got for got in self.measured.values())
         # Backward: a robot measured now but not in the previous frame is looked for in the kept frames.
         for name in tracked:
             if k - 1 not in self.measured[name]:
                 self._backward(name, k)
         if missing:
-            self._store.append((k, stamp, no_ground))
+            self._store.append((k, stamp, no_ground, times))
         while self._store and self._store[0][1] < stamp - self.span:
             self._store.popleft()
 
     def _backward(self, name: str, k: int):
-        last = self.measured[name][k]
-        for j, stamp, cloud in reversed(self._store):
+        last, expect = self.measured[name][k], k - 1
+        seen = last.stamp
+        for j, stamp, cloud, times in reversed(self._store):
             if j >= k:
                 continue
             if j in self.measured[name]:
                 break  # met a measurement (a forward fill or the track's): the gap is closed
-            if j != last.frame - 1:
+            if j != expect:
                 break  # a frame in which every robot was measured lies between: not this robot's gap
-            found = self._try(name, j, stamp, cloud, last)
-            if found is None:
-                break
-            last = found
+            found = self._try(name, j, stamp, cloud, last, times)
+            if found is not None:
+                last, seen = found, stamp
+            else:
+                seen = self._pass_over(name, j, stamp, cloud, last, seen, times)
+                if seen is None:
+                    break
+            expect = j - 1
 
-    def _try(self, name: str, k: int, stamp: float, cloud: np.ndarray,
-             last: FilledMeasurement) -> FilledMeasurement | None:
+    def _pass_over(self, name: str, k: int, stamp: float, cloud: np.ndarray, last: FilledMeasurement,
+                   seen: float, times) -> float | None:
+        """Whether the fill may pass over frame ``k``, in which the robot was not found, and go on from ``last``
+        (``fill_hold``): the stamp of the latest frame that showed it (this one when it shows part of it), or
+        None. A sparse scanning LiDAR's window (a cloud with measurement times) often shows a small robot only
+        in part, or misses it: within ``fill_hold`` seconds of ``last`` a frame that shows part of it is passed
+        over, and one that shows nothing there too, as long as no more than ``_UNSEEN`` seconds show nothing:
+        never a robot out of view. A camera's frame shows the whole scene at once: a robot seen there in part is
+        hidden (a person walking past), and what the fill would find beyond is as likely the two merged."""
+        cfg = self.config.tracking
+        if not cfg.fill_hold or times is None or abs(stamp - last.stamp) > cfg.fill_hold:
+            return None
+        if self._seen_in_part(name, k, stamp, cloud, last):
+            return stamp
+        return seen if abs(stamp - seen) <= _UNSEEN else None
+
+    def _seen_in_part(self, name: str, k: int, stamp: float, cloud: np.ndarray, last: FilledMeasurement) -> bool:
+        """Whether frame ``k`` shows part of the robot: at least a share of its usual points lie where it can be."""
+        cfg = self.config.tracking
+        if not len(cloud):
+            return False
+        velocity = self._velocity(name, last, k)
+        center = np.asarray(last.cluster.center, np.float64)
+        if velocity is not None:
+            center = center + velocity * (stamp - last.stamp)
+        reach = 0.5 * float(np.linalg.norm(self.models[name].dims)) + cfg.fill_margin
+        near = int(np.count_nonzero(np.sum((cloud - center.astype(np.float32)) ** 2, axis=1) <= reach * reach))
+        usual = float(np.median(self._points[name])) if self._points[name] else 0.0
+        return near >= max(_MIN_SEEN, (cfg.robot_min_point_share or 0.0) * usual)
+
+    def _velocity(self, name: str, last: FilledMeasurement, k: int) -> np.ndarray | None:
+        """The robot's velocity at ``last`` from it and the measurement on its far side from frame ``k``."""
+        step = 1 if last.frame > k else -1
+        other = self.measured[name].get(last.frame + step)
+        if other is None or other.stamp == last.stamp:
+            return None
+        return (np.asarray(other.cluster.center, np.float64) - np.asarray(last.cluster.center, np.float64)) / (
+            other.stamp - last.stamp)
+
+    def _boxes(self, name: str, k: int, stamp: float, last: FilledMeasurement) -> list[Cluster]:
+        """The boxes the robot is looked for in at ``stamp``: ``last``'s, and where frames were passed over since
+        (``fill_hold``), also ``last``'s moved on by the robot's velocity there (a drone taking off rises by its
+        height in a few frames; one that stood still before it did not move at all)."""
+        velocity = self._velocity(name, last, k) if abs(k - last.frame) > 1 else None
+        if velocity is None:
+            return [last.cluster]
+        moved = np.asarray(last.cluster.center, np.float64) + velocity * (stamp - last.stamp)
+        return [last.cluster, replace(last.cluster, center=moved, points=None, fit=None)]
+
+    def _acceptable(self, name: str, k: int, stamp: float, found: Cluster, last: FilledMeasurement) -> bool:
+        """Whether a cluster found at frame ``k`` is the robot: shaped like it, with its usual points, near
+        enough to ``last``, and on no other robot."""
         cfg = self.config.tracking
         model = self.models[name]
-        found = self.find(cloud, last.cluster, stamp, model)
-        if found is None:
-            return None
         if cluster_shape_error(found, model, cfg.min_box_dim) >= cfg.fill_max_shape_error:
-            return None  # not shaped like the robot: a wall, a person, a merge
+            return False  # not shaped like the robot: a wall, a person, a merge
         share = cfg.robot_min_point_share
         if share is not None and found.n_points < share * float(np.median(self._points[name])):
-            return None  # a few stray points where the robot was
+            return False  # a few stray points where the robot was
         step = float(np.linalg.norm(np.asarray(found.center)[:2] - np.asarray(last.cluster.center)[:2]))
         if step > cfg.fill_max_speed * abs(stamp - last.stamp) + _STEP_SLACK:
-            return None
+            return False
         for other, got in self.measured.items():
             m = got.get(k)
             if other != name and m is not None and (m.cluster.contains(found.center)
                                                     or found.contains(m.cluster.center)):
-                return None  # another robot, or a box holding it too (two robots merged: never blend them)
+                return False  # another robot, or a box holding it too (two robots merged: never blend them)
+        return True
+
+    def _compensated(self, name: str, k: int, stamp: float, cloud: np.ndarray, times, last: FilledMeasurement):
+        """``cloud`` with the robot's points moved to ``stamp`` by its velocity next to ``last``, where the cloud
+        has measurement times and the velocity is known (else as it is)."""
+        if times is None or not len(cloud):
+            return cloud
+        velocity = self._velocity(name, last, k)
+        if velocity is None:
+            return cloud
+        center = np.asarray(last.cluster.center, np.float64) + velocity * (stamp - last.stamp)
+        radius = 0.5 * float(np.linalg.norm(self.models[name].dims)) + _DESKEW_MARGIN
+        moved, _ = _core.deskew(cloud, np.ascontiguousarray(times, np.float32), center[None, :], velocity[None, :],
+                                np.array([radius]))
+        return moved
+
+    def _try(self, name: str, k: int, stamp: float, cloud: np.ndarray,
+             last: FilledMeasurement, times: np.ndarray | None = None) -> FilledMeasurement | None:
+        model = self.models[name]
+        cloud = self._compensated(name, k, stamp, cloud, times, last)
+        found = None
+        for box in self._boxes(name, k, stamp, last):
+            found = self.find(cloud, box, stamp, model)
+            if found is not None and self._acceptable(name, k, stamp, found, last):
+                break
+            found = None
+        if found is None:
+            return None
         out = FilledMeasurement(k, stamp, found, last.track_id, filled=True)
         self.measured[name][k] = out
         self.filled[name] += 1
