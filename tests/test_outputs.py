@@ -155,8 +155,8 @@ def test_forward_poses_are_staged_beside_the_target_and_ctrl_c_keeps_them(square
     seen = {}
     process = Tracker.process
 
-    def interrupted_after_some_poses(self, points, stamp):
-        poses = process(self, points, stamp)
+    def interrupted_after_some_poses(self, points, stamp, times=None):
+        poses = process(self, points, stamp, times)
         if self.frames == 40:
             seen["old"] = out.read_text() if out.exists() else None
             seen["partial"] = len(read_tum(partial))
