@@ -17,8 +17,8 @@ use pyo3::prelude::*;
 use crate::args::{
     detached, finite_points_of, finite_values, mask_of, points_to_py, positive, unit_interval,
 };
-use crate::cluster::{crop_box, grow_clusters as core_grow_clusters, grow_from_seed, Validity};
-use crate::grid::{dist2, Grid, P3};
+use crate::cluster::{crop_box, grow_clusters as core_grow_clusters, Validity};
+use crate::grid::{dist2, P3};
 use crate::ground::{fit_plane_ransac as core_ransac, ground_keep_mask as core_keep_mask, Plane};
 use crate::obb::{boxes_for_labels, yaw_box as core_yaw_box, BoxMethod, YawBox};
 use crate::registration::{register as core_register, Method, RegistrationParams};
@@ -351,8 +351,7 @@ fn grow_near<'py>(
         if d.partial_cmp(&max_seed_dist) != Some(std::cmp::Ordering::Less) {
             return None;
         }
-        let grid = Grid::build(&crop, radius);
-        let members: Vec<P3> = grow_from_seed(&grid, seed.0, radius)
+        let members: Vec<P3> = crate::components::component_of(&crop, seed.0, radius)
             .iter()
             .map(|&i| crop[i as usize])
             .collect();

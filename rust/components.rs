@@ -123,6 +123,26 @@ pub fn components(points: &[P3], radius: f32) -> (Vec<i32>, Vec<u32>) {
     (labels, sizes)
 }
 
+/// Indices of the points connected to `seed` by chains of neighbours within `radius`, ascending: the
+/// same set as growing a region from the seed (`cluster::grow_from_seed`), from [`components`] where
+/// that is exact for these points. On a robot's full-resolution crop (a few hundred points within a
+/// 0.2 m radius of one another) growing compares every point with nearly every other (1-1.7 ms a
+/// robot and frame in the default profile's refinement); the cells join in a few dozen comparisons.
+pub fn component_of(points: &[P3], seed: usize, radius: f32) -> Vec<u32> {
+    if seed >= points.len() {
+        return Vec::new();
+    }
+    if !exact_for(points, radius) {
+        let grid = crate::grid::Grid::build(points, radius);
+        return crate::cluster::grow_from_seed(&grid, seed, radius);
+    }
+    let (labels, _) = components(points, radius);
+    let own = labels[seed];
+    (0..points.len() as u32)
+        .filter(|&i| labels[i as usize] == own)
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -167,6 +187,30 @@ mod tests {
                 assert_eq!(sizes.iter().sum::<u32>() as usize, n);
             }
         }
+    }
+
+    #[test]
+    fn a_seeds_component_is_what_growing_from_it_finds() {
+        let mut u = crate::test_rng::uniform(11u64);
+        for case in 0..20 {
+            let n = 30 + case * 50;
+            let pts: Vec<P3> = (0..n).map(|_| [u() * 0.8, u() * 0.6, u() * 0.4]).collect();
+            for radius in [0.04f32, 0.09, 0.2] {
+                let grid = crate::grid::Grid::build(&pts, radius);
+                for seed in [0, n / 2, n - 1] {
+                    let grown = crate::cluster::grow_from_seed(&grid, seed, radius);
+                    assert_eq!(
+                        component_of(&pts, seed, radius),
+                        grown,
+                        "case {case}, radius {radius}"
+                    );
+                }
+            }
+        }
+        assert!(component_of(&[[0.0; 3]], 1, 0.1).is_empty());
+        // Far from the origin the cells are not exact: growing answers.
+        let far = [[1.0e7, 0.0, 0.0], [1.0e7, 0.05, 0.0], [1.0e7, 0.5, 0.0]];
+        assert_eq!(component_of(&far, 0, 0.1), vec![0, 1]);
     }
 
     #[test]

@@ -112,6 +112,7 @@ fn evaluate(
         V3::new(c * d.x + s * d.y, -s * d.x + c * d.y, d.z)
     };
     let views: Vec<V3> = views_world.iter().map(to_body).collect();
+    let parts = surface.seen_parts(&views);
     // d q / d (x, y, z) = -R^T e_j
     let dx = V3::new(-c, s, 0.0);
     let dy = V3::new(-s, -c, 0.0);
@@ -130,7 +131,7 @@ fn evaluate(
         let q = to_body(&V3::new(p[0] as f64, p[1] as f64, p[2] as f64));
         let cutoff_m = (o.cutoff_sigmas * sigma).max(o.min_cutoff);
         let c_std = cutoff_m / sigma;
-        let Some(contact) = surface.nearest_seen(&q, &views) else {
+        let Some(contact) = surface.nearest_in(&q, &views, parts) else {
             ev.cost += loss(c_std, o.huber, c_std);
             continue;
         };

@@ -31,9 +31,21 @@ impl Contact {
 
 /// A surface in the robot's body frame (origin at its bounding box's centre, x along its heading axis).
 pub trait Surface: Sync {
+    /// Which of the parts whose visibility does not depend on the point (a box's six faces, a cylinder's
+    /// caps) one of `views` sees, one bit each. A fit matches hundreds of points at one pose: this is
+    /// worked out once per pose instead of once per point and part (it was half the fit's time).
+    fn seen_parts(&self, _views: &[V3]) -> u8 {
+        u8::MAX
+    }
+
+    /// [`Surface::nearest_seen`] with `parts = self.seen_parts(views)` given; the same contact.
+    fn nearest_in(&self, q: &V3, views: &[V3], parts: u8) -> Option<Contact>;
+
     /// The contact of `q` with the nearest part of the surface that one of `views` (body frame) sees,
     /// or None when no seen part exists.
-    fn nearest_seen(&self, q: &V3, views: &[V3]) -> Option<Contact>;
+    fn nearest_seen(&self, q: &V3, views: &[V3]) -> Option<Contact> {
+        self.nearest_in(q, views, self.seen_parts(views))
+    }
 }
 
 /// The contact of `q` with the flat patch `{x : x[axis] = level, |x - centre| within half on the other
@@ -76,12 +88,17 @@ fn edge_or_normal(q: &V3, at: V3, normal: V3, inside: bool) -> Contact {
     }
 }
 
+/// The candidate nearest `q`, the first of equally near ones (as `Iterator::min_by`), each distance
+/// computed once.
 fn nearest(candidates: impl Iterator<Item = Contact>, q: &V3) -> Option<Contact> {
-    candidates.min_by(|a, b| {
-        (q - a.at)
-            .norm_squared()
-            .total_cmp(&(q - b.at).norm_squared())
-    })
+    let mut best: Option<(f64, Contact)> = None;
+    for c in candidates {
+        let d = (q - c.at).norm_squared();
+        if best.as_ref().is_none_or(|(b, _)| d.total_cmp(b).is_lt()) {
+            best = Some((d, c));
+        }
+    }
+    best.map(|(_, c)| c)
 }
 
 /// A box with half extents `half` (along the body's x, y, z).
@@ -90,12 +107,33 @@ pub struct BoxSurface {
     pub half: [f64; 3],
 }
 
+/// The faces of a box in bit order: (axis, sign) for bits 0..6.
+const BOX_FACES: [(usize, f64); 6] = [
+    (0, 1.0),
+    (0, -1.0),
+    (1, 1.0),
+    (1, -1.0),
+    (2, 1.0),
+    (2, -1.0),
+];
+
 impl Surface for BoxSurface {
-    fn nearest_seen(&self, q: &V3, views: &[V3]) -> Option<Contact> {
+    fn seen_parts(&self, views: &[V3]) -> u8 {
         let h = self.half;
-        let faces = (0..3).flat_map(|axis| [(axis, 1.0), (axis, -1.0)]);
-        let seen = faces.filter(|&(axis, sign)| views.iter().any(|v| sign * v[axis] > h[axis]));
-        let contacts = seen.map(|(axis, sign)| {
+        BOX_FACES
+            .iter()
+            .enumerate()
+            .filter(|(_, &(axis, sign))| views.iter().any(|v| sign * v[axis] > h[axis]))
+            .fold(0, |m, (bit, _)| m | 1 << bit)
+    }
+
+    fn nearest_in(&self, q: &V3, _views: &[V3], parts: u8) -> Option<Contact> {
+        let h = self.half;
+        let seen = BOX_FACES
+            .iter()
+            .enumerate()
+            .filter(|&(bit, _)| parts & (1 << bit) != 0);
+        let contacts = seen.map(|(_, &(axis, sign))| {
             patch_contact(q, axis, sign, sign * h[axis], |k, x| x.clamp(-h[k], h[k]))
         });
         nearest(contacts, q)
@@ -124,8 +162,13 @@ impl CylinderSurface {
         Some(edge_or_normal(q, at, normal, z == q.z))
     }
 
-    fn cap(&self, q: &V3, sign: f64, views: &[V3]) -> Option<Contact> {
-        if !views.iter().any(|v| sign * v.z > self.half_height) {
+    /// Whether one of `views` sees the top (`sign` 1) or the bottom (-1).
+    fn cap_seen(&self, sign: f64, views: &[V3]) -> bool {
+        views.iter().any(|v| sign * v.z > self.half_height)
+    }
+
+    fn cap(&self, q: &V3, sign: f64, seen: bool) -> Option<Contact> {
+        if !seen {
             return None;
         }
         let rho = q.x.hypot(q.y);
@@ -145,11 +188,16 @@ impl CylinderSurface {
 }
 
 impl Surface for CylinderSurface {
-    fn nearest_seen(&self, q: &V3, views: &[V3]) -> Option<Contact> {
+    /// Bit 0: the top, bit 1: the bottom (the side's visibility depends on the point).
+    fn seen_parts(&self, views: &[V3]) -> u8 {
+        self.cap_seen(1.0, views) as u8 | (self.cap_seen(-1.0, views) as u8) << 1
+    }
+
+    fn nearest_in(&self, q: &V3, views: &[V3], parts: u8) -> Option<Contact> {
         let parts = [
             self.side(q, views),
-            self.cap(q, 1.0, views),
-            self.cap(q, -1.0, views),
+            self.cap(q, 1.0, parts & 1 != 0),
+            self.cap(q, -1.0, parts & 2 != 0),
         ];
         nearest(parts.into_iter().flatten(), q)
     }
@@ -163,7 +211,7 @@ pub struct MeshFitSurface<'a> {
 }
 
 impl Surface for MeshFitSurface<'_> {
-    fn nearest_seen(&self, q: &V3, views: &[V3]) -> Option<Contact> {
+    fn nearest_in(&self, q: &V3, views: &[V3], _parts: u8) -> Option<Contact> {
         let c = self.mesh.closest_within([q.x, q.y, q.z], self.reach)?;
         let at = V3::from(c.point);
         let normal = V3::from(c.normal);
