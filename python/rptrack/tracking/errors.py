@@ -52,8 +52,11 @@ def aspect_error(a, b, min_dim: float = DEFAULT_MIN_DIM):
     Euclidean distance of these ratio pairs. So it is zero for boxes of the same shape at any scale, is
     symmetric in ``a`` and ``b`` (each box is normalised by its own largest side), and is below sqrt(2).
     """
-    sa = sorted_dims(a, min_dim)
-    sb = sorted_dims(b, min_dim)
+    return _aspect(sorted_dims(a, min_dim), sorted_dims(b, min_dim))
+
+
+def _aspect(sa: np.ndarray, sb: np.ndarray):
+    """:func:`aspect_error` of dims already sorted (:func:`sorted_dims`): the combined errors sort each box once."""
     ra = sa[..., 1:] / sa[..., :1]
     rb = sb[..., 1:] / sb[..., :1]
     return np.sqrt(np.sum((ra - rb) ** 2, axis=-1))
@@ -65,8 +68,10 @@ def _volume_ratio_error(a, b, min_dim: float = DEFAULT_MIN_DIM):
     Not symmetric on purpose: a box larger than the reference (``V_A > V_B``) is penalised without bound,
     a smaller one by at most 1 (paper: "more emphasized when the first cluster is larger").
     """
-    sa = sorted_dims(a, min_dim)
-    sb = sorted_dims(b, min_dim)
+    return _volume_ratio(sorted_dims(a, min_dim), sorted_dims(b, min_dim))
+
+
+def _volume_ratio(sa: np.ndarray, sb: np.ndarray):
     return np.abs(np.prod(sa, axis=-1) / np.prod(sb, axis=-1) - 1.0)
 
 
@@ -92,8 +97,8 @@ def static_error(cluster_dims, model_dims, min_dim: float = DEFAULT_MIN_DIM):
     ``(3 E_a + |V_c/V_m - 1|) / 4``, which equals ``3/4 (E_a + E_v)`` with the paper's ``E_v``. The cluster
     is the first argument, so clusters larger than the model are the ones penalised most.
     """
-    return (3.0 * aspect_error(cluster_dims, model_dims, min_dim)
-            + _volume_ratio_error(cluster_dims, model_dims, min_dim)) / 4.0
+    sa, sb = sorted_dims(cluster_dims, min_dim), sorted_dims(model_dims, min_dim)
+    return (3.0 * _aspect(sa, sb) + _volume_ratio(sa, sb)) / 4.0
 
 
 def continuous_error(dims_a, center_a, dims_b, center_b, min_dim: float = DEFAULT_MIN_DIM):
@@ -102,6 +107,5 @@ def continuous_error(dims_a, center_a, dims_b, center_b, min_dim: float = DEFAUL
     ``(3 E_a + |V_a/V_b - 1| + 3 E_d) / 7``, which equals ``3/7 (E_a + E_v + E_d)`` with the paper's
     ``E_v``. Not symmetric, because the volume error is not.
     """
-    return (3.0 * aspect_error(dims_a, dims_b, min_dim)
-            + _volume_ratio_error(dims_a, dims_b, min_dim)
-            + 3.0 * distance_error(center_a, center_b)) / 7.0
+    sa, sb = sorted_dims(dims_a, min_dim), sorted_dims(dims_b, min_dim)
+    return (3.0 * _aspect(sa, sb) + _volume_ratio(sa, sb) + 3.0 * distance_error(center_a, center_b)) / 7.0

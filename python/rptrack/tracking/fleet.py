@@ -89,17 +89,26 @@ class TrackMotion:
         cfg = motion.MotionConfig(accel_std=ACCEL_STD, base_std=MEASUREMENT_STD, max_rejects=2, max_gap=1.0)
         self.filter = motion.MotionFilter(cfg, keep_history=False)
         self.stamp = -np.inf
+        self._predicted: tuple | None = None  # (stamp, position, covariance) of the last predict
 
     def update(self, stamp: float, center) -> None:
         if stamp < self.stamp:
             return  # a frame taken as simultaneous with the previous one
         self.filter.update(stamp, np.asarray(center, np.float64), MEASUREMENT_STD)
         self.stamp = stamp
+        self._predicted = None
 
     def predict(self, stamp: float) -> tuple[np.ndarray, np.ndarray]:
-        """(position (3,), covariance (3, 3)) at ``stamp``, the covariance with the measurement noise added."""
+        """(position (3,), covariance (3, 3)) at ``stamp``, the covariance with the measurement noise added.
+
+        Asked again for the same stamp before the next update (a frame's split, assignment and re-find each
+        ask), the same arrays answer: read them, do not change them."""
+        if self._predicted is not None and self._predicted[0] == stamp:
+            return self._predicted[1], self._predicted[2]
         pos, _vel, cov = self.filter.predict(max(stamp, self.stamp))
-        return pos, cov[:3, :3] + MEASUREMENT_STD**2 * np.eye(3)
+        cov = cov[:3, :3] + MEASUREMENT_STD**2 * np.eye(3)
+        self._predicted = (stamp, pos, cov)
+        return pos, cov
 
 
 def mahalanobis2(points, mean, cov) -> np.ndarray:

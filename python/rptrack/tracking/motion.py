@@ -48,6 +48,7 @@ computed for a whole history in one batched solve.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -151,12 +152,22 @@ def wrap_angle(angle):
 def cv_transition(dt: float, accel_var: float, dim: int) -> tuple[np.ndarray, np.ndarray]:
     """Exact discretisation ``(F, Q)`` of the constant-velocity model over ``dt`` for state ``[p (dim), v (dim)]``.
 
-    ``accel_var`` is the spectral density ``q`` of the white acceleration (``accel_std**2``).
+    ``accel_var`` is the spectral density ``q`` of the white acceleration (``accel_std**2``). The matrices
+    are read-only and shared: a sensor's frames come at a few fixed intervals, and every filter of every
+    track predicted with freshly built ones (a tenth of a millisecond each, several per robot and frame).
     """
+    return _cv_transition(float(dt), float(accel_var), int(dim))
+
+
+@functools.lru_cache(maxsize=256)
+def _cv_transition(dt: float, accel_var: float, dim: int) -> tuple[np.ndarray, np.ndarray]:
     block_f = np.array([[1.0, dt], [0.0, 1.0]])
     block_q = accel_var * np.array([[dt**3 / 3, dt**2 / 2], [dt**2 / 2, dt]])
     eye = np.eye(dim)
-    return np.kron(block_f, eye), np.kron(block_q, eye)
+    f, q = np.kron(block_f, eye), np.kron(block_q, eye)
+    f.setflags(write=False)
+    q.setflags(write=False)
+    return f, q
 
 
 @dataclass
