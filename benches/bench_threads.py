@@ -6,7 +6,8 @@ ratio 1-thread / N-thread. The poses of every run are compared: they must be ide
 Kernels are timed on one frame of the tracker's own data (its no-ground cloud and foreground), the same way.
 The whole-cloud shape search (clustering with every point foreground, run while a robot has no track) is
 timed against region growing on the same voxels (``grow_regions`` is what it cost before: the all-foreground
-components kernel now answers it).
+components kernel now answers it), and its own clustering (the cluster stage's voxels, only the components
+that may be a missing robot boxed: tracking.search.search_clusters) against the whole clustering it replaced.
 
     python benches/bench_threads.py [--points 79000] [--frames 30] [--threads 2] [--rounds 3] [--robots 1 2]
 """
@@ -24,7 +25,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).parent))
 from bench_frame import frames_with  # noqa: E402
 from rptrack import RobotModel, Tracker, TrackerConfig, _core  # noqa: E402
+from rptrack.pipeline.clusters import ClusterDetection  # noqa: E402
 from rptrack.tracker import STAGES  # noqa: E402
+from rptrack.tracking.search import search_clusters  # noqa: E402
 
 TURTLEBOT = RobotModel("turtlebot", 0.36, 0.354, 0.354)
 
@@ -91,11 +94,14 @@ def kernel_table(tracker, frames, n, rounds, robots):
                                                                 cfg.clusters.min_fg_share, cfg.clusters.validity),
         "grow_clusters (all fg)": lambda: _core.grow_clusters(vox, all_fg, cfg.clusters.radius,
                                                               cfg.clusters.min_fg_share, cfg.clusters.validity),
-        "shape-search clustering": lambda: tracker._search_clusters.process(ng, np.ones(len(ng), bool), 0.0),
+        "shape search: whole clustering": lambda: ClusterDetection(cfg.clusters).process(ng, np.ones(len(ng), bool),
+                                                                                          0.0),
+        "shape search: its clustering": lambda: search_clusters(tracker.clusters.last.points, cfg.clusters,
+                                                                cfg.tracking, tracker.models, 0.0),
     }
     print(f"\n  kernels, {robots} robot(s): {len(ng)} no-ground points, {len(vox)} voxels, "
           f"{len(model_pts)} background points")
-    print(f"  {'kernel':<30}{'1 thread':>10}{f'{n} threads':>12}{'ratio':>8}   (ms, median)")
+    print(f"  {'kernel':<32}{'1 thread':>10}{f'{n} threads':>12}{'ratio':>8}   (ms, median)")
     for name, f in kernels.items():
         t1, tn = [], []
         for _ in range(rounds):
@@ -104,7 +110,7 @@ def kernel_table(tracker, frames, n, rounds, robots):
             _core.set_threads(n)
             tn.append(timed(f))
         a, b = statistics.median(t1) * 1000, statistics.median(tn) * 1000
-        print(f"  {name:<30}{a:10.3f}{b:12.3f}{a / b:8.2f}")
+        print(f"  {name:<32}{a:10.3f}{b:12.3f}{a / b:8.2f}")
     # The all-foreground clustering by growing regions, as it ran before the components kernel: the
     # same voxels with one stray background voxel far away (a cloud not all foreground grows).
     far = np.vstack([vox, vox[:1] + 1000.0]).astype(np.float32)

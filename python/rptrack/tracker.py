@@ -21,7 +21,7 @@ from rptrack.pipeline.refine import refind, refine
 from rptrack.tracking.estimate import RobotEstimator
 from rptrack.tracking.fill import TrajectoryFill
 from rptrack.tracking.fleet import check_starts, splitter
-from rptrack.tracking.search import ShapeSearch
+from rptrack.tracking.search import ShapeSearch, search_clusters
 from rptrack.tracking.tracks import Track, TrackManager, cluster_shape_error
 from rptrack.types import Cluster, Pose, RobotModel
 
@@ -89,7 +89,6 @@ class Tracker:
         self.fill = TrajectoryFill(models, cfg, self._fill_find) if history and cfg.tracking.fill_span else None
         self._fill_tracking = cfg.tracking.model_copy(update={"refind_margin": cfg.tracking.fill_margin})
         self.search = ShapeSearch(cfg.tracking) if cfg.tracking.shape_search else None
-        self._search_clusters = ClusterDetection(cfg.clusters)  # whole-cloud clustering, apart from the viewer's
         self.viewpoints = None if viewpoints is None else np.asarray(viewpoints, np.float64).reshape(-1, 3)
         self.last_stamp: float | None = None
         self.timings: dict[str, float] = dict.fromkeys(STAGES, 0.0)
@@ -129,7 +128,8 @@ class Tracker:
         missing = [m for m in self.models if m.name not in self.tracks.selected]
         if not missing or not len(no_ground):
             return {}
-        clusters = self._search_clusters.process(no_ground, np.ones(len(no_ground), bool), stamp)
+        clusters = search_clusters(self.clusters.last.points, self.config.clusters, self.config.tracking, missing,
+                                   stamp)  # on the cluster stage's voxels
         if self.config.tracking.floor_match:
             self._add_floor_dims(clusters)
         taken = [t.cluster for t in self.tracks.selected.values()]
