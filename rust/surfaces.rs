@@ -48,31 +48,6 @@ pub trait Surface: Sync {
     }
 }
 
-/// The contact of `q` with the flat patch `{x : x[axis] = level, |x - centre| within half on the other
-/// axes}`, whose outward normal is `normal` (`sign` along `axis`).
-fn patch_contact(
-    q: &V3,
-    axis: usize,
-    sign: f64,
-    level: f64,
-    clamp: impl Fn(usize, f64) -> f64,
-) -> Contact {
-    let mut at = *q;
-    let mut inside = true;
-    for k in 0..3 {
-        if k == axis {
-            at[k] = level;
-        } else {
-            let c = clamp(k, q[k]);
-            inside &= c == q[k];
-            at[k] = c;
-        }
-    }
-    let mut normal = V3::zeros();
-    normal[axis] = sign;
-    edge_or_normal(q, at, normal, inside)
-}
-
 /// Inside a face the residual runs along its normal; beyond an edge, from the edge to the point (its
 /// distance), falling back to the normal for a point on the edge itself.
 fn edge_or_normal(q: &V3, at: V3, normal: V3, inside: bool) -> Contact {
@@ -127,16 +102,37 @@ impl Surface for BoxSurface {
             .fold(0, |m, (bit, _)| m | 1 << bit)
     }
 
+    /// The contact with the nearest seen face (the first of equally near ones): on each face
+    /// `x[axis] = ±half[axis]`, the point clamped to the face's extent on the other axes. Only the
+    /// winner's direction is worked out (a square root and a division per face beyond whose edge the
+    /// point lies were most of the fit's time).
     fn nearest_in(&self, q: &V3, _views: &[V3], parts: u8) -> Option<Contact> {
         let h = self.half;
-        let seen = BOX_FACES
-            .iter()
-            .enumerate()
-            .filter(|&(bit, _)| parts & (1 << bit) != 0);
-        let contacts = seen.map(|(_, &(axis, sign))| {
-            patch_contact(q, axis, sign, sign * h[axis], |k, x| x.clamp(-h[k], h[k]))
-        });
-        nearest(contacts, q)
+        let mut best: Option<(f64, usize, f64, V3, bool)> = None;
+        for (bit, &(axis, sign)) in BOX_FACES.iter().enumerate() {
+            if parts & (1 << bit) == 0 {
+                continue;
+            }
+            let mut at = *q;
+            let mut inside = true;
+            for k in 0..3 {
+                if k == axis {
+                    at[k] = sign * h[axis];
+                } else {
+                    let c = q[k].clamp(-h[k], h[k]);
+                    inside &= c == q[k];
+                    at[k] = c;
+                }
+            }
+            let d2 = (q - at).norm_squared();
+            if best.as_ref().is_none_or(|b| d2.total_cmp(&b.0).is_lt()) {
+                best = Some((d2, axis, sign, at, inside));
+            }
+        }
+        let (_, axis, sign, at, inside) = best?;
+        let mut normal = V3::zeros();
+        normal[axis] = sign;
+        Some(edge_or_normal(q, at, normal, inside))
     }
 }
 
