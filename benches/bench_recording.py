@@ -56,16 +56,16 @@ def recording(cache: Path, minutes: float, points: int) -> tuple[Path, int]:
     res = (int(round(352 * scale)), int(round(287 * scale)))
     out = cache / f"tof_{minutes:g}min_{res[0]}x{res[1]}"
     frames = int(round(minutes * 60 * 5))
-    if not (out / "metadata.yaml").exists():
+    done = out / "complete"  # written last: a run stopped while writing leaves no usable-looking recording
+    if not done.exists():
         print(f"writing {out} ({frames} frames of a {res[0]}x{res[1]} ToF camera, once) ...", flush=True)
         t0 = time.perf_counter()
-        partial = out.with_name(out.name + ".partial")
-        if partial.exists():
+        if out.exists():
             import shutil
 
-            shutil.rmtree(partial)
-        write_bag(turtlebot_scenario("square", duration=minutes * 60.0, resolution=res, seed=1), partial, "mcap")
-        partial.rename(out)
+            shutil.rmtree(out)
+        write_bag(turtlebot_scenario("square", duration=minutes * 60.0, resolution=res, seed=1), out, "mcap")
+        done.write_text("")
         print(f"  written in {time.perf_counter() - t0:.0f} s", flush=True)
     return out, frames
 
@@ -80,8 +80,8 @@ def timed(cmd: list[str]) -> tuple[float, str]:
     return wall, res.stdout + res.stderr
 
 
-def track(rec: Path, profile: str, threads: int, out: Path) -> tuple[float, float, int]:
-    """(wall s, the tracker's own seconds, frames) of ``rptrack track`` on ``rec``."""
+def track(rec: Path, profile: str, threads: int, out: Path) -> tuple[float, float, int, str]:
+    """(wall s, the tracker's own seconds, frames, its per-stage line) of ``rptrack track`` on ``rec``."""
     cmd = [sys.executable, "-m", "rptrack", "track", str(rec), "-m", "turtlebot", "-o", str(out), "-v",
            "--profile", profile]
     if threads:
@@ -90,7 +90,7 @@ def track(rec: Path, profile: str, threads: int, out: Path) -> tuple[float, floa
     frames = int(re.search(r"-> (\d+) frames", text).group(1))
     per_frame = re.search(r"time per frame: (.*)", text).group(1)
     stage_ms = sum(float(v) for v in re.findall(r"([\d.]+) ms", per_frame))
-    return wall, stage_ms * frames / 1000.0, frames
+    return wall, stage_ms * frames / 1000.0, frames, per_frame
 
 
 def main(argv=None):
@@ -103,7 +103,7 @@ def main(argv=None):
     args.cache.mkdir(parents=True, exist_ok=True)
     rec, n_frames = recording(args.cache, args.minutes, args.points)
     span = n_frames / 5.0
-    size = sum(p.stat().st_size for p in rec.iterdir()) / 1e6
+    size = sum(p.stat().st_size for p in rec.iterdir() if p.is_file()) / 1e6
     print(f"\n{rec.name}: {n_frames} frames, {span:.0f} s of recording, {size:.0f} MB, cores: {os.cpu_count()}, "
           f"threads: {args.threads or 'every core'}")
 
@@ -115,14 +115,16 @@ def main(argv=None):
     print(f"\n  {'run':<34}{'wall s':>8}{'frames/s':>10}{'x real time':>13}")
     print(f"  {'start-up (track --help)':<34}{startup:8.2f}")
     print(f"  {'reading only (decode + filter)':<34}{read:8.2f}{n_frames / read:10.1f}{span / read:13.1f}")
-    for profile, (wall, _tracker_s, frames) in runs.items():
+    for profile, (wall, _tracker_s, frames, _stages) in runs.items():
         print(f"  {'rptrack track, ' + profile + ' profile':<34}{wall:8.2f}{frames / wall:10.1f}{span / wall:13.1f}")
     print("\n  pipelining (s): the tracker's own time (its stages), and what reading ahead should give")
     print(f"  {'profile':<10}{'tracker':>9}{'wall':>8}{'start-up + max(read, tracker)':>32}"
           f"{'start-up + read + tracker':>28}")
-    for profile, (wall, tracker_s, _frames) in runs.items():
+    for profile, (wall, tracker_s, _frames, _stages) in runs.items():
         print(f"  {profile:<10}{tracker_s:9.2f}{wall:8.2f}{startup + max(read - startup, tracker_s):32.2f}"
               f"{read + tracker_s:28.2f}")
+    for profile, (*_, stages) in runs.items():
+        print(f"  {profile} profile, mean per frame: {stages}")
     wall = runs["default"][0]
     verdict = "met" if wall <= 30.0 * args.minutes / 10.0 else "missed"
     print(f"\n  target (issue 12): 10 minutes in at most 30 s wall, default profile: {wall:.1f} s for "

@@ -187,12 +187,17 @@ def valid_points(points: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
     """
     n = len(points)
     # Flat checks first (~50x faster than per-row reductions); column-wise masks only when needed.
-    if np.isfinite(points).all() and not (points == 0).any():
+    finite = bool(np.isfinite(points).all())
+    if finite and not (points == 0).any():
         return points, None
     x, y, z = points[:, 0], points[:, 1], points[:, 2]
-    keep = np.isfinite(x) & np.isfinite(y) & np.isfinite(z) & ((x != 0) | (y != 0) | (z != 0))
+    keep = (x != 0) | (y != 0) | (z != 0)
+    if not finite:
+        keep &= np.isfinite(x) & np.isfinite(y) & np.isfinite(z)
     if not keep.any():
         raise SkipFrame(f"all {n} points are NaN, infinite or at the origin (no returns)")
+    if keep.all():  # a coordinate that is exactly 0 (a ToF camera's centre column): no row to drop, no copy
+        return points, None
     return np.ascontiguousarray(points[keep]), keep
 
 

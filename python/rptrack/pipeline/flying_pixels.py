@@ -154,10 +154,11 @@ class RawFilter:
         origin = np.asarray(origin, np.float64).reshape(3)
         n = len(pts)
         self.stats.points += n
-        keep = np.isfinite(pts).all(axis=1)
+        # The flat check first: decoded clouds are finite already, and the per-row one costs ~2 ms a ToF frame.
+        keep = np.ones(n, bool) if np.isfinite(pts).all() else np.isfinite(pts).all(axis=1)
         if cfg.max_range is not None:
             with np.errstate(over="ignore", invalid="ignore"):  # 1e30 squares to inf: beyond any range
-                d = pts - origin.astype(np.float32)
+                d = pts - origin.astype(np.float32) if origin.any() else pts  # in the sensor's frame: as is
                 keep &= np.einsum("ij,ij->i", d, d) <= np.float32(cfg.max_range) ** 2
         self.stats.out_of_range += n - int(keep.sum())
         mode = cfg.flying_pixels
