@@ -11,7 +11,8 @@ Baselines in the same run, each a subprocess of its own:
 * start-up: ``rptrack track --help`` (the imports every run pays);
 * reading only: the recording read, decoded and filtered (range gate, flying pixels) exactly as ``track``
   reads it (``RawFilter.frames``), nothing tracked;
-* the ``paper`` profile through the same CLI.
+* the ``paper`` profile through the same CLI;
+* the default profile read in line (``RPTRACK_READ_AHEAD=0``: no reader thread), for the pipelining check.
 
 Pipelining (io/prefetch.py: the reader runs in a thread while the tracker works). The tracker's own time
 is the sum of its per-stage times, which ``track -v`` prints per frame; with reading ahead the wall time
@@ -70,23 +71,24 @@ def recording(cache: Path, minutes: float, points: int) -> tuple[Path, int]:
     return out, frames
 
 
-def timed(cmd: list[str]) -> tuple[float, str]:
+def timed(cmd: list[str], env: dict | None = None) -> tuple[float, str]:
     """Wall seconds of ``cmd`` and its output (stdout and stderr); a failure stops the bench."""
     t0 = time.perf_counter()
-    res = subprocess.run(cmd, capture_output=True, text=True)
+    res = subprocess.run(cmd, capture_output=True, text=True, env=None if env is None else {**os.environ, **env})
     wall = time.perf_counter() - t0
     if res.returncode:
         sys.exit(f"{' '.join(cmd)} failed ({res.returncode}):\n{res.stdout}\n{res.stderr}")
     return wall, res.stdout + res.stderr
 
 
-def track(rec: Path, profile: str, threads: int, out: Path) -> tuple[float, float, int, str]:
-    """(wall s, the tracker's own seconds, frames, its per-stage line) of ``rptrack track`` on ``rec``."""
+def track(rec: Path, profile: str, threads: int, out: Path, in_line: bool = False) -> tuple[float, float, int, str]:
+    """(wall s, the tracker's own seconds, frames, its per-stage line) of ``rptrack track`` on ``rec``; ``in_line``:
+    without reading ahead (io.prefetch, RPTRACK_READ_AHEAD=0)."""
     cmd = [sys.executable, "-m", "rptrack", "track", str(rec), "-m", "turtlebot", "-o", str(out), "-v",
            "--profile", profile]
     if threads:
         cmd += ["--threads", str(threads)]
-    wall, text = timed(cmd)
+    wall, text = timed(cmd, {"RPTRACK_READ_AHEAD": "0"} if in_line else None)
     frames = int(re.search(r"-> (\d+) frames", text).group(1))
     per_frame = re.search(r"time per frame: (.*)", text).group(1)
     stage_ms = sum(float(v) for v in re.findall(r"([\d.]+) ms", per_frame))
@@ -111,18 +113,25 @@ def main(argv=None):
         startup, _ = timed([sys.executable, "-m", "rptrack", "track", "--help"])
         read, _ = timed([sys.executable, "-c", READ_ONLY, str(rec)])
         runs = {p: track(rec, p, args.threads, Path(tmp) / f"{p}.tum") for p in ("default", "paper")}
+        in_line = track(rec, "default", args.threads, Path(tmp) / "in_line.tum", in_line=True)
 
     print(f"\n  {'run':<34}{'wall s':>8}{'frames/s':>10}{'x real time':>13}")
     print(f"  {'start-up (track --help)':<34}{startup:8.2f}")
     print(f"  {'reading only (decode + filter)':<34}{read:8.2f}{n_frames / read:10.1f}{span / read:13.1f}")
     for profile, (wall, _tracker_s, frames, _stages) in runs.items():
         print(f"  {'rptrack track, ' + profile + ' profile':<34}{wall:8.2f}{frames / wall:10.1f}{span / wall:13.1f}")
+    print(f"  {'rptrack track, default, in line':<34}{in_line[0]:8.2f}{in_line[2] / in_line[0]:10.1f}"
+          f"{span / in_line[0]:13.1f}   (RPTRACK_READ_AHEAD=0: no reader thread)")
     print("\n  pipelining (s): the tracker's own time (its stages), and what reading ahead should give")
     print(f"  {'profile':<10}{'tracker':>9}{'wall':>8}{'start-up + max(read, tracker)':>32}"
           f"{'start-up + read + tracker':>28}")
     for profile, (wall, tracker_s, _frames, _stages) in runs.items():
         print(f"  {profile:<10}{tracker_s:9.2f}{wall:8.2f}{startup + max(read - startup, tracker_s):32.2f}"
               f"{read + tracker_s:28.2f}")
+    saved = in_line[0] - runs["default"][0]
+    print(f"  reading ahead saved {saved:.2f} s of the in-line run's {in_line[0]:.2f} s; reading alone takes "
+          f"{read - startup:.2f} s (less start-up), so {100 * saved / max(read - startup, 1e-9):.0f}% of the "
+          "reading is hidden behind the tracking")
     for profile, (*_, stages) in runs.items():
         print(f"  {profile} profile, mean per frame: {stages}")
     wall = runs["default"][0]

@@ -44,3 +44,25 @@ def test_the_reader_stops_and_is_joined_when_the_consumer_stops():
     assert len(read) == n <= 3 + 2 + 2  # nothing read after the generator closed: at most a queue's worth ahead
     assert not any(t.name == "rptrack-reader" for t in threading.enumerate())
     assert threading.active_count() == before
+
+
+def test_reading_in_line_gives_the_same_items_without_a_thread(monkeypatch):
+    """RPTRACK_READ_AHEAD=0 (bench_recording's baseline) reads in the consumer's own thread."""
+
+    readers = []
+
+    def items():
+        for i in range(50):
+            readers.append(threading.current_thread())
+            yield i
+
+    monkeypatch.setenv("RPTRACK_READ_AHEAD", "0")
+    assert list(prefetched(items())) == list(range(50))
+    assert set(readers) == {threading.current_thread()}
+    readers.clear()
+    monkeypatch.setenv("RPTRACK_READ_AHEAD", "2")
+    assert list(prefetched(items())) == list(range(50))
+    assert threading.current_thread() not in readers
+    monkeypatch.setenv("RPTRACK_READ_AHEAD", "many")
+    with pytest.raises(ValueError, match="RPTRACK_READ_AHEAD"):
+        list(prefetched(items()))
