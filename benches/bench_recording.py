@@ -130,8 +130,7 @@ def main(argv=None):
               f"{read + tracker_s:28.2f}")
     saved = in_line[0] - runs["default"][0]
     print(f"  reading ahead saved {saved:.2f} s of the in-line run's {in_line[0]:.2f} s; reading alone takes "
-          f"{read - startup:.2f} s (less start-up), so {100 * saved / max(read - startup, 1e-9):.0f}% of the "
-          "reading is hidden behind the tracking")
+          f"{read - startup:.2f} s (less start-up): at most that much can be hidden behind the tracking")
     for profile, (*_, stages) in runs.items():
         print(f"  {profile} profile, mean per frame: {stages}")
     wall = runs["default"][0]
