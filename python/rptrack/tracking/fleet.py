@@ -36,8 +36,8 @@ from rptrack.tracking.errors import continuous_error, static_error
 from rptrack.types import Cluster, RobotModel
 
 __all__ = ["TrackMotion", "ambiguous", "check_starts", "fleet_names", "identity_cost", "mahalanobis2",
-           "motion_columns", "nearest_identity", "parts_inside", "predictions", "refound_part", "split_cluster",
-           "split_merged", "splitter"]
+           "may_hold_two", "motion_columns", "nearest_identity", "parts_inside", "predictions", "refound_part",
+           "split_cluster", "split_merged", "splitter"]
 
 SAME_DIMS = 0.005  # m: models whose dims all agree this closely are one model (a fleet)
 MEASUREMENT_STD = 0.04  # m: a box centre's noise (partial views shift it by a few centimetres)
@@ -140,6 +140,18 @@ def parts_inside(cluster: Cluster, centers: np.ndarray) -> list[int]:
     local = np.stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]], axis=1)
     half = 0.5 * np.asarray(cluster.dims, np.float64)[:2] + SPLIT_MARGIN
     return [int(i) for i in np.flatnonzero(np.all(np.abs(local) <= half, axis=1))]
+
+
+def may_hold_two(cluster: Cluster, centers_xy: Sequence[tuple[float, float]]) -> bool:
+    """Whether two or more of the predicted centres (x, y) may lie in ``cluster``'s box inflated by
+    :data:`SPLIT_MARGIN`, as :func:`parts_inside` decides it: a centre inside lies within the inflated box's
+    half diagonal of its centre (with a slack far above rounding). A few float operations per centre spare
+    the array work of :func:`parts_inside` for the many clusters of a frame far from the robots."""
+    hx = 0.5 * float(cluster.dims[0]) + SPLIT_MARGIN
+    hy = 0.5 * float(cluster.dims[1]) + SPLIT_MARGIN
+    reach2 = (hx * hx + hy * hy) * (1.0 + 1e-9) + 1e-12
+    x0, y0 = float(cluster.center[0]), float(cluster.center[1])
+    return sum((x - x0) ** 2 + (y - y0) ** 2 <= reach2 for x, y in centers_xy) >= 2
 
 
 def split_cluster(points: np.ndarray, cluster: Cluster, seeds: np.ndarray, method: str, planar: bool = True,
@@ -253,8 +265,12 @@ def split_merged(frame: list[Cluster], preds: dict, models: Sequence[RobotModel]
     by_name = {m.name: m for m in models}
     names = [p[0] for p in preds.values()]
     centers = np.stack([p[1] for p in preds.values()])
+    xy = [(float(p[0]), float(p[1])) for p in centers]
     out, ids = [], set()
     for c in frame:
+        if not may_hold_two(c, xy):
+            out.append(c)  # far from all but one robot: parts_inside would find fewer than two
+            continue
         inside = parts_inside(c, centers)
         if len(inside) < 2 or _shape_error(c, by_name[names[inside[0]]], min_dim) < max_error:
             out.append(c)
