@@ -82,8 +82,9 @@ def tello_run():
 def test_a_drone_standing_under_a_rosette_is_tracked_from_its_first_visible_frame(tello_run):
     """The Tello stands on the floor for 3.5 s, then takes off: a 0.2 s Avia window shows it whole only now and
     then; the track starts as it climbs, and the fill goes back through the take-off (its points moved by the
-    climb) and the standing windows to the first frame."""
+    climb) and the standing windows to the first frame; the windows that show it only in part get the smoothed
+    path's pose between their neighbours (tracking.interpolate)."""
     hold, plain = tello_run["hold"], tello_run["no hold"]
     assert hold["delay_offline"] <= 0.3 < plain["delay_offline"], (hold["delay_offline"], plain["delay_offline"])
-    assert hold["tracked_offline"] >= plain["tracked_offline"] + 0.1
+    assert hold["tracked_offline"] >= 0.95 > plain["tracked_offline"] + 0.15
     assert hold["max_offline"] < 0.1 and hold["rmse_offline"] < 0.035

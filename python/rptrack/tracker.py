@@ -18,6 +18,7 @@ from rptrack.pipeline.background import BackgroundRemoval
 from rptrack.pipeline.clusters import ClusterDetection
 from rptrack.pipeline.ground import GroundRemoval
 from rptrack.pipeline.refine import refind, refine
+from rptrack.tracking import interpolate
 from rptrack.tracking.deskew import compensate
 from rptrack.tracking.estimate import RobotEstimator
 from rptrack.tracking.fill import TrajectoryFill
@@ -128,14 +129,22 @@ class Tracker:
 
     def smoothed(self, robot: str) -> list[Pose]:
         """Every pose of ``robot`` since the last reset, smoothed over the whole run (offline use), with the
-        filled frames (see the class docstring) measured in order among the tracked ones."""
+        filled frames (see the class docstring) measured in order among the tracked ones, and, between two
+        of them, a pose on the smoothed path at each frame that showed the robot only in part
+        (:mod:`rptrack.tracking.interpolate`; ``extra["interpolated"]``)."""
         if self.fill is None or not self.fill.filled[robot]:
-            return self.estimators[robot].smoothed()
-        model = next(m for m in self.models if m.name == robot)
-        estimator = RobotEstimator(model, self.config, history=True)
-        for m in self.fill.measurements(robot):
-            estimator.measure(m.stamp, m.cluster, m.track_id, self._on_floor, self.viewpoints)
-        return estimator.smoothed()
+            poses = self.estimators[robot].smoothed()
+        else:
+            model = next(m for m in self.models if m.name == robot)
+            estimator = RobotEstimator(model, self.config, history=True)
+            for m in self.fill.measurements(robot):
+                estimator.measure(m.stamp, m.cluster, m.track_id, self._on_floor, self.viewpoints)
+            poses = estimator.smoothed()
+        if self.fill is None or not self.config.motion.filter:
+            return poses
+        # Frames a scanning LiDAR showed the robot in only in part, between two measurements (tracking.interpolate).
+        gap = min(2.0 * self.config.tracking.fill_hold, self.config.motion.max_gap)
+        return interpolate.between(poses, self.fill.seen_in_part(robot), gap)
 
     def _shape_search(self, no_ground: np.ndarray, stamp: float) -> dict[str, tuple[Track, Cluster]]:
         """Robots without a track found by their shape in the whole no-ground cloud (tracking.search)."""

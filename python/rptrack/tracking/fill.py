@@ -69,6 +69,7 @@ class TrajectoryFill:
         self.find = find
         self.measured: dict[str, dict[int, FilledMeasurement]] = {m.name: {} for m in models}
         self.filled: dict[str, int] = dict.fromkeys(self.models, 0)
+        self.partial: dict[str, dict[int, float]] = {m.name: {} for m in models}  # frames passed over, in part
         # robot -> (measurement, frame passed over, stamp of the latest frame that showed it) (fill_hold)
         self._held: dict[str, tuple[FilledMeasurement, int, float]] = {}
         self._store: deque = deque()  # (frame, stamp, no-ground cloud, times) of frames a robot was not measured in
@@ -77,6 +78,11 @@ class TrajectoryFill:
 
     def reset(self):
         self.__init__(list(self.models.values()), self.config, self.find)
+
+    def seen_in_part(self, robot: str) -> list[float]:
+        """The stamps of the frames the fill passed over because they showed ``robot`` only in part, and in
+        which it has no measurement (:mod:`rptrack.tracking.interpolate` gives them a pose)."""
+        return [t for k, t in sorted(self.partial[robot].items()) if k not in self.measured[robot]]
 
     def measurements(self, robot: str) -> list[FilledMeasurement]:
         """All of ``robot``'s measurements, tracked and filled, in frame order."""
@@ -150,6 +156,7 @@ class TrajectoryFill:
         if not cfg.fill_hold or times is None or abs(stamp - last.stamp) > cfg.fill_hold:
             return None
         if self._seen_in_part(name, k, stamp, cloud, last):
+            self.partial[name][k] = stamp
             return stamp
         return seen if abs(stamp - seen) <= _UNSEEN else None
 
