@@ -69,6 +69,7 @@ class TrackSummary:
     sensors: list[str] = field(default_factory=list)  # per sensor: its height above the floor and tilt
     diagnostics: RunDiagnostics | None = None
     filled: dict[str, int] = field(default_factory=dict)  # per robot: poses the offline fill added
+    interpolated: dict[str, int] = field(default_factory=dict)  # per robot: of those, on the smoothed path only
     staged: dict[str, Path] = field(default_factory=dict)  # per robot: the forward poses of a run stopped early,
     # kept beside an earlier result instead of replacing it
     start_stamp: float | None = None  # the first tracked frame's stamp
@@ -101,8 +102,11 @@ class TrackSummary:
             vel = f" (velocities: {self.velocities[robot]})" if robot in self.velocities else ""
             where = (f"-> {self.outputs[robot]}{vel}" if self.written.get(robot) else
                      f"-> nothing written ({self.outputs[robot]} is left as it was)")
-            filled = self.filled.get(robot, 0)
-            extra = f" ({filled} of them filled offline around the track)" if filled > 0 else ""
+            filled, between = self.filled.get(robot, 0), self.interpolated.get(robot, 0)
+            extra = f" ({filled} of them filled offline around the track" if filled > 0 else ""
+            if extra and between:
+                extra += f"; {between} on the smoothed path at frames that showed it only in part"
+            extra += ")" if extra else ""
             out.append(f"{robot}: {plural(n, 'pose')}{extra}, tracked in {100 * self.tracked_fraction(robot):.1f}% of "
                        f"frames{when} {where}")
             if robot in self.fit:
@@ -357,6 +361,7 @@ def track_recording(
             write_smoothed(w, name, smoothed, vel_paths.get(name), velocity, summary.frame_name)
             # The smoothed trajectory also has the frames filled around the track (tracking.fill_span).
             summary.filled[name] = len(smoothed) - summary.poses.get(name, 0)
+            summary.interpolated[name] = sum(1 for p in smoothed if p.extra.get("interpolated"))
             summary.poses[name] = len(smoothed)
             if summary.start_stamp is not None:
                 summary.first_pose[name] = smoothed[0].stamp - summary.start_stamp
