@@ -112,7 +112,6 @@ class Tracker:
         self._frame = 0  # frames since the last reset
         self.stamps_back = 0  # frames stamped a little earlier than their predecessor (taken as simultaneous)
         self.restarts = 0  # times the stamps jumped back by restart_after or more and the tracker started anew
-        self.compensated = 0  # points moved by motion compensation (tracking.deskew) over the run
 
     def reset(self):
         """Forget the background and the tracks (the floor plane is kept)."""
@@ -241,8 +240,7 @@ class Tracker:
         self.last_stamp = stamp
         self.frames += 1
         if times is not None and cfg.tracking.motion_compensation:
-            pts, moved = compensate(pts, times, self.estimators.values(), stamp, cfg.motion.max_gap)
-            self.compensated += moved
+            pts, _ = compensate(pts, times, self.estimators.values(), stamp, cfg.motion.max_gap)
         t1 = time.perf_counter()
         if times is not None and self.fill is not None and cfg.tracking.motion_compensation:
             no_ground, ng_times = self.ground.process(pts, times)  # the fill compensates its kept clouds too

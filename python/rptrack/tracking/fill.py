@@ -18,6 +18,13 @@ box that holds another robot's centre: identical robots passing close merge, and
 propagation stops at the first frame where the robot is not found, so a fill never crosses a stretch in
 which the robot was not seen, and never starts where it has no measurement at all.
 
+Scanning LiDARs (clouds whose points carry measurement times) differ in two ways. The robot's points are moved
+by its velocity from the neighbouring measurements before it is looked for (:mod:`rptrack.tracking.deskew`):
+a drone taking off is smeared over the window otherwise. And a window often shows a small robot only in part,
+or misses it: the fill passes over such frames for up to ``fill_hold`` seconds from its last measurement (over
+at most ``_UNSEEN`` seconds showing nothing there) and goes on beyond them; the frames that showed it in part
+get a pose on the smoothed path (:mod:`rptrack.tracking.interpolate`).
+
 The filled measurements only reach the offline (smoothed) trajectory: the live poses are the tracker's own.
 The clouds kept are the no-ground clouds of the last ``fill_span`` seconds in which some robot was not
 measured; memory is bounded by that window, not by the recording's length.
@@ -27,7 +34,7 @@ from __future__ import annotations
 
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -183,16 +190,6 @@ class TrajectoryFill:
         return (np.asarray(other.cluster.center, np.float64) - np.asarray(last.cluster.center, np.float64)) / (
             other.stamp - last.stamp)
 
-    def _boxes(self, name: str, k: int, stamp: float, last: FilledMeasurement) -> list[Cluster]:
-        """The boxes the robot is looked for in at ``stamp``: ``last``'s, and where frames were passed over since
-        (``fill_hold``), also ``last``'s moved on by the robot's velocity there (a drone taking off rises by its
-        height in a few frames; one that stood still before it did not move at all)."""
-        velocity = self._velocity(name, last, k) if abs(k - last.frame) > 1 else None
-        if velocity is None:
-            return [last.cluster]
-        moved = np.asarray(last.cluster.center, np.float64) + velocity * (stamp - last.stamp)
-        return [last.cluster, replace(last.cluster, center=moved, points=None, fit=None)]
-
     def _acceptable(self, name: str, k: int, stamp: float, found: Cluster, last: FilledMeasurement) -> bool:
         """Whether a cluster found at frame ``k`` is the robot: shaped like it, with its usual points, near
         enough to ``last``, and on no other robot."""
@@ -231,13 +228,8 @@ class TrajectoryFill:
              last: FilledMeasurement, times: np.ndarray | None = None) -> FilledMeasurement | None:
         model = self.models[name]
         cloud = self._compensated(name, k, stamp, cloud, times, last)
-        found = None
-        for box in self._boxes(name, k, stamp, last):
-            found = self.find(cloud, box, stamp, model)
-            if found is not None and self._acceptable(name, k, stamp, found, last):
-                break
-            found = None
-        if found is None:
+        found = self.find(cloud, last.cluster, stamp, model)
+        if found is None or not self._acceptable(name, k, stamp, found, last):
             return None
         out = FilledMeasurement(k, stamp, found, last.track_id, filled=True)
         self.measured[name][k] = out
