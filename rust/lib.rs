@@ -5,6 +5,8 @@ pub mod background;
 pub mod bindings;
 mod class_bindings;
 pub mod cluster;
+#[cfg(test)]
+mod cluster_tests;
 pub mod components;
 pub mod deskew;
 mod deskew_bindings;
@@ -15,6 +17,8 @@ mod fit_tests;
 pub mod flying_pixels;
 mod flying_pixels_bindings;
 pub mod grid;
+#[cfg(test)]
+mod grid_tests;
 pub mod ground;
 pub mod lsap;
 mod lsap_bindings;
@@ -26,7 +30,11 @@ pub mod outliers;
 pub mod par;
 pub mod raycast;
 pub mod raycast_bindings;
+#[cfg(test)]
+mod raycast_tests;
 pub mod registration;
+#[cfg(test)]
+mod registration_tests;
 pub mod split;
 pub mod surfaces;
 #[cfg(test)]
