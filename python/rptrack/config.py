@@ -184,6 +184,15 @@ class TrackingConfig(_Section):
         "model clearly better than every other (search_max_error, search_margin) in search_frames frames in a "
         "row at the same place (reference: off; a robot is found only once it moves).",
     )
+    partial_views: bool = Field(
+        False, description="A cluster that lies within the robot model's extents is also compared with the part of "
+        "the model the sensors can see where it stands (a spinning LiDAR level with a round robot sees the near half "
+        "of its side, not its top), and counts with that error where it is lower, for the robot's tracks, its "
+        "selection, the shape search, re-finding and the fill (rptrack.tracking.partial). Needs the sensors' "
+        "positions (reference: off).",
+    )
+    partial_tolerance: float = Field(
+        0.05, ge=0, description="How far (m) a part's extents may exceed the model's sides and height (range noise).")
     search_max_error: float = Field(0.25, gt=0, description="A cluster found by shape fits the model below this.")
     search_margin: float = Field(
         0.1, ge=0, description="... and every other cluster fits it at least this much worse (else it is ambiguous: "
@@ -372,7 +381,7 @@ PROFILES: dict[str, dict[str, dict]] = {
         # model error and the motion gate guarding selection, 0.6 s of validation (3 ToF frames) is enough.
         "tracking": {"sparse_max_distance": 0.25, "assignment": "global", "validation_time": 0.6,
                      "robot_shape_weight": 1.0, "robot_max_shape_error": 0.8, "floor_match": True, "fill_span": 8.0,
-                     "shape_search": True,
+                     "shape_search": True, "partial_views": True,
                      "robot_min_point_share": 0.1},
         "refine": {"floor_contact": 0.1, "centring": "fit"},
         # Ground truth wants positions without frame-to-frame noise and jumps, a heading and velocities.

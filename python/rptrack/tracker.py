@@ -21,6 +21,7 @@ from rptrack.pipeline.refine import refind, refine
 from rptrack.tracking.estimate import RobotEstimator
 from rptrack.tracking.fill import TrajectoryFill
 from rptrack.tracking.fleet import check_starts, splitter
+from rptrack.tracking.partial import PartViews
 from rptrack.tracking.search import ShapeSearch
 from rptrack.tracking.tracks import Track, TrackManager, cluster_shape_error
 from rptrack.types import Cluster, Pose, RobotModel
@@ -91,6 +92,11 @@ class Tracker:
         self.search = ShapeSearch(cfg.tracking) if cfg.tracking.shape_search else None
         self._search_clusters = ClusterDetection(cfg.clusters)  # whole-cloud clustering, apart from the viewer's
         self.viewpoints = None if viewpoints is None else np.asarray(viewpoints, np.float64).reshape(-1, 3)
+        self.views = PartViews(self.viewpoints, cfg.tracking.partial_tolerance) \
+            if cfg.tracking.partial_views and self.viewpoints is not None and len(self.viewpoints) else None
+        for stage in (self.tracks, self.search, self.fill):
+            if stage is not None:
+                stage.views = self.views  # partial views of the robots (rptrack.tracking.partial)
         self.last_stamp: float | None = None
         self.timings: dict[str, float] = dict.fromkeys(STAGES, 0.0)
         self.last_no_ground: np.ndarray | None = None
@@ -151,8 +157,8 @@ class Tracker:
             return final
         if cfg.tracking.floor_match:
             self._add_floor_dims([final])
-        before = cluster_shape_error(cluster, model, cfg.tracking.min_box_dim)
-        after = cluster_shape_error(final, model, cfg.tracking.min_box_dim)
+        before = cluster_shape_error(cluster, model, cfg.tracking.min_box_dim, self.views)
+        after = cluster_shape_error(final, model, cfg.tracking.min_box_dim, self.views)
         return cluster if after >= limit > before else final
 
     def _fill_find(self, no_ground: np.ndarray, last: Cluster, stamp: float, model: RobotModel) -> Cluster | None:

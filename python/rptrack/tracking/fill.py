@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rptrack.config import TrackerConfig
-from rptrack.tracking.tracks import cluster_shape_error
+from rptrack.tracking.partial import PartViews, cluster_shape_error
 from rptrack.types import Cluster, RobotModel
 
 __all__ = ["FilledMeasurement", "TrajectoryFill"]
@@ -63,6 +63,7 @@ class TrajectoryFill:
         self.config = config
         self.span = float(config.tracking.fill_span or 0.0)
         self.find = find
+        self.views: PartViews | None = None  # parts of a robot count with their part error (tracking.partial)
         self.measured: dict[str, dict[int, FilledMeasurement]] = {m.name: {} for m in models}
         self.filled: dict[str, int] = dict.fromkeys(self.models, 0)
         self._store: deque = deque()  # (frame, stamp, no-ground cloud) of frames some robot was not measured in
@@ -70,7 +71,9 @@ class TrajectoryFill:
         self._points = {m.name: deque(maxlen=config.tracking.model_error_history) for m in models}
 
     def reset(self):
+        views = self.views
         self.__init__(list(self.models.values()), self.config, self.find)
+        self.views = views
 
     def measurements(self, robot: str) -> list[FilledMeasurement]:
         """All of ``robot``'s measurements, tracked and filled, in frame order."""
@@ -120,7 +123,7 @@ class TrajectoryFill:
         found = self.find(cloud, last.cluster, stamp, model)
         if found is None:
             return None
-        if cluster_shape_error(found, model, cfg.min_box_dim) >= cfg.fill_max_shape_error:
+        if cluster_shape_error(found, model, cfg.min_box_dim, self.views) >= cfg.fill_max_shape_error:
             return None  # not shaped like the robot: a wall, a person, a merge
         share = cfg.robot_min_point_share
         if share is not None and found.n_points < share * float(np.median(self._points[name])):

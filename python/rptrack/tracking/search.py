@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rptrack.config import TrackingConfig
+from rptrack.tracking.partial import PartViews
 from rptrack.tracking.tracks import shape_error
 from rptrack.types import Cluster, RobotModel
 
@@ -48,6 +49,7 @@ class ShapeSearch:
     def __init__(self, config: TrackingConfig):
         self.config = config
         self._candidates: dict[str, _Candidate] = {}
+        self.views: PartViews | None = None  # parts of a robot count with their part error (tracking.partial)
         self.adopted = 0  # robots found by their shape over the run
 
     def reset(self):
@@ -74,6 +76,9 @@ class ShapeSearch:
         used: set[int] = set()
         for group in _fleets(models):
             err = np.atleast_1d(shape_error(dims, floor, group[0].dims, cfg.min_box_dim)).astype(np.float64)
+            if self.views is not None:
+                err = np.minimum(err, self.views.error(group[0], dims, floor, [c.center for c in pool],
+                                                       [c.yaw for c in pool], cfg.min_box_dim))
             err[list(used)] = math.inf  # a cluster another robot was just found in
             winners = _clear_winners(err, len(group), cfg.search_max_error, cfg.search_margin)
             for model, wi in self._match(group, winners, pool):

@@ -42,9 +42,11 @@ from rptrack.tracking import fleet as fleet_mod
 from rptrack.tracking.assignment import deferred_acceptance as _deferred_acceptance
 from rptrack.tracking.assignment import min_cost_matching
 from rptrack.tracking.errors import DEFAULT_MIN_DIM, continuous_error, static_error
+from rptrack.tracking.partial import PartViews, cluster_shape_error, shape_error
+from rptrack.tracking.partial import floor_or_own as _floor_or_own
 from rptrack.types import Cluster, RobotModel
 
-__all__ = ["Track", "TrackManager"]
+__all__ = ["Track", "TrackManager", "cluster_shape_error", "shape_error"]
 
 RefindFn = Callable[["Track"], "Cluster | None"]
 SplitFn = Callable[[Cluster, np.ndarray], "list[Cluster | None]"]  # (merged cluster, seeds (k, 3)) -> parts
@@ -76,6 +78,7 @@ class Track:
     refound: bool = False  # this frame's cluster came from re-finding
     floor_history: deque | None = None  # the clusters' floor-extended dims, beside dims_history
     points_history: deque | None = None  # the clusters' point counts, beside dims_history
+    place_history: deque | None = None  # the clusters' centre and yaw (4,), beside dims_history (partial views)
     motion: fleet_mod.TrackMotion | None = None  # the box centre's filter (fleets: identity from motion)
     held: bool = False  # a fleet robot's ambiguous match, held on its prediction this frame
     split: bool = False  # this frame's cluster is a part of a merged cluster (tracking.fleet)
@@ -91,6 +94,7 @@ class Track:
                     dims_history=deque(maxlen=history), min_dim=min_dim,
                     floor_history=deque(maxlen=history) if floor else None,
                     points_history=deque(maxlen=history) if points else None,
+                    place_history=deque(maxlen=history),
                     motion=fleet_mod.TrackMotion() if motion else None)
         track._remember(cluster)
         if track.motion is not None:
@@ -133,6 +137,8 @@ class Track:
         self.dims_history.append(dims)
         if self.points_history is not None:
             self.points_history.append(int(cluster.n_points))
+        if self.place_history is not None:
+            self.place_history.append(np.array([*np.asarray(cluster.center, np.float64), float(cluster.yaw)]))
         if self.floor_history is not None:
             floor = cluster.floor_dims
             self.floor_history.append(dims if floor is None else np.array(floor, dtype=np.float64, copy=True))
@@ -142,12 +148,14 @@ class Track:
         """The median point count of the track's clusters (0 before any)."""
         return float(np.median(self.points_history)) if self.points_history else 0.0
 
-    def mean_model_error(self, model: RobotModel | np.ndarray, last: int | None = None) -> float:
+    def mean_model_error(self, model: RobotModel | np.ndarray, last: int | None = None,
+                         views: PartViews | None = None) -> float:
         """Mean static error (Equation 5's ``E_s``) of the kept cluster dimensions against ``model`` (of the
         ``last`` ones only, where given).
 
         Where clusters carry floor-extended dims (a ground robot seen only from above: its box reaches down
-        to the floor), each cluster counts with the better fitting of its two boxes.
+        to the floor), each cluster counts with the better fitting of its two boxes; with ``views`` (and a
+        model, not bare dims), with its part error where that is lower (:mod:`.partial`).
         """
         model_dims = model.dims if isinstance(model, RobotModel) else np.asarray(model, dtype=np.float64)
         if not self.dims_history:
@@ -157,6 +165,12 @@ class Track:
             err = shape_error(dims, np.stack(self.floor_history), model_dims, self.min_dim)
         else:
             err = static_error(dims, model_dims, self.min_dim)
+        if views is not None and isinstance(model, RobotModel) and self.place_history is not None \
+                and len(self.place_history) == len(dims):
+            place = np.stack(self.place_history)
+            floor = np.stack(self.floor_history) if self.floor_history is not None \
+                and len(self.floor_history) == len(dims) else dims
+            err = np.minimum(err, views.error(model, dims, floor, place[:, :3], place[:, 3], self.min_dim))
         if last is not None:
             err = err[-last:]
         return float(np.mean(err))
@@ -168,21 +182,6 @@ class Track:
         self.refound = False
         self.held = False
         self.split = False
-
-
-def shape_error(dims, floor_dims, model_dims, min_dim: float = DEFAULT_MIN_DIM):
-    """The static error of boxes against a model, each box counting with the better fit of itself and its
-    floor-extended version (the same dims where there is none): a ground robot seen only from above."""
-    return np.minimum(static_error(dims, model_dims, min_dim), static_error(floor_dims, model_dims, min_dim))
-
-
-def _floor_or_own(c: Cluster) -> np.ndarray:
-    return np.asarray(c.dims if c.floor_dims is None else c.floor_dims, dtype=np.float64)
-
-
-def cluster_shape_error(cluster: Cluster, model: RobotModel, min_dim: float = DEFAULT_MIN_DIM) -> float:
-    """:func:`shape_error` of one cluster (its box, or its floor-extended box where it has one) against ``model``."""
-    return float(shape_error(cluster.dims, _floor_or_own(cluster), model.dims, min_dim))
 
 
 def _finite_cluster(c: Cluster) -> bool:
@@ -210,6 +209,8 @@ class TrackManager:
     selected: dict[str, Track] = field(default_factory=dict, init=False)
     # Where robots of a fleet start (name -> (x, y)): which of several identical robots is which (--start).
     starts: dict[str, tuple[float, float]] = field(default_factory=dict)
+    # What the sensors see of a robot where a cluster lies: parts of it count with their part error (.partial).
+    views: PartViews | None = None
     _next_id: int = field(default=0, init=False, repr=False)
     _fleet: set[str] = field(default_factory=set, init=False, repr=False)  # models sharing their dims
     _last_seen: dict[str, np.ndarray] = field(default_factory=dict, init=False, repr=False)
@@ -379,6 +380,8 @@ class TrackManager:
             return err, limits
         dims = np.stack([np.asarray(c.dims, dtype=np.float64) for c in frame])
         floor = np.stack([_floor_or_own(c) for c in frame])
+        centers = np.stack([np.asarray(c.center, dtype=np.float64) for c in frame])
+        yaws = np.array([float(c.yaw) for c in frame])
         cost = err.copy()
         column = {t.id: ti for ti, t in enumerate(self.tracks)}
         robot_cols: list[int] = []
@@ -388,6 +391,8 @@ class TrackManager:
             if track is None or track.id not in column:
                 continue
             shape = shape_error(dims, floor, model.dims, cfg.min_box_dim)
+            if self.views is not None:
+                shape = np.minimum(shape, self.views.error(model, dims, floor, centers, yaws, cfg.min_box_dim))
             ti = column[track.id]
             robot_cols.append(ti)
             cost[:, ti] += w * shape
@@ -425,7 +430,7 @@ class TrackManager:
         limit = self.config.robot_max_shape_error
         if limit is None:
             return True
-        return cluster_shape_error(cluster, model, self.config.min_box_dim) < limit
+        return cluster_shape_error(cluster, model, self.config.min_box_dim, self.views) < limit
 
     def _sparse_near(self, cluster: Cluster, track: Track) -> bool:
         """Whether a sparse cluster is close enough to the robot's track to update it (no limit: paper)."""
@@ -464,7 +469,7 @@ class TrackManager:
             for t in valid:  # tracks are in id order, so ties go to the oldest track
                 if t.id in used:
                     continue
-                e = t.mean_model_error(model, self.config.selection_history)
+                e = t.mean_model_error(model, self.config.selection_history, self.views)
                 if e < best_err:
                     best, best_err = t, e
             if best is not None:
@@ -482,7 +487,7 @@ class TrackManager:
             return {}
         cfg = self.config
         last = cfg.selection_history
-        cost = np.array([[t.mean_model_error(m, last) for t in valid] for m in models])
+        cost = np.array([[t.mean_model_error(m, last, self.views) for t in valid] for m in models])
         allowed = cost < cfg.max_model_error
         for mi, m in enumerate(models):
             prev = self.selected.get(m.name)
