@@ -15,13 +15,14 @@ import numpy as np
 from rptrack import _core
 from rptrack.config import TrackerConfig
 from rptrack.pipeline.background import BackgroundRemoval
-from rptrack.pipeline.clusters import ClusterDetection
+from rptrack.pipeline.clusters import ClusterDetection, model_part
 from rptrack.pipeline.ground import GroundRemoval
 from rptrack.pipeline.refine import refind, refine
 from rptrack.tracking.estimate import RobotEstimator
 from rptrack.tracking.fill import TrajectoryFill
 from rptrack.tracking.fleet import check_starts, splitter
 from rptrack.tracking.partial import PartViews
+from rptrack.tracking.partial import floor_or_own as _floor_or_own
 from rptrack.tracking.search import ShapeSearch
 from rptrack.tracking.tracks import Track, TrackManager, cluster_shape_error
 from rptrack.types import Cluster, Pose, RobotModel
@@ -175,6 +176,50 @@ class Tracker:
             self._add_floor_dims([found])
         return self._refined(no_ground, found, model)
 
+    def _model_refind(self, no_ground: np.ndarray, track: Track, found: Cluster | None, stamp: float):
+        """With partial views: where re-finding a robot grew into something beside it (a chair it passes within
+        the region-growing radius: the crop's cluster is larger than the model or not robot-shaped, and the
+        robot's own cluster was invalid for the same reason), the robot's part in its model's box where its
+        estimator predicts it (:meth:`_model_part`)."""
+        name = next((n for n, t in self.tracks.selected.items() if t is track), None)
+        if self.views is None or name is None:
+            return found
+        model = next(m for m in self.models if m.name == name)
+        if found is not None and self._is_part(found, model):
+            return found
+        part = self._model_part(no_ground, model, track.yaw, stamp)
+        return found if part is None else part
+
+    def _is_part(self, cluster: Cluster, model: RobotModel) -> bool:
+        """Whether a cluster lies within the model's extents and is robot-shaped (below robot_max_shape_error)."""
+        cfg = self.config.tracking
+        if not self.views.inside(model, _floor_or_own(cluster))[0]:
+            return False
+        return cluster_shape_error(cluster, model, cfg.min_box_dim, self.views) < (cfg.robot_max_shape_error or np.inf)
+
+    def _model_part(self, no_ground: np.ndarray, model: RobotModel, yaw: float, stamp: float) -> Cluster | None:
+        """The robot's points in its model's box (``partial_tolerance`` wider) where its estimator predicts it,
+        less whatever rises above the model's height there (:func:`model_part`), if they are a part of it
+        (:mod:`rptrack.tracking.partial`). Taken at full resolution: the cluster is final (it keeps its points)."""
+        box = self.estimators[model.name].predicted(stamp, yaw)
+        if box is None:
+            return None
+        cfg = self.config
+        tol = cfg.tracking.partial_tolerance
+        floor = self.ground.floor_z(box.center[0], box.center[1])
+        base = float(box.center[2] - 0.5 * box.dims[2]) if floor is None else float(floor)
+        box.dims = box.dims + 2.0 * tol
+        top = base + float(model.height) + tol
+        part = model_part(no_ground, box, top, tol, cfg.clusters.radius, cfg.clusters.box_method, stamp)
+        if part is None:
+            return None
+        if cfg.tracking.floor_match:
+            self._add_floor_dims([part])
+        if cluster_shape_error(part, model, cfg.tracking.min_box_dim, self.views) >= \
+                (cfg.tracking.robot_max_shape_error or np.inf):
+            return None
+        return part
+
     def _on_floor(self, center: np.ndarray, dims: np.ndarray, model: RobotModel) -> float | None:
         """The centre height of a robot standing on the floor (the floor under it plus half its height), or
         None when it does not stand on it (a drone in the air) or the option is off."""
@@ -231,7 +276,7 @@ class Tracker:
             found = refind(no_ground, track.cluster, cfg.tracking, cfg.clusters.radius, method, stamp)
             if found is not None and cfg.tracking.floor_match:
                 self._add_floor_dims([found])
-            return found
+            return self._model_refind(no_ground, track, found, stamp)
 
         floor_dims = self._add_floor_dims if cfg.tracking.floor_match else None
         split = splitter(self.clusters.last, clusters, method, floor_dims)
@@ -245,7 +290,10 @@ class Tracker:
             if model.name not in found:
                 continue
             track, cluster = found[model.name]
-            final = cluster if track.split else self._refined(no_ground, cluster, model)  # a part regrows the merge
+            if self.views is not None and not track.split and not self._is_part(cluster, model):
+                cluster = self._model_part(no_ground, model, track.yaw, stamp) or cluster  # merged with a neighbour
+            # A part of a merged cluster would regrow the merge; a model part is taken at full resolution already.
+            final = cluster if track.split or cluster.points is not None else self._refined(no_ground, cluster, model)
             measured[model.name] = (final, track.id)
             poses.append(self.estimators[model.name].measure(stamp, final, track.id, self._on_floor, self.viewpoints))
             poses[-1].extra["split"] = track.split

@@ -52,3 +52,36 @@ class ClusterDetection:
                     n_points=int(counts[i]), centroid=centroids[i].astype(np.float64), stamp=stamp)
             for i in range(len(keep))
         ]
+
+
+def model_part(points: np.ndarray, box: Cluster, top: float, gap: float, radius: float, method: str,
+               stamp: float) -> Cluster | None:
+    """The part of a robot inside its model's box ``box`` (where its track predicts it), apart from what stands
+    beside it: the cloud's points in the box below ``top`` (the model's top), less those within ``gap``
+    (horizontally) of a point that rises above it (up to ``radius`` higher: a chair, a table leg the robot passes
+    within the region-growing radius, which merge with it into one cluster), grown with ``radius`` from the
+    point nearest the box centre. None when nothing is left; the cluster keeps its points (for the model fit).
+    """
+    c = np.asarray(box.center, np.float64)
+    d = np.asarray(box.dims, np.float64)
+    lo = c[2] - 0.5 * d[2]
+    span = top + radius - lo
+    crop = _core.grow_near(points, np.array([c[0], c[1], lo + 0.5 * span], np.float32),
+                           np.array([d[0], d[1], span], np.float32), float(box.yaw), 0.0, float(max(d) + span),
+                           with_points=True)
+    if crop is None:
+        return None
+    pts = np.asarray(crop[4], np.float32)
+    low, high = pts[pts[:, 2] <= top], pts[pts[:, 2] > top]
+    if len(high) and len(low):
+        near = (low[:, None, :2] - high[None, :, :2]) ** 2  # (low, high): a few hundred each
+        low = low[near.sum(axis=2).min(axis=1) > gap * gap]
+    if not len(low):
+        return None
+    res = _core.grow_near(np.ascontiguousarray(low), c.astype(np.float32), d.astype(np.float32), float(box.yaw),
+                          0.0, radius, method=method, with_points=True)
+    if res is None:
+        return None
+    center, dims, yaw, n, part = res
+    return Cluster(center=np.asarray(center, np.float64), dims=np.asarray(dims, np.float64), yaw=float(yaw),
+                   n_points=int(n), stamp=stamp, points=part)

@@ -85,6 +85,7 @@ class RobotEstimator:
         self.yaw_filter = motion.YawFilter(self._motion, keep_history=history) if on else None
         self.measured: list[_Measured] = []
         self._last_stamp: float | None = None
+        self._last_pose: Pose | None = None  # the latest pose measured (the forward filter's)
         self._usual_fit: float | None = None  # running mean of this robot's model error
         self._last_yaw: float | None = None  # the last heading published live
         self._first_heading = _FirstHeading()
@@ -99,6 +100,7 @@ class RobotEstimator:
             self.yaw_filter.reset()
         self.measured = []
         self._last_stamp = None
+        self._last_pose = None
         self._usual_fit = None
         self._last_yaw = None
         self._first_heading = _FirstHeading()
@@ -158,7 +160,22 @@ class RobotEstimator:
                     dims=dims, track_id=track_id, n_points=int(cluster.n_points), velocity=velocity, extra=extra)
         if self.history:
             self.measured.append(_Measured(pose, box_yaw, heading_dims, airborne))
+        self._last_pose = pose
         return pose
+
+    def predicted(self, stamp: float, box_yaw: float) -> Cluster | None:
+        """The model's box where the latest pose (moved on by its velocity) puts the robot at ``stamp``: a square
+        of the model's longer side (its heading may be off) about ``box_yaw``, its height. None before a pose or
+        after ``motion.max_gap`` without one."""
+        last = self._last_pose
+        if last is None or not stamp - last.stamp <= self.config.motion.max_gap:
+            return None
+        center = np.asarray(last.position, np.float64)
+        if last.velocity is not None and np.isfinite(last.velocity).all():
+            center = center + np.asarray(last.velocity, np.float64) * (stamp - last.stamp)
+        side = max(float(self.model.length), float(self.model.width))
+        return Cluster(center=center, dims=np.array([side, side, float(self.model.height)]), yaw=float(box_yaw),
+                       n_points=0, stamp=stamp)
 
     def _fit(self, cluster: Cluster, extents, start, box_yaw: float, free_z: bool, viewpoints) -> ShapeFit | None:
         """The model fit of the cluster's points, made once per cluster: the offline pass measures the same
