@@ -174,7 +174,10 @@ class Tracker:
             return None
         if cfg.tracking.floor_match:
             self._add_floor_dims([found])
-        return self._refined(no_ground, found, model)
+        final = self._refined(no_ground, found, model)
+        if self.views is not None and not self._is_part(final, model):
+            final = self._model_part(no_ground, model, last.yaw, stamp, near=last) or final  # merged with a neighbour
+        return final
 
     def _model_refind(self, no_ground: np.ndarray, track: Track, found: Cluster | None, stamp: float):
         """With partial views: where re-finding a robot grew into something beside it (a chair it passes within
@@ -197,19 +200,27 @@ class Tracker:
             return False
         return cluster_shape_error(cluster, model, cfg.min_box_dim, self.views) < (cfg.robot_max_shape_error or np.inf)
 
-    def _model_part(self, no_ground: np.ndarray, model: RobotModel, yaw: float, stamp: float) -> Cluster | None:
-        """The robot's points in its model's box (``partial_tolerance`` wider) where its estimator predicts it,
-        less whatever rises above the model's height there (:func:`model_part`), if they are a part of it
+    def _model_part(self, no_ground: np.ndarray, model: RobotModel, yaw: float, stamp: float,
+                    near: Cluster | None = None) -> Cluster | None:
+        """The robot's points in its model's box (``partial_tolerance`` wider) where its estimator predicts it
+        (or, with ``near``, around that neighbouring frame's cluster, standing on the floor where it does), less
+        whatever rises above the model's height there (:func:`model_part`), if they are a part of it
         (:mod:`rptrack.tracking.partial`). Taken at full resolution: the cluster is final (it keeps its points)."""
-        box = self.estimators[model.name].predicted(stamp, yaw)
+        if near is None:
+            box = self.estimators[model.name].predicted(stamp, yaw)
+        else:
+            center = np.array(near.center, np.float64)
+            z = self._on_floor(center, np.asarray(near.dims, np.float64), model)
+            center[2] = center[2] if z is None else z
+            side = max(float(model.length), float(model.width))
+            box = Cluster(center=center, dims=np.array([side, side, float(model.height)]), yaw=float(near.yaw),
+                          n_points=0, stamp=stamp)
         if box is None:
             return None
         cfg = self.config
         tol = cfg.tracking.partial_tolerance
-        floor = self.ground.floor_z(box.center[0], box.center[1])
-        base = float(box.center[2] - 0.5 * box.dims[2]) if floor is None else float(floor)
         box.dims = box.dims + 2.0 * tol
-        top = base + float(model.height) + tol
+        top = float(box.center[2] + 0.5 * box.dims[2])
         part = model_part(no_ground, box, top, tol, cfg.clusters.radius, cfg.clusters.box_method, stamp)
         if part is None:
             return None
@@ -290,10 +301,10 @@ class Tracker:
             if model.name not in found:
                 continue
             track, cluster = found[model.name]
-            if self.views is not None and not track.split and not self._is_part(cluster, model):
-                cluster = self._model_part(no_ground, model, track.yaw, stamp) or cluster  # merged with a neighbour
             # A part of a merged cluster would regrow the merge; a model part is taken at full resolution already.
             final = cluster if track.split or cluster.points is not None else self._refined(no_ground, cluster, model)
+            if self.views is not None and not track.split and not self._is_part(final, model):
+                final = self._model_part(no_ground, model, track.yaw, stamp) or final  # merged with a neighbour
             measured[model.name] = (final, track.id)
             poses.append(self.estimators[model.name].measure(stamp, final, track.id, self._on_floor, self.viewpoints))
             poses[-1].extra["split"] = track.split

@@ -65,6 +65,8 @@ def model_part(points: np.ndarray, box: Cluster, top: float, gap: float, radius:
     c = np.asarray(box.center, np.float64)
     d = np.asarray(box.dims, np.float64)
     lo = c[2] - 0.5 * d[2]
+    if not (np.isfinite(top) and top > lo):
+        raise ValueError(f"the model's top ({top!r}) must lie above the bottom of its box ({lo!r})")
     span = top + radius - lo
     crop = _core.grow_near(points, np.array([c[0], c[1], lo + 0.5 * span], np.float32),
                            np.array([d[0], d[1], span], np.float32), float(box.yaw), 0.0, float(max(d) + span),
