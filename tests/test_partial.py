@@ -24,12 +24,17 @@ CART = RobotModel("cart", 0.6, 0.4, 0.3)
 
 
 def test_round_robot_seen_level_shows_its_near_half():
-    """A sensor level with the robot's top, 5 m away: across the view the chord between the tangent points
-    (2 r sqrt(1 - (r/d)^2)), along it the radius less the tangent points' offset (r (1 - r/d)), its height."""
-    r, d = 0.177, 5.0
+    """A sensor level with the robot's centre, 5 m away: the arc facing it, to 70 degrees from the view (20
+    degrees off edge-on; the tangent points lie at 88): across the view 2 r sin 70, along it r (1 - cos 70);
+    its height. At 0.3 m the tangent points (acos(r/d) = 54 degrees) end the arc."""
+    r = 0.177
     views = PartViews([[0.0, 0.0, 0.5 * 0.354]])  # level with the model's centre: the top face is not seen
-    ext = views.extents(ROUND, [[d, 0.0, 0.177]], [0.3])[0]
-    assert ext == pytest.approx([2 * r * math.sqrt(1 - (r / d) ** 2), r * (1 - r / d), 0.354], abs=1e-9)
+    arc = math.radians(70.0)
+    ext = views.extents(ROUND, [[5.0, 0.0, 0.177]], [0.3])[0]
+    assert ext == pytest.approx([2 * r * math.sin(arc), r * (1 - math.cos(arc)), 0.354], abs=1e-9)
+    near = views.extents(ROUND, [[0.3, 0.0, 0.177]], [0.3])[0]
+    q = r / 0.3
+    assert near == pytest.approx([2 * r * math.sqrt(1 - q * q), r * (1 - q), 0.354], abs=1e-9)
 
 
 def test_a_sensor_looking_down_sees_the_whole_footprint():
@@ -61,7 +66,7 @@ def test_a_side_slice_fits_the_visible_part_far_better_than_the_whole_model():
     part = float(views.error(ROUND, dims, floor, center, [0.0])[0])
     assert whole > 0.55
     assert part == pytest.approx(float(static_error(floor[0], seen)), abs=1e-12)
-    assert part < 0.2
+    assert part < 0.1
     c = Cluster(center=np.array(center[0]), dims=dims[0], yaw=0.0, n_points=40, floor_dims=floor[0])
     assert cluster_shape_error(c, ROUND, views=views) == pytest.approx(part)
     assert cluster_shape_error(c, ROUND) == pytest.approx(whole)

@@ -13,10 +13,12 @@ where it is lower than the whole-box error. It does not widen what may be the ro
 * a cluster is a part of the model only if its extents lie within the model's (sorted horizontal extents and
   height, each up to ``tolerance`` over): a wall, a person, a table with its legs are never parts of a robot;
 * the visible part is the model's, at the cluster's position and range: a round robot seen from the side
-  shows its diameter across the view and its radius (less the part beyond the tangent points) along it, a
-  box its full sides except the one seen edge-on, both their full horizontal extents where the sensor looks
+  shows the arc facing the sensor, up to the tangent points or, where those are seen at a grazing angle
+  (closer than ``FULL_FACE_ANGLE`` to edge-on, where a LiDAR's returns thin out), to that angle: about 0.94
+  of its diameter across the view and a third of its radius along it; a box its full sides except the one
+  seen edge-on, both their full horizontal extents where the sensor looks
   down on the top face (a ToF camera high in a corner: the part error is then the whole-box error). A thin
-  slice of the right width and height on the robot's side fits its visible part at about 0.18; a slice of
+  slice of the right width and height on the robot's side fits its visible part at about 0.05-0.15; a slice of
   something else of the robot's width (a chair's seat seen edge-on, a low box) fits it no better than it fits
   the whole robot.
 
@@ -99,9 +101,11 @@ class PartViews:
             top = np.clip(above / np.hypot(rho, above) / _FULL, 0.0, 1.0)  # share of the top face seen
             if model.shape == "cylinder":
                 r = 0.25 * (float(model.length) + float(model.width))
-                q = np.clip(r / rho, 0.0, 1.0)
-                across = 2.0 * r * np.sqrt(1.0 - q * q)  # between the tangent points
-                along = r * (1.0 - q)  # from the nearest point back to the tangent points
+                # The side is seen up to the tangent points, but its returns thin out toward them (a surface seen
+                # closer than FULL_FACE_ANGLE to edge-on, as a box's face): the part seen well ends there.
+                arc = np.minimum(np.arccos(np.clip(r / rho, 0.0, 1.0)), math.radians(90.0 - FULL_FACE_ANGLE))
+                across = 2.0 * r * np.sin(arc)
+                along = r * (1.0 - np.cos(arc))  # from the nearest point back to the arc's ends
                 along = along + (2.0 * r - along) * top
                 across = across + (2.0 * r - across) * top
                 # Round: the box's axes say nothing; the sorted comparison takes the larger extent as across.
