@@ -63,7 +63,7 @@ def test_a_side_slice_fits_the_visible_part_far_better_than_the_whole_model():
     floor = np.array([[0.31, 0.13, 0.33]])
     whole = float(np.min([static_error(dims[0], ROUND.dims), static_error(floor[0], ROUND.dims)]))
     seen = views.extents(ROUND, center, [0.0])[0]
-    part = float(views.error(ROUND, dims, floor, center, [0.0])[0])
+    part = float(views.error(ROUND, floor, center, [0.0])[0])
     assert whole > 0.55
     assert part == pytest.approx(float(static_error(floor[0], seen)), abs=1e-12)
     assert part < 0.1
@@ -79,7 +79,7 @@ def test_what_exceeds_the_model_is_no_part_of_it(dims):
     views = PartViews([[0.0, 0.0, 0.177]])
     d = np.array([dims])
     assert not views.inside(ROUND, d)[0]
-    assert views.error(ROUND, d, d, [[5.0, 0.0, 0.2]], [0.0])[0] == math.inf
+    assert views.error(ROUND, d, [[5.0, 0.0, 0.2]], [0.0])[0] == math.inf
 
 
 def test_partial_views_refuse_bad_input():
@@ -175,3 +175,15 @@ def test_a_static_twin_beside_the_far_turtlebot_is_never_reported():
         assert _errors(scenario, poses).max() < 0.06
     assert live and min(p.stamp for p in live) >= 3.0  # not while both stand (the robot drives off at 3 s)
     assert _covered(stamps, offline)[visible].mean() >= 0.97
+
+
+def test_a_robot_in_the_air_has_no_parts():
+    """A drone's box (its own dims inside its model) extended to the floor 1.5 m below is far taller than the
+    model: no part error; its boxes exceed its model by its smear, not by what the sensor sees (item 4)."""
+    drone = RobotModel("tello", 0.1, 0.1, 0.04)
+    views = PartViews([[0.0, 0.0, 0.3]])
+    floor = np.array([[0.08, 0.05, 1.52]])
+    assert views.error(drone, floor, [[3.0, 0.0, 1.5]], [0.0])[0] == math.inf
+    c = Cluster(center=np.array([3.0, 0.0, 1.5]), dims=np.array([0.08, 0.05, 0.03]), yaw=0.0, n_points=9,
+                floor_dims=floor[0])
+    assert cluster_shape_error(c, drone, views=views) == pytest.approx(cluster_shape_error(c, drone))

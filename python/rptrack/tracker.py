@@ -205,7 +205,9 @@ class Tracker:
         """The robot's points in its model's box (``partial_tolerance`` wider) where its estimator predicts it
         (or, with ``near``, around that neighbouring frame's cluster, standing on the floor where it does), less
         whatever rises above the model's height there (:func:`model_part`), if they are a part of it
-        (:mod:`rptrack.tracking.partial`). Taken at full resolution: the cluster is final (it keeps its points)."""
+        (:mod:`rptrack.tracking.partial`). Taken at full resolution: the cluster is final (it keeps its points).
+        Ground robots only: a drone's cluster exceeds its model because it is smeared over the drone's motion,
+        and cropping it to the prediction would pull it back to where the drone was."""
         if near is None:
             box = self.estimators[model.name].predicted(stamp, yaw)
         else:
@@ -215,8 +217,8 @@ class Tracker:
             side = max(float(model.length), float(model.width))
             box = Cluster(center=center, dims=np.array([side, side, float(model.height)]), yaw=float(near.yaw),
                           n_points=0, stamp=stamp)
-        if box is None:
-            return None
+        if box is None or self._on_floor(box.center, box.dims, model) is None:
+            return None  # a robot in the air: its box is smeared over its motion, not merged with a neighbour
         cfg = self.config
         tol = cfg.tracking.partial_tolerance
         box.dims = box.dims + 2.0 * tol

@@ -60,7 +60,9 @@ def model_part(points: np.ndarray, box: Cluster, top: float, gap: float, radius:
     beside it: the cloud's points in the box below ``top`` (the model's top), less those within ``gap``
     (horizontally) of a point that rises above it (up to ``radius`` higher: a chair, a table leg the robot passes
     within the region-growing radius, which merge with it into one cluster), grown with ``radius`` from the
-    point nearest the box centre. None when nothing is left; the cluster keeps its points (for the model fit).
+    point nearest the box centre. None when nothing is left, or when less than half of the points below ``top``
+    are left (what rises above is then the robot itself: a drone taking off, its prediction lagging); the
+    cluster keeps its points (for the model fit).
     """
     c = np.asarray(box.center, np.float64)
     d = np.asarray(box.dims, np.float64)
@@ -77,7 +79,10 @@ def model_part(points: np.ndarray, box: Cluster, top: float, gap: float, radius:
     low, high = pts[pts[:, 2] <= top], pts[pts[:, 2] > top]
     if len(high) and len(low):
         near = (low[:, None, :2] - high[None, :, :2]) ** 2  # (low, high): a few hundred each
-        low = low[near.sum(axis=2).min(axis=1) > gap * gap]
+        kept = low[near.sum(axis=2).min(axis=1) > gap * gap]
+        if 2 * len(kept) < len(low):
+            return None  # most of it stands under what rises above: the robot itself rose (a drone taking off)
+        low = kept
     if not len(low):
         return None
     res = _core.grow_near(np.ascontiguousarray(low), c.astype(np.float32), d.astype(np.float32), float(box.yaw),

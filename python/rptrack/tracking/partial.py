@@ -16,11 +16,11 @@ where it is lower than the whole-box error. It does not widen what may be the ro
   shows the arc facing the sensor, up to the tangent points or, where those are seen at a grazing angle
   (closer than ``FULL_FACE_ANGLE`` to edge-on, where a LiDAR's returns thin out), to that angle: about 0.94
   of its diameter across the view and a third of its radius along it; a box its full sides except the one
-  seen edge-on, both their full horizontal extents where the sensor looks
-  down on the top face (a ToF camera high in a corner: the part error is then the whole-box error). A thin
-  slice of the right width and height on the robot's side fits its visible part at about 0.05-0.15; a slice of
-  something else of the robot's width (a chair's seat seen edge-on, a low box) fits it no better than it fits
-  the whole robot.
+  seen edge-on; both their full horizontal extents where the sensor looks down on the top face, or up at the
+  bottom of a robot in the air (a ToF camera high in a corner: the part error is then the whole-box error).
+  A thin slice of the right width and height on the robot's side fits its visible part at about 0.05-0.15;
+  a slice of something else of the robot's width (a chair's seat seen edge-on, a low box) fits it no better
+  than it fits the whole robot.
 
 Heights are compared with the floor-extended box where the cluster has one (a ground robot's lowest
 centimetres are cut with the floor, and a LiDAR's lowest ring on it lies higher still): the visible part of a
@@ -64,7 +64,7 @@ def cluster_shape_error(cluster: Cluster, model: RobotModel, min_dim: float = DE
     err = float(shape_error(dims, floor, model.dims, min_dim))
     if views is None:
         return err
-    part = views.error(model, dims[None], floor[None], np.asarray(cluster.center, np.float64)[None],
+    part = views.error(model, floor[None], np.asarray(cluster.center, np.float64)[None],
                        np.array([float(cluster.yaw)]), min_dim)
     return min(err, float(part[0]))
 
@@ -97,8 +97,10 @@ class PartViews:
         for vp in self.viewpoints:
             d = vp[None, :] - centers  # toward the sensor
             rho = np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-6)
-            above = d[:, 2] - 0.5 * h  # the sensor's height over the model's top, roughly (centre: mid-height)
-            top = np.clip(above / np.hypot(rho, above) / _FULL, 0.0, 1.0)  # share of the top face seen
+            # The sensor's height over the model's top, or under its bottom (a drone seen from below; a ground
+            # robot's bottom is on the floor), the centre taken at mid-height: how far off edge-on that face is.
+            off = np.maximum(np.abs(d[:, 2]) - 0.5 * h, 0.0)
+            top = np.clip(off / np.hypot(rho, off) / _FULL, 0.0, 1.0)  # share of the top (bottom) face seen
             if model.shape == "cylinder":
                 r = 0.25 * (float(model.length) + float(model.width))
                 # The side is seen up to the tangent points, but its returns thin out toward them (a surface seen
@@ -142,19 +144,19 @@ class PartViews:
         tol = self.tolerance
         return (horiz[:, 0] <= mh[0] + tol) & (horiz[:, 1] <= mh[1] + tol) & (d[:, 2] <= float(model.height) + tol)
 
-    def error(self, model: RobotModel, dims, floor_dims, centers, yaws,
-              min_dim: float = DEFAULT_MIN_DIM) -> np.ndarray:
-        """(n,) the part error of each cluster: the static error of its box (the better of its own and its
-        floor-extended one) against the model's visible part where it stands (a box model's length along either
-        of the seen box's axes, the better), inf where the box is not within the model's extents (not a part of
-        it)."""
-        dims = np.asarray(dims, np.float64).reshape(-1, 3)
+    def error(self, model: RobotModel, floor_dims, centers, yaws, min_dim: float = DEFAULT_MIN_DIM) -> np.ndarray:
+        """(n,) the part error of each cluster: the static error of its floor-extended box (its own where it has
+        none) against the model's visible part where it stands (a box model's length along either of the seen
+        box's axes, the better), inf where that box is not within the model's extents (not a part of it).
+
+        Only the floor-extended box: a part of a ground robot reaches down to the floor, and a robot in the air
+        (whose box, extended to the floor, is far taller than it) has no parts: its box exceeds its model
+        because it is smeared over its motion (issue 10 item 4), not because the sensor sees only part of it."""
         floor = np.asarray(floor_dims, np.float64).reshape(-1, 3)
-        out = np.full(len(dims), np.inf)
+        out = np.full(len(floor), np.inf)
         for swapped in (False,) if model.shape == "cylinder" else (False, True):
             seen = self.extents(model, centers, yaws, swapped)
-            for boxes in (dims, floor):
-                ok = self.inside(model, boxes)
-                err = np.asarray(static_error(boxes, seen, min_dim), np.float64).reshape(-1)
-                out = np.minimum(out, np.where(ok, err, np.inf))
+            ok = self.inside(model, floor)
+            err = np.asarray(static_error(floor, seen, min_dim), np.float64).reshape(-1)
+            out = np.minimum(out, np.where(ok, err, np.inf))
         return out

@@ -77,7 +77,7 @@ class ShapeSearch:
         for group in _fleets(models):
             err = np.atleast_1d(shape_error(dims, floor, group[0].dims, cfg.min_box_dim)).astype(np.float64)
             if self.views is not None:
-                err = np.minimum(err, self.views.error(group[0], dims, floor, [c.center for c in pool],
+                err = np.minimum(err, self.views.error(group[0], floor, [c.center for c in pool],
                                                        [c.yaw for c in pool], cfg.min_box_dim))
             err[list(used)] = math.inf  # a cluster another robot was just found in
             winners = _clear_winners(err, len(group), cfg.search_max_error, cfg.search_margin)

@@ -170,7 +170,7 @@ class Track:
             place = np.stack(self.place_history)
             floor = np.stack(self.floor_history) if self.floor_history is not None \
                 and len(self.floor_history) == len(dims) else dims
-            err = np.minimum(err, views.error(model, dims, floor, place[:, :3], place[:, 3], self.min_dim))
+            err = np.minimum(err, views.error(model, floor, place[:, :3], place[:, 3], self.min_dim))
         if last is not None:
             err = err[-last:]
         return float(np.mean(err))
@@ -392,7 +392,7 @@ class TrackManager:
                 continue
             shape = shape_error(dims, floor, model.dims, cfg.min_box_dim)
             if self.views is not None:
-                shape = np.minimum(shape, self.views.error(model, dims, floor, centers, yaws, cfg.min_box_dim))
+                shape = np.minimum(shape, self.views.error(model, floor, centers, yaws, cfg.min_box_dim))
             ti = column[track.id]
             robot_cols.append(ti)
             cost[:, ti] += w * shape
