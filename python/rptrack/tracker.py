@@ -15,14 +15,14 @@ import numpy as np
 from rptrack import _core
 from rptrack.config import TrackerConfig
 from rptrack.pipeline.background import BackgroundRemoval
-from rptrack.pipeline.clusters import ClusterDetection, model_part
+from rptrack.pipeline.clusters import ClusterDetection
 from rptrack.pipeline.ground import GroundRemoval
 from rptrack.pipeline.refine import refind, refine
 from rptrack.tracking.estimate import RobotEstimator
 from rptrack.tracking.fill import TrajectoryFill
 from rptrack.tracking.fleet import check_starts, splitter
 from rptrack.tracking.partial import PartViews
-from rptrack.tracking.partial import floor_or_own as _floor_or_own
+from rptrack.tracking.parts import ModelParts
 from rptrack.tracking.search import ShapeSearch
 from rptrack.tracking.tracks import Track, TrackManager, cluster_shape_error
 from rptrack.types import Cluster, Pose, RobotModel
@@ -98,6 +98,9 @@ class Tracker:
         for stage in (self.tracks, self.search, self.fill):
             if stage is not None:
                 stage.views = self.views  # partial views of the robots (rptrack.tracking.partial)
+        self.parts = None if self.views is None else ModelParts(
+            self.views, cfg, lambda name, stamp, yaw: self.estimators[name].predicted(stamp, yaw), self._on_floor,
+            self._add_floor_dims if cfg.tracking.floor_match else None)  # rptrack.tracking.parts
         self.last_stamp: float | None = None
         self.timings: dict[str, float] = dict.fromkeys(STAGES, 0.0)
         self.last_no_ground: np.ndarray | None = None
@@ -175,63 +178,7 @@ class Tracker:
         if cfg.tracking.floor_match:
             self._add_floor_dims([found])
         final = self._refined(no_ground, found, model)
-        if self.views is not None and not self._is_part(final, model):
-            final = self._model_part(no_ground, model, last.yaw, stamp, near=last) or final  # merged with a neighbour
-        return final
-
-    def _model_refind(self, no_ground: np.ndarray, track: Track, found: Cluster | None, stamp: float):
-        """With partial views: where re-finding a robot grew into something beside it (a chair it passes within
-        the region-growing radius: the crop's cluster is larger than the model or not robot-shaped, and the
-        robot's own cluster was invalid for the same reason), the robot's part in its model's box where its
-        estimator predicts it (:meth:`_model_part`)."""
-        name = next((n for n, t in self.tracks.selected.items() if t is track), None)
-        if self.views is None or name is None:
-            return found
-        model = next(m for m in self.models if m.name == name)
-        if found is not None and self._is_part(found, model):
-            return found
-        part = self._model_part(no_ground, model, track.yaw, stamp)
-        return found if part is None else part
-
-    def _is_part(self, cluster: Cluster, model: RobotModel) -> bool:
-        """Whether a cluster lies within the model's extents and is robot-shaped (below robot_max_shape_error)."""
-        cfg = self.config.tracking
-        if not self.views.inside(model, _floor_or_own(cluster))[0]:
-            return False
-        return cluster_shape_error(cluster, model, cfg.min_box_dim, self.views) < (cfg.robot_max_shape_error or np.inf)
-
-    def _model_part(self, no_ground: np.ndarray, model: RobotModel, yaw: float, stamp: float,
-                    near: Cluster | None = None) -> Cluster | None:
-        """The robot's points in its model's box (``partial_tolerance`` wider) where its estimator predicts it
-        (or, with ``near``, around that neighbouring frame's cluster, standing on the floor where it does), less
-        whatever rises above the model's height there (:func:`model_part`), if they are a part of it
-        (:mod:`rptrack.tracking.partial`). Taken at full resolution: the cluster is final (it keeps its points).
-        Ground robots only: a drone's cluster exceeds its model because it is smeared over the drone's motion,
-        and cropping it to the prediction would pull it back to where the drone was."""
-        if near is None:
-            box = self.estimators[model.name].predicted(stamp, yaw)
-        else:
-            center = np.array(near.center, np.float64)
-            z = self._on_floor(center, np.asarray(near.dims, np.float64), model)
-            center[2] = center[2] if z is None else z
-            side = max(float(model.length), float(model.width))
-            box = Cluster(center=center, dims=np.array([side, side, float(model.height)]), yaw=float(near.yaw),
-                          n_points=0, stamp=stamp)
-        if box is None or self._on_floor(box.center, box.dims, model) is None:
-            return None  # a robot in the air: its box is smeared over its motion, not merged with a neighbour
-        cfg = self.config
-        tol = cfg.tracking.partial_tolerance
-        box.dims = box.dims + 2.0 * tol
-        top = float(box.center[2] + 0.5 * box.dims[2])
-        part = model_part(no_ground, box, top, tol, cfg.clusters.radius, cfg.clusters.box_method, stamp)
-        if part is None:
-            return None
-        if cfg.tracking.floor_match:
-            self._add_floor_dims([part])
-        if cluster_shape_error(part, model, cfg.tracking.min_box_dim, self.views) >= \
-                (cfg.tracking.robot_max_shape_error or np.inf):
-            return None
-        return part
+        return final if self.parts is None else self.parts.filled(no_ground, final, model, last, stamp)
 
     def _on_floor(self, center: np.ndarray, dims: np.ndarray, model: RobotModel) -> float | None:
         """The centre height of a robot standing on the floor (the floor under it plus half its height), or
@@ -289,7 +236,11 @@ class Tracker:
             found = refind(no_ground, track.cluster, cfg.tracking, cfg.clusters.radius, method, stamp)
             if found is not None and cfg.tracking.floor_match:
                 self._add_floor_dims([found])
-            return self._model_refind(no_ground, track, found, stamp)
+            name = next((n for n, t in self.tracks.selected.items() if t is track), None)
+            if self.parts is None or name is None:
+                return found
+            model = next(m for m in self.models if m.name == name)
+            return self.parts.refound(no_ground, found, model, track.yaw, stamp)  # merged with a neighbour?
 
         floor_dims = self._add_floor_dims if cfg.tracking.floor_match else None
         split = splitter(self.clusters.last, clusters, method, floor_dims)
@@ -305,8 +256,8 @@ class Tracker:
             track, cluster = found[model.name]
             # A part of a merged cluster would regrow the merge; a model part is taken at full resolution already.
             final = cluster if track.split or cluster.points is not None else self._refined(no_ground, cluster, model)
-            if self.views is not None and not track.split and not self._is_part(final, model):
-                final = self._model_part(no_ground, model, track.yaw, stamp) or final  # merged with a neighbour
+            if self.parts is not None and not track.split:
+                final = self.parts.measured(no_ground, final, model, track.yaw, stamp)  # merged with a neighbour?
             measured[model.name] = (final, track.id)
             poses.append(self.estimators[model.name].measure(stamp, final, track.id, self._on_floor, self.viewpoints))
             poses[-1].extra["split"] = track.split
