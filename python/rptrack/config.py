@@ -185,10 +185,12 @@ class TrackingConfig(_Section):
         "row at the same place (reference: off; a robot is found only once it moves).",
     )
     partial_views: bool = Field(
-        False, description="A cluster that lies within the robot model's extents is also compared with the part of "
-        "the model the sensors can see where it stands (a spinning LiDAR level with a round robot sees the near half "
-        "of its side, not its top), and counts with that error where it is lower, for the robot's tracks, its "
-        "selection, the shape search, re-finding and the fill (rptrack.tracking.partial). Needs the sensors' "
+        False, description="A cluster of a ground robot that lies within its model's extents is also compared with "
+        "the part of the model the sensors can see where it stands (a spinning LiDAR level with a round robot sees "
+        "the near half of its side, not its top), and counts with that error where it is lower, for the robot's "
+        "tracks, its selection, the shape search, re-finding and the fill (rptrack.tracking.partial); and where "
+        "the robot's cluster merged with something beside it that rises above it (a chair, a table leg), its own "
+        "points in the model's box where it is predicted are taken (rptrack.tracking.parts). Needs the sensors' "
         "positions (reference: off).",
     )
     partial_tolerance: float = Field(
