@@ -16,7 +16,7 @@ from rptrack.sim.paths import static_path
 from rptrack.sim.scenarios import make_scenario
 from rptrack.sim.scene import Actor, Robot
 from rptrack.tracking.errors import static_error
-from rptrack.tracking.partial import PartViews, cluster_shape_error
+from rptrack.tracking.partial import PartHistory, PartViews, cluster_shape_error
 from rptrack.types import Cluster, RobotModel
 
 ROUND = RobotModel("turtlebot", 0.354, 0.354, 0.354, shape="cylinder")
@@ -187,3 +187,24 @@ def test_a_robot_in_the_air_has_no_parts():
     c = Cluster(center=np.array([3.0, 0.0, 1.5]), dims=np.array([0.08, 0.05, 0.03]), yaw=0.0, n_points=9,
                 floor_dims=floor[0])
     assert cluster_shape_error(c, drone, views=views) == pytest.approx(cluster_shape_error(c, drone))
+
+
+def test_part_history_gives_each_kept_clusters_part_error_once_computed():
+    """The track's part errors equal the direct ones, oldest first, over the kept window only."""
+    views = PartViews([[0.0, 0.0, 0.177]])
+    history = PartHistory(3)
+    rng = np.random.default_rng(3)
+    clusters = [Cluster(center=np.array([5.0, rng.uniform(-1, 1), 0.18]), dims=np.array([0.31, 0.13, 0.29]),
+                        yaw=float(rng.uniform(-3, 3)), n_points=40,
+                        floor_dims=np.array([rng.uniform(0.25, 0.45), 0.13, 0.33])) for _ in range(5)]
+    for c in clusters[:2]:
+        history.add(c)
+    assert len(history.errors(ROUND, views)) == 2
+    for c in clusters[2:]:
+        history.add(c)
+    direct = [cluster_shape_error(c, ROUND, views=views) if views.inside(ROUND, c.floor_dims[None])[0] else math.inf
+              for c in clusters[2:]]
+    got = history.errors(ROUND, views)
+    part = [float(views.error(ROUND, c.floor_dims[None], c.center[None], [c.yaw])[0]) for c in clusters[2:]]
+    assert got == pytest.approx(part)
+    assert all(d <= p for d, p in zip(direct, part, strict=True))  # the shape error takes the better of both

@@ -31,13 +31,14 @@ top.
 from __future__ import annotations
 
 import math
+from collections import deque
 
 import numpy as np
 
 from rptrack.tracking.errors import DEFAULT_MIN_DIM, static_error
 from rptrack.types import Cluster, RobotModel
 
-__all__ = ["PartViews", "cluster_shape_error", "shape_error"]
+__all__ = ["PartHistory", "PartViews", "cluster_shape_error", "shape_error"]
 
 # Faces seen this many degrees or more off edge-on show their whole extent; closer to edge-on, a share of it
 # (the beams that land on a face seen at a grazing angle are few and its far part is missing).
@@ -154,9 +155,38 @@ class PartViews:
         because it is smeared over its motion (issue 10 item 4), not because the sensor sees only part of it."""
         floor = np.asarray(floor_dims, np.float64).reshape(-1, 3)
         out = np.full(len(floor), np.inf)
+        ok = self.inside(model, floor)
+        if not ok.any():
+            return out
+        centers = np.asarray(centers, np.float64).reshape(-1, 3)[ok]
+        yaws = np.asarray(yaws, np.float64).reshape(-1)[ok]
         for swapped in (False,) if model.shape == "cylinder" else (False, True):
             seen = self.extents(model, centers, yaws, swapped)
-            ok = self.inside(model, floor)
-            err = np.asarray(static_error(floor, seen, min_dim), np.float64).reshape(-1)
-            out = np.minimum(out, np.where(ok, err, np.inf))
+            err = np.asarray(static_error(floor[ok], seen, min_dim), np.float64).reshape(-1)
+            out[ok] = np.minimum(out[ok], err)
         return out
+
+
+class PartHistory:
+    """A track's clusters as partial views need them (centre, yaw, floor-extended dims), and their part errors
+    per model, each cluster's computed once: the robot selection asks for every track's every frame."""
+
+    def __init__(self, history: int):
+        self.places: deque = deque(maxlen=history)  # (7,): centre, yaw, floor-extended dims
+        self.count = 0  # clusters added so far
+        self._errors: dict[str, tuple[int, deque]] = {}  # model name -> (count when computed, part errors)
+
+    def add(self, cluster: Cluster):
+        self.places.append(np.array([*np.asarray(cluster.center, np.float64), float(cluster.yaw),
+                                     *floor_or_own(cluster)]))
+        self.count += 1
+
+    def errors(self, model: RobotModel, views: PartViews, min_dim: float = DEFAULT_MIN_DIM) -> np.ndarray:
+        """The part errors of the kept clusters (oldest first) against ``model``."""
+        done, errs = self._errors.get(model.name, (0, deque(maxlen=self.places.maxlen)))
+        new = min(self.count - done, len(self.places))
+        if new > 0:
+            place = np.stack(list(self.places)[-new:])
+            errs.extend(views.error(model, place[:, 4:], place[:, :3], place[:, 3], min_dim))
+        self._errors[model.name] = (self.count, errs)
+        return np.fromiter(errs, np.float64, len(errs))

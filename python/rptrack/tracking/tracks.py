@@ -42,7 +42,7 @@ from rptrack.tracking import fleet as fleet_mod
 from rptrack.tracking.assignment import deferred_acceptance as _deferred_acceptance
 from rptrack.tracking.assignment import min_cost_matching
 from rptrack.tracking.errors import DEFAULT_MIN_DIM, continuous_error, static_error
-from rptrack.tracking.partial import PartViews, cluster_shape_error, shape_error
+from rptrack.tracking.partial import PartHistory, PartViews, cluster_shape_error, shape_error
 from rptrack.tracking.partial import floor_or_own as _floor_or_own
 from rptrack.types import Cluster, RobotModel
 
@@ -78,7 +78,7 @@ class Track:
     refound: bool = False  # this frame's cluster came from re-finding
     floor_history: deque | None = None  # the clusters' floor-extended dims, beside dims_history
     points_history: deque | None = None  # the clusters' point counts, beside dims_history
-    place_history: deque | None = None  # the clusters' centre and yaw (4,), beside dims_history (partial views)
+    parts: PartHistory | None = None  # the clusters' places and part errors, beside dims_history (.partial)
     motion: fleet_mod.TrackMotion | None = None  # the box centre's filter (fleets: identity from motion)
     held: bool = False  # a fleet robot's ambiguous match, held on its prediction this frame
     split: bool = False  # this frame's cluster is a part of a merged cluster (tracking.fleet)
@@ -94,7 +94,7 @@ class Track:
                     dims_history=deque(maxlen=history), min_dim=min_dim,
                     floor_history=deque(maxlen=history) if floor else None,
                     points_history=deque(maxlen=history) if points else None,
-                    place_history=deque(maxlen=history),
+                    parts=PartHistory(history),
                     motion=fleet_mod.TrackMotion() if motion else None)
         track._remember(cluster)
         if track.motion is not None:
@@ -137,8 +137,8 @@ class Track:
         self.dims_history.append(dims)
         if self.points_history is not None:
             self.points_history.append(int(cluster.n_points))
-        if self.place_history is not None:
-            self.place_history.append(np.array([*np.asarray(cluster.center, np.float64), float(cluster.yaw)]))
+        if self.parts is not None:
+            self.parts.add(cluster)
         if self.floor_history is not None:
             floor = cluster.floor_dims
             self.floor_history.append(dims if floor is None else np.array(floor, dtype=np.float64, copy=True))
@@ -165,12 +165,9 @@ class Track:
             err = shape_error(dims, np.stack(self.floor_history), model_dims, self.min_dim)
         else:
             err = static_error(dims, model_dims, self.min_dim)
-        if views is not None and isinstance(model, RobotModel) and self.place_history is not None \
-                and len(self.place_history) == len(dims):
-            place = np.stack(self.place_history)
-            floor = np.stack(self.floor_history) if self.floor_history is not None \
-                and len(self.floor_history) == len(dims) else dims
-            err = np.minimum(err, views.error(model, floor, place[:, :3], place[:, 3], self.min_dim))
+        if views is not None and isinstance(model, RobotModel) and self.parts is not None \
+                and len(self.parts.places) == len(dims):
+            err = np.minimum(err, self.parts.errors(model, views, self.min_dim))
         if last is not None:
             err = err[-last:]
         return float(np.mean(err))
