@@ -3,7 +3,7 @@
 For each scenario and each robot in it, offline (the smoothed trajectory a recording run writes) and live
 (the forward filter's poses as `Tracker.process` returns them) separately: the tracked fraction (visible
 frames with a pose within half a frame period, over all visible frames from the first frame of the
-recording; a robot is visible in a frame when the sensors return more than 20 points on it), RMSE, mean and
+recording; a robot is visible in a frame when the sensors return at least 20 points on it), RMSE, mean and
 max position error against the true box centre at each pose's own stamp, heading error of ground robots,
 identity swaps, and the first-pose delay (first pose stamp minus the first visible frame's stamp).
 Writes a Markdown table (default docs/accuracy.md) with the command that regenerates it, followed by the
@@ -149,6 +149,45 @@ def rms(x) -> float:
     return float(np.sqrt(np.mean(x**2))) if len(x) else float("nan")
 
 
+MOVED = 0.05  # m from where it stood in the first frame: the robot has started moving
+
+
+def motion_start(scenario, i: int, stamps) -> float:
+    """The first of ``stamps`` (robot i's visible frames) at which robot i stands more than ``MOVED`` from where
+    it stood at the first of them, or NaN when it never does."""
+    from rptrack.sim import ground_truth
+
+    stamps = np.asarray(stamps, np.float64)
+    if not len(stamps):
+        return float("nan")
+    truth = ground_truth(scenario, stamps, robot=i)[:, 1:4]
+    moved = np.linalg.norm(truth - truth[0], axis=1) > MOVED
+    return float(stamps[np.argmax(moved)]) if moved.any() else float("nan")
+
+
+UNSEEN = 0.5  # s: a robot out of view longer than this is reported again once seen, and not before
+
+
+def reacquisition(seen_at, returns_at, pose_at, half_period: float) -> tuple[float, int]:
+    """Issue 10 items 5 and 6 for one robot: the longest delay from its reappearance (a visible frame after
+    more than ``UNSEEN`` s without one) to its next pose (NaN when it never reappears; inf when no pose
+    follows), and the number of poses more than ``UNSEEN`` s from every frame in which it returned any point
+    (out of view: a robot a sparse LiDAR returns a few points of in each message is in view, if not visible)."""
+    seen_at, pose_at = np.asarray(seen_at, np.float64), np.sort(np.asarray(pose_at, np.float64))
+    returns_at = np.asarray(returns_at, np.float64)
+    delays = []
+    for g in np.flatnonzero(np.diff(seen_at) > UNSEEN) + 1:
+        k = np.searchsorted(pose_at, seen_at[g] - half_period - 1e-9)
+        delays.append(float(max(pose_at[k] - seen_at[g], 0.0)) if k < len(pose_at) else float("inf"))
+    if not len(pose_at):
+        invented = 0
+    elif not len(returns_at):
+        invented = len(pose_at)
+    else:
+        invented = int(np.sum(np.abs(pose_at[:, None] - returns_at[None, :]).min(axis=1) > UNSEEN + 1e-9))
+    return (max(delays) if delays else float("nan")), invented
+
+
 def pose_metrics(scenario, pairs, i: int, poses, flying: bool, model) -> dict:
     """Errors of one robot's ``poses`` against its truth at each pose's own stamp, heading errors and swaps."""
     from rptrack.sim import ground_truth
@@ -241,18 +280,22 @@ def replay(scenario, tracker, integ=None, raw: bool = False):
     was tracked at, and the seconds it all took."""
     live = {name: [] for name in tracker.estimators}  # the forward filter's poses, as a live run publishes them
     visible, stamps = [], []  # per frame: which robots it shows, and the stamp its cloud was tracked at
+    counts = []  # per frame: how many returns each robot gave (0: out of view)
     t0 = time.perf_counter()
     frames = iter_frames(scenario, info=True)
     for frame, pts in read_raw(scenario, frames, tracker.config.input) if raw else ((f, f.points) for f in frames):
-        stamp = frame.stamp
+        stamp, times = frame.stamp, None if raw else frame.times  # each point's time after the stamp
         if integ is not None:
-            pts, stamp = integ.push(pts, stamp, frame.stamp + frame.times)
-        for pose in tracker.process(pts, stamp):
+            merged = integ.push(pts, stamp, frame.stamp + frame.times)
+            pts, stamp, times = merged.points, merged.stamp, merged.times
+        for pose in tracker.process(pts, stamp, times):
             live[pose.robot].append(pose)
         visible.append(frame.visible_robots)
+        counts.append(frame.robot_masks.sum(axis=1))
         stamps.append(stamp)
     seconds = time.perf_counter() - t0
-    return live, np.array(visible).reshape(len(stamps), -1), np.array(stamps), seconds
+    return (live, np.array(visible).reshape(len(stamps), -1), np.array(stamps), seconds,
+            np.array(counts).reshape(len(stamps), -1))
 
 
 def run(scenario, profile: str, overrides: dict | None = None, raw: bool = False) -> tuple[list[dict], float, int]:
@@ -273,7 +316,7 @@ def run(scenario, profile: str, overrides: dict | None = None, raw: bool = False
     tracker = Tracker(models, TrackerConfig(profile=profile, **overrides), viewpoints=viewpoints)
     window = getattr(scenario, "integrate", None)
     integ = ScanIntegrator(window) if window else None
-    live, visible, stamps, seconds = replay(scenario, tracker, integ, raw)
+    live, visible, stamps, seconds, counts = replay(scenario, tracker, integ, raw)
     half_period = 0.5 * float(np.median(np.diff(stamps))) if len(stamps) > 1 else 0.0
     results = []
     truth_of = name_truths(scenario, pairs, {m.name: tracker.smoothed(m.name) for m in models})
@@ -282,6 +325,7 @@ def run(scenario, profile: str, overrides: dict | None = None, raw: bool = False
         flying = bool(getattr(actor.robot, "flying", False))
         seen = visible[:, i]
         first_seen = stamps[np.argmax(seen)] if seen.any() else float("nan")
+        moves_at = motion_start(scenario, i, stamps[seen]) if seen.any() else float("nan")
         st = {"robot": model.name, "flying": flying}
         for kind, poses in (("offline", tracker.smoothed(model.name)), ("live", live[model.name])):
             m = pose_metrics(scenario, pairs, i, poses, flying, model)
@@ -293,6 +337,11 @@ def run(scenario, profile: str, overrides: dict | None = None, raw: bool = False
                 covered = np.zeros(len(stamps), bool)
             m["tracked"] = float((covered & seen).sum() / max(seen.sum(), 1))
             m["delay"] = float(at.min() - first_seen) if len(at) and seen.any() else float("nan")
+            # From the first visible frame at which the robot has moved (issue 10's live target): the poses
+            # before it count as no delay; a robot that never moves has none.
+            m["motion_delay"] = (float(max(at.min() - moves_at, 0.0)) if len(at) else float("inf")) \
+                if np.isfinite(moves_at) else float("nan")
+            m["reacquire"], m["invented"] = reacquisition(stamps[seen], stamps[counts[:, i] > 0], at, half_period)
             st.update({f"{k}_{kind}": v for k, v in m.items()})
         results.append(st)
     return results, seconds, len(stamps)
@@ -330,7 +379,7 @@ def main():
         "# Accuracy on simulated recordings",
         "",
         f"Regenerate with `python benches/bench_accuracy.py --duration {args.duration:g} --seed {args.seed}`.",
-        "Tracked: share of the frames in which the robot is visible (more than 20 sensor returns on it), from the "
+        "Tracked: share of the frames in which the robot is visible (at least 20 sensor returns on it), from the "
         "first frame of the recording, that have a pose within half a frame period; offline is the smoothed "
         "trajectory a recording run writes, live the forward filter's poses. "
         "Errors are 3-D distances between the published position and the robot's true geometric centre at the "
@@ -348,7 +397,8 @@ def main():
         "model's symmetry (box robots). 'default, no fit' is the default profile with refine.centring = "
         "'model' (the model-aware box without the model fit). Rows SCENARIO+raw: raw flying pixels; "
         "SCENARIO+mesh: the robots' own meshes as their models. First pose: seconds "
-        "from the first frame in which the robot is visible to its first pose.",
+        "from the first frame in which the robot is visible to its first pose; the live one is also counted from "
+        "the first visible frame at which the robot has moved (a verdict line below).",
         "",
         "| scenario | robot | profile | tracked offline / live | RMSE offline / live (cm) | aligned RMSE (cm) "
         "| toward the sensor (mm) | horizontal RMSE (cm) "
@@ -430,6 +480,25 @@ def verdict(results: dict) -> list[str]:
             within = sum(d <= 0.3 for d, _ in delays)
             out.append(f"- First pose after first visibility, default, {kind}: {within}/{len(delays)} robots within "
                        f"0.3 s, worst {worst:.2f} s ({key[0]}, {key[1]}).")
+    for kind in ("offline", "live"):
+        back = [(st[f"reacquire_{kind}"], key) for key, st in default.items() if not np.isnan(st[f"reacquire_{kind}"])]
+        if back:
+            worst, key = max(back)
+            within = sum(d <= UNSEEN for d, _ in back)
+            out.append(f"- Reported again after more than {UNSEEN:g} s out of view, default, {kind}: "
+                       f"{within}/{len(back)} robots within {UNSEEN:g} s of being visible again, worst "
+                       f"{worst:.2f} s ({key[0]}, {key[1]}).")
+        invented = [(st[f"invented_{kind}"], key) for key, st in default.items() if st[f"invented_{kind}"]]
+        where = ", ".join(f"{n} ({k[0]}, {k[1]})" for n, k in sorted(invented, reverse=True))
+        out.append(f"- Poses more than {UNSEEN:g} s from every frame with a return on the robot, default, {kind}: "
+                   f"{sum(n for n, _ in invented)}{': ' + where if where else ''}.")
+    moving = [(st["motion_delay_live"], key) for key, st in default.items() if not np.isnan(st["motion_delay_live"])]
+    if moving:
+        worst, key = max(moving)
+        within = sum(d <= 1.0 for d, _ in moving)
+        out.append(f"- First live pose after the robot starts moving (more than {100 * MOVED:.0f} cm from where it "
+                   f"first stood), default: {within}/{len(moving)} robots within 1 s, worst {worst:.2f} s "
+                   f"({key[0]}, {key[1]}).")
     swaps = sum(st["swaps_offline"] for st in default.values())
     switches = sum(st["switches_offline"] for st in default.values())
     out.append(f"- Swapped poses, default, offline: {swaps} over all scenarios; identity switches: {switches}.")

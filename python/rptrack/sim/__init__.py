@@ -11,21 +11,23 @@ scenarios (:mod:`.scenarios`).
 
 from rptrack.sim.camera import Hits, Scan, ToFCamera, look_at_rotation
 from rptrack.sim.distractors import MovedObject, WalkingPerson, chair_parts, person_path
-from rptrack.sim.lidar import RosetteLidar, ScanningLidar, SpinningLidar, lidar_rotation
-from rptrack.sim.paths import (
-    Path,
+from rptrack.sim.flights import (
     Path3D,
-    PathBuilder,
-    circle_path,
-    curve_path,
     flight_path,
-    forward_backward_path,
-    leave_reenter_path,
-    left_right_path,
     load_mocap_csv,
     mocap_flight_path,
     mocap_flights,
     random_flight_path,
+)
+from rptrack.sim.lidar import RosetteLidar, ScanningLidar, SpinningLidar, lidar_rotation
+from rptrack.sim.paths import (
+    Path,
+    PathBuilder,
+    circle_path,
+    curve_path,
+    forward_backward_path,
+    leave_reenter_path,
+    left_right_path,
     random_path,
     slalom_path,
     square_path,
@@ -33,6 +35,8 @@ from rptrack.sim.paths import (
     stop_and_go_path,
     waypoint_path,
 )
+from rptrack.sim.primitives import Capsule, Compound, Frustum, Sphere
+from rptrack.sim.raycasting import nearest_hits
 from rptrack.sim.recording import (
     Recording,
     Scenario,
@@ -49,7 +53,7 @@ from rptrack.sim.recording import (
 from rptrack.sim.robots import ROBOTS, PartsRobot, make_robot, pepper, tello, x500
 from rptrack.sim.scenarios import SCENARIOS, describe, make_scenario
 from rptrack.sim.scene import Actor, Door, Furniture, Robot, Room, Scene
-from rptrack.sim.shapes import Box, Capsule, Compound, Cylinder, Frustum, Plane, Shape, Sphere, nearest_hits
+from rptrack.sim.shapes import Box, Cylinder, Plane, Shape
 
 __all__ = [
     "Actor",

@@ -12,7 +12,7 @@ Two labs are used: the ToF lab (:class:`~rptrack.sim.scene.Room`, 6 x 5 x 2.8 m,
 its south-west corner looking across a work area around (1.7, 1.7)) and a flight lab (8 x 6 x 3.5 m, a
 Livox Avia on a tripod at the west wall looking east over a 4 x 3 m flight area). Real flights come from
 ``../shared/realdata/tiers_mocap_gt`` (``root=`` names another folder, and ``$RPTRACK_REALDATA`` another
-default; :func:`~rptrack.sim.paths.default_realdata_root`); where no flight is found the flight scenarios
+default; :func:`~rptrack.sim.flights.default_realdata_root`); where no flight is found the flight scenarios
 fall back to a seeded random flight and say so in their description (:data:`MOCAP_ABSENT`), which
 ``rptrack simulate`` prints.
 """
@@ -26,18 +26,20 @@ import numpy as np
 
 from rptrack.sim.camera import PICO_MONSTAR_RESOLUTION, ToFCamera
 from rptrack.sim.distractors import MovedObject, WalkingPerson, person_path
-from rptrack.sim.lidar import RosetteLidar, SpinningLidar
-from rptrack.sim.paths import (
-    PATHS,
-    TURTLEBOT_SPEED,
-    Path,
+from rptrack.sim.flights import (
     Path3D,
-    PathBuilder,
     default_realdata_root,
     flight_path,
     mocap_flight_path,
     mocap_flights,
     random_flight_path,
+)
+from rptrack.sim.lidar import RosetteLidar, SpinningLidar
+from rptrack.sim.paths import (
+    PATHS,
+    TURTLEBOT_SPEED,
+    Path,
+    PathBuilder,
     static_path,
     waypoint_path,
 )
@@ -346,7 +348,7 @@ def avia_tello_pair(duration=None, seed: int = 0, rate_hz: float = 10.0, closest
     return Scenario(room=flight_room(), cameras=[avia(rate_hz=rate_hz)], robot=drones[0], path=first,
                     others=(Actor(drones[1], second),), rate_hz=rate_hz,
                     duration=float(duration) if duration is not None else 2 * first.period + 2.0, seed=seed,
-                    name="avia_tello_pair", min_visible_points=5, integrate=AVIA_INTEGRATE,
+                    name="avia_tello_pair", integrate=AVIA_INTEGRATE,
                     description=describe("avia_tello_pair"))
 
 
@@ -422,19 +424,19 @@ def _has_flight(flight: str, root) -> bool:
 def avia_tello_flight(duration=None, seed: int = 0, rate_hz: float = 10.0, flight: str = TELLO_FLIGHT,
                       root=None) -> Scenario:
     """A Tello-sized quadrotor replaying a real motion-capture flight, seen by a Livox Avia (10 Hz rosette)."""
-    return _flight("avia_tello_flight", tello(), flight, duration, seed, rate_hz, root, 5, AVIA_INTEGRATE, 0.5)
+    return _flight("avia_tello_flight", tello(), flight, duration, seed, rate_hz, root, 20, AVIA_INTEGRATE, 0.5)
 
 
 def avia_tello_flight_fast(duration=None, seed: int = 0, rate_hz: float = 10.0, flight: str = TELLO_FLIGHT,
                            root=None) -> Scenario:
     """The Tello flight tracked with --integrate 0.1 (one Avia message: a third of the field of view)."""
-    return _flight("avia_tello_flight_fast", tello(), flight, duration, seed, rate_hz, root, 5, 0.1, 0.5)
+    return _flight("avia_tello_flight_fast", tello(), flight, duration, seed, rate_hz, root, 20, 0.1, 0.5)
 
 
 def avia_tello_flight_dense(duration=None, seed: int = 0, rate_hz: float = 10.0, flight: str = TELLO_FLIGHT,
                             root=None) -> Scenario:
     """The Tello flight tracked with --integrate 0.5 (dense clouds, the drone smeared over its motion)."""
-    return _flight("avia_tello_flight_dense", tello(), flight, duration, seed, rate_hz, root, 5, 0.5, 0.5)
+    return _flight("avia_tello_flight_dense", tello(), flight, duration, seed, rate_hz, root, 20, 0.5, 0.5)
 
 
 def avia_x500_flight(duration=None, seed: int = 0, rate_hz: float = 10.0, flight: str = X500_FLIGHT,
@@ -445,7 +447,7 @@ def avia_x500_flight(duration=None, seed: int = 0, rate_hz: float = 10.0, flight
 
 def avia_random_flight(duration=None, seed: int = 0, rate_hz: float = 10.0) -> Scenario:
     """A Tello-sized quadrotor on a seeded smooth random 3-D flight, seen by a Livox Avia (no data needed)."""
-    return _flight("avia_random_flight", tello(), None, duration, seed, rate_hz, None, 5, AVIA_INTEGRATE, 0.5)
+    return _flight("avia_random_flight", tello(), None, duration, seed, rate_hz, None, 20, AVIA_INTEGRATE, 0.5)
 
 
 SCENARIOS: dict[str, Callable[..., Scenario]] = {
