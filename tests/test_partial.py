@@ -208,3 +208,21 @@ def test_part_history_gives_each_kept_clusters_part_error_once_computed():
     part = [float(views.error(ROUND, c.floor_dims[None], c.center[None], [c.yaw])[0]) for c in clusters[2:]]
     assert got == pytest.approx(part)
     assert all(d <= p for d, p in zip(direct, part, strict=True))  # the shape error takes the better of both
+
+
+def test_a_far_turtlebot_driving_along_a_wall_is_never_placed_on_it():
+    """The far Turtlebot's circle moved to 7 cm from the east wall at 5.3 m: its slices merge with the wall (one
+    cluster, larger than the model: no part); every pose is still on the robot (the model part leaves out what
+    stands under the wall's upper part), and it is tracked in 90% of the visible frames or more; without partial views it is
+    never reported at all."""
+    from rptrack.sim.paths import PATHS
+
+    base = make_scenario("spinning_far_turtlebot", duration=12.0)
+    scenario = dataclasses.replace(base, path=PATHS["circle"](center=(5.45, 2.5), radius=0.3))
+    stamps, visible, live, offline = _run(scenario)
+    assert offline and live
+    for poses in (live, offline):
+        assert _errors(scenario, poses).max() < 0.05
+    assert _covered(stamps, offline)[visible].mean() >= 0.9
+    off = TrackerConfig(refine={"sensor": "lidar"}, tracking={"partial_views": False})
+    assert not _run(scenario, off)[2]
