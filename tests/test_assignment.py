@@ -76,7 +76,7 @@ class _StubTrack:
     def __init__(self, tid, errors):
         self.id, self.errors, self.valid = tid, errors, True
 
-    def mean_model_error(self, model, last=None):
+    def mean_model_error(self, model, last=None, views=None):  # as Track.mean_model_error
         return self.errors[model.name]
 
 
