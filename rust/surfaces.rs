@@ -31,34 +31,21 @@ impl Contact {
 
 /// A surface in the robot's body frame (origin at its bounding box's centre, x along its heading axis).
 pub trait Surface: Sync {
+    /// Which of the parts whose visibility does not depend on the point (a box's six faces, a cylinder's
+    /// caps) one of `views` sees, one bit each. A fit matches hundreds of points at one pose: this is
+    /// worked out once per pose instead of once per point and part (it was half the fit's time).
+    fn seen_parts(&self, _views: &[V3]) -> u8 {
+        u8::MAX
+    }
+
+    /// [`Surface::nearest_seen`] with `parts = self.seen_parts(views)` given; the same contact.
+    fn nearest_in(&self, q: &V3, views: &[V3], parts: u8) -> Option<Contact>;
+
     /// The contact of `q` with the nearest part of the surface that one of `views` (body frame) sees,
     /// or None when no seen part exists.
-    fn nearest_seen(&self, q: &V3, views: &[V3]) -> Option<Contact>;
-}
-
-/// The contact of `q` with the flat patch `{x : x[axis] = level, |x - centre| within half on the other
-/// axes}`, whose outward normal is `normal` (`sign` along `axis`).
-fn patch_contact(
-    q: &V3,
-    axis: usize,
-    sign: f64,
-    level: f64,
-    clamp: impl Fn(usize, f64) -> f64,
-) -> Contact {
-    let mut at = *q;
-    let mut inside = true;
-    for k in 0..3 {
-        if k == axis {
-            at[k] = level;
-        } else {
-            let c = clamp(k, q[k]);
-            inside &= c == q[k];
-            at[k] = c;
-        }
+    fn nearest_seen(&self, q: &V3, views: &[V3]) -> Option<Contact> {
+        self.nearest_in(q, views, self.seen_parts(views))
     }
-    let mut normal = V3::zeros();
-    normal[axis] = sign;
-    edge_or_normal(q, at, normal, inside)
 }
 
 /// Inside a face the residual runs along its normal; beyond an edge, from the edge to the point (its
@@ -76,12 +63,17 @@ fn edge_or_normal(q: &V3, at: V3, normal: V3, inside: bool) -> Contact {
     }
 }
 
+/// The candidate nearest `q`, the first of equally near ones (as `Iterator::min_by`), each distance
+/// computed once.
 fn nearest(candidates: impl Iterator<Item = Contact>, q: &V3) -> Option<Contact> {
-    candidates.min_by(|a, b| {
-        (q - a.at)
-            .norm_squared()
-            .total_cmp(&(q - b.at).norm_squared())
-    })
+    let mut best: Option<(f64, Contact)> = None;
+    for c in candidates {
+        let d = (q - c.at).norm_squared();
+        if best.as_ref().is_none_or(|(b, _)| d.total_cmp(b).is_lt()) {
+            best = Some((d, c));
+        }
+    }
+    best.map(|(_, c)| c)
 }
 
 /// A box with half extents `half` (along the body's x, y, z).
@@ -90,15 +82,57 @@ pub struct BoxSurface {
     pub half: [f64; 3],
 }
 
+/// The faces of a box in bit order: (axis, sign) for bits 0..6.
+const BOX_FACES: [(usize, f64); 6] = [
+    (0, 1.0),
+    (0, -1.0),
+    (1, 1.0),
+    (1, -1.0),
+    (2, 1.0),
+    (2, -1.0),
+];
+
 impl Surface for BoxSurface {
-    fn nearest_seen(&self, q: &V3, views: &[V3]) -> Option<Contact> {
+    fn seen_parts(&self, views: &[V3]) -> u8 {
         let h = self.half;
-        let faces = (0..3).flat_map(|axis| [(axis, 1.0), (axis, -1.0)]);
-        let seen = faces.filter(|&(axis, sign)| views.iter().any(|v| sign * v[axis] > h[axis]));
-        let contacts = seen.map(|(axis, sign)| {
-            patch_contact(q, axis, sign, sign * h[axis], |k, x| x.clamp(-h[k], h[k]))
-        });
-        nearest(contacts, q)
+        BOX_FACES
+            .iter()
+            .enumerate()
+            .filter(|(_, &(axis, sign))| views.iter().any(|v| sign * v[axis] > h[axis]))
+            .fold(0, |m, (bit, _)| m | 1 << bit)
+    }
+
+    /// The contact with the nearest seen face (the first of equally near ones): on each face
+    /// `x[axis] = ±half[axis]`, the point clamped to the face's extent on the other axes. Only the
+    /// winner's direction is worked out (a square root and a division per face beyond whose edge the
+    /// point lies were most of the fit's time).
+    fn nearest_in(&self, q: &V3, _views: &[V3], parts: u8) -> Option<Contact> {
+        let h = self.half;
+        let mut best: Option<(f64, usize, f64, V3, bool)> = None;
+        for (bit, &(axis, sign)) in BOX_FACES.iter().enumerate() {
+            if parts & (1 << bit) == 0 {
+                continue;
+            }
+            let mut at = *q;
+            let mut inside = true;
+            for k in 0..3 {
+                if k == axis {
+                    at[k] = sign * h[axis];
+                } else {
+                    let c = q[k].clamp(-h[k], h[k]);
+                    inside &= c == q[k];
+                    at[k] = c;
+                }
+            }
+            let d2 = (q - at).norm_squared();
+            if best.as_ref().is_none_or(|b| d2.total_cmp(&b.0).is_lt()) {
+                best = Some((d2, axis, sign, at, inside));
+            }
+        }
+        let (_, axis, sign, at, inside) = best?;
+        let mut normal = V3::zeros();
+        normal[axis] = sign;
+        Some(edge_or_normal(q, at, normal, inside))
     }
 }
 
@@ -124,8 +158,13 @@ impl CylinderSurface {
         Some(edge_or_normal(q, at, normal, z == q.z))
     }
 
-    fn cap(&self, q: &V3, sign: f64, views: &[V3]) -> Option<Contact> {
-        if !views.iter().any(|v| sign * v.z > self.half_height) {
+    /// Whether one of `views` sees the top (`sign` 1) or the bottom (-1).
+    fn cap_seen(&self, sign: f64, views: &[V3]) -> bool {
+        views.iter().any(|v| sign * v.z > self.half_height)
+    }
+
+    fn cap(&self, q: &V3, sign: f64, seen: bool) -> Option<Contact> {
+        if !seen {
             return None;
         }
         let rho = q.x.hypot(q.y);
@@ -145,11 +184,16 @@ impl CylinderSurface {
 }
 
 impl Surface for CylinderSurface {
-    fn nearest_seen(&self, q: &V3, views: &[V3]) -> Option<Contact> {
+    /// Bit 0: the top, bit 1: the bottom (the side's visibility depends on the point).
+    fn seen_parts(&self, views: &[V3]) -> u8 {
+        self.cap_seen(1.0, views) as u8 | (self.cap_seen(-1.0, views) as u8) << 1
+    }
+
+    fn nearest_in(&self, q: &V3, views: &[V3], parts: u8) -> Option<Contact> {
         let parts = [
             self.side(q, views),
-            self.cap(q, 1.0, views),
-            self.cap(q, -1.0, views),
+            self.cap(q, 1.0, parts & 1 != 0),
+            self.cap(q, -1.0, parts & 2 != 0),
         ];
         nearest(parts.into_iter().flatten(), q)
     }
@@ -163,7 +207,7 @@ pub struct MeshFitSurface<'a> {
 }
 
 impl Surface for MeshFitSurface<'_> {
-    fn nearest_seen(&self, q: &V3, views: &[V3]) -> Option<Contact> {
+    fn nearest_in(&self, q: &V3, views: &[V3], _parts: u8) -> Option<Contact> {
         let c = self.mesh.closest_within([q.x, q.y, q.z], self.reach)?;
         let at = V3::from(c.point);
         let normal = V3::from(c.normal);

@@ -213,8 +213,8 @@ def test_part_history_gives_each_kept_clusters_part_error_once_computed():
 def test_a_far_turtlebot_driving_along_a_wall_is_never_placed_on_it():
     """The far Turtlebot's circle moved to 7 cm from the east wall at 5.3 m: its slices merge with the wall (one
     cluster, larger than the model: no part); every pose is still on the robot (the model part leaves out what
-    stands under the wall's upper part), and it is tracked in 90% of the visible frames or more; without partial views it is
-    never reported at all."""
+    stands under the wall's upper part), and it is tracked in 90% of the visible frames or more; without partial
+    views it is never reported at all."""
     from rptrack.sim.paths import PATHS
 
     base = make_scenario("spinning_far_turtlebot", duration=12.0)

@@ -24,11 +24,13 @@ from rptrack.tracking.fill import TrajectoryFill
 from rptrack.tracking.fleet import check_starts, splitter
 from rptrack.tracking.partial import PartViews
 from rptrack.tracking.parts import ModelParts
-from rptrack.tracking.search import ShapeSearch
+from rptrack.tracking.search import ShapeSearch, search_clusters
 from rptrack.tracking.tracks import Track, TrackManager, cluster_shape_error
 from rptrack.types import Cluster, Pose, RobotModel
 
 STAGES = ("input", "ground", "background", "clusters", "tracking", "refine")
+
+_SCANNED = 1e-3  # s: a cloud whose point times spread wider than this was scanned over time (a LiDAR)
 
 log = logging.getLogger("rptrack")
 
@@ -102,7 +104,6 @@ class Tracker:
         self.fill = TrajectoryFill(models, cfg, self._fill_find) if history and cfg.tracking.fill_span else None
         self._fill_tracking = cfg.tracking.model_copy(update={"refind_margin": cfg.tracking.fill_margin})
         self.search = ShapeSearch(cfg.tracking) if cfg.tracking.shape_search else None
-        self._search_clusters = ClusterDetection(cfg.clusters)  # whole-cloud clustering, apart from the viewer's
         self.viewpoints = None if viewpoints is None else np.asarray(viewpoints, np.float64).reshape(-1, 3)
         self.views = PartViews(self.viewpoints, cfg.tracking.partial_tolerance) \
             if cfg.tracking.partial_views and self.viewpoints is not None and len(self.viewpoints) else None
@@ -151,7 +152,8 @@ class Tracker:
         missing = [m for m in self.models if m.name not in self.tracks.selected]
         if not missing or not len(no_ground):
             return {}
-        clusters = self._search_clusters.process(no_ground, np.ones(len(no_ground), bool), stamp)
+        clusters = search_clusters(self.clusters.last.points, self.config.clusters, self.config.tracking, missing,
+                                   stamp)  # on the cluster stage's voxels
         if self.config.tracking.floor_match:
             self._add_floor_dims(clusters)
         taken = [t.cluster for t in self.tracks.selected.values()]
@@ -224,6 +226,8 @@ class Tracker:
         t0 = time.perf_counter()
         _core.set_threads(cfg.threads)  # this thread's kernel calls (a per-thread setting: see rust/par.rs)
         pts, times = as_cloud(points, times)
+        if times is not None and (not len(times) or float(np.ptp(times)) <= _SCANNED):
+            times = None  # measured at once (a camera's frame): nothing to compensate
         if cfg.ground.input_voxel:
             pts, times = _core.voxel_downsample(pts, cfg.ground.input_voxel), None
         if self.last_stamp is not None and stamp < self.last_stamp:
@@ -242,7 +246,10 @@ class Tracker:
             pts, moved = compensate(pts, times, self.estimators.values(), stamp, cfg.motion.max_gap)
             self.compensated += moved
         t1 = time.perf_counter()
-        no_ground = self.ground.process(pts)
+        if times is not None and self.fill is not None and cfg.tracking.motion_compensation:
+            no_ground, ng_times = self.ground.process(pts, times)  # the fill compensates its kept clouds too
+        else:
+            no_ground, ng_times = self.ground.process(pts), None
         t2 = time.perf_counter()
         fg = self.background.process(no_ground, stamp)
         t3 = time.perf_counter()
@@ -282,7 +289,7 @@ class Tracker:
             poses.append(self.estimators[model.name].measure(stamp, final, track.id, self._on_floor, self.viewpoints))
             poses[-1].extra["split"] = track.split
         if self.fill is not None:
-            self.fill.frame(self._frame, stamp, no_ground, measured)
+            self.fill.frame(self._frame, stamp, no_ground, measured, ng_times)
         self._frame += 1
         t6 = time.perf_counter()
         self.timings = dict(zip(STAGES, (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4, t6 - t5), strict=True))
