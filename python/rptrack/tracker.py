@@ -111,7 +111,7 @@ class Tracker:
             if stage is not None:
                 stage.views = self.views  # partial views of the robots (rptrack.tracking.partial)
         self.parts = None if self.views is None else ModelParts(
-            self.views, cfg, lambda name, stamp, yaw: self.estimators[name].predicted(stamp, yaw), self._on_floor,
+            self.views, cfg, self.estimators, self._on_floor,
             self._add_floor_dims if cfg.tracking.floor_match else None)  # rptrack.tracking.parts
         self.last_stamp: float | None = None
         self.timings: dict[str, float] = dict.fromkeys(STAGES, 0.0)

@@ -86,6 +86,7 @@ class RobotEstimator:
         self.measured: list[_Measured] = []
         self._last_stamp: float | None = None
         self._last_pose: Pose | None = None  # the latest pose measured (the forward filter's)
+        self.flown = False  # measured in the air at least once since the last reset (a drone)
         self._usual_fit: float | None = None  # running mean of this robot's model error
         self._last_yaw: float | None = None  # the last heading published live
         self._first_heading = _FirstHeading()
@@ -101,6 +102,7 @@ class RobotEstimator:
         self.measured = []
         self._last_stamp = None
         self._last_pose = None
+        self.flown = False
         self._usual_fit = None
         self._last_yaw = None
         self._first_heading = _FirstHeading()
@@ -125,6 +127,7 @@ class RobotEstimator:
         standing = None if floor is not None or cfg.refine.floor_contact is None else \
             self._standing(center, dims, on_floor)
         airborne = floor is None and cfg.refine.floor_contact is not None and standing is None
+        self.flown = self.flown or airborne
         if floor is None and standing is not None and cfg.refine.centring == "fit":
             floor = standing  # a ground robot seen only from above still stands on the floor
         if floor is not None:

@@ -14,8 +14,9 @@ chair or a table leg rises above a Turtlebot, the robot does not. What is left m
 cluster is. A wall or a chair cropped to the model's box leaves nothing (all of it stands under its own
 upper part), so a crop never makes something else look like the robot.
 
-Only robots standing on the floor: a drone's box exceeds its model because it is smeared over its motion,
-and cropping it to a prediction would pull it back to where it was.
+Only robots standing on the floor and never seen in the air: a drone's box exceeds its model because it is
+smeared over its motion, and cropping it to a prediction would pull it back to where it was (offline, a
+Tello filled back to its take-off: tracked 90.8 -> 86.7%, max error 6.7 -> 11.9 cm without this rule).
 """
 
 from __future__ import annotations
@@ -31,7 +32,6 @@ from rptrack.types import Cluster, RobotModel
 
 __all__ = ["ModelParts"]
 
-PredictFn = Callable[[str, float, float], "Cluster | None"]  # (robot, stamp, box yaw) -> model box or None
 FloorFn = Callable[[np.ndarray, np.ndarray, RobotModel], "float | None"]  # centre height on the floor, or None
 FloorDimsFn = Callable[[list], None]  # sets clusters' floor-extended dims
 
@@ -40,16 +40,17 @@ class ModelParts:
     """A robot's part of its model's box (see the module docstring), for the tracker's three uses: a robot's
     cluster this frame (:meth:`measured`), re-finding it (:meth:`refound`) and filling a frame (:meth:`filled`).
 
-    ``predict(robot, stamp, yaw)``: the model's box where the robot's estimator puts it; ``on_floor``: the
-    centre height of a robot standing on the floor at a box, or None; ``floor_dims``: the tracker's floor
-    extension of clusters (None where ``tracking.floor_match`` is off).
+    ``estimators``: the robots' estimators (robot name -> :class:`~rptrack.tracking.estimate.RobotEstimator`:
+    where each predicts its robot, whether it was seen in the air); ``on_floor``: the centre height of a robot
+    standing on the floor at a box, or None; ``floor_dims``: the tracker's floor extension of clusters (None
+    where ``tracking.floor_match`` is off).
     """
 
-    def __init__(self, views: PartViews, config: TrackerConfig, predict: PredictFn, on_floor: FloorFn,
+    def __init__(self, views: PartViews, config: TrackerConfig, estimators: dict, on_floor: FloorFn,
                  floor_dims: FloorDimsFn | None):
         self.views = views
         self.config = config
-        self.predict = predict
+        self.estimators = estimators
         self.on_floor = on_floor
         self.floor_dims = floor_dims
 
@@ -66,14 +67,14 @@ class ModelParts:
         """The robot's (refined) cluster of this frame, or its model part where the cluster is none of it."""
         if self.is_part(cluster, model):
             return cluster
-        return self._part(points, model, self.predict(model.name, stamp, yaw), stamp) or cluster
+        return self._part(points, model, self._predicted(model, stamp, yaw), stamp) or cluster
 
     def refound(self, points: np.ndarray, found: Cluster | None, model: RobotModel, yaw: float,
                 stamp: float) -> Cluster | None:
         """What re-finding the robot found (``found``, or None), or its model part where that is none of it."""
         if found is not None and self.is_part(found, model):
             return found
-        return self._part(points, model, self.predict(model.name, stamp, yaw), stamp) or found
+        return self._part(points, model, self._predicted(model, stamp, yaw), stamp) or found
 
     def filled(self, points: np.ndarray, found: Cluster, model: RobotModel, near: Cluster, stamp: float) -> Cluster:
         """A filled frame's (refined) cluster, or the model part around the neighbouring frame's cluster
@@ -88,9 +89,13 @@ class ModelParts:
                       n_points=0, stamp=stamp)
         return self._part(points, model, box, stamp) or found
 
+    def _predicted(self, model: RobotModel, stamp: float, yaw: float) -> Cluster | None:
+        return self.estimators[model.name].predicted(stamp, yaw)
+
     def _part(self, points: np.ndarray, model: RobotModel, box: Cluster | None, stamp: float) -> Cluster | None:
-        if box is None or self.on_floor(box.center, box.dims, model) is None:
-            return None  # a robot in the air: its box is smeared over its motion, not merged with a neighbour
+        if box is None or self.estimators[model.name].flown or self.on_floor(box.center, box.dims, model) is None:
+            return None  # a robot in the air (or one seen there: a drone, standing before it takes off): its box
+            # exceeds its model by its smear over its motion, not by a neighbour it merged with
         cfg = self.config
         tol = cfg.tracking.partial_tolerance
         box.dims = np.asarray(box.dims, np.float64) + 2.0 * tol
