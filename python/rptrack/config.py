@@ -194,6 +194,17 @@ class TrackingConfig(_Section):
         "model clearly better than every other (search_max_error, search_margin) in search_frames frames in a "
         "row at the same place (reference: off; a robot is found only once it moves).",
     )
+    partial_views: bool = Field(
+        False, description="A cluster of a ground robot that lies within its model's extents is also compared with "
+        "the part of the model the sensors can see where it stands (a spinning LiDAR level with a round robot sees "
+        "the near half of its side, not its top), and counts with that error where it is lower, for the robot's "
+        "tracks, its selection, the shape search, re-finding and the fill (rptrack.tracking.partial); and where "
+        "the robot's cluster merged with something beside it that rises above it (a chair, a table leg), its own "
+        "points in the model's box where it is predicted are taken (rptrack.tracking.parts). Needs the sensors' "
+        "positions (reference: off).",
+    )
+    partial_tolerance: float = Field(
+        0.05, ge=0, description="How far (m) a part's extents may exceed the model's sides and height (range noise).")
     search_max_error: float = Field(0.25, gt=0, description="A cluster found by shape fits the model below this.")
     search_margin: float = Field(
         0.1, ge=0, description="... and every other cluster fits it at least this much worse (else it is ambiguous: "
@@ -388,7 +399,7 @@ PROFILES: dict[str, dict[str, dict]] = {
         "tracking": {"sparse_max_distance": 0.25, "assignment": "global", "validation_time": 0.6,
                      "robot_shape_weight": 1.0, "robot_max_shape_error": 0.8, "acquire_max_error": 0.2,
                      "floor_match": True, "fill_span": 8.0, "fill_hold": 1.0,
-                     "shape_search": True, "motion_compensation": True,
+                     "shape_search": True, "motion_compensation": True, "partial_views": True,
                      "robot_min_point_share": 0.1},
         "refine": {"floor_contact": 0.1, "centring": "fit"},
         # Ground truth wants positions without frame-to-frame noise and jumps, a heading and velocities.

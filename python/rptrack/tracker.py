@@ -23,6 +23,8 @@ from rptrack.tracking.deskew import compensate
 from rptrack.tracking.estimate import RobotEstimator
 from rptrack.tracking.fill import TrajectoryFill
 from rptrack.tracking.fleet import check_starts, splitter
+from rptrack.tracking.partial import PartViews
+from rptrack.tracking.parts import ModelParts
 from rptrack.tracking.search import ShapeSearch, search_clusters
 from rptrack.tracking.tracks import Track, TrackManager, cluster_shape_error
 from rptrack.types import Cluster, Pose, RobotModel
@@ -104,6 +106,14 @@ class Tracker:
         self._fill_tracking = cfg.tracking.model_copy(update={"refind_margin": cfg.tracking.fill_margin})
         self.search = ShapeSearch(cfg.tracking) if cfg.tracking.shape_search else None
         self.viewpoints = None if viewpoints is None else np.asarray(viewpoints, np.float64).reshape(-1, 3)
+        self.views = PartViews(self.viewpoints, cfg.tracking.partial_tolerance) \
+            if cfg.tracking.partial_views and self.viewpoints is not None and len(self.viewpoints) else None
+        for stage in (self.tracks, self.search, self.fill):
+            if stage is not None:
+                stage.views = self.views  # partial views of the robots (rptrack.tracking.partial)
+        self.parts = None if self.views is None else ModelParts(
+            self.views, cfg, self.estimators, self._on_floor,
+            self._add_floor_dims if cfg.tracking.floor_match else None)  # rptrack.tracking.parts
         self.last_stamp: float | None = None
         self.timings: dict[str, float] = dict.fromkeys(STAGES, 0.0)
         self.last_no_ground: np.ndarray | None = None
@@ -173,8 +183,8 @@ class Tracker:
             return final
         if cfg.tracking.floor_match:
             self._add_floor_dims([final])
-        before = cluster_shape_error(cluster, model, cfg.tracking.min_box_dim)
-        after = cluster_shape_error(final, model, cfg.tracking.min_box_dim)
+        before = cluster_shape_error(cluster, model, cfg.tracking.min_box_dim, self.views)
+        after = cluster_shape_error(final, model, cfg.tracking.min_box_dim, self.views)
         return cluster if after >= limit > before else final
 
     def _fill_find(self, no_ground: np.ndarray, last: Cluster, stamp: float, model: RobotModel) -> Cluster | None:
@@ -189,7 +199,8 @@ class Tracker:
             return None
         if cfg.tracking.floor_match:
             self._add_floor_dims([found])
-        return self._refined(no_ground, found, model)
+        final = self._refined(no_ground, found, model)
+        return final if self.parts is None else self.parts.filled(no_ground, final, model, last, stamp)
 
     def _on_floor(self, center: np.ndarray, dims: np.ndarray, model: RobotModel) -> float | None:
         """The centre height of a robot standing on the floor (the floor under it plus half its height), or
@@ -259,7 +270,11 @@ class Tracker:
             found = refind(no_ground, track.cluster, cfg.tracking, cfg.clusters.radius, method, stamp)
             if found is not None and cfg.tracking.floor_match:
                 self._add_floor_dims([found])
-            return found
+            name = next((n for n, t in self.tracks.selected.items() if t is track), None)
+            if self.parts is None or name is None:
+                return found
+            model = next(m for m in self.models if m.name == name)
+            return self.parts.refound(no_ground, found, model, track.yaw, stamp)  # merged with a neighbour?
 
         floor_dims = self._add_floor_dims if cfg.tracking.floor_match else None
         split = splitter(self.clusters.last, clusters, method, floor_dims)
@@ -273,7 +288,10 @@ class Tracker:
             if model.name not in found:
                 continue
             track, cluster = found[model.name]
-            final = cluster if track.split else self._refined(no_ground, cluster, model)  # a part regrows the merge
+            # A part of a merged cluster would regrow the merge; a model part is taken at full resolution already.
+            final = cluster if track.split or cluster.points is not None else self._refined(no_ground, cluster, model)
+            if self.parts is not None and not track.split:
+                final = self.parts.measured(no_ground, final, model, track.yaw, stamp)  # merged with a neighbour?
             measured[model.name] = (final, track.id)
             poses.append(self.estimators[model.name].measure(stamp, final, track.id, self._on_floor, self.viewpoints))
             poses[-1].extra["split"] = track.split

@@ -40,7 +40,7 @@ import numpy as np
 
 from rptrack import _core
 from rptrack.config import TrackerConfig
-from rptrack.tracking.tracks import cluster_shape_error
+from rptrack.tracking.partial import PartViews, cluster_shape_error
 from rptrack.types import Cluster, RobotModel
 
 __all__ = ["FilledMeasurement", "TrajectoryFill"]
@@ -74,6 +74,7 @@ class TrajectoryFill:
         self.config = config
         self.span = float(config.tracking.fill_span or 0.0)
         self.find = find
+        self.views: PartViews | None = None  # parts of a robot count with their part error (tracking.partial)
         self.measured: dict[str, dict[int, FilledMeasurement]] = {m.name: {} for m in models}
         self.filled: dict[str, int] = dict.fromkeys(self.models, 0)
         self.partial: dict[str, dict[int, float]] = {m.name: {} for m in models}  # frames passed over, in part
@@ -84,7 +85,9 @@ class TrajectoryFill:
         self._points = {m.name: deque(maxlen=config.tracking.model_error_history) for m in models}
 
     def reset(self):
+        views = self.views
         self.__init__(list(self.models.values()), self.config, self.find)
+        self.views = views
 
     def seen_in_part(self, robot: str) -> list[float]:
         """The stamps of the frames the fill passed over because they showed ``robot`` only in part, and in
@@ -195,7 +198,7 @@ class TrajectoryFill:
         enough to ``last``, and on no other robot."""
         cfg = self.config.tracking
         model = self.models[name]
-        if cluster_shape_error(found, model, cfg.min_box_dim) >= cfg.fill_max_shape_error:
+        if cluster_shape_error(found, model, cfg.min_box_dim, self.views) >= cfg.fill_max_shape_error:
             return False  # not shaped like the robot: a wall, a person, a merge
         share = cfg.robot_min_point_share
         if share is not None and found.n_points < share * float(np.median(self._points[name])):
