@@ -84,6 +84,7 @@ class Track:
     split: bool = False  # this frame's cluster is a part of a merged cluster (tracking.fleet)
     remembered: int = 0  # clusters added to the history over the track's life
     best_errors: dict = field(default_factory=dict)  # model dims -> (lowest model error so far, remembered then)
+    _errors: dict = field(default_factory=dict, repr=False)  # model dims -> (remembered then, kept errors)
 
     @classmethod
     def start(cls, track_id: int, cluster: Cluster, stamp: float, history: int,
@@ -163,17 +164,28 @@ class Track:
         model_dims = model.dims if isinstance(model, RobotModel) else np.asarray(model, dtype=np.float64)
         if not self.dims_history:
             return math.inf
-        dims = np.stack(self.dims_history)
-        if self.floor_history is not None and len(self.floor_history) == len(self.dims_history):
-            err = shape_error(dims, np.stack(self.floor_history), model_dims, self.min_dim)
-        else:
-            err = static_error(dims, model_dims, self.min_dim)
+        err = self._shape_errors(model_dims)
         if views is not None and isinstance(model, RobotModel) and self.parts is not None \
-                and len(self.parts.places) == len(dims):
+                and len(self.parts.places) == len(err):
             err = np.minimum(err, self.parts.errors(model, views, self.min_dim))
         if last is not None:
             err = err[-last:]
         return float(np.mean(err))
+
+    def _shape_errors(self, model_dims: np.ndarray) -> np.ndarray:
+        """The kept clusters' model errors (oldest first; each the better of its box and its floor-extended box),
+        each cluster's computed once per model: the robot selection asks for every track's every frame."""
+        key = tuple(np.asarray(model_dims, np.float64).round(9))
+        done, errs = self._errors.get(key, (0, deque(maxlen=self.dims_history.maxlen)))
+        new = min(self.remembered - done, len(self.dims_history))
+        if new > 0:
+            dims = np.stack(list(self.dims_history)[-new:])
+            if self.floor_history is not None and len(self.floor_history) == len(self.dims_history):
+                errs.extend(shape_error(dims, np.stack(list(self.floor_history)[-new:]), model_dims, self.min_dim))
+            else:
+                errs.extend(static_error(dims, model_dims, self.min_dim))
+        self._errors[key] = (self.remembered, errs)
+        return np.fromiter(errs, np.float64, len(errs))
 
     def best_model_error(self, model: RobotModel, views: PartViews | None = None) -> float:
         """The lowest model error of any of the track's clusters over its whole life (not only the kept history):
