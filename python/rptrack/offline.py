@@ -31,7 +31,7 @@ from rptrack.io.velocity import VelocityWriter, velocity_path, write_velocities
 from rptrack.pipeline.flying_pixels import RawFilter, sensor_kind
 from rptrack.sensors.extrinsics import Extrinsics, ExtrinsicsError
 from rptrack.sensors.floor import parse_up
-from rptrack.sensors.integration import ScanIntegrator
+from rptrack.sensors.integration import Merged, ScanIntegrator
 from rptrack.sensors.placement import PlacementError, place_sensors
 from rptrack.sensors.rig import Refinement, SensorRig
 from rptrack.tracker import Tracker
@@ -314,9 +314,9 @@ def track_recording(
                     merged = integrators[frame.topic].push(pts, stamp, times)
                     if merged is None:
                         continue  # held until the message period is known (sensors.integration)
-                    pts, stamp, times = merged.points, merged.stamp, merged.times
-                elif times is not None:
-                    times = (times - stamp).astype(np.float32)  # a sweep's point times, relative to its stamp
+                else:
+                    merged = Merged.message(pts, stamp, times)  # one message (a sweep: its point times)
+                pts, stamp, times = merged.points, merged.stamp, merged.times
                 for merged in rig.push(frame.topic, pts, stamp, times):
                     t0 = track(merged, t0)
                 if bar is not None and summary.merged_frames % 10 == 0:

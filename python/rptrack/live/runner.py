@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rptrack.pipeline.flying_pixels import RawFilter, sensor_kind
-from rptrack.sensors.integration import ScanIntegrator
+from rptrack.sensors.integration import Merged, ScanIntegrator
 from rptrack.sensors.rig import SensorRig
 from rptrack.tracker import Tracker
 
@@ -117,9 +117,9 @@ class LiveTracker:
                     merged = self.integrators[f.topic].push(pts, stamp, times)
                     if merged is None:
                         continue  # held until the message period is known (sensors.integration)
-                    pts, stamp, times = merged.points, merged.stamp, merged.times
-                elif times is not None:
-                    times = (times - stamp).astype(np.float32)  # a sweep's point times, relative to its stamp
+                else:
+                    merged = Merged.message(pts, stamp, times)  # one message (a sweep: its point times)
+                pts, stamp, times = merged.points, merged.stamp, merged.times
                 if f.topic == self.rig.main:
                     due_of[stamp] = f.received
                 for merged in self.rig.push(f.topic, pts, stamp, times):

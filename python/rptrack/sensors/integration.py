@@ -43,6 +43,11 @@ class Merged(tuple):
         obj.times = times
         return obj
 
+    @classmethod
+    def message(cls, points: np.ndarray, stamp: float, times: np.ndarray | None = None) -> Merged:
+        """One message as it is (not integrated), ``times`` its points' absolute measurement times or None."""
+        return cls(points, stamp, None if times is None else (np.asarray(times) - stamp).astype(np.float32))
+
     @property
     def points(self) -> np.ndarray:
         return self[0]

@@ -19,7 +19,7 @@ import numpy as np
 
 from rptrack import _core
 
-__all__ = ["compensate"]
+__all__ = ["compensate", "move"]
 
 _MAX_VELOCITY_STD = 0.3  # m/s per axis: a velocity known worse than this smears more than it removes
 _MARGIN = 0.1  # m beyond half the model's diagonal: the prediction's error and the box's noise
@@ -54,5 +54,11 @@ def compensate(points: np.ndarray, times: np.ndarray, estimators, stamp: float, 
     centers, velocities, radii = movers(estimators, stamp, window, max_gap)
     if not centers:
         return points, 0
-    return _core.deskew(points, np.ascontiguousarray(times, np.float32), np.asarray(centers, np.float64),
-                        np.asarray(velocities, np.float64), np.asarray(radii, np.float64))
+    return move(points, times, centers, velocities, radii)
+
+
+def move(points: np.ndarray, times: np.ndarray, centers, velocities, radii):
+    """``_core.deskew`` on lists of robots' (predicted centre, velocity, radius): the moved cloud and how many
+    of its points moved."""
+    return _core.deskew(points, np.ascontiguousarray(times, np.float32), np.asarray(centers, np.float64).reshape(-1, 3),
+                        np.asarray(velocities, np.float64).reshape(-1, 3), np.asarray(radii, np.float64).reshape(-1))

@@ -38,8 +38,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rptrack import _core
 from rptrack.config import TrackerConfig
+from rptrack.tracking import deskew
 from rptrack.tracking.partial import PartViews, cluster_shape_error
 from rptrack.types import Cluster, RobotModel
 
@@ -223,9 +223,7 @@ class TrajectoryFill:
             return cloud
         center = np.asarray(last.cluster.center, np.float64) + velocity * (stamp - last.stamp)
         radius = 0.5 * float(np.linalg.norm(self.models[name].dims)) + _DESKEW_MARGIN
-        moved, _ = _core.deskew(cloud, np.ascontiguousarray(times, np.float32), center[None, :], velocity[None, :],
-                                np.array([radius]))
-        return moved
+        return deskew.move(cloud, times, center, velocity, radius)[0]
 
     def _try(self, name: str, k: int, stamp: float, cloud: np.ndarray,
              last: FilledMeasurement, times: np.ndarray | None = None) -> FilledMeasurement | None:

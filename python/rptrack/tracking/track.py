@@ -161,10 +161,7 @@ class Track:
         best, at = self.best_errors.get(key, (math.inf, 0))
         new = min(self.remembered - at, len(self.dims_history))
         if new > 0:
-            dims = np.stack(list(self.dims_history)[-new:])
-            floor = dims if self.floor_history is None or len(self.floor_history) != len(self.dims_history) \
-                else np.stack(list(self.floor_history)[-new:])
-            err = shape_error(dims, floor, model.dims, self.min_dim)
+            err = self._shape_errors(model.dims)[-new:]
             if views is not None and self.parts is not None and len(self.parts.places) == len(self.dims_history):
                 err = np.minimum(err, self.parts.errors(model, views, self.min_dim)[-new:])
             best = min(best, float(np.min(err)))
