@@ -27,6 +27,7 @@ pub mod mesh_bindings;
 mod mesh_orient;
 pub mod obb;
 pub mod outliers;
+pub mod own_motion;
 pub mod par;
 pub mod raycast;
 pub mod raycast_bindings;

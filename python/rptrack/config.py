@@ -187,6 +187,12 @@ class TrackingConfig(_Section):
         "age, to where they were at the cloud's stamp: a robot is not smeared over the window "
         "(rptrack.tracking.deskew; reference: off).",
     )
+    own_motion: bool = Field(
+        False, description="With motion_compensation: a robot-sized cluster of such a cloud that no track "
+        "compensates (a drone taking off, a robot before its track knows its velocity) has its velocity taken "
+        "from its own points, the slope of their positions against their measurement times, and is compensated "
+        "with it before it is matched (rptrack.tracking.deskew.own_movers; reference: off).",
+    )
     shape_search: bool = Field(
         False, description="While a robot has no track, the whole no-ground cloud (not only the foreground) is "
         "clustered and the clusters matched against its model: a robot standing in view from the start (part of "
@@ -399,7 +405,7 @@ PROFILES: dict[str, dict[str, dict]] = {
         "tracking": {"sparse_max_distance": 0.25, "assignment": "global", "validation_time": 0.6,
                      "robot_shape_weight": 1.0, "robot_max_shape_error": 0.8, "acquire_max_error": 0.2,
                      "floor_match": True, "fill_span": 8.0, "fill_hold": 1.0,
-                     "shape_search": True, "motion_compensation": True, "partial_views": True,
+                     "shape_search": True, "motion_compensation": True, "own_motion": True, "partial_views": True,
                      "robot_min_point_share": 0.1},
         "refine": {"floor_contact": 0.1, "centring": "fit"},
         # Ground truth wants positions without frame-to-frame noise and jumps, a heading and velocities.

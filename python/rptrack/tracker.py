@@ -19,7 +19,7 @@ from rptrack.pipeline.clusters import ClusterDetection
 from rptrack.pipeline.ground import GroundRemoval
 from rptrack.pipeline.refine import refind, refine
 from rptrack.tracking import interpolate
-from rptrack.tracking.deskew import compensate
+from rptrack.tracking.deskew import compensate, move, own_movers
 from rptrack.tracking.estimate import RobotEstimator
 from rptrack.tracking.fill import TrajectoryFill
 from rptrack.tracking.fleet import check_starts, splitter
@@ -211,6 +211,23 @@ class Tracker:
         floor_z = self.ground.floor_z(center[0], center[1])
         return None if floor_z is None else floor_z + 0.5 * model.height
 
+    def _own_motion(self, no_ground: np.ndarray, times: np.ndarray, fg: np.ndarray, clusters: list[Cluster],
+                    stamp: float) -> tuple[np.ndarray, list[Cluster]]:
+        """The cloud and its clusters with each robot-sized cluster that moves by itself over the window moved to
+        the stamp by its own velocity (``tracking.own_motion``, :func:`rptrack.tracking.deskew.own_movers`),
+        clustered again where any moved; as they were otherwise."""
+        centers, velocities, radii = own_movers(no_ground, times, clusters, [m.dims for m in self.models],
+                                                self.config.tracking.fill_max_speed)
+        if not centers:
+            return no_ground, clusters
+        moved, n = move(no_ground, times, centers, velocities, radii)
+        if not n:
+            return no_ground, clusters
+        clusters = self.clusters.process(moved, fg, stamp)
+        if self.config.tracking.floor_match:
+            self._add_floor_dims(clusters)
+        return moved, clusters
+
     def _add_floor_dims(self, clusters):
         """Each cluster's dims with its box reaching down to the floor under it (see ``tracking.floor_match``)."""
         for c in clusters:
@@ -253,8 +270,10 @@ class Tracker:
         if times is not None and cfg.tracking.motion_compensation:
             pts, _ = compensate(pts, times, self.estimators.values(), stamp, cfg.motion.max_gap)
         t1 = time.perf_counter()
-        if times is not None and self.fill is not None and cfg.tracking.motion_compensation:
-            no_ground, ng_times = self.ground.process(pts, times)  # the fill compensates its kept clouds too
+        own = cfg.tracking.motion_compensation and cfg.tracking.own_motion
+        if times is not None and (self.fill is not None or own) and cfg.tracking.motion_compensation:
+            # The fill compensates its kept clouds too; own_motion compensates the clusters no track does.
+            no_ground, ng_times = self.ground.process(pts, times)
         else:
             no_ground, ng_times = self.ground.process(pts), None
         t2 = time.perf_counter()
@@ -263,6 +282,9 @@ class Tracker:
         clusters = self.clusters.process(no_ground, fg, stamp)
         if cfg.tracking.floor_match:
             self._add_floor_dims(clusters)
+        kept = no_ground  # the fill's cloud, as the tracks compensated it (it compensates with its own velocities)
+        if ng_times is not None and own:
+            no_ground, clusters = self._own_motion(no_ground, ng_times, fg, clusters, stamp)
         t4 = time.perf_counter()
         method = cfg.clusters.box_method
 
@@ -296,7 +318,7 @@ class Tracker:
             poses.append(self.estimators[model.name].measure(stamp, final, track.id, self._on_floor, self.viewpoints))
             poses[-1].extra["split"] = track.split
         if self.fill is not None:
-            self.fill.frame(self._frame, stamp, no_ground, measured, ng_times)
+            self.fill.frame(self._frame, stamp, kept, measured, ng_times)
         self._frame += 1
         t6 = time.perf_counter()
         self.timings = dict(zip(STAGES, (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4, t6 - t5), strict=True))

@@ -48,6 +48,8 @@ __all__ = ["FilledMeasurement", "TrajectoryFill"]
 _STEP_SLACK = 0.05  # m a box centre may move beyond fill_max_speed * dt (box noise, partial views)
 _MIN_SEEN = 8  # points where the robot can be: a frame shows part of it (fill_hold)
 _UNSEEN = 0.5  # s: the fill passes over at most this long of frames that show nothing of the robot
+_SUB_WINDOW = 0.15  # s either side of a frame's stamp: the window a robot is looked for in where its own fails
+_SUB_FRAMES = 3  # neighbouring frames whose kept clouds may lie in that window
 _DESKEW_MARGIN = 0.15  # m beyond half the model's diagonal that a filled robot's points may lie from its path
 
 FindFn = Callable[[np.ndarray, Cluster, float, RobotModel], "Cluster | None"]  # (cloud, last box, stamp, model)
@@ -225,12 +227,53 @@ class TrajectoryFill:
         radius = 0.5 * float(np.linalg.norm(self.models[name].dims)) + _DESKEW_MARGIN
         return deskew.move(cloud, times, center, velocity, radius)[0]
 
+    def _own_compensated(self, name: str, cloud: np.ndarray, times, around: Cluster) -> np.ndarray | None:
+        """``cloud`` with the points around ``around`` (the cluster found there, or the neighbouring box) moved by
+        their own velocity (``tracking.own_motion``: the velocity from the neighbouring measurements is
+        wrong where the robot accelerates, a drone taking off), or None where they show none."""
+        cfg = self.config.tracking
+        if times is None or not len(cloud) or not (cfg.own_motion and cfg.motion_compensation):
+            return None
+        centers, velocities, radii = deskew.own_movers(cloud, times, [around], [self.models[name].dims],
+                                                       cfg.fill_max_speed)
+        if not centers:
+            return None
+        return deskew.move(cloud, times, centers, velocities, radii)[0]
+
+    def _rewindowed(self, k: int, stamp: float, cloud: np.ndarray, times) -> tuple[np.ndarray, np.ndarray] | None:
+        """The points measured within ``_SUB_WINDOW`` seconds of ``stamp``, from frame ``k``'s cloud and the kept
+        clouds of its neighbours, with their times relative to ``stamp``; None where that is frame ``k``'s
+        cloud itself. A scanning LiDAR's window can be too short for a small robot (an Avia message covers a
+        third of its view: a drone standing on the floor is one scan line in it) or too long (a drone taking
+        off is smeared over half a second, its acceleration beyond what a velocity removes); the robot is then
+        looked for in a window of the length that shows it whole."""
+        if times is None:
+            return None
+        parts = [(cloud, times)] + [(c, t + np.float32(s - stamp)) for j, s, c, t in self._store
+                                    if t is not None and j != k and abs(j - k) <= _SUB_FRAMES]
+        picked = [(c[np.abs(t) <= _SUB_WINDOW], t[np.abs(t) <= _SUB_WINDOW]) for c, t in parts]
+        if len(parts) == 1 and len(picked[0][0]) == len(cloud):
+            return None
+        return (np.ascontiguousarray(np.concatenate([c for c, _ in picked])),
+                np.ascontiguousarray(np.concatenate([t for _, t in picked])))
+
     def _try(self, name: str, k: int, stamp: float, cloud: np.ndarray,
              last: FilledMeasurement, times: np.ndarray | None = None) -> FilledMeasurement | None:
+        """Looks for ``name`` in frame ``k`` from ``last``: in its cloud as the neighbouring velocity compensates it,
+        then as its own points' motion does; for a scanned cloud then the same in the window of
+        :meth:`_rewindowed`. The first cluster found that is acceptable becomes a filled measurement."""
         model = self.models[name]
-        cloud = self._compensated(name, k, stamp, cloud, times, last)
-        found = self.find(cloud, last.cluster, stamp, model)
-        if found is None or not self._acceptable(name, k, stamp, found, last):
+        found = None
+        for c, t in [(cloud, times)] + [w for w in [self._rewindowed(k, stamp, cloud, times)] if w is not None]:
+            found = self.find(self._compensated(name, k, stamp, c, t, last), last.cluster, stamp, model)
+            if found is not None and self._acceptable(name, k, stamp, found, last):
+                break
+            own = self._own_compensated(name, c, t, found if found is not None else last.cluster)
+            found = None if own is None else self.find(own, last.cluster, stamp, model)
+            if found is not None and self._acceptable(name, k, stamp, found, last):
+                break
+            found = None
+        if found is None:
             return None
         out = FilledMeasurement(k, stamp, found, last.track_id, filled=True)
         self.measured[name][k] = out
