@@ -232,6 +232,11 @@ class TrackingConfig(_Section):
     drop_after: float = Field(5.0, gt=0, description="A track not updated for this long (s) is dropped.")
     validation_time: float = Field(2.0, ge=0, description="A track is valid after being seen this long (s).")
     max_missed_frames: int = Field(1, ge=0, description="Frames a track may miss while being validated.")
+    validation_max_gap: float | None = Field(
+        None, gt=0, description="Instead of max_missed_frames: a track being validated is dropped once it was not "
+        "updated for longer than this (s), however often it missed a frame before. A rosette's short window "
+        "shows a small robot only in part, or not at all, every other frame; frames whose cloud has no point "
+        "where the track lies do not count as missed either way (reference: None, max_missed_frames).")
     refind_margin: float = Field(0.25, ge=0, description="Crop margin (m) around a lost robot's box to re-find it.")
     refind_voxel: float = Field(0.05, gt=0, description="Voxel (m) of the crop searched when re-finding.")
     refind_max_dist: float = Field(
@@ -403,6 +408,7 @@ PROFILES: dict[str, dict[str, dict]] = {
         # Global assignment keeps identities where several robots (or a robot and a person) meet; with the
         # model error and the motion gate guarding selection, 0.6 s of validation (3 ToF frames) is enough.
         "tracking": {"sparse_max_distance": 0.25, "assignment": "global", "validation_time": 0.6,
+                     "validation_max_gap": 0.3,
                      "robot_shape_weight": 1.0, "robot_max_shape_error": 0.8, "acquire_max_error": 0.2,
                      "floor_match": True, "fill_span": 8.0, "fill_hold": 1.0,
                      "shape_search": True, "motion_compensation": True, "own_motion": True, "partial_views": True,

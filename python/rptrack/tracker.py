@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import logging
 import time
+from functools import partial
 from collections.abc import Sequence
 
 import numpy as np
@@ -31,9 +32,21 @@ from rptrack.types import Cluster, Pose, RobotModel
 
 STAGES = ("input", "ground", "background", "clusters", "tracking", "refine")
 
+_LOOKED_MARGIN = 0.1  # m around a track's box in which a scanned cloud's points show that it looked there
 _SCANNED = 1e-3  # s: a cloud whose point times spread wider than this was scanned over time (a LiDAR)
 
 log = logging.getLogger("rptrack")
+
+
+def _unseen(points: np.ndarray, times: np.ndarray, tracks) -> np.ndarray:
+    """Which of ``tracks`` lie where the scanned cloud ``points`` has no point within their box (grown by
+    ``_LOOKED_MARGIN``): a rosette's window covers a part of its view, and a small robot in the rest is not
+    missed, it was not looked at (one count of the points in each box, ``_core.region_motion``)."""
+    centers = np.array([t.center for t in tracks], np.float64).reshape(-1, 3)
+    halves = np.array([0.5 * np.asarray(t.dims, np.float64) + _LOOKED_MARGIN for t in tracks]).reshape(-1, 3)
+    yaws = np.array([t.yaw for t in tracks], np.float64)
+    n = _core.region_motion(points, np.ascontiguousarray(times, np.float32), centers, halves, yaws)[0]
+    return n == 0
 
 
 def as_cloud(points, times=None) -> tuple[np.ndarray, np.ndarray | None]:
@@ -300,7 +313,8 @@ class Tracker:
 
         floor_dims = self._add_floor_dims if cfg.tracking.floor_match else None
         split = splitter(self.clusters.last, clusters, method, floor_dims)
-        found = self.tracks.update(clusters, stamp, self.models, refind=_refind, split=split)
+        unseen = None if ng_times is None else partial(_unseen, no_ground, ng_times)
+        found = self.tracks.update(clusters, stamp, self.models, refind=_refind, split=split, unseen=unseen)
         if self.search is not None:
             found.update(self._shape_search(no_ground, stamp))
         t5 = time.perf_counter()

@@ -50,6 +50,7 @@ __all__ = ["Track", "TrackManager", "cluster_shape_error", "shape_error"]
 
 RefindFn = Callable[["Track"], "Cluster | None"]
 SplitFn = Callable[[Cluster, np.ndarray], "list[Cluster | None]"]  # (merged cluster, seeds (k, 3)) -> parts
+UnseenFn = Callable[[list["Track"]], np.ndarray]  # tracks -> bool: the frame shows nothing where each lies
 
 
 def _finite_cluster(c: Cluster) -> bool:
@@ -119,11 +120,14 @@ class TrackManager:
         return {t.id for t in self.selected.values()}
 
     def update(self, clusters: Sequence[Cluster], stamp: float, models: Sequence[RobotModel],
-               refind: RefindFn | None = None, split: SplitFn | None = None) -> dict[str, tuple[Track, Cluster]]:
+               refind: RefindFn | None = None, split: SplitFn | None = None,
+               unseen: UnseenFn | None = None) -> dict[str, tuple[Track, Cluster]]:
         """Process one frame's clusters; return ``{model name: (track, cluster used this frame)}``.
 
         Only robots whose track got a cluster this frame (by assignment or re-find) are in the result.
         ``split(cluster, seeds)`` divides a cluster among robots of a fleet predicted inside it (:mod:`.fleet`).
+        ``unseen(tracks)``: which of the tracks lie where the frame has no point at all (a scanning LiDAR's
+        window that did not look there); a track being validated does not count such a frame as missed.
         """
         names = [m.name for m in models]
         if len(set(names)) != len(names):
@@ -145,7 +149,7 @@ class TrackManager:
             frame = sorted((c for c in frame if _finite_cluster(c)), key=_content_key)
 
         self._assign(frame, stamp, models)
-        self._bookkeeping(stamp)
+        self._bookkeeping(stamp, models, unseen)
         self.selected = self._select(models)
 
         result: dict[str, tuple[Track, Cluster]] = {}
@@ -307,14 +311,34 @@ class TrackManager:
 
     # --- 2. bookkeeping ------------------------------------------------------------------------------
 
-    def _bookkeeping(self, stamp: float):
+    def _bookkeeping(self, stamp: float, models: Sequence[RobotModel] = (), unseen: UnseenFn | None = None):
+        """Misses, validation and dropping. A track being validated that has shown a robot's whole shape (it may
+        be acquired: ``_acquirable``) and lies apart from the tracks updated this frame is kept through frames whose cloud has nothing where it lies (``unseen``)
+        and, with ``validation_max_gap``, through missed frames up to that long; any other track is dropped
+        after ``max_missed_frames`` missed frames, as the reference does."""
         cfg = self.config
         kept = []
+        waiting = [t for t in self.tracks if not t.valid and not t.updated]
+        robot_like = set()
+        if waiting and models and (unseen is not None or cfg.validation_max_gap is not None):
+            may = self._acquirable(models, waiting).any(axis=0) if cfg.acquire_max_error is not None else \
+                np.zeros(len(waiting), bool)
+            updated = [t for t in self.tracks if t.updated]
+            robot_like = {t.id for t, m in zip(waiting, may, strict=True)
+                          if m and not any(u.cluster.contains(t.center) or t.cluster.contains(u.center)
+                                           for u in updated)}  # not a second track on what another one follows
+        not_looked = set()
+        looked_for = [t for t in waiting if t.id in robot_like]
+        if unseen is not None and looked_for:
+            not_looked = {t.id for t, u in zip(looked_for, unseen(looked_for), strict=True) if u}
         for t in self.tracks:
             if not t.valid:
-                if not t.updated:
+                if not t.updated and t.id not in not_looked:
                     t.missed += 1
-                    if t.missed > cfg.max_missed_frames:
+                    if cfg.validation_max_gap is not None and t.id in robot_like:
+                        if stamp - t.last_update > cfg.validation_max_gap:
+                            continue  # not seen for too long while being validated
+                    elif t.missed > cfg.max_missed_frames:
                         continue  # not seen in (almost) every frame while being validated
                 if stamp - t.first_seen >= cfg.validation_time:
                     t.valid = True
