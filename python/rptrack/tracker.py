@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import logging
 import time
-from functools import partial
 from collections.abc import Sequence
+from functools import partial
 
 import numpy as np
 

@@ -313,9 +313,10 @@ class TrackManager:
 
     def _bookkeeping(self, stamp: float, models: Sequence[RobotModel] = (), unseen: UnseenFn | None = None):
         """Misses, validation and dropping. A track being validated that has shown a robot's whole shape (it may
-        be acquired: ``_acquirable``) and lies apart from the tracks updated this frame is kept through frames whose cloud has nothing where it lies (``unseen``)
-        and, with ``validation_max_gap``, through missed frames up to that long; any other track is dropped
-        after ``max_missed_frames`` missed frames, as the reference does."""
+        be acquired: ``_acquirable``) and lies apart from the tracks updated this frame is kept through frames
+        whose cloud has nothing where it lies (``unseen``) and, with ``validation_max_gap``, through missed
+        frames up to that long; any other track is dropped after ``max_missed_frames`` missed frames, as the
+        reference does."""
         cfg = self.config
         kept = []
         waiting = [t for t in self.tracks if not t.valid and not t.updated]
