@@ -15,8 +15,9 @@ import numpy as np
 from rptrack import RobotModel, Tracker, TrackerConfig
 from rptrack.pipeline.clusters import ClusterDetection
 from rptrack.sim import iter_frames, turtlebot_scenario
-from rptrack.tracking.search import search_clusters, too_large_from
+from rptrack.tracking.search import ShapeSearch, search_clusters, too_large_from
 from rptrack.tracking.tracks import shape_error
+from rptrack.types import Cluster
 
 TURTLEBOT = RobotModel("turtlebot", 0.36, 0.354, 0.354)
 
@@ -71,3 +72,23 @@ def test_the_search_keeps_every_cluster_that_could_be_the_robot_box_for_box():
     assert seen >= 4
     assert tracker.search.adopted == 1  # the standing robot was found by its shape
 
+
+
+def _box(x, dims, n=200):
+    return Cluster(center=np.array([x, 1.0, 0.18]), dims=np.array(dims, float), yaw=0.0, n_points=n)
+
+
+def _search_run(frames):
+    """Frame by frame, whether the shape search adopts the robot (default profile's search settings)."""
+    search = ShapeSearch(TrackerConfig(profile="default").tracking)
+    return ["turtlebot" in search.step(frame, [TURTLEBOT], [], 0.2 * k) for k, frame in enumerate(frames)]
+
+
+def test_one_frame_in_which_nothing_fits_does_not_end_a_standing_robots_run():
+    """A second camera's stray point widens the robot's box for a frame: nothing fits the model then, and
+    the candidate waits (that frame is no win); a second such frame ends it, as does an ambiguous one."""
+    robot, widened = _box(1.2, (0.39, 0.38, 0.31)), _box(1.2, (0.53, 0.39, 0.33))
+    assert _search_run([[robot], [robot], [widened], [robot]]) == [False, False, False, True]
+    assert _search_run([[robot], [widened], [widened], [robot], [robot]]) == [False] * 5
+    twin = _box(2.5, (0.38, 0.37, 0.32))  # a robot-sized box beside it: ambiguous, the run ends
+    assert _search_run([[robot], [robot], [robot, twin], [robot]]) == [False] * 4

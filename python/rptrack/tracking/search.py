@@ -6,7 +6,8 @@ smeared and then hovers) is never found. While a robot has no track, the whole n
 (foreground or not) and each cluster compared with the robot's model by the error the tracks use (the
 better of its box and its floor-extended box). A cluster becomes the robot's track when it is unambiguous:
 it fits the model below ``search_max_error``, every other cluster fits at least ``search_margin`` worse,
-and the same cluster (within ``_HOLD`` m) wins in ``search_frames`` frames in a row. A robot-sized box
+and the same cluster (within ``_HOLD`` m) wins in ``search_frames`` frames in a row (past at most ``_MISSES``
+frames in which nothing fits the model, never one in which another cluster fits about as well). A robot-sized box
 standing beside a robot of the same size is never adopted while both stand: neither is clearly better.
 
 Several robots of one model (a fleet) are looked for together: while ``k`` of them have no track, the
@@ -45,6 +46,10 @@ from rptrack.types import Cluster, RobotModel
 __all__ = ["ShapeSearch", "search_clusters", "too_large_from"]
 
 _HOLD = 0.1  # m: how far the winning cluster's centre may move between frames and still count as the same
+# Frames of a candidate's run in which no cluster fits the model below search_max_error (a stray point, a
+# flying pixel of a second camera widening the robot's box) that do not end it; they do not count as wins.
+# A frame in which another cluster fits about as well (ambiguous) always ends it.
+_MISSES = 1
 
 
 @dataclass
@@ -52,6 +57,7 @@ class _Candidate:
     center: np.ndarray
     frames: int
     stamp: float
+    misses: int = 0  # frames in which nothing fitted the model (_MISSES)
 
 
 class ShapeSearch:
@@ -94,7 +100,11 @@ class ShapeSearch:
             winners = _clear_winners(err, len(group), cfg.search_max_error, cfg.search_margin)
             for model, wi in self._match(group, winners, pool):
                 if wi is None:
-                    self._candidates.pop(model.name, None)  # nothing like it, or ambiguous
+                    prev = self._candidates.get(model.name)
+                    if prev is not None and prev.misses < _MISSES and not np.any(err < cfg.search_max_error):
+                        prev.misses += 1  # nothing like it this frame: the candidate waits
+                    else:
+                        self._candidates.pop(model.name, None)  # nothing like it again, or ambiguous
                     continue
                 winner = pool[wi]
                 center = np.asarray(winner.center, dtype=np.float64)
