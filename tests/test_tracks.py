@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 
 from rptrack.config import TrackingConfig
 from rptrack.tracking.errors import continuous_error, static_error
-from rptrack.tracking.tracks import TrackManager
+from rptrack.tracking.tracks import Track, TrackManager
 from rptrack.types import Cluster, RobotModel
 
 CUBE = (0.3, 0.3, 0.3)
@@ -127,6 +127,22 @@ def test_track_history_and_state_follow_assignments():
     np.testing.assert_allclose(t.center, [0.4, 0, 0])
     expected = np.mean([static_error(d, TURTLEBOT.dims) for d in t.dims_history])
     assert t.mean_model_error(TURTLEBOT) == pytest.approx(expected)
+
+
+@pytest.mark.parametrize("weighted", [False, True])
+def test_the_mean_model_error_weighs_clusters_by_their_points_where_asked(weighted):
+    """Two whole views of 60 points and two scan lines of 10 (point_weighted_error): the weighted mean is
+    (60 e1 + 60 e2 + 10 e3 + 10 e4) / 140, the plain one the reference's mean of the four."""
+    views = [((0.36, 0.35, 0.35), 60), ((0.35, 0.35, 0.34), 60), ((0.36, 0.05, 0.02), 10), ((0.30, 0.04, 0.03), 10)]
+    t = Track.start(0, C(0.0, dims=views[0][0], n=views[0][1]), 0.0, 64)
+    t.weighted = weighted
+    for k, (dims, n) in enumerate(views[1:], start=1):
+        t.apply(C(0.01 * k, dims=dims, n=n), 0.1 * k)
+    errs = np.array([static_error(np.array(d), TURTLEBOT.dims) for d, _ in views])
+    w = np.array([n for _, n in views], float)
+    expected = float(errs @ w / w.sum()) if weighted else float(errs.mean())
+    assert t.mean_model_error(TURTLEBOT) == pytest.approx(expected)
+    assert (t.mean_model_error(TURTLEBOT) < 0.5) == weighted  # the scan lines no longer unmake the robot
 
 
 coord = st.floats(min_value=-1.5, max_value=1.5, allow_nan=False).map(lambda v: round(v, 3))

@@ -157,6 +157,10 @@ class TrackingConfig(_Section):
     )
     min_box_dim: float = Field(0.05, gt=0, description="Box dimensions are clamped to at least this (m).")
     max_model_error: float = Field(0.5, gt=0, description="A track is the robot only below this mean model error.")
+    point_weighted_error: bool = Field(
+        False, description="A track's mean model error weighs each of its clusters by its number of points: the "
+        "box of a few returns (a sparse LiDAR's scan line across a far drone) says less of the robot's shape "
+        "than a whole view, and a stretch of them does not unmake a robot (reference: False, a plain mean).")
     acquire_max_error: float | None = Field(
         None, gt=0, description="A track is the robot only if at least one of its clusters fitted the model below "
         "this error (it showed the robot's whole shape once); None: any track (reference). Pieces of a long "
@@ -408,7 +412,7 @@ PROFILES: dict[str, dict[str, dict]] = {
         # Global assignment keeps identities where several robots (or a robot and a person) meet; with the
         # model error and the motion gate guarding selection, 0.6 s of validation (3 ToF frames) is enough.
         "tracking": {"sparse_max_distance": 0.25, "assignment": "global", "validation_time": 0.6,
-                     "validation_max_gap": 0.3,
+                     "validation_max_gap": 0.3, "point_weighted_error": True,
                      "robot_shape_weight": 1.0, "robot_max_shape_error": 0.8, "acquire_max_error": 0.2,
                      "floor_match": True, "fill_span": 8.0, "fill_hold": 1.0,
                      "shape_search": True, "motion_compensation": True, "own_motion": True, "partial_views": True,

@@ -48,6 +48,7 @@ class Track:
     motion: fleet_mod.TrackMotion | None = None  # the box centre's filter (fleets: identity from motion)
     held: bool = False  # a fleet robot's ambiguous match, held on its prediction this frame
     split: bool = False  # this frame's cluster is a part of a merged cluster (tracking.fleet)
+    weighted: bool = False  # the mean model error weighs each cluster by its points (tracking.point_weighted_error)
     remembered: int = 0  # clusters added to the history over the track's life
     best_errors: dict = field(default_factory=dict)  # model dims -> (lowest model error so far, remembered then)
     _errors: dict = field(default_factory=dict, repr=False)  # model dims -> (remembered then, kept errors)
@@ -134,9 +135,13 @@ class Track:
         if views is not None and isinstance(model, RobotModel) and self.parts is not None \
                 and len(self.parts.places) == len(err):
             err = np.minimum(err, self.parts.errors(model, views, self.min_dim))
+        weights = None
+        if self.weighted and self.points_history is not None and len(self.points_history) == len(err):
+            weights = np.asarray(self.points_history, np.float64)  # a box of few points says less of the shape
         if last is not None:
             err = err[-last:]
-        return float(np.mean(err))
+            weights = None if weights is None else weights[-last:]
+        return float(np.mean(err) if weights is None or not weights.sum() else np.average(err, weights=weights))
 
     def _shape_errors(self, model_dims: np.ndarray) -> np.ndarray:
         """The kept clusters' model errors (oldest first; each the better of its box and its floor-extended box),

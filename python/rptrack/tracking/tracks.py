@@ -95,8 +95,10 @@ class TrackManager:
     def _start(self, cluster: Cluster, stamp: float) -> Track:
         cfg = self.config
         track = Track.start(self._next_id, cluster, stamp, cfg.model_error_history, cfg.min_box_dim,
-                            floor=cfg.floor_match, points=cfg.robot_min_point_share is not None,
+                            floor=cfg.floor_match,
+                            points=cfg.robot_min_point_share is not None or cfg.point_weighted_error,
                             motion=bool(self._fleet))
+        track.weighted = cfg.point_weighted_error
         self._next_id += 1
         return track
 
