@@ -20,7 +20,7 @@ from rptrack.pipeline.clusters import ClusterDetection
 from rptrack.pipeline.ground import GroundRemoval
 from rptrack.pipeline.refine import refind, refine
 from rptrack.tracking import interpolate
-from rptrack.tracking.deskew import compensate, move, own_movers
+from rptrack.tracking.deskew import compensate, move, movers, own_movers
 from rptrack.tracking.estimate import RobotEstimator
 from rptrack.tracking.fill import TrajectoryFill
 from rptrack.tracking.fleet import check_starts, splitter
@@ -229,7 +229,12 @@ class Tracker:
         """The cloud and its clusters with each robot-sized cluster that moves by itself over the window moved to
         the stamp by its own velocity (``tracking.own_motion``, :func:`rptrack.tracking.deskew.own_movers`),
         clustered again where any moved; as they were otherwise."""
-        centers, velocities, radii = own_movers(no_ground, times, clusters, [m.dims for m in self.models],
+        # Only what no track compensated already: a track's filtered velocity is the better estimate.
+        window = float(np.ptp(times)) if len(times) else 0.0
+        tracked, _, reach = movers(self.estimators.values(), stamp, window, self.config.motion.max_gap)
+        free = [c for c in clusters if not any(np.linalg.norm(np.asarray(c.center) - m) <= r
+                                                for m, r in zip(tracked, reach, strict=True))]
+        centers, velocities, radii = own_movers(no_ground, times, free, [m.dims for m in self.models],
                                                 self.config.tracking.fill_max_speed)
         if not centers:
             return no_ground, clusters
