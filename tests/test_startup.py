@@ -75,3 +75,15 @@ def test_transform_points_is_the_float64_transform_rounded_once():
     # Non-contiguous and float64 inputs take their paths too.
     np.testing.assert_allclose(apply(t, pts[::2]), want[::2], rtol=1e-6, atol=1e-5)
     np.testing.assert_allclose(apply(t, pts.astype(np.float64))[ok], want[ok], rtol=1e-6, atol=1e-5)
+
+
+def test_the_command_line_starts_without_numpy_or_pydantic():
+    """`rptrack --help` and the parsing of a command need neither: they are imported by the command that runs
+    (rptrack's top-level names are imported on first use)."""
+    code = ("import sys, rptrack.cli; "
+            "print(sorted(m for m in ('numpy', 'pydantic', 'rptrack.config', 'rptrack.types') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]", out
+    code = "import rptrack; print(rptrack.TrackerConfig.__name__, rptrack.RobotModel.__name__, rptrack.Pose.__name__)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.split() == ["TrackerConfig", "RobotModel", "Pose"]

@@ -1,21 +1,28 @@
 """rptrack: motion-capture-grade robot trajectories from the Time-of-Flight sensors a lab already owns."""
 
-from rptrack.config import TrackerConfig
-from rptrack.types import Cluster, Pose, RobotModel
-
 __all__ = ["Cluster", "Pose", "RobotModel", "Tracker", "TrackerConfig"]
 __version__ = "0.1.0"
 
 
 def __getattr__(name):
-    # The tracker pulls in the native core; importing it lazily keeps `rptrack.config` and friends
-    # importable (and their errors readable) even where the extension failed to build.
+    # Imported on first use: the tracker pulls in the native core, so importing it lazily keeps
+    # `rptrack.config` and friends importable (and their errors readable) where the extension failed to
+    # build; the configuration and the types pull in pydantic and NumPy, which `rptrack --help` and the
+    # command line's start do not need (issue 12: start-up).
     if name == "Tracker":
         from rptrack.tracker import Tracker
 
         return Tracker
+    if name == "TrackerConfig":
+        from rptrack.config import TrackerConfig
+
+        return TrackerConfig
+    if name in ("Cluster", "Pose", "RobotModel"):
+        from rptrack import types
+
+        return getattr(types, name)
     raise AttributeError(f"module 'rptrack' has no attribute {name!r}")
 
 
 def __dir__():
-    return sorted([*globals(), "Tracker"])
+    return sorted([*globals(), *__all__])

@@ -5,10 +5,12 @@ from __future__ import annotations
 import math
 import time
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
-import numpy as np
 import typer
+
+if TYPE_CHECKING:
+    import numpy as np
 
 from rptrack import __version__
 from rptrack.cli_common import (
@@ -38,6 +40,8 @@ def demo(
     verbose: Verbose = 0,
 ):
     """Simulate a Turtlebot in a ToF-camera lab, track it and compare with the ground truth."""
+    import numpy as np  # here, not at import: `rptrack --help` starts without NumPy
+
     from rptrack import Tracker, TrackerConfig
     from rptrack.diagnostics import RunDiagnostics
     from rptrack.eval import evaluate
@@ -129,6 +133,8 @@ def demo(
 
 def _pose_of(sensor) -> np.ndarray:
     """A simulated sensor's pose as a 4x4 matrix (world from sensor)."""
+    import numpy as np
+
     pose = np.eye(4)
     pose[:3, :3], pose[:3, 3] = sensor.rotation, sensor.position
     return pose

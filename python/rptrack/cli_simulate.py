@@ -6,7 +6,6 @@ import time
 from pathlib import Path
 from typing import Annotated
 
-import numpy as np
 import typer
 
 from rptrack.cli_common import fail
@@ -30,6 +29,8 @@ def simulate(
 ):
     """Write a simulated recording (PointCloud2 per sensor, /tf_static, ground truth as TUM)."""
     import json
+
+    import numpy as np  # here, not at import: `rptrack --help` starts without NumPy
 
     from rptrack.sim.bag import FORMATS, ground_truth_names, write_bag
     from rptrack.sim.scenarios import MOCAP_ABSENT, SCENARIOS, describe, make_scenario
