@@ -304,6 +304,11 @@ class MotionConfig(_Section):
     smooth: bool = Field(True, description="Offline: replace the forward filter's poses by the RTS smoother's "
                          "once the recording is done (ground truth is made offline; both directions help).")
     accel_std: float = Field(0.3, gt=0, description="White-noise acceleration of the motion model (m/s^2).")
+    vertical_accel_std: float | None = Field(
+        1.0, gt=0, description="White-noise vertical acceleration of a robot once it has been measured in the "
+        "air (m/s^2; unset: accel_std): a drone taking off or landing accelerates up and down far more than "
+        "accel_std allows. A ground robot keeps accel_std (its height is the floor's).",
+    )
     base_std: float = Field(0.01, gt=0, description="Measurement noise floor of a position (m).")
     point_std: float = Field(0.1, ge=0, description="Measurement noise per point: point_std / sqrt(points) (m).")
     fit_std: float = Field(0.6, ge=0, description="Measurement noise per unit of model error above the robot's "

@@ -60,7 +60,8 @@ def view_direction(center, viewpoints) -> np.ndarray | None:
     return r.mean(axis=0) if len(r) else None
 
 
-def place_model(center, dims, yaw: float, model_dims, direction, full_shift_angle: float = 20.0) -> np.ndarray:
+def place_model(center, dims, yaw: float, model_dims, direction, full_shift_angle: float = 20.0,
+                along_view: bool = False) -> np.ndarray:
     """The centre of the model's box laid against the seen faces of the box ``(center, dims, yaw)``.
 
     ``dims`` are the seen box's extents along its yaw axis, across it and vertically; ``model_dims`` the
@@ -71,6 +72,11 @@ def place_model(center, dims, yaw: float, model_dims, direction, full_shift_angl
     added on the side away from the sensors. How much of it depends on how squarely the sensors look
     along the axis: all of it from ``full_shift_angle`` degrees off the perpendicular on, less (linearly)
     toward the perpendicular, where both faces along the axis are seen edge-on.
+
+    ``along_view``: only the horizontal shift's component along the view is kept (a robot whose box's axes
+    say nothing: a drone's few points, whose minimum-area rectangle takes any yaw). The missing part lies
+    behind what the sensors see; laid along a random yaw's two axes, it also moved the centre sideways, up
+    to half the model's width (a Tello's slivers 9 cm across the view).
     """
     c = np.asarray(center, dtype=np.float64).copy()
     if direction is None:
@@ -81,7 +87,12 @@ def place_model(center, dims, yaw: float, model_dims, direction, full_shift_angl
     missing = np.maximum(np.asarray(model_dims, np.float64) - np.asarray(dims, np.float64), 0.0)
     along = axes @ d  # how much the sensors look along each axis (cosines, with the mean's length)
     weight = np.clip(along / math.sin(math.radians(full_shift_angle)), -1.0, 1.0)
-    return c + axes.T @ (0.5 * missing * weight)
+    shift = axes.T @ (0.5 * missing * weight)
+    flat = float(np.hypot(d[0], d[1]))
+    if along_view and flat > 1e-9:
+        ahead = np.array([d[0] / flat, d[1] / flat])
+        shift[:2] = ahead * float(shift[:2] @ ahead)
+    return c + shift
 
 
 @dataclass

@@ -43,6 +43,9 @@ FIT_RATE = 0.05  # weight of each frame in the running mean of a robot's model e
 FIRST_HEADING_FRAMES = 3  # moving frames in a steady direction before a stretch's first heading is taken
 FIRST_HEADING_SPREAD = math.radians(20.0)  # how far their directions of motion may lie from the latest
 UNOBSERVED = float("nan")  # the yaw of a pose whose heading was not observed
+LIFT_MARGIN = 0.03  # m: a box this far above the floor cut and the standing model's top is in the air ...
+LIFT_HEIGHT_SHARE = 0.9  # ... where it spans this share of the model's height (RobotEstimator._lifted)
+PARTIAL_STD = 1.0  # noise of a flying robot's model-aware centre per metre of the model it misses along an axis
 FloorFn = Callable[[np.ndarray, np.ndarray, RobotModel], "np.ndarray | None"]
 
 
@@ -119,14 +122,19 @@ class RobotEstimator:
         self._last_stamp = stamp
         position = center
         box_yaw = float(cluster.yaw)
+        floor = on_floor(center, dims, self.model)
+        if floor is not None and self._lifted(center, dims, floor, on_floor):
+            floor = None  # a drone taking off or landing: near the floor, not on it
+            standing = None
+        else:
+            standing = None if floor is not None or cfg.refine.floor_contact is None else \
+                self._standing(center, dims, on_floor)
+        airborne = floor is None and cfg.refine.floor_contact is not None and standing is None
+        extents = None
         if cfg.refine.centring in ("model", "fit"):
             extents = self.heading.model_extents(box_yaw, dims)
             position = place_model(center, dims, box_yaw, extents, view_direction(center, viewpoints),
-                                   cfg.refine.full_shift_angle)
-        floor = on_floor(center, dims, self.model)
-        standing = None if floor is not None or cfg.refine.floor_contact is None else \
-            self._standing(center, dims, on_floor)
-        airborne = floor is None and cfg.refine.floor_contact is not None and standing is None
+                                   cfg.refine.full_shift_angle, along_view=airborne)
         self.flown = self.flown or airborne
         if floor is None and standing is not None and cfg.refine.centring == "fit":
             floor = standing  # a ground robot seen only from above still stands on the floor
@@ -153,9 +161,10 @@ class RobotEstimator:
         velocity, velocity_std = None, 0.0
         extra["raw_position"] = raw
         if self.filter is not None:
-            std = motion.measurement_std(int(cluster.n_points), self._excess_fit(dims), self._motion,
-                                         fit_var=None if fit is None else fit.position_var)
-            step = self.filter.update(stamp, raw, std)
+            if airborne:
+                self.filter.flying = True  # from now on (rptrack.tracking.motion.MotionFilter)
+            std, cov = self._noise(cluster, dims, box_yaw, extents if fit is None else None, fit, airborne)
+            step = self.filter.update(stamp, raw, std, cov)
             position, velocity, velocity_std = step.position, step.velocity, _horizontal_std(step.covariance)
             extra.update(accepted=step.accepted, std=std, segment=step.segment)
         yaw = self._yaw(stamp, box_yaw, heading_dims, velocity, velocity_std, airborne)
@@ -194,11 +203,67 @@ class RobotEstimator:
     def _standing(self, center, dims, on_floor: FloorFn) -> float | None:
         """For a box that does not reach the floor: the centre height of a ground robot seen only from above
         (the model's box hung from the seen top stands on the floor), or None for a robot in the air (nothing
-        then shows which way it faces, module docstring)."""
+        then shows which way it faces, module docstring). A robot that has flown is in the air where its top
+        lies :data:`LIFT_MARGIN` above the standing model's (a drone climbing through its first 10 cm)."""
         h = float(self.model.height)
         top = float(center[2]) + 0.5 * float(dims[2])
         hung = np.array([float(center[0]), float(center[1]), top - 0.5 * h])
-        return on_floor(hung, np.array([float(dims[0]), float(dims[1]), h]), self.model)
+        standing = on_floor(hung, np.array([float(dims[0]), float(dims[1]), h]), self.model)
+        if standing is not None and self.flown and top > standing + 0.5 * h + LIFT_MARGIN:
+            return None
+        return standing
+
+    def _lifted(self, center, dims, floor: float, on_floor: FloorFn) -> bool:
+        """Whether a box the floor test takes as standing is a robot lifted off the floor (a drone taking off or
+        about to land, ``refine.floor_contact`` above it): the seen box spans the model's height
+        (:data:`LIFT_HEIGHT_SHARE`), its top lies above the model's standing on the floor and its bottom above
+        the floor cut, both by more than :data:`LIFT_MARGIN`. A ground robot's top never reaches above its
+        height but by its noise, and then its box is a partial view of it (a ToF camera's Turtlebot seen 80 %
+        of its height, 3.4 cm above it), or a merge with something taller, whose bottom is on the floor; so
+        only a robot in the air passes. Before, a drone was held on the floor until 10 cm up (10 cm low in z).
+        Once the robot has flown, its bottom alone decides (a sparse LiDAR often misses a drone's top)."""
+        contact = self.config.refine.floor_contact
+        if contact is None or contact <= LIFT_MARGIN:
+            return False
+        top, h = float(center[2]) + 0.5 * float(dims[2]), float(self.model.height)
+        if not self.flown and (top <= floor + 0.5 * h + LIFT_MARGIN or float(dims[2]) < LIFT_HEIGHT_SHARE * h):
+            return False
+        # The floor test with the box raised by contact - margin: whether its bottom is above cut + margin.
+        probe = np.array([float(center[0]), float(center[1]), float(center[2]) + contact - LIFT_MARGIN])
+        return on_floor(probe, dims, self.model) is None
+
+    def _noise(self, cluster: Cluster, dims, box_yaw: float, extents, fit: ShapeFit | None,
+               airborne: bool) -> tuple[np.ndarray | float, np.ndarray | None]:
+        """The measurement noise of this frame's position for the motion filter: ``(std, covariance)``.
+
+        The isotropic part is :func:`motion.measurement_std` (the fit's largest position variance where a
+        fit measured it). For a robot in the air two things are known per axis:
+
+        * its height is measured directly, by the seen box's vertical extent (or the fit): its noise is the
+          points' spread and how far the seen height is from the model's, not the box's size error in the
+          horizontal, which is large for a drone's few points and made the smoother lag at take-off;
+        * a model-aware box (``extents``: no fit) that sees only part of the model places its centre by
+          assumption along each axis it sees short, so the centre is uncertain there by up to the missing
+          extent (:data:`PARTIAL_STD` of it): a drone's partial views, whose low box error made them the
+          most trusted, pulled the X500's smoothed path 10 cm along the line of sight.
+
+        A ground robot's height is the floor's, and its missing extents are mostly its shape (a humanoid's
+        box is its arms' reach), not a frame's error: both stay isotropic.
+        """
+        cfg = self._motion
+        n = int(cluster.n_points)
+        std = motion.measurement_std(n, self._excess_fit(dims), cfg, fit_var=None if fit is None else fit.position_var)
+        if not airborne:
+            return std, None
+        seen_off = 0.5 * (float(dims[2]) - float(self.model.height))
+        std_z = math.sqrt(cfg.base_std**2 + cfg.point_std**2 / max(n, 1) + seen_off**2)
+        std = np.array([std, std, min(std, std_z)])
+        if extents is None:
+            return std, None
+        missing = np.maximum(np.asarray(extents, np.float64) - np.asarray(dims, np.float64), 0.0)
+        cy, sy = math.cos(box_yaw), math.sin(box_yaw)
+        axes = np.array([[cy, sy, 0.0], [-sy, cy, 0.0], [0.0, 0.0, 1.0]])
+        return std, axes.T @ np.diag((PARTIAL_STD * missing) ** 2) @ axes
 
     def _excess_fit(self, dims) -> float:
         """How much worse than usual this box fits the robot's model: the fit error of the noise model.

@@ -9,7 +9,9 @@ is the better ground truth wherever the future is available.
 
 Model. The state is ``[position (3), velocity (3)]`` with white-noise acceleration of spectral density
 ``accel_std**2`` per axis (the continuous Wiener-velocity model), discretised exactly for each interval
-``dt``: ``F = [[I, dt I], [0, I]]`` and ``Q = q [[dt^3/3 I, dt^2/2 I], [dt^2/2 I, dt I]]``. The exact
+``dt``: ``F = [[I, dt I], [0, I]]`` and ``Q = [[dt^3/3 D, dt^2/2 D], [dt^2/2 D, dt D]]`` with ``D =
+diag(q_x, q_y, q_z)``: ``accel_std**2`` on every axis, except ``vertical_accel_std**2`` along z for a flying
+robot (:class:`MotionFilter`). The exact
 discretisation matters because stamps are irregular (5-20 Hz, with gaps): predicting over ``dt1`` then
 ``dt2`` gives the same state as predicting over ``dt1 + dt2`` at once, so a gated-out measurement leaves the
 estimate exactly where it would have been without that frame.
@@ -19,6 +21,8 @@ points, hence the ``point_std / sqrt(n)`` term; a box that does not match the ro
 (partial view, merged with a person or a wall) has its centre displaced by roughly its size error, hence the
 term proportional to the fit error; ``base_std`` is a floor for what neither term sees (calibration, the
 sensor's systematic error) and keeps a 1000-point perfect fit from being believed to the micrometre.
+:meth:`MotionFilter.update` takes that noise as one value for all axes or one per axis, plus a covariance
+where the caller knows the directions it measured badly (a drone's partial view: rptrack.tracking.estimate).
 
 Gating. A measurement whose innovation has a squared Mahalanobis distance above ``chi2.ppf(gate_probability,
 3)`` is not used (the step is recorded with ``accepted=False`` and the prediction as its state): one wrong
@@ -43,19 +47,21 @@ predict-only step at a stamp that needs a heading but has no measurement; the sm
 from the measurements on both sides.
 
 All matrices are small (6x6, 2x2); the forward filter is plain numpy per step and the smoother's gains are
-computed for a whole history in one batched solve.
+computed for a whole history in one batched solve (the arithmetic: :mod:`rptrack.tracking.kalman`).
 """
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from rptrack.tracking.kalman import AngleCVFilter, CVFilter, chi2_3dof_quantile, cv_transition, wrap_angle
+
 __all__ = [
     "FilterStep",
+    "chi2_3dof_quantile",
     "MotionConfig",
     "MotionFilter",
     "YawFilter",
@@ -71,6 +77,7 @@ class MotionConfig:
     """Tunables of the motion model (module docstring); plain dataclass, the pipeline wraps it in pydantic."""
 
     accel_std: float = 1.0  # m/s^2, white-noise acceleration of the CV model (per axis)
+    vertical_accel_std: float | None = None  # m/s^2, along z for a flying robot (None: accel_std; see MotionFilter)
     base_std: float = 0.01  # m, measurement noise floor
     point_std: float = 0.1  # m, noise ~ point_std / sqrt(n_points)
     fit_std: float = 0.1  # m per unit fit error (partial views, merges)
@@ -86,6 +93,9 @@ class MotionConfig:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"{name} must be finite and >= 0, got {value}")
+        if self.vertical_accel_std is not None and not (math.isfinite(self.vertical_accel_std)
+                                                        and self.vertical_accel_std >= 0):
+            raise ValueError(f"vertical_accel_std must be finite and >= 0, got {self.vertical_accel_std}")
         for name in ("max_gap", "init_velocity_std", "init_yaw_rate_std"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
@@ -94,34 +104,6 @@ class MotionConfig:
             raise ValueError(f"gate_probability must be in (0, 1), got {self.gate_probability}")
         if self.max_rejects < 0:
             raise ValueError(f"max_rejects must be >= 0, got {self.max_rejects}")
-
-
-def chi2_3dof_quantile(p: float) -> float:
-    """The ``p`` quantile of the chi-square distribution with 3 degrees of freedom (the position gate).
-
-    Its CDF has the closed form ``erf(sqrt(x/2)) - sqrt(2x/pi) exp(-x/2)`` (for p above 1/2 compared through
-    its complement, ``erfc(sqrt(x/2)) + sqrt(2x/pi) exp(-x/2)``, so the far tail keeps its digits), which is
-    increasing, so bisection finds the quantile to double precision; ``scipy.stats`` would cost a quarter of
-    a second and 20 MiB at start-up for this one number.
-    """
-    if not 0 < p < 1:
-        raise ValueError(f"a probability in (0, 1) is needed, got {p!r}")
-
-    def below(x: float) -> bool:  # CDF(x) < p, on the side of the distribution that keeps its digits
-        tail = math.sqrt(2 * x / math.pi) * math.exp(-x / 2)
-        if p <= 0.5:
-            return math.erf(math.sqrt(x / 2)) - tail < p
-        return math.erfc(math.sqrt(x / 2)) + tail > 1.0 - p
-
-    lo, hi = 0.0, 1.0
-    while below(hi):
-        hi *= 2
-    for _ in range(200):
-        mid = 0.5 * (lo + hi)
-        if mid in (lo, hi):
-            break
-        lo, hi = (mid, hi) if below(mid) else (lo, mid)
-    return 0.5 * (lo + hi)
 
 
 def measurement_std(n_points, fit_error, config: MotionConfig | None = None, fit_var: float | None = None):
@@ -141,33 +123,6 @@ def measurement_std(n_points, fit_error, config: MotionConfig | None = None, fit
     spread = config.point_std**2 / n if fit_var is None else max(float(fit_var), 0.0)
     std = np.sqrt(config.base_std**2 + spread + (config.fit_std * err) ** 2)
     return float(std) if std.ndim == 0 else std
-
-
-def wrap_angle(angle):
-    """Angle(s) wrapped to (-pi, pi]."""
-    wrapped = np.pi - np.mod(np.pi - np.asarray(angle, dtype=float), 2 * np.pi)
-    return float(wrapped) if wrapped.ndim == 0 else wrapped
-
-
-def cv_transition(dt: float, accel_var: float, dim: int) -> tuple[np.ndarray, np.ndarray]:
-    """Exact discretisation ``(F, Q)`` of the constant-velocity model over ``dt`` for state ``[p (dim), v (dim)]``.
-
-    ``accel_var`` is the spectral density ``q`` of the white acceleration (``accel_std**2``). The matrices
-    are read-only and shared: a sensor's frames come at a few fixed intervals, and every filter of every
-    track predicted with freshly built ones (a tenth of a millisecond each, several per robot and frame).
-    """
-    return _cv_transition(float(dt), float(accel_var), int(dim))
-
-
-@functools.lru_cache(maxsize=256)
-def _cv_transition(dt: float, accel_var: float, dim: int) -> tuple[np.ndarray, np.ndarray]:
-    block_f = np.array([[1.0, dt], [0.0, 1.0]])
-    block_q = accel_var * np.array([[dt**3 / 3, dt**2 / 2], [dt**2 / 2, dt]])
-    eye = np.eye(dim)
-    f, q = np.kron(block_f, eye), np.kron(block_q, eye)
-    f.setflags(write=False)
-    q.setflags(write=False)
-    return f, q
 
 
 @dataclass
@@ -210,168 +165,6 @@ class YawStep:
     segment: int
 
 
-class _CVFilter:
-    """Constant-velocity Kalman filter in ``dim`` dimensions with gating, segments and an RTS smoother.
-
-    The public filters wrap it: they choose the dimension, the noise, the gate and the innovation (wrapped
-    for angles), and turn the internal ``(x, P)`` records into their step objects.
-    """
-
-    def __init__(self, dim: int, accel_var: float, init_rate_var: float, gate: float, config: MotionConfig,
-                 keep_history: bool):
-        self._dim = dim
-        self._accel_var = accel_var
-        self._init_rate_var = init_rate_var
-        self._gate = gate
-        self._config = config
-        self._keep = keep_history
-        self.reset()
-
-    def reset(self) -> None:
-        """Forget the state and the history; the next measurement starts segment 0."""
-        self._x: np.ndarray | None = None
-        self._P: np.ndarray | None = None
-        self._stamp = -math.inf  # stamp of the last step (any kind)
-        self._measured = -math.inf  # stamp of the last accepted measurement
-        self._segment = -1
-        self._rejects = 0
-        # Per step, for the smoother: filtered (x, P), predicted (x, P) and the F that predicted it.
-        self._rec_x: list[np.ndarray] = []
-        self._rec_P: list[np.ndarray] = []
-        self._rec_xp: list[np.ndarray] = []
-        self._rec_Pp: list[np.ndarray] = []
-        self._rec_F: list[np.ndarray] = []
-        self._rec_seg: list[int] = []
-
-    @property
-    def initialized(self) -> bool:
-        """Whether the filter has a state (it got at least one measurement since construction or reset)."""
-        return self._x is not None
-
-    # --- forward filter ---------------------------------------------------------------------------------
-
-    def _innovation(self, residual: np.ndarray) -> np.ndarray:
-        return residual
-
-    def _check_stamp(self, stamp) -> float:
-        stamp = float(stamp)
-        if not math.isfinite(stamp):
-            raise ValueError(f"stamp must be finite, got {stamp}")
-        if stamp < self._stamp:
-            raise ValueError(f"stamps must be non-decreasing: {stamp} after {self._stamp}")
-        return stamp
-
-    def _predicted(self, stamp: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        dt = stamp - self._stamp
-        F, Q = cv_transition(dt, self._accel_var, self._dim)
-        if dt == 0:
-            return self._x.copy(), self._P.copy(), F
-        P = F @ self._P @ F.T + Q
-        return F @ self._x, 0.5 * (P + P.T), F
-
-    def _predict_only(self, stamp) -> tuple[np.ndarray, np.ndarray]:
-        if self._x is None:
-            raise RuntimeError("the filter has no state yet: it needs a measurement first")
-        x, P, _ = self._predicted(self._check_stamp(stamp))
-        return x, P
-
-    def _record(self, stamp, x, P, xp, Pp, F) -> None:
-        self._x, self._P, self._stamp = x, P, stamp
-        if self._keep:
-            self._rec_x.append(x)
-            self._rec_P.append(P)
-            self._rec_xp.append(xp)
-            self._rec_Pp.append(Pp)
-            self._rec_F.append(F)
-            self._rec_seg.append(self._segment)
-
-    def _restart(self, stamp: float, z: np.ndarray, var: float) -> None:
-        d = self._dim
-        x = np.concatenate([z, np.zeros(d)])
-        P = np.diag(np.concatenate([np.full(d, var), np.full(d, self._init_rate_var)]))
-        self._segment += 1
-        self._rejects = 0
-        self._measured = stamp
-        # A segment's first step has no predecessor: its "prediction" is itself (never used by the smoother).
-        self._record(stamp, x, P, x.copy(), P.copy(), np.eye(2 * d))
-
-    def _update(self, stamp, z: np.ndarray, std) -> tuple[bool, bool, float]:
-        """Predict to ``stamp``, gate, update. Returns ``(accepted, restarted, distance2)``."""
-        stamp = self._check_stamp(stamp)
-        std = float(std)
-        if not (math.isfinite(std) and std > 0):
-            raise ValueError(f"std must be finite and > 0, got {std}")
-        if not np.all(np.isfinite(z)):
-            raise ValueError(f"measurement must be finite, got {z}")
-        var = std * std
-        if self._x is None or stamp - self._measured > self._config.max_gap:
-            self._restart(stamp, z, var)
-            return True, True, math.nan
-        d = self._dim
-        xp, Pp, F = self._predicted(stamp)
-        y = self._innovation(z - xp[:d])
-        S = Pp[:d, :d] + var * np.eye(d)
-        distance2 = float(y @ np.linalg.solve(S, y))
-        if distance2 > self._gate:
-            if self._rejects >= self._config.max_rejects:
-                self._restart(stamp, z, var)
-                return True, True, distance2
-            self._rejects += 1
-            self._record(stamp, xp, Pp, xp, Pp, F)
-            return False, False, distance2
-        K = np.linalg.solve(S, Pp[:d]).T  # P H^T S^-1 with H = [I 0], S and P symmetric
-        x = xp + K @ y
-        A = np.eye(2 * d)
-        A[:, :d] -= K  # I - K H
-        P = A @ Pp @ A.T + var * (K @ K.T)  # Joseph form: stays symmetric PSD whatever the rounding
-        self._rejects = 0
-        self._measured = stamp
-        self._record(stamp, x, 0.5 * (P + P.T), xp, Pp, F)
-        return True, False, distance2
-
-    def _skip(self, stamp) -> None:
-        if self._x is None:
-            raise RuntimeError("the filter has no state yet: it needs a measurement first")
-        stamp = self._check_stamp(stamp)
-        xp, Pp, F = self._predicted(stamp)
-        self._record(stamp, xp, Pp, xp, Pp, F)
-
-    # --- smoother ---------------------------------------------------------------------------------------
-
-    def _smoothed(self) -> tuple[np.ndarray, np.ndarray]:
-        """RTS over each segment separately: smoothed ``(x (N, 2d), P (N, 2d, 2d))`` for every recorded step."""
-        n = len(self._rec_x)
-        if n == 0:
-            return np.zeros((0, 2 * self._dim)), np.zeros((0, 2 * self._dim, 2 * self._dim))
-        xf = np.array(self._rec_x)
-        Pf = np.array(self._rec_P)
-        xs = xf.copy()
-        Ps = Pf.copy()
-        if n == 1:
-            return xs, Ps
-        xp = np.array(self._rec_xp)
-        Pp = np.array(self._rec_Pp)
-        F = np.array(self._rec_F)
-        seg = np.array(self._rec_seg)
-        # Gains C_k = Pf_k F_{k+1}^T Pp_{k+1}^-1 for all k at once (solve, never invert); they do not depend
-        # on the smoothed values, only the backward recursion below does.
-        C = np.swapaxes(np.linalg.solve(Pp[1:], F[1:] @ Pf[:-1]), -1, -2)
-        for k in range(n - 2, -1, -1):
-            if seg[k + 1] != seg[k]:
-                continue  # last step of a segment: smoothed = filtered, nothing from the next segment
-            xs[k] = xf[k] + C[k] @ (xs[k + 1] - xp[k + 1])
-            P = Pf[k] + C[k] @ (Ps[k + 1] - Pp[k + 1]) @ C[k].T
-            Ps[k] = 0.5 * (P + P.T)
-        return xs, Ps
-
-
-class _AngleCVFilter(_CVFilter):
-    """The 1-D filter on an angle: the residual of two angles is only known modulo 2 pi, so it is wrapped."""
-
-    def _innovation(self, residual: np.ndarray) -> np.ndarray:
-        return wrap_angle(residual)
-
-
 class MotionFilter:
     """Constant-velocity Kalman filter of one robot's 3-D position, with gating, segments and RTS smoothing.
 
@@ -382,14 +175,35 @@ class MotionFilter:
 
     ``keep_history=False`` keeps no history (long live runs that never smooth); :attr:`history` and
     :meth:`smooth` are then empty.
+
+    ``flying``: the robot flies (a drone), so its vertical acceleration noise is ``vertical_accel_std``: a
+    drone taking off or landing accelerates up and down about 2 m/s^2, which the horizontal ``accel_std``
+    (the smoother's stiffness, right for its horizontal path) turns into a 5 cm overshoot. A ground robot's
+    height is the floor's, and a vertical velocity it does not have is better known the stiffer it is
+    (motion compensation skips a robot whose velocity it knows badly), so it keeps ``accel_std`` on all axes.
+    It may be set while filtering (:attr:`flying`): it applies from the next prediction on.
     """
 
-    def __init__(self, config: MotionConfig | None = None, *, keep_history: bool = True):
+    def __init__(self, config: MotionConfig | None = None, *, keep_history: bool = True, flying: bool = False):
         self.config = config or MotionConfig()
         gate = chi2_3dof_quantile(self.config.gate_probability)
-        self._kf = _CVFilter(3, self.config.accel_std**2, self.config.init_velocity_std**2, gate, self.config,
-                             keep_history)
+        c = self.config
+        self._kf = CVFilter(3, c.accel_std**2, c.init_velocity_std**2, gate, c.max_gap, c.max_rejects, keep_history)
+        self._flying = False
+        self.flying = flying
         self._steps: list[FilterStep] = []
+
+    @property
+    def flying(self) -> bool:
+        """Whether the vertical acceleration noise is ``vertical_accel_std`` (class docstring)."""
+        return self._flying
+
+    @flying.setter
+    def flying(self, value: bool) -> None:
+        c = self.config
+        self._flying = bool(value)
+        vertical = c.accel_std if not self._flying or c.vertical_accel_std is None else c.vertical_accel_std
+        self._kf._accel_var = (c.accel_std**2, c.accel_std**2, vertical**2)
 
     @property
     def gate(self) -> float:
@@ -407,12 +221,17 @@ class MotionFilter:
         """The stamp of the last measurement (None before the first)."""
         return self._kf._stamp if self._kf.initialized else None
 
-    def update(self, stamp: float, position, std: float) -> FilterStep:
-        """Predict to ``stamp``, gate the measured ``position`` (3,) of noise ``std`` (m, per axis), update."""
+    def update(self, stamp: float, position, std, covariance=None) -> FilterStep:
+        """Predict to ``stamp``, gate the measured ``position`` (3,), update.
+
+        The measurement's noise is ``std`` (m): one value for every axis, or three (x, y, z), plus
+        ``covariance`` ((3, 3), m^2) where given: a model fit measures some directions far better than
+        others (a drone seen from one side: along the view and in height, not across).
+        """
         z = np.asarray(position, dtype=float).reshape(-1)
         if z.shape != (3,):
             raise ValueError(f"position must have 3 values, got shape {np.shape(position)}")
-        accepted, restarted, distance2 = self._kf._update(stamp, z, std)
+        accepted, restarted, distance2 = self._kf._update(stamp, z, std, covariance)
         x, P = self._kf._x, self._kf._P
         step = FilterStep(self._kf._stamp, x[:3].copy(), x[3:].copy(), P.copy(), accepted, restarted,
                           self._kf._segment, distance2)
@@ -463,8 +282,9 @@ class YawFilter:
 
     def __init__(self, config: MotionConfig | None = None, *, keep_history: bool = True):
         self.config = config or MotionConfig()
-        self._kf = _AngleCVFilter(1, self.config.yaw_accel_std**2, self.config.init_yaw_rate_std**2, math.inf,
-                                  self.config, keep_history)
+        c = self.config
+        self._kf = AngleCVFilter(1, c.yaw_accel_std**2, c.init_yaw_rate_std**2, math.inf, c.max_gap, c.max_rejects,
+                                 keep_history)
         self._steps: list[YawStep] = []
 
     @property

@@ -1,0 +1,250 @@
+"""The Kalman filter under :mod:`rptrack.tracking.motion`: constant velocity in ``dim`` dimensions, exact
+discretisation, a chi-square gate, segments and a batched RTS smoother.
+
+:mod:`~rptrack.tracking.motion` explains the model and wraps these in its public filters (positions, yaw);
+this module holds the arithmetic: the transition ``(F, Q)`` over an interval (:func:`cv_transition`, per axis
+white-noise acceleration), the forward step with its gate and restarts (:class:`CVFilter`), the wrapped
+innovation of an angle (:class:`AngleCVFilter`) and the chi-square quantile of the 3-dof gate.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import numpy as np
+
+__all__ = ["AngleCVFilter", "CVFilter", "chi2_3dof_quantile", "cv_transition", "wrap_angle"]
+
+
+def chi2_3dof_quantile(p: float) -> float:
+    """The ``p`` quantile of the chi-square distribution with 3 degrees of freedom (the position gate).
+
+    Its CDF has the closed form ``erf(sqrt(x/2)) - sqrt(2x/pi) exp(-x/2)`` (for p above 1/2 compared through
+    its complement, ``erfc(sqrt(x/2)) + sqrt(2x/pi) exp(-x/2)``, so the far tail keeps its digits), which is
+    increasing, so bisection finds the quantile to double precision; ``scipy.stats`` would cost a quarter of
+    a second and 20 MiB at start-up for this one number.
+    """
+    if not 0 < p < 1:
+        raise ValueError(f"a probability in (0, 1) is needed, got {p!r}")
+
+    def below(x: float) -> bool:  # CDF(x) < p, on the side of the distribution that keeps its digits
+        tail = math.sqrt(2 * x / math.pi) * math.exp(-x / 2)
+        if p <= 0.5:
+            return math.erf(math.sqrt(x / 2)) - tail < p
+        return math.erfc(math.sqrt(x / 2)) + tail > 1.0 - p
+
+    lo, hi = 0.0, 1.0
+    while below(hi):
+        hi *= 2
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if mid in (lo, hi):
+            break
+        lo, hi = (mid, hi) if below(mid) else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
+def wrap_angle(angle):
+    """Angle(s) wrapped to (-pi, pi]."""
+    wrapped = np.pi - np.mod(np.pi - np.asarray(angle, dtype=float), 2 * np.pi)
+    return float(wrapped) if wrapped.ndim == 0 else wrapped
+
+
+def cv_transition(dt: float, accel_var, dim: int) -> tuple[np.ndarray, np.ndarray]:
+    """Exact discretisation ``(F, Q)`` of the constant-velocity model over ``dt`` for state ``[p (dim), v (dim)]``.
+
+    ``accel_var`` is the spectral density ``q`` of the white acceleration (``accel_std**2``): one value for
+    every axis, or one per axis (``dim`` values: a drone accelerates up and down harder than sideways). The matrices
+    are read-only and shared: a sensor's frames come at a few fixed intervals, and every filter of every
+    track predicted with freshly built ones (a tenth of a millisecond each, several per robot and frame).
+    """
+    q = tuple(float(v) for v in np.broadcast_to(np.asarray(accel_var, dtype=float), (int(dim),)))
+    return _cv_transition(float(dt), q, int(dim))
+
+
+@functools.lru_cache(maxsize=256)
+def _cv_transition(dt: float, accel_var: tuple[float, ...], dim: int) -> tuple[np.ndarray, np.ndarray]:
+    block_f = np.array([[1.0, dt], [0.0, 1.0]])
+    block_q = np.array([[dt**3 / 3, dt**2 / 2], [dt**2 / 2, dt]])
+    f, q = np.kron(block_f, np.eye(dim)), np.kron(block_q, np.diag(accel_var))
+    f.setflags(write=False)
+    q.setflags(write=False)
+    return f, q
+
+
+class CVFilter:
+    """Constant-velocity Kalman filter in ``dim`` dimensions with gating, segments and an RTS smoother.
+
+    The public filters wrap it: they choose the dimension, the noise, the gate and the innovation (wrapped
+    for angles), and turn the internal ``(x, P)`` records into their step objects.
+    """
+
+    def __init__(self, dim: int, accel_var, init_rate_var: float, gate: float, max_gap: float, max_rejects: int,
+                 keep_history: bool):
+        self._dim = dim
+        self._accel_var = accel_var  # one value, or one per axis (cv_transition)
+        self._init_rate_var = init_rate_var
+        self._gate = gate
+        self._max_gap = max_gap
+        self._max_rejects = max_rejects
+        self._keep = keep_history
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the state and the history; the next measurement starts segment 0."""
+        self._x: np.ndarray | None = None
+        self._P: np.ndarray | None = None
+        self._stamp = -math.inf  # stamp of the last step (any kind)
+        self._measured = -math.inf  # stamp of the last accepted measurement
+        self._segment = -1
+        self._rejects = 0
+        # Per step, for the smoother: filtered (x, P), predicted (x, P) and the F that predicted it.
+        self._rec_x: list[np.ndarray] = []
+        self._rec_P: list[np.ndarray] = []
+        self._rec_xp: list[np.ndarray] = []
+        self._rec_Pp: list[np.ndarray] = []
+        self._rec_F: list[np.ndarray] = []
+        self._rec_seg: list[int] = []
+
+    @property
+    def initialized(self) -> bool:
+        """Whether the filter has a state (it got at least one measurement since construction or reset)."""
+        return self._x is not None
+
+    # --- forward filter ---------------------------------------------------------------------------------
+
+    def _innovation(self, residual: np.ndarray) -> np.ndarray:
+        return residual
+
+    def _check_stamp(self, stamp) -> float:
+        stamp = float(stamp)
+        if not math.isfinite(stamp):
+            raise ValueError(f"stamp must be finite, got {stamp}")
+        if stamp < self._stamp:
+            raise ValueError(f"stamps must be non-decreasing: {stamp} after {self._stamp}")
+        return stamp
+
+    def _predicted(self, stamp: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        dt = stamp - self._stamp
+        F, Q = cv_transition(dt, self._accel_var, self._dim)
+        if dt == 0:
+            return self._x.copy(), self._P.copy(), F
+        P = F @ self._P @ F.T + Q
+        return F @ self._x, 0.5 * (P + P.T), F
+
+    def _predict_only(self, stamp) -> tuple[np.ndarray, np.ndarray]:
+        if self._x is None:
+            raise RuntimeError("the filter has no state yet: it needs a measurement first")
+        x, P, _ = self._predicted(self._check_stamp(stamp))
+        return x, P
+
+    def _record(self, stamp, x, P, xp, Pp, F) -> None:
+        self._x, self._P, self._stamp = x, P, stamp
+        if self._keep:
+            self._rec_x.append(x)
+            self._rec_P.append(P)
+            self._rec_xp.append(xp)
+            self._rec_Pp.append(Pp)
+            self._rec_F.append(F)
+            self._rec_seg.append(self._segment)
+
+    def _restart(self, stamp: float, z: np.ndarray, R: np.ndarray) -> None:
+        d = self._dim
+        x = np.concatenate([z, np.zeros(d)])
+        P = np.zeros((2 * d, 2 * d))
+        P[:d, :d] = R
+        P[d:, d:] = self._init_rate_var * np.eye(d)
+        self._segment += 1
+        self._rejects = 0
+        self._measured = stamp
+        # A segment's first step has no predecessor: its "prediction" is itself (never used by the smoother).
+        self._record(stamp, x, P, x.copy(), P.copy(), np.eye(2 * d))
+
+    def _noise(self, std, covariance) -> np.ndarray:
+        """The measurement's covariance: ``diag(std^2)`` (``std`` one value for every axis or one per axis)
+        plus ``covariance`` ((d, d), symmetric positive semi-definite) where given."""
+        d = self._dim
+        std = np.broadcast_to(np.asarray(std, dtype=float), (d,)) if np.ndim(std) <= 1 else np.asarray(std)
+        if std.shape != (d,) or not (np.all(np.isfinite(std)) and np.all(std > 0)):
+            raise ValueError(f"std must be finite and > 0 (one value or {d}), got {std}")
+        R = np.diag(std * std)
+        if covariance is not None:
+            c = np.asarray(covariance, dtype=float)
+            if c.shape != (d, d) or not np.all(np.isfinite(c)):
+                raise ValueError(f"covariance must be a finite ({d}, {d}) matrix, got shape {c.shape}")
+            R = R + 0.5 * (c + c.T)
+        return R
+
+    def _update(self, stamp, z: np.ndarray, std, covariance=None) -> tuple[bool, bool, float]:
+        """Predict to ``stamp``, gate, update. Returns ``(accepted, restarted, distance2)``."""
+        stamp = self._check_stamp(stamp)
+        R = self._noise(std, covariance)
+        if not np.all(np.isfinite(z)):
+            raise ValueError(f"measurement must be finite, got {z}")
+        if self._x is None or stamp - self._measured > self._max_gap:
+            self._restart(stamp, z, R)
+            return True, True, math.nan
+        d = self._dim
+        xp, Pp, F = self._predicted(stamp)
+        y = self._innovation(z - xp[:d])
+        S = Pp[:d, :d] + R
+        distance2 = float(y @ np.linalg.solve(S, y))
+        if distance2 > self._gate:
+            if self._rejects >= self._max_rejects:
+                self._restart(stamp, z, R)
+                return True, True, distance2
+            self._rejects += 1
+            self._record(stamp, xp, Pp, xp, Pp, F)
+            return False, False, distance2
+        K = np.linalg.solve(S, Pp[:d]).T  # P H^T S^-1 with H = [I 0], S and P symmetric
+        x = xp + K @ y
+        A = np.eye(2 * d)
+        A[:, :d] -= K  # I - K H
+        P = A @ Pp @ A.T + K @ R @ K.T  # Joseph form: stays symmetric PSD whatever the rounding
+        self._rejects = 0
+        self._measured = stamp
+        self._record(stamp, x, 0.5 * (P + P.T), xp, Pp, F)
+        return True, False, distance2
+
+    def _skip(self, stamp) -> None:
+        if self._x is None:
+            raise RuntimeError("the filter has no state yet: it needs a measurement first")
+        stamp = self._check_stamp(stamp)
+        xp, Pp, F = self._predicted(stamp)
+        self._record(stamp, xp, Pp, xp, Pp, F)
+
+    # --- smoother ---------------------------------------------------------------------------------------
+
+    def _smoothed(self) -> tuple[np.ndarray, np.ndarray]:
+        """RTS over each segment separately: smoothed ``(x (N, 2d), P (N, 2d, 2d))`` for every recorded step."""
+        n = len(self._rec_x)
+        if n == 0:
+            return np.zeros((0, 2 * self._dim)), np.zeros((0, 2 * self._dim, 2 * self._dim))
+        xf = np.array(self._rec_x)
+        Pf = np.array(self._rec_P)
+        xs = xf.copy()
+        Ps = Pf.copy()
+        if n == 1:
+            return xs, Ps
+        xp = np.array(self._rec_xp)
+        Pp = np.array(self._rec_Pp)
+        F = np.array(self._rec_F)
+        seg = np.array(self._rec_seg)
+        # Gains C_k = Pf_k F_{k+1}^T Pp_{k+1}^-1 for all k at once (solve, never invert); they do not depend
+        # on the smoothed values, only the backward recursion below does.
+        C = np.swapaxes(np.linalg.solve(Pp[1:], F[1:] @ Pf[:-1]), -1, -2)
+        for k in range(n - 2, -1, -1):
+            if seg[k + 1] != seg[k]:
+                continue  # last step of a segment: smoothed = filtered, nothing from the next segment
+            xs[k] = xf[k] + C[k] @ (xs[k + 1] - xp[k + 1])
+            P = Pf[k] + C[k] @ (Ps[k + 1] - Pp[k + 1]) @ C[k].T
+            Ps[k] = 0.5 * (P + P.T)
+        return xs, Ps
+
+
+class AngleCVFilter(CVFilter):
+    """The 1-D filter on an angle: the residual of two angles is only known modulo 2 pi, so it is wrapped."""
+
+    def _innovation(self, residual: np.ndarray) -> np.ndarray:
+        return wrap_angle(residual)
