@@ -1,0 +1,148 @@
+"""Drone accuracy (issue 11): per-axis motion and measurement noise, a drone lifted off the floor, its
+model-aware centre along the view, and a simulated take-off's error bound."""
+
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rptrack import TrackerConfig
+from rptrack.pipeline.model_fit import place_model
+from rptrack.tracking.estimate import RobotEstimator
+from rptrack.tracking.motion import MotionConfig, MotionFilter, cv_transition
+from rptrack.types import Cluster, RobotModel
+
+
+def test_the_transition_has_one_acceleration_noise_per_axis():
+    dt = 0.5
+    _, q = cv_transition(dt, (1.0, 4.0, 9.0), 3)
+    # Q = [[dt^3/3 D, dt^2/2 D], [dt^2/2 D, dt D]], D = diag(1, 4, 9): by hand, dt^3/3 = 1/24, dt^2/2 = 1/8.
+    assert q[0, 0] == pytest.approx(1 / 24) and q[1, 1] == pytest.approx(4 / 24) and q[2, 2] == pytest.approx(9 / 24)
+    assert q[0, 3] == pytest.approx(1 / 8) and q[1, 4] == pytest.approx(4 / 8) and q[2, 5] == pytest.approx(9 / 8)
+    assert q[5, 5] == pytest.approx(4.5) and q[3, 3] == pytest.approx(0.5)
+    assert q[0, 1] == 0 and q[0, 4] == 0 and q[2, 3] == 0  # no coupling between axes
+    # One value is every axis's.
+    np.testing.assert_allclose(cv_transition(dt, 4.0, 3)[1], cv_transition(dt, (4.0, 4.0, 4.0), 3)[1])
+
+
+@pytest.mark.parametrize("flying", [False, True])
+def test_a_flying_robot_predicts_with_its_vertical_acceleration_noise(flying):
+    cfg = MotionConfig(accel_std=0.3, vertical_accel_std=1.0, init_velocity_std=1.0)
+    f = MotionFilter(cfg, flying=flying)
+    f.update(0.0, [0.0, 0.0, 1.0], 0.02)
+    _, _, p = f.predict(0.1)
+    # P = F P0 F^T + Q: position variance s^2 + dt^2 v0^2 + q dt^3 / 3, by hand.
+    base = 0.02**2 + 0.1**2 * 1.0
+    assert p[0, 0] == pytest.approx(base + 0.09 * 0.001 / 3)
+    assert p[2, 2] == pytest.approx(base + (1.0 if flying else 0.09) * 0.001 / 3)
+    assert p[5, 5] == pytest.approx(1.0 + (1.0 if flying else 0.09) * 0.1)
+    assert p[3, 3] == pytest.approx(1.0 + 0.09 * 0.1)
+
+
+def test_the_flying_switch_applies_from_the_next_prediction():
+    f = MotionFilter(MotionConfig(accel_std=0.3, vertical_accel_std=2.0))
+    f.update(0.0, [0.0, 0.0, 0.0], 0.02)
+    ground = f.predict(1.0)[2][2, 2]
+    f.flying = True
+    assert f.predict(1.0)[2][2, 2] == pytest.approx(ground + (4.0 - 0.09) / 3)
+    # Without a vertical_accel_std a flying robot keeps accel_std.
+    g = MotionFilter(MotionConfig(accel_std=0.3), flying=True)
+    g.update(0.0, [0.0, 0.0, 0.0], 0.02)
+    assert g.predict(1.0)[2][2, 2] == pytest.approx(ground)
+
+
+def test_a_measurement_noise_per_axis_and_a_covariance_weigh_each_axis():
+    f = MotionFilter(MotionConfig())
+    f.update(0.0, [0.0, 0.0, 0.0], [0.01, 0.02, 0.03])
+    np.testing.assert_allclose(np.diag(f.history[-1].covariance)[:3], [1e-4, 4e-4, 9e-4])
+    # Same stamp (no prediction): the posterior of two Gaussians, per axis, by hand.
+    cov = np.diag([0.0, 0.0, 3e-4])
+    step = f.update(0.0, [0.01, 0.01, 0.01], [0.01, 0.01, 0.01], cov)  # well inside the gate
+    assert step.accepted
+    np.testing.assert_allclose(step.position, 0.01 * np.array([1e-4 / 2e-4, 4e-4 / 5e-4, 9e-4 / 13e-4]), rtol=1e-9)
+    np.testing.assert_allclose(np.diag(step.covariance)[:3], [0.5e-4, 4e-4 * 1e-4 / 5e-4, 9e-4 * 4e-4 / 13e-4],
+                               rtol=1e-9)
+    with pytest.raises(ValueError):
+        f.update(0.1, [0.0, 0.0, 0.0], [0.01, 0.0, 0.01])
+    with pytest.raises(ValueError):
+        f.update(0.1, [0.0, 0.0, 0.0], 0.01, np.eye(2))
+
+
+def test_a_drone_sliver_is_completed_along_the_view_only():
+    """A few points of a drone: their rectangle's yaw is random; the missing part lies behind them."""
+    center, dims, model = np.zeros(3), np.array([0.02, 0.02, 0.04]), np.array([0.18, 0.18, 0.04])
+    yaw, view = math.radians(30.0), np.array([1.0, 0.0, 0.0])
+    # Along the box's axes: 0.08 (a1 - a2) with a1 = (cos 30, sin 30), a2 = (-sin 30, cos 30), by hand.
+    c, s = math.cos(yaw), math.sin(yaw)
+    np.testing.assert_allclose(place_model(center, dims, yaw, model, view), [0.08 * (c + s), 0.08 * (s - c), 0.0],
+                               atol=1e-12)
+    # Along the view: the sideways 2.9 cm is gone, the depth behind the points kept.
+    np.testing.assert_allclose(place_model(center, dims, yaw, model, view, along_view=True), [0.08 * (c + s), 0, 0],
+                               atol=1e-12)
+
+
+def _on_floor(center, dims, model, cut=0.02, contact=0.1):
+    """As Tracker._on_floor on a level floor at z = 0 cut at ``cut``."""
+    return None if center[2] - 0.5 * dims[2] > cut + contact else 0.5 * model.height
+
+
+def _measure(model, center, dims, estimator=None):
+    est = estimator or RobotEstimator(model, TrackerConfig(profile="default"))
+    cluster = Cluster(center=np.array(center, float), dims=np.array(dims, float), yaw=0.0, n_points=200)
+    return est, est.measure(0.0, cluster, 1, _on_floor, [np.array([-3.0, 0.0, 1.5])])
+
+
+def test_a_drone_lifting_off_is_in_the_air_not_on_the_floor():
+    x500 = RobotModel("x500", 0.5, 0.5, 0.3)
+    # 6 cm up: bottom above the cut by 4 cm, top 6 cm above the standing model's; before, z = 0.15 (floor).
+    _, pose = _measure(x500, [0.0, 0.0, 0.21], [0.5, 0.5, 0.3])
+    assert pose.position[2] == pytest.approx(0.21)
+    assert math.isnan(pose.yaw)  # in the air: no heading
+    _, standing = _measure(x500, [0.0, 0.0, 0.16], [0.5, 0.5, 0.28])
+    assert standing.position[2] == pytest.approx(0.15)
+
+
+def test_a_ground_robots_noisy_partial_box_stays_on_the_floor():
+    # A ToF camera's Turtlebot: 80 % of its height seen, its top 3.4 cm above it, its bottom 10 cm up.
+    bot = RobotModel("bot", 0.35, 0.35, 0.355)
+    est, pose = _measure(bot, [0.0, 0.0, 0.247], [0.32, 0.15, 0.283])
+    assert pose.position[2] == pytest.approx(0.1775) and not est.flown
+
+
+def test_a_drone_that_has_flown_is_in_the_air_once_its_bottom_is_off_the_floor():
+    """A sparse LiDAR often misses a climbing drone's top: its bottom decides once it has flown."""
+    x500 = RobotModel("x500", 0.5, 0.5, 0.3)
+    est, _ = _measure(x500, [0.0, 0.0, 0.21], [0.5, 0.5, 0.3])
+    assert est.flown and est.filter.flying
+    # Top under-sampled (0.39 - 0.245), bottom 12.7 cm up: the model hung from the top would stand.
+    _, pose = _measure(x500, [0.0, 0.0, 0.2675], [0.5, 0.5, 0.245], est)
+    assert pose.extra["raw_position"][2] > 0.2
+    fresh, _ = _measure(x500, [0.0, 0.0, 0.2675], [0.5, 0.5, 0.245])
+    assert not fresh.flown  # before any flight the same box is a robot seen from above, standing
+
+
+def test_partial_view_noise_grows_along_what_a_drone_box_misses():
+    tello = RobotModel("tello", 0.18, 0.17, 0.043)
+    est, pose = _measure(tello, [0.0, 0.0, 1.0], [0.18, 0.02, 0.04])
+    assert est.flown
+    std = np.asarray(pose.extra["std"])
+    assert std.shape == (3,) and std[2] < std[0]  # its height measured directly
+    p = est.filter.history[-1].covariance
+    # Missing 15 cm across (y), nothing along x: y's variance holds that missing extent, x's does not.
+    assert p[1, 1] == pytest.approx(std[1] ** 2 + 0.15**2, rel=1e-6)
+    assert p[0, 0] == pytest.approx(std[0] ** 2, rel=1e-6)
+
+
+def test_a_simulated_x500_take_off_stays_within_5_cm():
+    """The X500's first 8 s (standing, then a slow climb): before, held on the floor up to 10 cm up
+    (max 10.3 cm, 3.3 cm RMSE offline); now 2.7 cm and 1.5 cm."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benches"))
+    from bench_accuracy import run
+    from rptrack.sim.scenarios import make_scenario
+
+    (r,), _, _ = run(make_scenario("avia_x500_flight", duration=8), "default")
+    assert r["tracked_offline"] > 0.97
+    assert r["max_offline"] < 0.05, r["max_offline"]
+    assert r["rmse_offline"] < 0.02, r["rmse_offline"]
