@@ -236,35 +236,34 @@ class RobotEstimator:
                airborne: bool) -> tuple[np.ndarray | float, np.ndarray | None]:
         """The measurement noise of this frame's position for the motion filter: ``(std, covariance)``.
 
-        A ground robot's is isotropic: :func:`motion.measurement_std`, with the fit's largest position
-        variance where a fit measured it. For a robot in the air the noise is known per direction:
+        The isotropic part is :func:`motion.measurement_std` (where a fit measured the position, without
+        its point-count term); a fit's position covariance (x, y, z) is added as it is: a drone seen from one
+        side is measured well along the view, hardly across it (the fit's prior there), and the largest
+        variance on every axis, as before, made the smoother overshoot where a Tello turns back (5-6 cm);
+        ground robots' RMSE stayed the same. For a robot in the air the noise is also known per direction:
 
         * its height is measured directly, by the seen box's vertical extent (or the fit): its noise is the
           points' spread and how far the seen height is from the model's, not the box's size error in the
           horizontal, which is large for a drone's few points and made the smoother lag at take-off;
-        * a fit's position covariance (x, y, z) is used as it is: a drone seen from one side is measured well
-          along the view, hardly across it (the fit's prior there), and the largest variance on every axis
-          made the smoother overshoot where a Tello turns back (5-6 cm);
         * a model-aware box (``extents``: no fit) that sees only part of the model places its centre by
           assumption along each axis it sees short, so the centre is uncertain there by up to the missing
           extent (:data:`PARTIAL_STD` of it): a drone's partial views, whose low box error made them the
           most trusted, pulled the X500's smoothed path 10 cm along the line of sight.
 
         A ground robot's height is the floor's, and its missing extents are mostly its shape (a humanoid's
-        box is its arms' reach), not a frame's error (the per-axis terms made Pepper 2.0 -> 3.3 cm); a
-        ToF Turtlebot's fit sees it from enough sides for the largest variance to do (the same RMSE either way).
+        box is its arms' reach), not a frame's error (the partial-view term made Pepper 2.0 -> 3.3 cm).
         """
         cfg = self._motion
         n = int(cluster.n_points)
-        if not airborne:
-            return motion.measurement_std(n, self._excess_fit(dims), cfg,
-                                          fit_var=None if fit is None else fit.position_var), None
         std = motion.measurement_std(n, self._excess_fit(dims), cfg, fit_var=None if fit is None else 0.0)
+        cov = None if fit is None else np.asarray(fit.covariance, np.float64)[:3, :3]
+        if not airborne:
+            return std, cov
         seen_off = 0.5 * (float(dims[2]) - float(self.model.height))
         std_z = math.sqrt(cfg.base_std**2 + cfg.point_std**2 / max(n, 1) + seen_off**2)
         std = np.array([std, std, min(std, std_z)])
-        if fit is not None:
-            return std, np.asarray(fit.covariance, np.float64)[:3, :3]
+        if fit is not None or extents is None:
+            return std, cov
         missing = np.maximum(np.asarray(extents, np.float64) - np.asarray(dims, np.float64), 0.0)
         cy, sy = math.cos(box_yaw), math.sin(box_yaw)
         axes = np.array([[cy, sy, 0.0], [-sy, cy, 0.0], [0.0, 0.0, 1.0]])
