@@ -146,3 +146,14 @@ def test_a_simulated_x500_take_off_stays_within_5_cm():
     assert r["tracked_offline"] > 0.97
     assert r["max_offline"] < 0.05, r["max_offline"]
     assert r["rmse_offline"] < 0.02, r["rmse_offline"]
+
+
+def test_a_fits_prior_is_replaced_by_its_starts_noise():
+    from rptrack.tracking.estimate import FIT_PRIOR_POSITION, _start_for_prior
+
+    p = 1.0 / FIT_PRIOR_POSITION**2
+    # The points measured x to 1 cm; y and z only the prior held (10 cm about the start): by hand.
+    cov = np.diag([1.0 / (1e4 + p), 1.0 / p, 1.0 / p])
+    out = _start_for_prior(cov, 0.02**2)
+    np.testing.assert_allclose(np.diag(out), [1.0 / (1e4 + 2500.0), 0.02**2, 0.02**2], rtol=1e-9)
+    assert np.allclose(out, np.diag(np.diag(out)))

@@ -45,6 +45,7 @@ FIRST_HEADING_SPREAD = math.radians(20.0)  # how far their directions of motion 
 UNOBSERVED = float("nan")  # the yaw of a pose whose heading was not observed
 LIFT_MARGIN = 0.03  # m: a box this far above the floor cut and the standing model's top is in the air ...
 LIFT_HEIGHT_SHARE = 0.9  # ... where it spans this share of the model's height (RobotEstimator._lifted)
+FIT_PRIOR_POSITION = 0.1  # m: the model fit's prior about its start (rust/fit.rs, fit_pose's default)
 PARTIAL_STD = 1.0  # noise of a flying robot's model-aware centre per metre of the model it misses along an axis
 FloorFn = Callable[[np.ndarray, np.ndarray, RobotModel], "np.ndarray | None"]
 
@@ -245,6 +246,10 @@ class RobotEstimator:
         * its height is measured directly, by the seen box's vertical extent (or the fit): its noise is the
           points' spread and how far the seen height is from the model's, not the box's size error in the
           horizontal, which is large for a drone's few points and made the smoother lag at take-off;
+        * where a fit could not see (across the view), its covariance is its prior's, 10 cm about its start;
+          but that start, the model-aware box (along the view), is itself measured by the points' spread:
+          that replaces the prior (:func:`_start_for_prior`; a Tello turning back overshot less, max 5.8 ->
+          5.0 cm);
         * a model-aware box (``extents``: no fit) that sees only part of the model places its centre by
           assumption along each axis it sees short, so the centre is uncertain there by up to the missing
           extent (:data:`PARTIAL_STD` of it): a drone's partial views, whose low box error made them the
@@ -262,7 +267,9 @@ class RobotEstimator:
         seen_off = 0.5 * (float(dims[2]) - float(self.model.height))
         std_z = math.sqrt(cfg.base_std**2 + cfg.point_std**2 / max(n, 1) + seen_off**2)
         std = np.array([std, std, min(std, std_z)])
-        if fit is not None or extents is None:
+        if fit is not None:
+            return std, _start_for_prior(cov, motion.measurement_std(n, 0.0, cfg) ** 2)
+        if extents is None:
             return std, cov
         missing = np.maximum(np.asarray(extents, np.float64) - np.asarray(dims, np.float64), 0.0)
         cy, sy = math.cos(box_yaw), math.sin(box_yaw)
@@ -393,6 +400,18 @@ class _FirstHeading:
             heading.reset()
             return None
         return h
+
+
+def _start_for_prior(cov: np.ndarray, start_var: float) -> np.ndarray:
+    """A fit's position covariance (3, 3) with its prior (:data:`FIT_PRIOR_POSITION` about the start, on
+    every axis) replaced by ``start_var`` (m^2), the start's own noise: the information the points gave is
+    kept (clipped at zero, where the residual scaling made it slightly negative)."""
+    c = 0.5 * (cov + cov.T)
+    lam, vec = np.linalg.eigh(c)
+    info = (vec / np.maximum(lam, 1e-12)) @ vec.T - np.eye(3) / FIT_PRIOR_POSITION**2
+    lam, vec = np.linalg.eigh(0.5 * (info + info.T))
+    info = (vec * np.maximum(lam, 0.0)) @ vec.T + np.eye(3) / start_var
+    return np.linalg.inv(info)
 
 
 def _horizontal_std(covariance) -> float:
