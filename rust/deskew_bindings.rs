@@ -9,6 +9,22 @@ use crate::args::{detached, finite_points_of, points_of, points_to_py};
 use crate::deskew::{deskew as core_deskew, Mover};
 use crate::own_motion::{region_motion as core_region_motion, Region};
 
+/// One finite measurement time per point, as a vector.
+fn times_of(times: &PyReadonlyArray1<'_, f32>, n: usize) -> PyResult<Vec<f32>> {
+    let times = times.as_array();
+    if times.len() != n {
+        return Err(PyValueError::new_err(format!(
+            "times has {} entries for {} points",
+            times.len(),
+            n
+        )));
+    }
+    if times.iter().any(|t| !t.is_finite()) {
+        return Err(PyValueError::new_err("times must be finite"));
+    }
+    Ok(times.iter().copied().collect())
+}
+
 /// The (N,3) float32 cloud `points` with each point that lies on a robot's path at its own time moved to
 /// where it was at the cloud's stamp, and how many were moved. `times` (N,) float32: each point's
 /// measurement time minus the stamp (s); `centers`, `velocities` (R,3) float64: each robot's predicted
@@ -23,17 +39,7 @@ fn deskew<'py>(
     radii: PyReadonlyArray1<'py, f64>,
 ) -> PyResult<(Bound<'py, PyArray2<f32>>, usize)> {
     let pts = finite_points_of(&points, "points")?;
-    let times = times.as_array();
-    if times.len() != pts.len() {
-        return Err(PyValueError::new_err(format!(
-            "times has {} entries for {} points",
-            times.len(),
-            pts.len()
-        )));
-    }
-    if times.iter().any(|t| !t.is_finite()) {
-        return Err(PyValueError::new_err("times must be finite"));
-    }
+    let times = times_of(&times, pts.len())?;
     let c = points_of(&centers, "centers")?;
     let v = points_of(&velocities, "velocities")?;
     let r = radii.as_array();
@@ -60,7 +66,6 @@ fn deskew<'py>(
             "centers, velocities and radii must be finite, radii not negative",
         ));
     }
-    let times: Vec<f32> = times.iter().copied().collect();
     let (out, n) = detached(py, || core_deskew(&pts, &times, &movers))?;
     Ok((points_to_py(py, out), n))
 }
@@ -90,17 +95,7 @@ fn region_motion<'py>(
     yaws: PyReadonlyArray1<'py, f64>,
 ) -> PyResult<MotionArrays<'py>> {
     let pts = finite_points_of(&points, "points")?;
-    let times = times.as_array();
-    if times.len() != pts.len() {
-        return Err(PyValueError::new_err(format!(
-            "times has {} entries for {} points",
-            times.len(),
-            pts.len()
-        )));
-    }
-    if times.iter().any(|t| !t.is_finite()) {
-        return Err(PyValueError::new_err("times must be finite"));
-    }
+    let times = times_of(&times, pts.len())?;
     let c = points_of(&centers, "centers")?;
     let h = points_of(&halves, "halves")?;
     let y = yaws.as_array();
@@ -128,7 +123,6 @@ fn region_motion<'py>(
             "centers, halves and yaws must be finite, halves not negative",
         ));
     }
-    let times: Vec<f32> = times.iter().copied().collect();
     let out = detached(py, || core_region_motion(&pts, &times, &regions))?;
     let rows = |f: &dyn Fn(&crate::own_motion::Motion) -> [f64; 3]| {
         let flat: Vec<f64> = out.iter().flat_map(f).collect();
@@ -137,9 +131,18 @@ fn region_motion<'py>(
             .into_pyarray(py)
     };
     Ok((
-        out.iter().map(|m| m.n as u64).collect::<Vec<_>>().into_pyarray(py),
-        out.iter().map(|m| m.t_mean).collect::<Vec<_>>().into_pyarray(py),
-        out.iter().map(|m| m.t_std).collect::<Vec<_>>().into_pyarray(py),
+        out.iter()
+            .map(|m| m.n as u64)
+            .collect::<Vec<_>>()
+            .into_pyarray(py),
+        out.iter()
+            .map(|m| m.t_mean)
+            .collect::<Vec<_>>()
+            .into_pyarray(py),
+        out.iter()
+            .map(|m| m.t_std)
+            .collect::<Vec<_>>()
+            .into_pyarray(py),
         rows(&|m| m.mean),
         rows(&|m| m.velocity),
         rows(&|m| m.velocity_std),

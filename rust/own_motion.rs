@@ -81,10 +81,10 @@ fn chunk_sums(points: &[P3], times: &[f32], r: &Region) -> Sums {
         out.n += 1.0;
         out.t += t;
         out.tt += t * t;
-        for k in 0..3 {
-            out.x[k] += d[k];
-            out.xx[k] += d[k] * d[k];
-            out.xt[k] += d[k] * t;
+        for (k, dk) in d.iter().enumerate() {
+            out.x[k] += dk;
+            out.xx[k] += dk * dk;
+            out.xt[k] += dk * t;
         }
     }
     out
@@ -135,21 +135,22 @@ pub fn region_motion(points: &[P3], times: &[f32], regions: &[Region]) -> Vec<Mo
     regions
         .iter()
         .map(|r| {
-            let chunks: Vec<Sums> = if crate::par::workers() > 1 && points.len() >= crate::par::MIN_PARALLEL {
-                crate::par::install(|| {
+            let chunks: Vec<Sums> =
+                if crate::par::workers() > 1 && points.len() >= crate::par::MIN_PARALLEL {
+                    crate::par::install(|| {
+                        points
+                            .par_chunks(CHUNK)
+                            .zip(times.par_chunks(CHUNK))
+                            .map(|(p, t)| chunk_sums(p, t, r))
+                            .collect()
+                    })
+                } else {
                     points
-                        .par_chunks(CHUNK)
-                        .zip(times.par_chunks(CHUNK))
+                        .chunks(CHUNK)
+                        .zip(times.chunks(CHUNK))
                         .map(|(p, t)| chunk_sums(p, t, r))
                         .collect()
-                })
-            } else {
-                points
-                    .chunks(CHUNK)
-                    .zip(times.chunks(CHUNK))
-                    .map(|(p, t)| chunk_sums(p, t, r))
-                    .collect()
-            };
+                };
             let total = chunks.iter().fold(Sums::default(), |a, b| a.add(b));
             motion_of(&total, r)
         })
@@ -180,11 +181,11 @@ mod tests {
             let off = [0.04 * u() - 0.02, 0.04 * u() - 0.02, 0.04 * u() - 0.02];
             pts.push([
                 (1.0 + 0.5 * t + off[0] as f64) as f32,
-                (off[1]) as f32,
+                off[1],
                 (1.0 + 0.8 * t + off[2] as f64) as f32,
             ]);
             times.push(t as f32);
-            pts.push([(3.0 + off[0]) as f32, off[1] as f32, (1.0 + off[2]) as f32]);
+            pts.push([3.0 + off[0], off[1], 1.0 + off[2]]);
             times.push(t as f32);
         }
         let m = region_motion(

@@ -90,20 +90,26 @@ def _drone(x, stamp):
     return Cluster(center=np.array([x, 0.0, 0.5]), dims=np.array(TELLO.dims), yaw=0.0, n_points=40, stamp=stamp)
 
 
+def _every_other_window(cfg: TrackingConfig, looked: bool) -> bool:
+    """Whether a drone seen in every other 0.1 s window is ever reported; ``looked``: the windows between have
+    points where it lies (it is missed there) or none (they did not look there)."""
+    m = TrackManager(cfg)
+    chosen = []
+    for k in range(12):
+        stamp = 0.1 * k
+        frame = [_drone(1.0 + 0.01 * k, stamp)] if k % 2 == 0 else []
+        found = m.update(frame, stamp, [TELLO], unseen=lambda tracks: np.full(len(tracks), not looked))
+        chosen.append("tello" in found)
+    return any(chosen)
+
+
 @pytest.mark.parametrize("gap, expect", [(None, False), (0.3, True)])
 def test_a_drone_seen_every_other_window_is_validated_only_with_the_gap_rule(gap, expect):
     """A rosette's 0.1 s windows show a small drone every other frame: the reference's one missed frame drops
     its track before it is valid; the time rule keeps it (the frames between show points there, so they count
     as missed either way)."""
     cfg = TrackingConfig(validation_time=0.6, validation_max_gap=gap, acquire_max_error=0.2)
-    m = TrackManager(cfg)
-    chosen = []
-    for k in range(12):
-        stamp = 0.1 * k
-        frame = [_drone(1.0 + 0.01 * k, stamp)] if k % 2 == 0 else []
-        found = m.update(frame, stamp, [TELLO], unseen=lambda tracks: np.zeros(len(tracks), bool))
-        chosen.append("tello" in found)
-    assert any(chosen) == expect
+    assert _every_other_window(cfg, looked=True) == expect
 
 
 def test_a_track_that_follows_what_another_follows_is_not_kept_by_the_gap_rule():
@@ -121,14 +127,7 @@ def test_a_track_that_follows_what_another_follows_is_not_kept_by_the_gap_rule()
 def test_frames_that_did_not_look_where_a_track_lies_are_not_misses():
     """With the reference's missed-frame count: a window with no point where the candidate lies is not a miss."""
     cfg = TrackingConfig(validation_time=0.6, acquire_max_error=0.2, max_missed_frames=1)
-    m = TrackManager(cfg)
-    chosen = []
-    for k in range(12):
-        stamp = 0.1 * k
-        frame = [_drone(1.0 + 0.01 * k, stamp)] if k % 2 == 0 else []
-        found = m.update(frame, stamp, [TELLO], unseen=lambda tracks: np.ones(len(tracks), bool))
-        chosen.append("tello" in found)
-    assert any(chosen)
+    assert _every_other_window(cfg, looked=False)
 
 
 @pytest.mark.parametrize("scenario", ["avia_tello_flight_fast", "avia_tello_flight_dense"])
