@@ -18,7 +18,7 @@
 use nalgebra::{Matrix4, Vector4};
 
 use crate::grid::P3;
-use crate::surfaces::{Surface, V3};
+use crate::surfaces::{Contact, Surface, V3};
 
 /// Constants of one fit.
 #[derive(Clone, Copy, Debug)]
@@ -131,7 +131,9 @@ fn evaluate(
         let q = to_body(&V3::new(p[0] as f64, p[1] as f64, p[2] as f64));
         let cutoff_m = (o.cutoff_sigmas * sigma).max(o.min_cutoff);
         let c_std = cutoff_m / sigma;
-        let Some(contact) = surface.nearest_in(&q, &views, parts) else {
+        let Some(contact) =
+            ray_contact(surface, &q, &views).or_else(|| surface.nearest_in(&q, &views, parts))
+        else {
             ev.cost += loss(c_std, o.huber, c_std);
             continue;
         };
@@ -159,6 +161,16 @@ fn evaluate(
         ev.chi2 += w * r * r;
     }
     ev
+}
+
+/// The contact with the part the point's ray enters (`Surface::ray_contact`): of the views whose ray
+/// enters the surface, the one that leaves the point the smallest residual (the sensor that most likely
+/// measured it); None where no view's does.
+fn ray_contact(surface: &dyn Surface, q: &V3, views: &[V3]) -> Option<Contact> {
+    views
+        .iter()
+        .filter_map(|v| surface.ray_contact(q, v))
+        .min_by(|a, b| a.residual(q).abs().total_cmp(&b.residual(q).abs()))
 }
 
 /// The prior's information (diagonal) and its cost and gradient at `pose` relative to `start`.

@@ -111,6 +111,28 @@ fn dist2(a: V3, b: V3) -> f64 {
     dot(d, d)
 }
 
+/// Where the line `o + t d` crosses the triangle (Moller-Trumbore): its `t`, or None where it misses it or
+/// runs parallel to its plane.
+fn segment_hits(o: V3, d: V3, tri: &Tri) -> Option<f64> {
+    let (e1, e2) = (sub(tri.b, tri.a), sub(tri.c, tri.a));
+    let p = cross(d, e2);
+    let det = dot(e1, p);
+    if det.abs() < 1e-15 {
+        return None;
+    }
+    let s = sub(o, tri.a);
+    let u = dot(s, p) / det;
+    if !(0.0..=1.0).contains(&u) {
+        return None;
+    }
+    let qv = cross(s, e1);
+    let v = dot(d, qv) / det;
+    if v < 0.0 || u + v > 1.0 {
+        return None;
+    }
+    Some(dot(e2, qv) / det).filter(|t| *t >= 0.0)
+}
+
 /// The point of triangle `abc` nearest to `p`, by the Voronoi regions of its corners, edges and face
 /// (the triangle must not be degenerate: each edge's squared length divides).
 pub fn closest_on_triangle(p: V3, a: V3, b: V3, c: V3) -> V3 {
@@ -370,6 +392,55 @@ impl MeshSurface {
             distance: best2.sqrt(),
             triangle: t,
         })
+    }
+
+    /// The nearest crossing of the segment `o + t d`, `0 <= t <= t_max`, with a triangle whose normal faces
+    /// against `d` (seen from where the segment comes from): `(t, triangle)`, the first of equally near.
+    pub fn first_hit(&self, o: V3, d: V3, t_max: f64) -> Option<(f64, u32)> {
+        let inv = [1.0 / d[0], 1.0 / d[1], 1.0 / d[2]];
+        let enters = |lo: V3, hi: V3| -> Option<f64> {
+            let (mut t0, mut t1) = (0.0f64, t_max);
+            for k in 0..3 {
+                let (a, b) = ((lo[k] - o[k]) * inv[k], (hi[k] - o[k]) * inv[k]);
+                let (a, b) = if a <= b { (a, b) } else { (b, a) };
+                // NaN (a zero direction component on the slab's plane) leaves the bounds as they are.
+                t0 = if a > t0 { a } else { t0 };
+                t1 = if b < t1 { b } else { t1 };
+            }
+            (t0 <= t1).then_some(t0)
+        };
+        let mut best: Option<(f64, u32)> = None;
+        let mut stack = [0u32; MAX_DEPTH];
+        let mut top = 1usize;
+        while top > 0 {
+            top -= 1;
+            let at = stack[top];
+            let node = &self.nodes[at as usize];
+            match enters(node.lo, node.hi) {
+                Some(t) if best.is_none_or(|(b, _)| t <= b) => {}
+                _ => continue,
+            }
+            if node.count > 0 {
+                let s = node.start as usize;
+                for tri in &self.tris[s..s + node.count as usize] {
+                    if dot(tri.n, d) >= 0.0 {
+                        continue; // seen from behind
+                    }
+                    if let Some(t) = segment_hits(o, d, tri) {
+                        if t <= t_max
+                            && best.is_none_or(|(b, i)| t < b || (t == b && tri.index < i))
+                        {
+                            best = Some((t, tri.index));
+                        }
+                    }
+                }
+                continue;
+            }
+            stack[top] = node.second;
+            stack[top + 1] = at + 1;
+            top += 2;
+        }
+        best
     }
 
     /// [`closest`](Self::closest) for each query, in order; split over the kernel's threads for many

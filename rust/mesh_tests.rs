@@ -288,3 +288,33 @@ fn bad_meshes_are_refused_with_a_reason() {
     let line = vec![[0.0; 3], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0]];
     assert!(err(line, vec![[0, 1, 2], [0, 0, 1]]).contains("zero area"));
 }
+
+#[test]
+fn a_segment_first_hits_the_box_face_it_enters_from_outside() {
+    let (v, t) = box_mesh([0.4, 0.2, 0.1]);
+    let m = MeshSurface::new(v, t).unwrap();
+    let mut rng = SplitMix64(11);
+    for _ in 0..200 {
+        // From 2 m off, toward a random point inside the box: the first front face crossed is the slab
+        // test's entry, the far faces (seen from behind) never.
+        let o = random_point(&mut rng, 2.0);
+        if o.iter().zip([0.2, 0.1, 0.05]).all(|(c, h)| c.abs() <= h) {
+            continue;
+        }
+        let target = [0.18, 0.08, 0.04].map(|h| (2.0 * uniform(&mut rng) - 1.0) * h);
+        let d = sub(target, o);
+        let len = dot(d, d).sqrt();
+        let d = d.map(|c| c / len);
+        let (t_hit, tri) = m.first_hit(o, d, 10.0).expect("the segment enters the box");
+        let entry = (0..3)
+            .map(|k| {
+                let h = [0.2, 0.1, 0.05][k];
+                ((-h - o[k]) / d[k]).min((h - o[k]) / d[k])
+            })
+            .fold(f64::NEG_INFINITY, f64::max);
+        assert!((t_hit - entry).abs() < 1e-9, "{t_hit} vs {entry}");
+        assert!(dot(m.normals()[tri as usize], d) < 0.0);
+        // A segment that ends before the box does not reach it.
+        assert!(m.first_hit(o, d, entry - 1e-6).is_none());
+    }
+}

@@ -46,6 +46,18 @@ pub trait Surface: Sync {
     fn nearest_seen(&self, q: &V3, views: &[V3]) -> Option<Contact> {
         self.nearest_in(q, views, self.seen_parts(views))
     }
+
+    /// The contact of `q` with the part of the surface through which the ray from `view` to `q` enters
+    /// it, where the surface knows it (a mesh: `MeshFitSurface`), else None. Range noise moves a point along its ray: the
+    /// part its ray enters is the one it was measured on, whether the noise put it in front of that part
+    /// or behind it. The nearest seen part is not: a point pushed behind a thin box's top face lies
+    /// nearer a side face than the top, so it pulls the top face less than the points in front of it,
+    /// and the fit sat toward the sensor (a Tello's 4 cm box under 2 cm of LiDAR noise, 1.5 cm). A box
+    /// that only bounds the robot (a drone's parts inside it) keeps the nearest face: a ray through the
+    /// gaps between its parts measured deep behind the box's face pulled the fit 2 cm away instead.
+    fn ray_contact(&self, _q: &V3, _view: &V3) -> Option<Contact> {
+        None
+    }
 }
 
 /// Inside a face the residual runs along its normal; beyond an edge, from the edge to the point (its
@@ -216,6 +228,25 @@ impl Surface for MeshFitSurface<'_> {
             .iter()
             .any(|v| (v - at).dot(&normal) > 0.0)
             .then_some(Contact { at, dir: normal })
+    }
+
+    /// The first triangle facing `view` that the ray from `view` through `q` crosses within `reach` of
+    /// `q`, as a point-to-plane contact.
+    fn ray_contact(&self, q: &V3, view: &V3) -> Option<Contact> {
+        let d = q - view;
+        let n = d.norm();
+        if n <= self.reach {
+            return None;
+        }
+        let d = d / n;
+        let o = q - self.reach * d;
+        let (t, tri) = self
+            .mesh
+            .first_hit([o.x, o.y, o.z], [d.x, d.y, d.z], 2.0 * self.reach)?;
+        Some(Contact {
+            at: o + t * d,
+            dir: V3::from(self.mesh.normals()[tri as usize]),
+        })
     }
 }
 

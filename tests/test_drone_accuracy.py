@@ -157,3 +157,43 @@ def test_a_fits_prior_is_replaced_by_its_starts_noise():
     out = _start_for_prior(cov, 0.02**2)
     np.testing.assert_allclose(np.diag(out), [1.0 / (1e4 + 2500.0), 0.02**2, 0.02**2], rtol=1e-9)
     assert np.allclose(out, np.diag(np.diag(out)))
+
+
+def _ray_points(half, sensor, n, sigma, rng):
+    """Returns of a box (centre 0, half extents ``half``) seen from ``sensor``, range noise ``sigma`` along each ray."""
+    lo, hi = -half, half
+    d = rng.uniform(-1, 1, (n, 3)) * half - sensor
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    t = np.max(np.minimum((lo - sensor) / d, (hi - sensor) / d), axis=1)
+    return (sensor + (t + rng.normal(0.0, sigma, n))[:, None] * d).astype(np.float32)
+
+
+def _toward(model, sensor, sigma=0.02, n=60, trials=120):
+    """The mean offset (m) of the fitted centre toward ``sensor`` over noisy views of ``model``'s box."""
+    from rptrack import _core
+
+    rng = np.random.default_rng(3)
+    half = 0.5 * np.asarray(model.dims, np.float64)
+    out = []
+    for _ in range(trials):
+        pts = _ray_points(half, sensor, n, sigma, rng)
+        start = (*rng.normal(0.0, 0.015, 3), 0.0)
+        res = _core.fit_pose(pts, model.shape, tuple(float(v) for v in model.dims), start, sensor[None, :],
+                             free=(True, True, True, True), noise_rel=0.0, noise_abs=sigma,
+                             mesh=model.mesh.surface if model.shape == "mesh" else None)
+        if res is not None:
+            out.append(np.asarray(res[0][:3]))
+    assert len(out) > 0.9 * trials
+    u = sensor / np.linalg.norm(sensor)
+    return float(np.mean(np.asarray(out) @ u))
+
+
+@pytest.mark.parametrize("height", [-1.0, 1.0])
+def test_a_thin_mesh_under_lidar_noise_is_fitted_where_it_is_not_toward_the_sensor(height):
+    # A Tello-sized mesh (4 cm tall) seen from 1 m below or above, 4 m off, with 2 cm of range noise: a point the
+    # noise pushed behind its top face lies nearer a side face, so matching the nearest seen face pulled the fit
+    # 1.5 cm toward the sensor; matching the face its ray enters does not.
+    from rptrack.sim.meshes import box_mesh
+
+    model = RobotModel.from_triangles("tello", *box_mesh((0.18, 0.17, 0.04)))
+    assert abs(_toward(model, np.array([-4.0, 0.3, height]))) < 0.004
