@@ -20,7 +20,7 @@ from rptrack.pipeline.clusters import ClusterDetection
 from rptrack.pipeline.ground import GroundRemoval
 from rptrack.pipeline.refine import refind, refine
 from rptrack.tracking import interpolate
-from rptrack.tracking.deskew import compensate, move, movers, own_movers
+from rptrack.tracking.deskew import compensate, move, own_movers
 from rptrack.tracking.estimate import RobotEstimator
 from rptrack.tracking.fill import TrajectoryFill
 from rptrack.tracking.fleet import check_starts, splitter
@@ -225,15 +225,12 @@ class Tracker:
         return None if floor_z is None else floor_z + 0.5 * model.height
 
     def _own_motion(self, no_ground: np.ndarray, times: np.ndarray, fg: np.ndarray, clusters: list[Cluster],
-                    stamp: float) -> tuple[np.ndarray, list[Cluster]]:
+                    stamp: float, paths) -> tuple[np.ndarray, list[Cluster]]:
         """The cloud and its clusters with each robot-sized cluster that moves by itself over the window moved to
         the stamp by its own velocity (``tracking.own_motion``, :func:`rptrack.tracking.deskew.own_movers`),
         clustered again where any moved; as they were otherwise."""
-        # Only what no track compensated already: a track's filtered velocity is the better estimate.
-        window = float(np.ptp(times)) if len(times) else 0.0
-        tracked, _, reach = movers(self.estimators.values(), stamp, window, self.config.motion.max_gap)
-        free = [c for c in clusters if not any(np.linalg.norm(np.asarray(c.center) - m) <= r
-                                                for m, r in zip(tracked, reach, strict=True))]
+        # Only what no track compensated (``paths``): a track's filtered velocity is the better estimate.
+        free = [c for c in clusters if not any(np.linalg.norm(np.asarray(c.center) - m) <= r for m, r in paths)]
         centers, velocities, radii = own_movers(no_ground, times, free, [m.dims for m in self.models],
                                                 self.config.tracking.fill_max_speed)
         if not centers:
@@ -285,11 +282,12 @@ class Tracker:
                 stamp = self.last_stamp
         self.last_stamp = stamp
         self.frames += 1
+        paths = []  # (centre, radius) of each tracked robot's path the cloud was compensated on
         if times is not None and cfg.tracking.motion_compensation:
-            pts, _ = compensate(pts, times, self.estimators.values(), stamp, cfg.motion.max_gap)
+            pts, _, paths = compensate(pts, times, self.estimators.values(), stamp, cfg.motion.max_gap)
         t1 = time.perf_counter()
         own = cfg.tracking.motion_compensation and cfg.tracking.own_motion
-        if times is not None and (self.fill is not None or own) and cfg.tracking.motion_compensation:
+        if times is not None and cfg.tracking.motion_compensation and (self.fill is not None or own):
             # The fill compensates its kept clouds too; own_motion compensates the clusters no track does.
             no_ground, ng_times = self.ground.process(pts, times)
         else:
@@ -302,7 +300,7 @@ class Tracker:
             self._add_floor_dims(clusters)
         kept = no_ground  # the fill's cloud, as the tracks compensated it (it compensates with its own velocities)
         if ng_times is not None and own:
-            no_ground, clusters = self._own_motion(no_ground, ng_times, fg, clusters, stamp)
+            no_ground, clusters = self._own_motion(no_ground, ng_times, fg, clusters, stamp, paths)
         t4 = time.perf_counter()
         method = cfg.clusters.box_method
 

@@ -60,14 +60,16 @@ def movers(estimators, stamp: float, window: float, max_gap: float):
 
 def compensate(points: np.ndarray, times: np.ndarray, estimators, stamp: float, max_gap: float):
     """``points`` with the points on each moving robot's path moved to ``stamp`` (see the module docstring),
-    and how many were moved. ``times``: each point's measurement time minus ``stamp`` (s)."""
+    how many were moved, and the (centre, radius) of each robot path they were moved on (what
+    :func:`own_movers` leaves to the tracks). ``times``: each point's measurement time minus ``stamp`` (s)."""
     if not len(points):
-        return points, 0
+        return points, 0, []
     window = float(np.max(np.abs(times)))
     centers, velocities, radii = movers(estimators, stamp, window, max_gap)
     if not centers:
-        return points, 0
-    return move(points, times, centers, velocities, radii)
+        return points, 0, []
+    moved, n = move(points, times, centers, velocities, radii)
+    return moved, n, list(zip(centers, radii, strict=True))
 
 
 def move(points: np.ndarray, times: np.ndarray, centers, velocities, radii):
