@@ -71,6 +71,9 @@ struct Grower<'a> {
     labels: Vec<i32>,
     free_fg: u32,
     queue: VecDeque<u32>,
+    /// Neighbourhoods visited so far, and the most this growing may visit (see [`grow_clusters`]).
+    visits: usize,
+    budget: usize,
 }
 
 impl Grower<'_> {
@@ -95,6 +98,7 @@ impl Grower<'_> {
         let mut met_other = false;
         let mut stopped = false;
         while let Some(i) = self.queue.pop_front() {
+            self.visits += 1;
             let (labels, queue, is_fg) = (&mut self.labels, &mut self.queue, self.is_fg);
             let mut new_fg = 0u32;
             self.grid
@@ -162,7 +166,70 @@ pub fn grow_clusters(
             .collect();
         return (labels, info);
     }
+    if validity == Validity::Component && crate::components::exact_for(points, radius) {
+        // Growing visits the neighbourhood (some hundred candidates on 5 cm voxels and a 20 cm radius)
+        // of every point it reaches: little where the foreground is a robot or two (a ToF frame: about
+        // 150 visits for 16k voxels, 0.6 ms), the whole cloud where much of it is foreground (a
+        // rosette's first seconds, whose pattern keeps hitting unmodelled spots: 15k visits for 11k
+        // voxels, 37% foreground, 15 ms), while the components cost about as much as an eighth of
+        // the points' visits whatever the foreground (2 ms there). So growing gives up past that and
+        // the components answer; the valid clusters are the same either way.
+        // Every foreground point is usually visited at least once: with more of them than the budget,
+        // growing would only give up later.
+        let budget = points.len() / POINTS_PER_VISIT;
+        let n_fg = is_fg.iter().filter(|&&f| f).count();
+        if n_fg <= budget {
+            if let Some(out) =
+                grow_regions_within(points, is_fg, radius, min_fg_share, validity, budget)
+            {
+                return out;
+            }
+        }
+        return component_clusters(points, is_fg, radius, min_fg_share);
+    }
     grow_regions(points, is_fg, radius, min_fg_share, validity)
+}
+
+/// The component rule's growing gives up for the components ([`component_clusters`]) after one
+/// neighbourhood visit per this many points.
+pub(crate) const POINTS_PER_VISIT: usize = 8;
+
+/// The component rule's clusters from the connected components: every component with a foreground point
+/// is one cluster (its foreground share decides its validity), numbered by its lowest foreground point.
+/// The valid clusters are exactly growing's; an invalid one is its whole component here, where growing
+/// stops it part-way (the caller only uses the valid ones).
+pub(crate) fn component_clusters(
+    points: &[P3],
+    is_fg: &[bool],
+    radius: f32,
+    min_fg_share: f32,
+) -> (Vec<i32>, Vec<ClusterInfo>) {
+    let (comp, sizes) = crate::components::components(points, radius);
+    let mut n_fg = vec![0u32; sizes.len()];
+    let mut first_fg = vec![u32::MAX; sizes.len()];
+    for (i, (&c, &f)) in comp.iter().zip(is_fg).enumerate() {
+        if f {
+            n_fg[c as usize] += 1;
+            first_fg[c as usize] = first_fg[c as usize].min(i as u32);
+        }
+    }
+    let mut order: Vec<usize> = (0..sizes.len()).filter(|&c| n_fg[c] > 0).collect();
+    order.sort_by_key(|&c| first_fg[c]);
+    let mut rank = vec![-1i32; sizes.len()];
+    for (k, &c) in order.iter().enumerate() {
+        rank[c] = k as i32;
+    }
+    let labels = comp.iter().map(|&c| rank[c as usize]).collect();
+    let info = order
+        .iter()
+        .map(|&c| ClusterInfo {
+            // The float32 share test of growing (`Grower::below`).
+            valid: (n_fg[c] as f32) >= min_fg_share * sizes[c] as f32,
+            n_fg: n_fg[c],
+            n_total: sizes[c],
+        })
+        .collect();
+    (labels, info)
 }
 
 /// [`grow_clusters`] by growing regions point by point (any foreground).
@@ -173,6 +240,19 @@ pub(crate) fn grow_regions(
     min_fg_share: f32,
     validity: Validity,
 ) -> (Vec<i32>, Vec<ClusterInfo>) {
+    grow_regions_within(points, is_fg, radius, min_fg_share, validity, usize::MAX)
+        .expect("an unlimited budget is never exceeded")
+}
+
+/// [`grow_regions`], or None once it has visited more than `budget` neighbourhoods.
+pub(crate) fn grow_regions_within(
+    points: &[P3],
+    is_fg: &[bool],
+    radius: f32,
+    min_fg_share: f32,
+    validity: Validity,
+    budget: usize,
+) -> Option<(Vec<i32>, Vec<ClusterInfo>)> {
     let mut g = Grower {
         grid: Grid::build(points, radius),
         points,
@@ -182,16 +262,21 @@ pub(crate) fn grow_regions(
         labels: vec![-1i32; points.len()],
         free_fg: is_fg.iter().filter(|&&f| f).count() as u32,
         queue: VecDeque::new(),
+        visits: 0,
+        budget,
     };
     let mut grown: Vec<Grown> = Vec::new();
     for (seed, &f) in is_fg.iter().enumerate() {
         if f && g.labels[seed] < 0 {
             let k = grown.len() as i32;
             grown.push(g.grow(seed, k, Validity::EarlyStop));
+            if g.visits > g.budget {
+                return None;
+            }
         }
     }
     if validity == Validity::EarlyStop {
-        return (g.labels, grown.iter().map(|c| c.info).collect());
+        return Some((g.labels, grown.iter().map(|c| c.info).collect()));
     }
 
     // Keep the whole valid components; release the rest and grow it again by the component rule.
@@ -229,6 +314,9 @@ pub(crate) fn grow_regions(
             clusters.push(g.grow(seed as usize, next, Validity::Component));
             old_index.push(next);
             next += 1;
+            if g.visits > g.budget {
+                return None;
+            }
         }
     }
 
@@ -245,7 +333,7 @@ pub(crate) fn grow_regions(
         }
     }
     let info = order.iter().map(|&c| clusters[c].info).collect();
-    (g.labels, info)
+    Some((g.labels, info))
 }
 
 /// Indices of the points connected to `seed` by chains of neighbours closer than `radius`, ascending.

@@ -96,10 +96,12 @@ fn early_stop_depends_on_the_seed_and_the_component_rule_does_not() {
         assert_eq!(info, vec![whole]);
         assert!(labels.iter().all(|&l| l == 0));
     }
-    // Below the minimum, the component is invalid under either rule, and found so before it is
-    // grown out: its 364 foreground voxels cannot make 0.9 of more than 404.
+    // Below the minimum, the component is invalid under either rule, and growing finds it so before it
+    // is grown out: its 364 foreground voxels cannot make 0.9 of more than 404.
     for pts in [&body_first, &tip_first] {
         let (_, info) = grow_clusters(pts, &fg, 0.06, 0.9, Validity::Component);
+        assert!(info.iter().all(|c| !c.valid), "{info:?}");
+        let (_, info) = grow_regions(pts, &fg, 0.06, 0.9, Validity::Component);
         assert!(info.iter().all(|c| !c.valid), "{info:?}");
         assert!(info.iter().map(|c| c.n_total).sum::<u32>() < 413);
     }
@@ -220,4 +222,55 @@ fn seed_growing_and_cropping() {
         std::f32::consts::FRAC_PI_4,
     );
     assert!(inside.len() >= 3 && inside.len() < 10);
+}
+
+#[test]
+fn components_give_the_valid_clusters_of_growing() {
+    // Mixed clouds, from little foreground (growing's case) to mostly foreground (where grow_clusters
+    // takes the components): the valid clusters, their counts and their numbering are the same.
+    let mut r = crate::test_rng::uniform(23u64);
+    let mut gave_up = 0;
+    for case in 0..30 {
+        let p_fg = [0.02, 0.1, 0.4, 0.7, 0.95][case % 5];
+        let share = [0.5, 0.3, 0.8][case % 3];
+        let mut pts: Vec<P3> = Vec::new();
+        let mut fg = Vec::new();
+        for _ in 0..8 {
+            let c = [r() * 3.0, r() * 3.0, r()];
+            for _ in 0..(20 + (r() * 200.0) as usize) {
+                pts.push([c[0] + r() * 0.6, c[1] + r() * 0.6, c[2] + r() * 0.3]);
+                fg.push(r() < p_fg);
+            }
+        }
+        let valid_only = |(labels, info): (Vec<i32>, Vec<ClusterInfo>)| {
+            let keep: Vec<usize> = (0..info.len()).filter(|&k| info[k].valid).collect();
+            let labels: Vec<i32> = labels
+                .iter()
+                .map(|&l| {
+                    keep.iter()
+                        .position(|&k| l >= 0 && k == l as usize)
+                        .map_or(-1, |k| k as i32)
+                })
+                .collect();
+            (labels, keep.iter().map(|&k| info[k]).collect::<Vec<_>>())
+        };
+        let grown = valid_only(grow_regions(&pts, &fg, 0.1, share, Validity::Component));
+        let budget = pts.len() / POINTS_PER_VISIT;
+        gave_up += grow_regions_within(&pts, &fg, 0.1, share, Validity::Component, budget).is_none()
+            as usize;
+        assert_eq!(
+            valid_only(component_clusters(&pts, &fg, 0.1, share)),
+            grown,
+            "case {case}"
+        );
+        assert_eq!(
+            valid_only(grow_clusters(&pts, &fg, 0.1, share, Validity::Component)),
+            grown,
+            "case {case}"
+        );
+    }
+    assert!(
+        gave_up > 0 && gave_up < 30,
+        "{gave_up} of 30 cases took the components"
+    );
 }

@@ -49,11 +49,35 @@ fn oriented(n: Vector3<f64>, point_on_plane: Vector3<f64>) -> (Vector3<f64>, f64
     (n, -n.dot(&point_on_plane))
 }
 
+/// Points within `dist` of the plane n·p + d = 0.
+///
+/// The whole cost of RANSAC (iterations x points). Compiled twice, for AVX2 where the processor has it
+/// (four points' distances in one register) and for the baseline; both do the same IEEE operations in
+/// the same order (Rust never fuses a multiply and an add on its own), so the counts are the same.
 fn count_inliers(points: &[P3], n: &Vector3<f64>, d: f64, dist: f64) -> usize {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the processor has AVX2 (checked just above).
+        return unsafe { count_inliers_avx2(points, n, d, dist) };
+    }
+    count_inliers_body(points, n, d, dist)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn count_inliers_avx2(points: &[P3], n: &Vector3<f64>, d: f64, dist: f64) -> usize {
+    count_inliers_body(points, n, d, dist)
+}
+
+#[inline(always)]
+fn count_inliers_body(points: &[P3], n: &Vector3<f64>, d: f64, dist: f64) -> usize {
+    let (nx, ny, nz) = (n.x, n.y, n.z);
     points
         .iter()
-        .filter(|p| (n.x * p[0] as f64 + n.y * p[1] as f64 + n.z * p[2] as f64 + d).abs() <= dist)
-        .count()
+        .map(|p| {
+            ((nx * p[0] as f64 + ny * p[1] as f64 + nz * p[2] as f64 + d).abs() <= dist) as usize
+        })
+        .sum()
 }
 
 /// Total least squares plane through the points: the normal is the eigenvector of the covariance with the
@@ -90,8 +114,11 @@ pub fn fit_plane_ransac(
     if points.len() < 3 {
         return None;
     }
+    // The hypotheses in the order the random draws give them; counting their inliers (the whole cost:
+    // iterations x low points) is independent per hypothesis, so it runs in parallel, and the first
+    // hypothesis with the most inliers wins, as in a sequential loop whatever the thread count.
     let mut rng = SplitMix64(seed);
-    let mut best: Option<(Vector3<f64>, f64, usize)> = None;
+    let mut hypotheses: Vec<(Vector3<f64>, f64)> = Vec::with_capacity(iterations);
     for _ in 0..iterations {
         let i = rng.below(points.len());
         let j = rng.below(points.len());
@@ -105,10 +132,20 @@ pub fn fit_plane_ransac(
         if norm < 1e-12 {
             continue;
         }
-        let (n, d) = oriented(cr / norm, a);
-        let count = count_inliers(points, &n, d, distance);
-        if best.is_none_or(|(_, _, bc)| count > bc) {
-            best = Some((n, d, count));
+        hypotheses.push(oriented(cr / norm, a));
+    }
+    let count = |&(n, d): &(Vector3<f64>, f64)| count_inliers(points, &n, d, distance);
+    let counts: Vec<usize> =
+        if crate::par::workers() > 1 && points.len() * hypotheses.len() >= 1 << 20 {
+            use rayon::prelude::*;
+            crate::par::install(|| hypotheses.par_iter().map(count).collect())
+        } else {
+            hypotheses.iter().map(count).collect()
+        };
+    let mut best: Option<(Vector3<f64>, f64, usize)> = None;
+    for (&(n, d), &c) in hypotheses.iter().zip(&counts) {
+        if best.is_none_or(|(_, _, bc)| c > bc) {
+            best = Some((n, d, c));
         }
     }
     let (mut n, mut d, mut count) = best?;
@@ -193,6 +230,17 @@ mod tests {
             fit_plane_ransac(&pts, 0.05, 100, 1),
             "seeded and deterministic"
         );
+    }
+
+    #[test]
+    fn the_thread_count_does_not_change_the_plane() {
+        // Enough points x hypotheses for the parallel count; near-equal hypotheses (a flat floor) make
+        // the choice of the first best one matter.
+        let pts = noisy_floor(12_000, 0.0, 0.02);
+        let one = crate::par::run_with(1, || fit_plane_ransac(&pts, 0.004, 150, 3));
+        let two = crate::par::run_with(2, || fit_plane_ransac(&pts, 0.004, 150, 3));
+        assert!(one.is_some());
+        assert_eq!(one, two);
     }
 
     #[test]

@@ -38,12 +38,16 @@ def floor_level(heights: np.ndarray) -> tuple[float, float] | None:
     values (drivers write 1e30 for a missing return) would otherwise stretch the histogram over more bins
     than memory holds.
     """
-    z = np.asarray(heights)
+    # Contiguous: NumPy's median and percentile of a strided column (a cloud's z) copy it element by
+    # element first, six times slower (10 ms against 1.6 for a 135k-point frame).
+    z = np.ascontiguousarray(heights)
     if len(z) < 30:
         return None
     with np.errstate(invalid="ignore", over="ignore"):
         sane = np.isfinite(z)
-        if sane.all():
+        if sane.all() and float(z.max()) - float(z.min()) <= _FLOOR_SPAN:
+            pass  # every height within the span of the median, without taking it
+        elif sane.all():
             mid = float(np.median(z))
             sane = np.abs(z - mid) <= _FLOOR_SPAN
         else:
