@@ -3,7 +3,8 @@ without drops.
 
 Writes simulated recordings (a Livox-Avia-like rosette at 10 Hz tracked with `--integrate 0.2`, two
 pico-Monstar-like ToF cameras at 5 Hz, a 32-beam spinning LiDAR at 10 Hz) and replays each through the
-live path (reader thread, drop-oldest queue of 2, default profile), and one ToF camera at about 79k points
+live path as `rptrack live` runs it (reader thread, drop-oldest queue of 2, default profile, the sensors as
+viewpoints, no history for an offline fill), and one ToF camera at about 79k points
 (the frames bench_threads and bench_recording use). The target on the 2-core machine: no frame dropped at
 1x and p99 latency below one sensor period; issue 12's: p99 at 1x at most 30 ms.
 
@@ -32,7 +33,9 @@ TARGET_P99 = 0.030  # s: issue 12's live target at 1x for 5 Hz ToF and 10 Hz LiD
 
 def replay(bag: Path, model, rate: float, integrate):
     src, topics, poses, _ = ReplaySource.open(bag, rate=rate, all_topics=True)
-    runner = LiveTracker(Tracker([model], TrackerConfig()), src, topics, poses, integrate=integrate)
+    # As `rptrack live` makes it: the sensors as viewpoints, no history kept for an offline fill.
+    tracker = Tracker([model], TrackerConfig(), viewpoints=[p[:3, 3] for p in poses.values()] or None, history=False)
+    runner = LiveTracker(tracker, src, topics, poses, integrate=integrate)
     return runner.run()
 
 

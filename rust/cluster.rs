@@ -192,7 +192,7 @@ pub fn grow_clusters(
 
 /// The component rule's growing gives up for the components ([`component_clusters`]) after one
 /// neighbourhood visit per this many points.
-pub(crate) const POINTS_PER_VISIT: usize = 8;
+pub(crate) const POINTS_PER_VISIT: usize = 16;
 
 /// The component rule's clusters from the connected components: every component with a foreground point
 /// is one cluster (its foreground share decides its validity), numbered by its lowest foreground point.

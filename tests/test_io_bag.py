@@ -439,3 +439,23 @@ def test_real_ros1_mcap_ouster():
         assert f.times is not None and f.times.min() >= f.stamp and 0.09 < np.ptp(f.times) < 0.11
     assert 0.09 < frames[1].stamp - frames[0].stamp < 0.11
     np.testing.assert_allclose(tfs[("os1_sensor", "os1_lidar")].translation, [0, 0, 0.03618])
+
+
+def test_rosbag2_without_message_definitions_is_read_with_the_standard_types(tmp_path):
+    """Bags that carry their message definitions are read with types built from them alone (no store of
+    standard types is built: 0.1 s of start-up); a rosbag2 without any (as written before Humble) still reads."""
+    import sqlite3
+
+    ts = store("sqlite3")
+    arr = xyz_array(50, 3)
+    messages = [("/points", "sensor_msgs/msg/PointCloud2", 1_500_000_000, pointcloud2(ts, arr, 1_500_000_000))]
+    with_defs = write_bag("sqlite3", tmp_path / "new", messages)
+    old = write_bag("sqlite3", tmp_path / "old", messages)
+    with sqlite3.connect(next(old.glob("*.db3"))) as db:
+        db.execute("DELETE FROM message_definitions")
+    for path in (with_defs, old):
+        with open_recording(path) as rec:
+            assert rec.topics == ["/points"]
+            frames = list(rec)
+        assert len(frames) == 1
+        np.testing.assert_array_equal(frames[0].points, xyz_of(arr))

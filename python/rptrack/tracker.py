@@ -110,6 +110,9 @@ class Tracker:
         self.models = models
         self.config = config if config is not None else TrackerConfig()
         cfg = self.config
+        # NumPy imports numpy.ma on the first np.percentile / np.unique (the floor level, 20 ms): here, before
+        # a live stream's first frame, not in its latency.
+        import numpy.ma  # noqa: F401
         self.ground = GroundRemoval(cfg.ground)
         self.background = BackgroundRemoval(cfg.background)
         self.clusters = ClusterDetection(cfg.clusters)

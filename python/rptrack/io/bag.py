@@ -169,21 +169,36 @@ class _MessageRecording(Recording):
             raise RecordingError(f"{where(self.path, TF_STATIC)}: not a tf2_msgs/TFMessage ({err})") from None
 
 
+def _open_reader(path: Path):
+    """An open AnyReader over ``path``, its message types built from the definitions the bag carries (ROS 1 bags,
+    MCAP files and rosbag2 from Humble on carry them). Only a bag without any (older rosbag2) gets a whole
+    store of standard types to read with: building one costs about 0.1 s of every run's start."""
+    from rosbags.highlevel import AnyReader, AnyReaderError
+
+    reader = AnyReader([path])
+    try:
+        reader.open()
+        return reader
+    except AnyReaderError:
+        pass  # no definitions in the bag (or not readable at all: then the second try says why)
+    from rosbags.typesys import Stores, get_typestore
+
+    store = Stores.ROS1_NOETIC if path.suffix.lower() == ".bag" else Stores.ROS2_HUMBLE
+    reader = AnyReader([path], default_typestore=get_typestore(store))
+    reader.open()
+    return reader
+
+
 class BagRecording(_MessageRecording):
     """A ROS 1 bag, a ROS 2 bag folder, or a standalone .db3 / ros2-profile .mcap, via rosbags."""
 
     def __init__(self, path: Path, topics: str | Iterable[str] | None = None, start: float | None = None,
                  duration: float | None = None, *, all_topics: bool = False):
-        from rosbags.highlevel import AnyReader
-        from rosbags.typesys import Stores, get_typestore
-
         super().__init__(Path(path), start, duration)
         path = self.path
-        store = Stores.ROS1_NOETIC if path.suffix.lower() == ".bag" else Stores.ROS2_HUMBLE
         self._reader = None
         try:
-            reader = AnyReader([path], default_typestore=get_typestore(store))
-            reader.open()
+            reader = _open_reader(path)
         except Exception as err:  # rosbags raises several types; the user needs one line
             raise Unreadable(f"{path}: not a readable ROS bag ({_hint(path, err)})", _hint(path, err)) from None
         self._reader = reader
