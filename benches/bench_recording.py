@@ -12,7 +12,9 @@ Baselines in the same run, each a subprocess of its own:
 * reading only: the recording read, decoded and filtered (range gate, flying pixels) exactly as ``track``
   reads it (``RawFilter.frames``), nothing tracked;
 * the ``paper`` profile through the same CLI;
-* the default profile read in line (``RPTRACK_READ_AHEAD=0``: no reader thread), for the pipelining check.
+* the default profile read in line (``RPTRACK_READ_AHEAD=0``: no reader thread), without the next frame's ground
+  removal and background model prepared while the last one is tracked (``RPTRACK_TRACK_AHEAD=0``,
+  pipeline/lookahead.py), and with neither, for the pipelining check (their poses must be identical).
 
 Pipelining (io/prefetch.py: the reader runs in a thread while the tracker works). The tracker's own time
 is the sum of its per-stage times, which ``track -v`` prints per frame; with reading ahead the wall time
@@ -81,14 +83,15 @@ def timed(cmd: list[str], env: dict | None = None) -> tuple[float, str]:
     return wall, res.stdout + res.stderr
 
 
-def track(rec: Path, profile: str, threads: int, out: Path, in_line: bool = False) -> tuple[float, float, int, str]:
-    """(wall s, the tracker's own seconds, frames, its per-stage line) of ``rptrack track`` on ``rec``; ``in_line``:
-    without reading ahead (io.prefetch, RPTRACK_READ_AHEAD=0)."""
+def track(rec: Path, profile: str, threads: int, out: Path, env: dict | None = None) -> tuple[float, float, int, str]:
+    """(wall s, the tracker's own seconds, frames, its per-stage line) of ``rptrack track`` on ``rec``, with ``env``
+    (RPTRACK_READ_AHEAD=0: no reader thread, io.prefetch; RPTRACK_TRACK_AHEAD=0: no frame prepared ahead,
+    pipeline.lookahead)."""
     cmd = [sys.executable, "-m", "rptrack", "track", str(rec), "-m", "turtlebot", "-o", str(out), "-v",
            "--profile", profile]
     if threads:
         cmd += ["--threads", str(threads)]
-    wall, text = timed(cmd, {"RPTRACK_READ_AHEAD": "0"} if in_line else None)
+    wall, text = timed(cmd, env)
     frames = int(re.search(r"-> (\d+) frames", text).group(1))
     per_frame = re.search(r"time per frame: (.*)", text).group(1)
     stage_ms = sum(float(v) for v in re.findall(r"([\d.]+) ms", per_frame))
@@ -113,15 +116,25 @@ def main(argv=None):
         startup, _ = timed([sys.executable, "-m", "rptrack", "track", "--help"])
         read, _ = timed([sys.executable, "-c", READ_ONLY, str(rec)])
         runs = {p: track(rec, p, args.threads, Path(tmp) / f"{p}.tum") for p in ("default", "paper")}
-        in_line = track(rec, "default", args.threads, Path(tmp) / "in_line.tum", in_line=True)
+        in_line = track(rec, "default", args.threads, Path(tmp) / "in_line.tum", {"RPTRACK_READ_AHEAD": "0"})
+        unprepared = track(rec, "default", args.threads, Path(tmp) / "unprepared.tum", {"RPTRACK_TRACK_AHEAD": "0"})
+        serial = track(rec, "default", args.threads, Path(tmp) / "serial.tum",
+                       {"RPTRACK_READ_AHEAD": "0", "RPTRACK_TRACK_AHEAD": "0"})
+        poses = {n: [line for line in (Path(tmp) / f"{n}.tum").read_text().splitlines() if not line.startswith("#")]
+                 for n in ("default", "in_line", "unprepared", "serial")}
+        same = all(p == poses["default"] for p in poses.values()) and len(poses["default"]) > 0
 
-    print(f"\n  {'run':<34}{'wall s':>8}{'frames/s':>10}{'x real time':>13}")
-    print(f"  {'start-up (track --help)':<34}{startup:8.2f}")
-    print(f"  {'reading only (decode + filter)':<34}{read:8.2f}{n_frames / read:10.1f}{span / read:13.1f}")
+    print(f"\n  {'run':<46}{'wall s':>8}{'frames/s':>10}{'x real time':>13}")
+    print(f"  {'start-up (track --help)':<46}{startup:8.2f}")
+    print(f"  {'reading only (decode + filter)':<46}{read:8.2f}{n_frames / read:10.1f}{span / read:13.1f}")
     for profile, (wall, _tracker_s, frames, _stages) in runs.items():
-        print(f"  {'rptrack track, ' + profile + ' profile':<34}{wall:8.2f}{frames / wall:10.1f}{span / wall:13.1f}")
-    print(f"  {'rptrack track, default, in line':<34}{in_line[0]:8.2f}{in_line[2] / in_line[0]:10.1f}"
-          f"{span / in_line[0]:13.1f}   (RPTRACK_READ_AHEAD=0: no reader thread)")
+        print(f"  {'rptrack track, ' + profile + ' profile':<46}{wall:8.2f}{frames / wall:10.1f}{span / wall:13.1f}")
+    for label, run, how in (("default, read in line", in_line, "RPTRACK_READ_AHEAD=0: no reader thread"),
+                            ("default, not prepared ahead", unprepared,
+                             "RPTRACK_TRACK_AHEAD=0: no frame's ground and background run during the last's tracking"),
+                            ("default, neither", serial, "both 0")):
+        print(f"  {'rptrack track, ' + label:<46}{run[0]:8.2f}{run[2] / run[0]:10.1f}{span / run[0]:13.1f}   ({how})")
+    print(f"  poses of the four default runs identical: {same}")
     print("\n  pipelining (s): the tracker's own time (its stages), and what reading ahead should give")
     print(f"  {'profile':<10}{'tracker':>9}{'wall':>8}{'start-up + max(read, tracker)':>32}"
           f"{'start-up + read + tracker':>28}")
@@ -131,6 +144,10 @@ def main(argv=None):
     saved = in_line[0] - runs["default"][0]
     print(f"  reading ahead saved {saved:.2f} s of the in-line run's {in_line[0]:.2f} s; reading alone takes "
           f"{read - startup:.2f} s (less start-up): at most that much can be hidden behind the tracking")
+    print(f"  preparing the next frame ahead saved {unprepared[0] - runs['default'][0]:.2f} s of "
+          f"{unprepared[0]:.2f} s; both together {serial[0] - runs['default'][0]:.2f} s of {serial[0]:.2f} s (the "
+          f"tracker's stage times are summed over both threads, so with preparing ahead they exceed its share of "
+          f"the wall)")
     for profile, (*_, stages) in runs.items():
         print(f"  {profile} profile, mean per frame: {stages}")
     wall = runs["default"][0]

@@ -153,17 +153,17 @@ def test_forward_poses_are_staged_beside_the_target_and_ctrl_c_keeps_them(square
     out.write_text(earlier)
     partial = tmp_path / "est.tum.partial"
     seen = {}
-    process = Tracker.process
+    finish = Tracker.finish  # a run finishes each frame after preparing it (pipeline.lookahead)
 
-    def interrupted_after_some_poses(self, points, stamp, times=None):
-        poses = process(self, points, stamp, times)
-        if self.frames == 40:
+    def interrupted_after_some_poses(self, prepared):
+        poses = finish(self, prepared)
+        if self._frame == 40:
             seen["old"] = out.read_text() if out.exists() else None
             seen["partial"] = len(read_tum(partial))
             raise KeyboardInterrupt
         return poses
 
-    monkeypatch.setattr(Tracker, "process", interrupted_after_some_poses)
+    monkeypatch.setattr(Tracker, "finish", interrupted_after_some_poses)
     res = run("track", bag, "-m", "turtlebot", "-o", out)
     assert res.exit_code == 130
     assert seen["old"] == earlier and seen["partial"] > 10

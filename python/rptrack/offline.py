@@ -29,6 +29,7 @@ from rptrack.io.prefetch import prefetched
 from rptrack.io.tum import TumWriter
 from rptrack.io.velocity import VelocityWriter, velocity_path, write_velocities
 from rptrack.pipeline.flying_pixels import RawFilter, sensor_kind
+from rptrack.pipeline.lookahead import Lookahead
 from rptrack.sensors.extrinsics import Extrinsics, ExtrinsicsError
 from rptrack.sensors.floor import parse_up
 from rptrack.sensors.integration import Merged, ScanIntegrator
@@ -238,6 +239,7 @@ def track_recording(
         writers = {name: TumWriter(p, title=f"rptrack {__version__}: robot {name}, recording {Path(path).name}")
                    for name, p in paths.items()}
         raw = RawFilter(cfg.input)  # per message, in its sensor's frame: range gate, flying pixels
+        ahead = Lookahead(tracker)  # the next frame's ground and background while this one is tracked
         try:
             frames = raw.frames(rec)
             pending: list = []
@@ -280,12 +282,16 @@ def track_recording(
             t0 = None
 
             def track(merged, t0):
-                cloud, stamp = merged
+                for done, poses in ahead.push(merged.points, merged.stamp, merged.times, merged):
+                    t0 = record(done, poses, t0)
+                return t0
+
+            def record(merged, poses, t0):
+                stamp = merged.stamp
                 t0 = stamp if t0 is None else t0
                 summary.start_stamp = t0
                 summary.merged_frames += 1
                 summary.recording_span = stamp - t0
-                poses = tracker.process(cloud, stamp, merged.times)
                 for stage, seconds in getattr(tracker, "timings", {}).items():
                     summary.stage_seconds[stage] = summary.stage_seconds.get(stage, 0.0) + seconds
                 diag(stamp, tracker, poses)
@@ -328,6 +334,8 @@ def track_recording(
                         t0 = track(merged, t0)
             for merged in rig.flush():
                 t0 = track(merged, t0)
+            for done, poses in ahead.flush():
+                t0 = record(done, poses, t0)
             if bar is not None:
                 bar.close()
             summary.raw = raw.stats.line(cfg.input)
@@ -341,6 +349,8 @@ def track_recording(
         except BaseException as e:
             _keep_forward(writers, vel_writers, summary, f"stopped by an error ({type(e).__name__})")
             raise
+        finally:
+            ahead.close()
     smooth = cfg.motion.filter and cfg.motion.smooth
     summary.smoothed = smooth
     for name, w in writers.items():

@@ -9,6 +9,7 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Sequence
+from dataclasses import dataclass
 from functools import partial
 
 import numpy as np
@@ -36,6 +37,20 @@ _LOOKED_MARGIN = 0.1  # m around a track's box in which a scanned cloud's points
 _SCANNED = 1e-3  # s: a cloud whose point times spread wider than this was scanned over time (a LiDAR)
 
 log = logging.getLogger("rptrack")
+
+
+@dataclass(frozen=True)
+class Prepared:
+    """A frame after :meth:`Tracker.prepare`: its stamp (in order), no-ground cloud (and its points' times where
+    the fill or own motion needs them), foreground mask, the tracked robots' paths it was compensated on, and
+    the seconds of the input, ground and background stages."""
+
+    stamp: float
+    no_ground: np.ndarray
+    times: np.ndarray | None
+    foreground: np.ndarray
+    paths: list
+    seconds: tuple[float, float, float]
 
 
 def _unseen(points: np.ndarray, times: np.ndarray, tracks) -> np.ndarray:
@@ -261,7 +276,24 @@ class Tracker:
         ``times`` (optional, one per point): each point's measurement time minus ``stamp`` (s), as an
         integrated or swept LiDAR cloud has them (:class:`rptrack.sensors.integration.Merged`); with
         ``tracking.motion_compensation`` the points on a moving robot's path are moved to ``stamp``
-        (:mod:`rptrack.tracking.deskew`)."""
+        (:mod:`rptrack.tracking.deskew`).
+
+        The same as ``finish(prepare(points, stamp, times))``: :class:`rptrack.pipeline.lookahead.Lookahead`
+        runs the next frame's preparation while this one is finished."""
+        return self.finish(self.prepare(points, stamp, times))
+
+    def can_prepare_ahead(self, stamp: float, times, after: float | None) -> bool:
+        """Whether :meth:`prepare` of a frame stamped ``stamp`` may run before the frames before it (the latest
+        stamped ``after``) are finished: it then reads and changes nothing that :meth:`finish` reads or changes.
+        So the floor must be fitted already (a fit is never undone), the cloud measured at once or not
+        compensated by the tracks, and its stamp not before ``after`` (no restart, no step back)."""
+        compensated = times is not None and self.config.tracking.motion_compensation
+        return (self.ground.plane is not None and not compensated and np.isfinite(stamp)
+                and (after is None or stamp >= after))
+
+    def prepare(self, points, stamp: float, times=None) -> Prepared:
+        """The first stages of :meth:`process`: input checks, the stamp's order, compensation by the tracks,
+        ground removal and the background model (the per-point kernels of the frame)."""
         stamp = float(stamp)
         if not np.isfinite(stamp):
             raise ValueError(f"stamp must be a finite number of seconds, got {stamp}")
@@ -298,6 +330,16 @@ class Tracker:
         t2 = time.perf_counter()
         fg = self.background.process(no_ground, stamp)
         t3 = time.perf_counter()
+        return Prepared(stamp, no_ground, ng_times, fg, paths, (t1 - t0, t2 - t1, t3 - t2))
+
+    def finish(self, prepared: Prepared) -> list[Pose]:
+        """The rest of :meth:`process` on a :meth:`prepare` d frame: clusters, tracks, refinement, poses."""
+        cfg = self.config
+        t3 = time.perf_counter()
+        _core.set_threads(cfg.threads)
+        stamp, no_ground, ng_times, fg, paths = (prepared.stamp, prepared.no_ground, prepared.times,
+                                                 prepared.foreground, prepared.paths)
+        own = cfg.tracking.motion_compensation and cfg.tracking.own_motion
         clusters = self.clusters.process(no_ground, fg, stamp)
         if cfg.tracking.floor_match:
             self._add_floor_dims(clusters)
@@ -341,6 +383,6 @@ class Tracker:
             self.fill.frame(self._frame, stamp, kept, measured, ng_times)
         self._frame += 1
         t6 = time.perf_counter()
-        self.timings = dict(zip(STAGES, (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4, t6 - t5), strict=True))
+        self.timings = dict(zip(STAGES, (*prepared.seconds, t4 - t3, t5 - t4, t6 - t5), strict=True))
         self.last_no_ground, self.last_foreground = no_ground, fg
         return poses
