@@ -144,9 +144,10 @@ def test_default_profile_judges_the_whole_component(tip_first):
     assert np.all(last.labels == 0)
 
 
-def test_whole_component_below_the_share_is_invalid_for_any_seed_without_growing_it_out():
+def test_whole_component_below_the_share_is_invalid_for_any_seed():
     # A panel of 160 background voxels: 364 / 524 = 69% with min_fg_share 0.75 is invalid whatever the seed.
-    # Its 364 foreground voxels cannot make 75% of more than 485 voxels, so growing stops before 524.
+    # (Growing would find that before 524 voxels, rust/cluster_tests.rs; with most of the cloud foreground
+    # the cluster kernel takes the connected components instead, the whole component then.)
     robot, _ = robot_touching_a_panel()
     panel = (np.array([[14, j, k] for j in range(-4, 12) for k in range(10)], float) + 0.5) * VOXEL
     cfg = clusters_config("default", min_fg_share=0.75)
@@ -155,7 +156,7 @@ def test_whole_component_below_the_share_is_invalid_for_any_seed_without_growing
         fg = np.r_[np.ones(len(robot), bool), np.zeros(len(panel), bool)]
         det = ClusterDetection(cfg)
         assert det.process(points, fg, 0.0) == []
-        assert not det.last.valid.any() and 0 < np.count_nonzero(det.last.labels >= 0) < 524
+        assert not det.last.valid.any() and 0 < np.count_nonzero(det.last.labels >= 0) <= 524
 
 
 def components(points, radius):

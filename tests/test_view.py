@@ -39,8 +39,10 @@ def test_each_frame_shows_every_point_and_cluster_as_the_pipeline_took_them():
     accepted_frames = 0
     for points, stamp in iter_frames(sc):
         poses = tracker.process(points, stamp)
-        scene = frame_scene(stamp, tracker, poses, watch.ground_input, watch.clusters)
-        n_in = len(watch.ground_input)
+        ground_input, clusters = watch.take()
+        assert ground_input is tracker.last_cloud and clusters is not None
+        scene = frame_scene(stamp, tracker, poses, ground_input, clusters)
+        n_in = len(ground_input)
         if scene.ground is not None:
             assert len(scene.ground) + len(scene.background) + len(scene.foreground) == n_in
             normal, offset = tracker.ground.plane
@@ -48,7 +50,7 @@ def test_each_frame_shows_every_point_and_cluster_as_the_pipeline_took_them():
         assert len(scene.foreground) == int(np.count_nonzero(tracker.last_foreground))
         # Every cluster the clustering made is shown, with its error against the model as the tracker's
         # error function gives it (the better of its own box and its box extended to the floor).
-        assert len(scene.clusters) >= len(watch.clusters)
+        assert len(scene.clusters) >= len(clusters)
         for c in scene.clusters:
             own = float(static_error(c.dims[None], BOT.dims, cfg.tracking.min_box_dim)[0])
             assert c.errors["turtlebot"] <= own + 1e-12  # the floor-extended box can only fit better

@@ -41,11 +41,12 @@ log = logging.getLogger("rptrack")
 
 @dataclass(frozen=True)
 class Prepared:
-    """A frame after :meth:`Tracker.prepare`: its stamp (in order), no-ground cloud (and its points' times where
+    """A frame after :meth:`Tracker.prepare`: its stamp (in order), cloud, no-ground cloud (and its points' times where
     the fill or own motion needs them), foreground mask, the tracked robots' paths it was compensated on, and
     the seconds of the input, ground and background stages."""
 
     stamp: float
+    cloud: np.ndarray  # what the ground removal got (the viewer's ground points are those it cut)
     no_ground: np.ndarray
     times: np.ndarray | None
     foreground: np.ndarray
@@ -147,6 +148,7 @@ class Tracker:
             self._add_floor_dims if cfg.tracking.floor_match else None)  # rptrack.tracking.parts
         self.last_stamp: float | None = None
         self.timings: dict[str, float] = dict.fromkeys(STAGES, 0.0)
+        self.last_cloud: np.ndarray | None = None  # the last finished frame's cloud as the ground removal got it
         self.last_no_ground: np.ndarray | None = None
         self.last_foreground: np.ndarray | None = None
         self.frames = 0
@@ -330,7 +332,7 @@ class Tracker:
         t2 = time.perf_counter()
         fg = self.background.process(no_ground, stamp)
         t3 = time.perf_counter()
-        return Prepared(stamp, no_ground, ng_times, fg, paths, (t1 - t0, t2 - t1, t3 - t2))
+        return Prepared(stamp, pts, no_ground, ng_times, fg, paths, (t1 - t0, t2 - t1, t3 - t2))
 
     def finish(self, prepared: Prepared) -> list[Pose]:
         """The rest of :meth:`process` on a :meth:`prepare` d frame: clusters, tracks, refinement, poses."""
@@ -384,5 +386,5 @@ class Tracker:
         self._frame += 1
         t6 = time.perf_counter()
         self.timings = dict(zip(STAGES, (*prepared.seconds, t4 - t3, t5 - t4, t6 - t5), strict=True))
-        self.last_no_ground, self.last_foreground = no_ground, fg
+        self.last_cloud, self.last_no_ground, self.last_foreground = prepared.cloud, no_ground, fg
         return poses

@@ -142,32 +142,31 @@ def frame_scene(stamp: float, tracker, poses, ground_input=None, clusters=None) 
 
 
 class Watcher:
-    """What a frame's scene needs that the tracker does not keep: the points its ground removal got (the
-    ground points are those it cut) and every cluster its clustering made (also those that start no track).
+    """What a frame's scene needs that the tracker does not keep: every cluster its clustering made (also those
+    that start no track). The ground points are those the ground removal cut from the frame's cloud, which the
+    tracker keeps (``last_cloud``: the cloud of the frame last finished, also when the next one was prepared
+    ahead, pipeline.lookahead).
 
-    It wraps the two stages' ``process`` on this tracker object only; each frame's values replace the last.
+    It wraps the cluster stage's ``process`` on this tracker object only (clustering runs as a frame is
+    finished); each frame's clusters replace the last.
     """
 
     def __init__(self, tracker):
-        self.ground_input = None
+        self.tracker = tracker
         self.clusters = None
-        ground, clusters = tracker.ground, tracker.clusters
-        ground_process, cluster_process = ground.process, clusters.process
-
-        def watched_ground(points, times=None):
-            self.ground_input = points
-            return ground_process(points, times)
+        clusters = tracker.clusters
+        cluster_process = clusters.process
 
         def watched_clusters(*args, **kwargs):
             self.clusters = cluster_process(*args, **kwargs)
             return self.clusters
 
-        ground.process, clusters.process = watched_ground, watched_clusters
+        clusters.process = watched_clusters
 
     def take(self):
         """This frame's (ground input, clusters), forgotten here so a frame never shows an older one's."""
-        out = self.ground_input, self.clusters
-        self.ground_input = self.clusters = None
+        out = getattr(self.tracker, "last_cloud", None), self.clusters
+        self.clusters = None
         return out
 
 
