@@ -26,6 +26,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 from bench_frame import frames_with  # noqa: E402
 from rptrack import RobotModel, Tracker, TrackerConfig, _core  # noqa: E402
 from rptrack.pipeline.clusters import ClusterDetection  # noqa: E402
+from rptrack.pipeline.lookahead import tracked  # noqa: E402
 from rptrack.tracker import STAGES  # noqa: E402
 from rptrack.tracking.search import search_clusters  # noqa: E402
 
@@ -60,6 +61,17 @@ def run_tracker(frames, models, profile, threads):
     med["frame"] = float(np.median(total[warm]))
     med["p99"] = float(np.percentile(total[warm], 99))
     return med, poses, tracker
+
+
+def run_ahead(frames, models, profile, threads):
+    """(wall seconds per frame after the first three, poses) of an offline run that prepares each frame while
+    the one before is finished (pipeline.lookahead.tracked)."""
+    tracker = Tracker(models, TrackerConfig(profile=profile, threads=threads))
+    poses, stamps = [], []
+    for (points, stamp), out in tracked(tracker, frames, ahead=True):
+        stamps.append(time.perf_counter())
+        poses += [(p.robot, p.stamp, tuple(p.position), p.yaw) for p in out]
+    return (stamps[-1] - stamps[2]) / (len(stamps) - 3), poses
 
 
 def timed(f, repeat=7):
@@ -162,6 +174,17 @@ def main(argv=None):
                 print(f"  {s:<11}{a:10.3f}{b:12.3f}{a / b if b else float('nan'):8.2f}")
             if not same:
                 raise SystemExit("poses differ between thread counts")
+            # Offline, the next frame's ground and background run while this one is finished (pipeline.lookahead).
+            ahead = {}
+            for _ in range(args.rounds):
+                for t in (1, n):
+                    per, p = run_ahead(frames, models, profile, t)
+                    ahead.setdefault(t, []).append(per)
+                    if p != poses[t]:
+                        raise SystemExit("poses differ with the next frame prepared ahead")
+            a, b = (statistics.median(ahead[t]) * 1000 for t in (1, n))
+            print(f"  {'offline':<11}{a:10.3f}{b:12.3f}{a / b:8.2f}   (ms per frame, the next frame prepared "
+                  f"ahead in a second thread; same poses)")
 
         kernel_table(tracker, frames, n, args.rounds, robots)
     _core.set_threads(0)

@@ -98,3 +98,24 @@ def test_an_error_is_raised_at_its_frame(tof_frames):
             done += la.push(*f, item=f[1])
     # Every frame before the bad one was finished, none after it.
     assert [s for s, _ in done] == [f[1] for f in frames[:5]]
+
+
+def test_a_recording_run_writes_the_same_files_with_and_without_preparing_ahead(tmp_path, monkeypatch):
+    """`rptrack track`'s run (offline.track_recording) prepares frames ahead by default; with
+    RPTRACK_TRACK_AHEAD=0 it does not: the same trajectory and velocity files either way, and the same summary."""
+    from rptrack.offline import track_recording
+    from rptrack.sim.bag import write_bag
+
+    sc = make_scenario("tof_dual_turtlebot", duration=8.0)
+    write_bag(sc, tmp_path / "rec", "mcap")
+    outs = {}
+    for flag in ("1", "0"):
+        monkeypatch.setenv("RPTRACK_TRACK_AHEAD", flag)
+        out = tmp_path / f"ahead{flag}" / "est.tum"
+        out.parent.mkdir()
+        summary = track_recording(tmp_path / "rec", [sc.robot.model], out, all_topics=True)
+        outs[flag] = ([p.read_text().splitlines() for p in sorted(out.parent.iterdir())], summary.poses,
+                      summary.merged_frames)
+    assert outs["1"] == outs["0"]
+    files, poses, frames = outs["1"]
+    assert len(files) == 2 and frames == 40 and poses["turtlebot"] > 30
