@@ -68,7 +68,7 @@ def run_ahead(frames, models, profile, threads):
     the one before is finished (pipeline.lookahead.tracked)."""
     tracker = Tracker(models, TrackerConfig(profile=profile, threads=threads))
     poses, stamps = [], []
-    for (points, stamp), out in tracked(tracker, frames, ahead=True):
+    for _frame, out in tracked(tracker, frames, ahead=True):
         stamps.append(time.perf_counter())
         poses += [(p.robot, p.stamp, tuple(p.position), p.yaw) for p in out]
     return (stamps[-1] - stamps[2]) / (len(stamps) - 3), poses
