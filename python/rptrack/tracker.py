@@ -1,7 +1,9 @@
 """The per-frame pipeline: ground removal, background model, clusters, tracks, refinement, poses.
 
 Stages are plain objects with their own configuration section; this class only wires them and keeps the
-per-stage times of the last frame (``timings``), which the benchmarks and the CLI report.
+per-stage times of the last frame (``timings``), which the benchmarks and the CLI report. A frame is prepared
+(input checks, ground, background: the per-point kernels) and then finished (clusters, tracks, poses), so that
+an offline run can prepare the next frame while this one is finished (:mod:`rptrack.pipeline.lookahead`).
 """
 
 from __future__ import annotations
@@ -335,7 +337,7 @@ class Tracker:
         return Prepared(stamp, pts, no_ground, ng_times, fg, paths, (t1 - t0, t2 - t1, t3 - t2))
 
     def finish(self, prepared: Prepared) -> list[Pose]:
-        """The rest of :meth:`process` on a :meth:`prepare` d frame: clusters, tracks, refinement, poses."""
+        """The rest of :meth:`process` on a frame :meth:`prepare` returned: clusters, tracks, refinement, poses."""
         cfg = self.config
         t3 = time.perf_counter()
         _core.set_threads(cfg.threads)
