@@ -32,7 +32,7 @@ import numpy as np
 
 from rptrack.types import RobotModel
 
-__all__ = ["HeadingEstimator", "HeadingConfig", "angle_diff", "place_model", "view_direction"]
+__all__ = ["HeadingEstimator", "HeadingConfig", "angle_diff", "near_face_noise", "place_model", "view_direction"]
 
 TAU = 2.0 * math.pi
 TRUST_FRAMES_KEPT = 200  # moving frames the box/motion agreement is taken over
@@ -60,8 +60,25 @@ def view_direction(center, viewpoints) -> np.ndarray | None:
     return r.mean(axis=0) if len(r) else None
 
 
+NEAR_NOISE_SHARE = 0.5  # of a noise width: how far a robot in the air's seen near faces lie in front of it
+
+
+def near_face_noise(sigma: float) -> float:
+    """How far (m) range noise of ``sigma`` (m, at the robot's range) puts the seen box's near faces of a robot
+    in the air in front of its surface: :data:`NEAR_NOISE_SHARE` of a noise width.
+
+    The seen box spans the returns' extremes, and on the faces turned to the sensor those are the returns the
+    noise moved toward it. A drone's few, scattered returns do not reach its true extremes either (thin prop
+    rims), so the pull is less than the extreme of many samples (two noise widths and more); on the X500
+    under the Avia's 2 cm, the frames whose seen box covered the model's depth sat 13 mm toward the sensor,
+    about 0.6 noise widths, and the smoothed path +8 mm (now -1 mm; the Tello, whose box fit is used, moves
+    by under 1 mm).
+    """
+    return NEAR_NOISE_SHARE * max(float(sigma), 0.0)
+
+
 def place_model(center, dims, yaw: float, model_dims, direction, full_shift_angle: float = 20.0,
-                along_view: bool = False) -> np.ndarray:
+                along_view: bool = False, near_noise: float = 0.0) -> np.ndarray:
     """The centre of the model's box laid against the seen faces of the box ``(center, dims, yaw)``.
 
     ``dims`` are the seen box's extents along its yaw axis, across it and vertically; ``model_dims`` the
@@ -77,6 +94,11 @@ def place_model(center, dims, yaw: float, model_dims, direction, full_shift_angl
     say nothing: a drone's few points, whose minimum-area rectangle takes any yaw). The missing part lies
     behind what the sensors see; laid along a random yaw's two axes, it also moved the centre sideways, up
     to half the model's width (a Tello's slivers 9 cm across the view).
+
+    ``near_noise`` (m): how far range noise put the seen box's faces turned to the sensors in front of the
+    surface they were measured on (its nearest returns are the ones the noise pulled toward the sensors).
+    Those faces are moved back by it (on each horizontal axis by its cosine with the view) before the model
+    is laid against them; see :func:`near_face_noise`.
     """
     c = np.asarray(center, dtype=np.float64).copy()
     if direction is None:
@@ -84,8 +106,13 @@ def place_model(center, dims, yaw: float, model_dims, direction, full_shift_angl
     d = np.asarray(direction, dtype=np.float64)
     cy, sy = math.cos(yaw), math.sin(yaw)
     axes = np.array([[cy, sy, 0.0], [-sy, cy, 0.0], [0.0, 0.0, 1.0]])
-    missing = np.maximum(np.asarray(model_dims, np.float64) - np.asarray(dims, np.float64), 0.0)
     along = axes @ d  # how much the sensors look along each axis (cosines, with the mean's length)
+    dims = np.asarray(dims, np.float64)
+    if near_noise > 0:
+        back = near_noise * along * np.array([1.0, 1.0, 0.0])  # signed: toward +axis where the view runs along it
+        dims = np.maximum(dims - np.abs(back), 0.0)
+        c = c + axes.T @ (0.5 * back)
+    missing = np.maximum(np.asarray(model_dims, np.float64) - dims, 0.0)
     weight = np.clip(along / math.sin(math.radians(full_shift_angle)), -1.0, 1.0)
     shift = axes.T @ (0.5 * missing * weight)
     flat = float(np.hypot(d[0], d[1]))

@@ -30,8 +30,15 @@ from dataclasses import dataclass, fields, replace
 import numpy as np
 
 from rptrack.config import TrackerConfig
-from rptrack.pipeline.model_fit import HeadingConfig, HeadingEstimator, angle_diff, place_model, view_direction
-from rptrack.pipeline.shape_fit import ShapeFit, ShapeTrust, fit_shape
+from rptrack.pipeline.model_fit import (
+    HeadingConfig,
+    HeadingEstimator,
+    angle_diff,
+    near_face_noise,
+    place_model,
+    view_direction,
+)
+from rptrack.pipeline.shape_fit import ShapeFit, ShapeTrust, fit_shape, noise_of
 from rptrack.tracking import motion
 from rptrack.tracking.errors import static_error
 from rptrack.types import Cluster, Pose, RobotModel
@@ -47,6 +54,8 @@ LIFT_MARGIN = 0.03  # m: a box this far above the floor cut and the standing mod
 LIFT_HEIGHT_SHARE = 0.9  # ... where it spans this share of the model's height (RobotEstimator._lifted)
 FIT_PRIOR_POSITION = 0.1  # m: the model fit's prior about its start (rust/fit.rs, fit_pose's default)
 PARTIAL_STD = 1.0  # noise of a flying robot's model-aware centre per metre of the model it misses along an axis
+PARTIAL_FLOOR = 2.0  # ... and at least this many range-noise widths where it misses nothing (its faces are noisy)
+MERGE_HEIGHT_SHARE = 0.2  # a box this much taller than the model is a merge, not the robot (_merged_taller)
 FloorFn = Callable[[np.ndarray, np.ndarray, RobotModel], "np.ndarray | None"]
 
 
@@ -94,6 +103,7 @@ class RobotEstimator:
         self._usual_fit: float | None = None  # running mean of this robot's model error
         self._last_yaw: float | None = None  # the last heading published live
         self._first_heading = _FirstHeading()
+        self._floor: float | None = None  # the centre height of the latest frame on the floor
         # A mesh is the robot's own surface: only residuals twice the limit (the wrong mesh or scale) set it aside.
         self.shape_trust = ShapeTrust(config.refine.fit_max_residual * (2.0 if model.shape == "mesh" else 1.0))
 
@@ -110,6 +120,7 @@ class RobotEstimator:
         self._usual_fit = None
         self._last_yaw = None
         self._first_heading = _FirstHeading()
+        self._floor = None
 
     def measure(self, stamp: float, cluster: Cluster, track_id: int, on_floor: FloorFn,
                 viewpoints=None) -> Pose:
@@ -131,20 +142,30 @@ class RobotEstimator:
             standing = None if floor is not None or cfg.refine.floor_contact is None else \
                 self._standing(center, dims, on_floor)
         airborne = floor is None and cfg.refine.floor_contact is not None and standing is None
+        sigma = self._range_noise(center, viewpoints)
+        if airborne and self._merged_taller(dims, sigma):
+            airborne, floor = False, self._floor  # on the floor where it stood, beside something taller
+        if floor is not None:
+            self._floor = floor
         extents = None
+        placed = position  # the model-aware centre published where no fit is used
         if cfg.refine.centring in ("model", "fit"):
             extents = self.heading.model_extents(box_yaw, dims)
-            position = place_model(center, dims, box_yaw, extents, view_direction(center, viewpoints),
-                                   cfg.refine.full_shift_angle, along_view=airborne)
+            direction = view_direction(center, viewpoints)
+            position = place_model(center, dims, box_yaw, extents, direction, cfg.refine.full_shift_angle,
+                                   along_view=airborne)
+            placed = self._placed(center, dims, box_yaw, extents, direction, airborne, sigma, position)
         self.flown = self.flown or airborne
         if floor is None and standing is not None and cfg.refine.centring == "fit":
             floor = standing  # a ground robot seen only from above still stands on the floor
         if floor is not None:
             position = np.array([position[0], position[1], floor])
+            placed = np.array([placed[0], placed[1], floor])
         extra: dict = {"box_yaw": box_yaw}
         heading_dims = dims  # what the heading reads the box's axes with
         fit = self._fit(cluster, extents, position, box_yaw, floor is None, viewpoints) \
             if cfg.refine.centring == "fit" else None
+        position = placed
         if fit is not None:
             position = fit.position if floor is None else np.array([fit.position[0], fit.position[1], floor])
             if self.model.shape == "box":
@@ -164,7 +185,7 @@ class RobotEstimator:
         if self.filter is not None:
             if airborne:
                 self.filter.flying = True  # from now on (rptrack.tracking.motion.MotionFilter)
-            std, cov = self._noise(cluster, dims, box_yaw, extents if fit is None else None, fit, airborne)
+            std, cov = self._noise(cluster, dims, box_yaw, extents if fit is None else None, fit, airborne, sigma)
             step = self.filter.update(stamp, raw, std, cov)
             position, velocity, velocity_std = step.position, step.velocity, _horizontal_std(step.covariance)
             extra.update(accepted=step.accepted, std=std, segment=step.segment)
@@ -175,6 +196,36 @@ class RobotEstimator:
             self.measured.append(_Measured(pose, box_yaw, heading_dims, airborne))
         self._last_pose = pose
         return pose
+
+    def _merged_taller(self, dims, sigma: float) -> bool:
+        """Whether a box that neither stands on the floor nor hangs from a seen top that would is the robot,
+        never yet in the air, merged with something taller beside it rather than the robot lifted: it is taller
+        than the model by more than :data:`MERGE_HEIGHT_SHARE` of its height and four range-noise widths, and
+        the robot stood on the floor before. A person passing Pepper made a 1.52 m box whose bottom the
+        person's legs hid: taken as in the air, Pepper's filter ran as a drone's from then on (9 cm off)."""
+        h = float(self.model.height)
+        return (not self.flown and self._floor is not None
+                and float(dims[2]) > h + max(MERGE_HEIGHT_SHARE * h, 4.0 * sigma))
+
+    def _range_noise(self, center, viewpoints) -> float:
+        """The sensor's range noise (m, one sigma) at the robot: from its nearest viewpoint (the origin without)."""
+        rel, absolute = noise_of(self.config)
+        views = np.zeros((0, 3)) if viewpoints is None else np.asarray(viewpoints, np.float64).reshape(-1, 3)
+        if not len(views):
+            views = np.zeros((1, 3))
+        reach = float(np.min(np.linalg.norm(views - np.asarray(center, np.float64), axis=1)))
+        return rel * reach + absolute
+
+    def _placed(self, center, dims, box_yaw: float, extents, direction, airborne: bool, sigma: float,
+                position) -> np.ndarray:
+        """The model-aware centre published where no fit is used: ``position`` (:func:`place_model`'s), for a
+        robot in the air with its seen near faces moved back by the range noise that put them in front of it
+        (:func:`near_face_noise`). The fit starts from ``position``: that bias is the placement's, not the
+        fit's."""
+        if direction is None or not airborne:
+            return position
+        return place_model(center, dims, box_yaw, extents, direction, self.config.refine.full_shift_angle,
+                           along_view=True, near_noise=near_face_noise(sigma))
 
     def predicted(self, stamp: float, box_yaw: float) -> Cluster | None:
         """The model's box where the latest pose (moved on by its velocity) puts the robot at ``stamp``: a square
@@ -234,7 +285,7 @@ class RobotEstimator:
         return on_floor(probe, dims, self.model) is None
 
     def _noise(self, cluster: Cluster, dims, box_yaw: float, extents, fit: ShapeFit | None,
-               airborne: bool) -> tuple[np.ndarray | float, np.ndarray | None]:
+               airborne: bool, sigma: float = 0.0) -> tuple[np.ndarray | float, np.ndarray | None]:
         """The measurement noise of this frame's position for the motion filter: ``(std, covariance)``.
 
         The isotropic part is :func:`motion.measurement_std` (where a fit measured the position, without
@@ -253,7 +304,11 @@ class RobotEstimator:
         * a model-aware box (``extents``: no fit) that sees only part of the model places its centre by
           assumption along each axis it sees short, so the centre is uncertain there by up to the missing
           extent (:data:`PARTIAL_STD` of it): a drone's partial views, whose low box error made them the
-          most trusted, pulled the X500's smoothed path 10 cm along the line of sight.
+          most trusted, pulled the X500's smoothed path 10 cm along the line of sight. Where it misses
+          nothing it is still known only to the range noise ``sigma`` (its faces are the returns' noisy
+          extremes): :data:`PARTIAL_FLOOR` noise widths at least. Without that floor, the X500's frames whose
+          noise had widened the seen box to the model's depth (13 mm toward the sensor) counted as all but exact
+          and outweighed the others.
 
         A ground robot's height is the floor's, and its missing extents are mostly its shape (a humanoid's
         box is its arms' reach), not a frame's error (the partial-view term made Pepper 2.0 -> 3.3 cm).
@@ -274,7 +329,7 @@ class RobotEstimator:
         missing = np.maximum(np.asarray(extents, np.float64) - np.asarray(dims, np.float64), 0.0)
         cy, sy = math.cos(box_yaw), math.sin(box_yaw)
         axes = np.array([[cy, sy, 0.0], [-sy, cy, 0.0], [0.0, 0.0, 1.0]])
-        return std, axes.T @ np.diag((PARTIAL_STD * missing) ** 2) @ axes
+        return std, axes.T @ np.diag((PARTIAL_STD * missing) ** 2 + (PARTIAL_FLOOR * sigma) ** 2) @ axes
 
     def _excess_fit(self, dims) -> float:
         """How much worse than usual this box fits the robot's model: the fit error of the noise model.
