@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from rptrack import TrackerConfig
-from rptrack.pipeline.model_fit import place_model
+from rptrack.pipeline.model_fit import near_face_noise, place_model
 from rptrack.tracking.estimate import RobotEstimator
 from rptrack.tracking.motion import MotionConfig, MotionFilter, cv_transition
 from rptrack.types import Cluster, RobotModel
@@ -130,9 +130,60 @@ def test_partial_view_noise_grows_along_what_a_drone_box_misses():
     std = np.asarray(pose.extra["std"])
     assert std.shape == (3,) and std[2] < std[0]  # its height measured directly
     p = est.filter.history[-1].covariance
-    # Missing 15 cm across (y), nothing along x: y's variance holds that missing extent, x's does not.
-    assert p[1, 1] == pytest.approx(std[1] ** 2 + 0.15**2, rel=1e-6)
-    assert p[0, 0] == pytest.approx(std[0] ** 2, rel=1e-6)
+    # Missing 15 cm across (y), nothing along x: y's variance holds that missing extent, x's does not; both
+    # hold the floor of two range-noise widths (the seen faces are noisy extremes): the default ToF noise,
+    # 0.5 % of the 3.04 m range + 5 mm.
+    floor = (2.0 * (0.005 * math.hypot(3.0, 0.5) + 0.005)) ** 2
+    assert p[1, 1] == pytest.approx(std[1] ** 2 + 0.15**2 + floor, rel=1e-6)
+    assert p[0, 0] == pytest.approx(std[0] ** 2 + floor, rel=1e-6)
+
+
+def test_a_drones_near_faces_are_moved_back_by_the_noise_before_the_model_is_laid_against_them():
+    """Seen 40 cm of a 50 cm model along the view (x): the model from the near face (x = -0.2) is centred at
+    +0.05; with the near face 2 cm in front of the surface, at -0.18 and +0.07. A box seen complete (54 cm)
+    moves by half of it (its near face alone moves; it still misses nothing)."""
+    view, model = np.array([1.0, 0.0, 0.0]), np.array([0.5, 0.3, 0.1])
+    dims = np.array([0.4, 0.3, 0.1])
+    assert place_model(np.zeros(3), dims, 0.0, model, view)[0] == pytest.approx(0.05)
+    np.testing.assert_allclose(place_model(np.zeros(3), dims, 0.0, model, view, near_noise=0.02), [0.07, 0, 0],
+                               atol=1e-12)
+    complete = np.array([0.54, 0.3, 0.1])
+    np.testing.assert_allclose(place_model(np.zeros(3), complete, 0.0, model, view, near_noise=0.02),
+                               [0.01, 0, 0], atol=1e-12)
+    # Seen exactly the model's depth: the near face moved back to -0.23 leaves 2 cm to lay behind. Across the
+    # view (y, seen 20 of 30 cm) nothing moves: no face there is turned to the sensor.
+    side = place_model(np.zeros(3), np.array([0.5, 0.2, 0.1]), 0.0, model, view, near_noise=0.02)
+    np.testing.assert_allclose(side, [0.02, 0.0, 0.0], atol=1e-12)
+
+
+def test_a_drone_in_the_air_is_placed_from_its_noise_corrected_near_face():
+    """A Tello seen 10 cm deep along x from (-3, 0, 1.5), 17 cm across (so its 18 cm length lies across, its
+    17 cm width along x): the model laid against the near face (0.035) plus half the range noise at 3.04 m
+    along the view's horizontal cosine, by hand."""
+    tello = RobotModel("tello", 0.18, 0.17, 0.04)
+    est, pose = _measure(tello, [0.0, 0.0, 1.0], [0.10, 0.17, 0.04])
+    assert est.flown
+    rng = math.hypot(3.0, 0.5)
+    sigma = 0.005 * rng + 0.005  # the default ToF noise
+    assert near_face_noise(sigma) == pytest.approx(0.5 * sigma)
+    np.testing.assert_allclose(pose.extra["raw_position"], [0.035 + 0.5 * sigma * 3.0 / rng, 0.0, 1.0], atol=1e-9)
+
+
+def test_a_ground_robot_merged_with_something_taller_stays_on_the_floor():
+    """A person passing Pepper: a 1.52 m box whose bottom (14 cm up) the person's legs hid, its top too high
+    for Pepper hung from it to stand. A robot that stood on the floor keeps that floor; one never seen
+    standing is taken as in the air, as before."""
+    pepper = RobotModel("pepper", 0.425, 0.48, 1.21)
+    est, first = _measure(pepper, [0.0, 0.0, 0.62], [0.4, 0.4, 1.15])
+    assert first.position[2] == pytest.approx(0.605)
+    _, merged = _measure(pepper, [0.0, 0.0, 0.9], [0.9, 0.36, 1.52], est)
+    assert merged.position[2] == pytest.approx(0.605) and not est.flown and not est.filter.flying
+    fresh, _ = _measure(pepper, [0.0, 0.0, 0.9], [0.9, 0.36, 1.52])
+    assert fresh.flown
+    # Only clearly taller than the model: 1.40 m (under 1.21 + 20 %) is left to the floor tests as before.
+    est2, _ = _measure(pepper, [0.0, 0.0, 0.62], [0.4, 0.4, 1.15])
+    _measure(pepper, [0.0, 0.0, 0.84], [0.4, 0.4, 1.40], est2)
+    assert est2.flown
 
 
 def test_a_simulated_x500_take_off_stays_within_5_cm():
@@ -145,6 +196,19 @@ def test_a_simulated_x500_take_off_stays_within_5_cm():
     (r,), _, _ = run(make_scenario("avia_x500_flight", duration=8), "default")
     assert r["tracked_offline"] > 0.97
     assert r["max_offline"] < 0.05, r["max_offline"]
+    assert r["rmse_offline"] < 0.02, r["rmse_offline"]
+
+
+def test_a_simulated_x500_is_not_pulled_toward_the_sensor():
+    """20 s of the X500 flight under the Avia, its box model (placed, not fitted: its residuals are a bounding
+    box's): the mean horizontal offset toward the sensor was +7.0 mm (complete-looking views, 13 mm toward the
+    sensor, all but exact in the filter); now -0.9 mm."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benches"))
+    from bench_accuracy import run
+    from rptrack.sim.scenarios import make_scenario
+
+    (r,), _, _ = run(make_scenario("avia_x500_flight", duration=20), "default")
+    assert abs(r["toward_offline"]) < 0.003, r["toward_offline"]
     assert r["rmse_offline"] < 0.02, r["rmse_offline"]
 
 
