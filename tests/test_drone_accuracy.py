@@ -212,6 +212,27 @@ def test_a_simulated_x500_is_not_pulled_toward_the_sensor():
     assert r["rmse_offline"] < 0.02, r["rmse_offline"]
 
 
+def test_a_ground_robots_fit_has_its_prior_replaced_by_its_starts_noise_too():
+    """A Tello standing on the floor, seen on its prop discs' tops: its fit measured y to 1 cm, x not at all
+    (the prior's 10 cm); the filter gets its start's noise on x instead (base 1 cm, 10 cm per point over 200
+    points: 0.0122 m), the points' information on y with it, and z (held: the floor's) stays exact."""
+    from rptrack.pipeline.shape_fit import ShapeFit
+    from rptrack.tracking.estimate import FIT_PRIOR_POSITION
+
+    tello = RobotModel("tello", 0.18, 0.17, 0.04)
+    est = RobotEstimator(tello, TrackerConfig(profile="default"))
+    p = 1.0 / FIT_PRIOR_POSITION**2
+    cov = np.zeros((4, 4))
+    cov[0, 0], cov[1, 1], cov[3, 3] = 1.0 / p, 1.0 / (1e4 + p), 0.01
+    fit = ShapeFit(np.array([0.0, 0.0, 0.02]), 0.0, cov, 0.01, 0.6, 200, 200)
+    cluster = Cluster(center=np.array([0.0, 0.0, 0.02]), dims=np.array([0.18, 0.17, 0.04]), yaw=0.0, n_points=200)
+    _, out = est._noise(cluster, cluster.dims, 0.0, None, fit, False, 0.02)
+    start_var = 0.01**2 + 0.1**2 / 200
+    assert out[0, 0] == pytest.approx(start_var, rel=1e-6)
+    assert out[1, 1] == pytest.approx(1.0 / (1e4 + 1.0 / start_var), rel=1e-6)
+    assert out[2, 2] < 1e-9
+
+
 def test_a_fits_prior_is_replaced_by_its_starts_noise():
     from rptrack.tracking.estimate import FIT_PRIOR_POSITION, _start_for_prior
 

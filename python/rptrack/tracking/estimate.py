@@ -310,14 +310,21 @@ class RobotEstimator:
           noise had widened the seen box to the model's depth (13 mm toward the sensor) counted as all but exact
           and outweighed the others.
 
-        A ground robot's height is the floor's, and its missing extents are mostly its shape (a humanoid's
-        box is its arms' reach), not a frame's error (the partial-view term made Pepper 2.0 -> 3.3 cm).
+        A ground robot's fit has its prior replaced by its start's noise too: a Tello standing before take-off
+        is seen on its prop discs' tops, which say nothing of x and y, and its clean frames' covariance was the
+        prior's 10 cm while a fit of the floor's noisy returns beside it, 16 cm off, was trusted to 2 cm
+        (Tello mesh: 2.06 -> 1.86 cm, max 5.70 -> 5.22 cm; the Turtlebot's and cart's fits are constrained by
+        their points, and the same to 0.01 cm). A ground robot's height is the floor's, and its missing
+        extents are mostly its shape (a humanoid's box is its arms' reach), not a frame's error (the
+        partial-view term made Pepper 2.0 -> 3.3 cm).
         """
         cfg = self._motion
         n = int(cluster.n_points)
         std = motion.measurement_std(n, self._excess_fit(dims), cfg, fit_var=None if fit is None else 0.0)
         cov = None if fit is None else np.asarray(fit.covariance, np.float64)[:3, :3]
         if not airborne:
+            if fit is not None:
+                cov = _start_for_prior(cov, motion.measurement_std(n, 0.0, cfg) ** 2)
             return std, cov
         seen_off = 0.5 * (float(dims[2]) - float(self.model.height))
         std_z = math.sqrt(cfg.base_std**2 + cfg.point_std**2 / max(n, 1) + seen_off**2)
