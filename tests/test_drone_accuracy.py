@@ -138,35 +138,37 @@ def test_partial_view_noise_grows_along_what_a_drone_box_misses():
     assert p[0, 0] == pytest.approx(std[0] ** 2 + floor, rel=1e-6)
 
 
-def test_a_drones_near_faces_are_moved_back_by_the_noise_before_the_model_is_laid_against_them():
-    """Seen 40 cm of a 50 cm model along the view (x): the model from the near face (x = -0.2) is centred at
-    +0.05; with the near face 2 cm in front of the surface, at -0.18 and +0.07. A box seen complete (54 cm)
-    moves by half of it (its near face alone moves; it still misses nothing)."""
+def test_a_drones_near_faces_are_moved_back_by_the_noise_where_its_seen_box_spans_the_model():
+    """View along x, model 50 cm deep. Seen 54 cm: the surplus is noise, its near face (x = -0.27) moved back
+    by 2 cm to -0.25, the box still spans the model (52 cm) and is centred at +0.01. Seen exactly 50 cm: the
+    near face at -0.23 leaves 2 cm to lay behind: +0.02. Seen 40 cm (short): the missing part is laid behind
+    its near face as before, +0.05, nothing moved back."""
     view, model = np.array([1.0, 0.0, 0.0]), np.array([0.5, 0.3, 0.1])
-    dims = np.array([0.4, 0.3, 0.1])
-    assert place_model(np.zeros(3), dims, 0.0, model, view)[0] == pytest.approx(0.05)
-    np.testing.assert_allclose(place_model(np.zeros(3), dims, 0.0, model, view, near_noise=0.02), [0.07, 0, 0],
-                               atol=1e-12)
-    complete = np.array([0.54, 0.3, 0.1])
-    np.testing.assert_allclose(place_model(np.zeros(3), complete, 0.0, model, view, near_noise=0.02),
-                               [0.01, 0, 0], atol=1e-12)
-    # Seen exactly the model's depth: the near face moved back to -0.23 leaves 2 cm to lay behind. Across the
-    # view (y, seen 20 of 30 cm) nothing moves: no face there is turned to the sensor.
-    side = place_model(np.zeros(3), np.array([0.5, 0.2, 0.1]), 0.0, model, view, near_noise=0.02)
-    np.testing.assert_allclose(side, [0.02, 0.0, 0.0], atol=1e-12)
+
+    def placed(dims):
+        return place_model(np.zeros(3), np.array(dims), 0.0, model, view, near_noise=0.02)
+
+    np.testing.assert_allclose(placed([0.54, 0.3, 0.1]), [0.01, 0, 0], atol=1e-12)
+    np.testing.assert_allclose(placed([0.5, 0.3, 0.1]), [0.02, 0, 0], atol=1e-12)
+    np.testing.assert_allclose(placed([0.4, 0.3, 0.1]), [0.05, 0, 0], atol=1e-12)
+    assert place_model(np.zeros(3), np.array([0.4, 0.3, 0.1]), 0.0, model, view)[0] == pytest.approx(0.05)
+    # Across the view (y, seen 20 of 30 cm) nothing moves: no face there is turned to the sensor.
+    np.testing.assert_allclose(placed([0.5, 0.2, 0.1]), [0.02, 0.0, 0.0], atol=1e-12)
 
 
 def test_a_drone_in_the_air_is_placed_from_its_noise_corrected_near_face():
-    """A Tello seen 10 cm deep along x from (-3, 0, 1.5), 17 cm across (so its 18 cm length lies across, its
-    17 cm width along x): the model laid against the near face (0.035) plus half the range noise at 3.04 m
-    along the view's horizontal cosine, by hand."""
+    """A Tello seen from (-3, 0, 1.5), 19 x 18 cm: its near face (x = -0.095) moved back by one range-noise
+    width at 3.04 m times the view's horizontal cosine, the model's 18 cm laid behind it, by hand. Seen 10 cm
+    deep (short; its 17 cm width then along x): the model from the near face as before, +0.035."""
     tello = RobotModel("tello", 0.18, 0.17, 0.04)
-    est, pose = _measure(tello, [0.0, 0.0, 1.0], [0.10, 0.17, 0.04])
-    assert est.flown
     rng = math.hypot(3.0, 0.5)
     sigma = 0.005 * rng + 0.005  # the default ToF noise
-    assert near_face_noise(sigma) == pytest.approx(0.5 * sigma)
-    np.testing.assert_allclose(pose.extra["raw_position"], [0.035 + 0.5 * sigma * 3.0 / rng, 0.0, 1.0], atol=1e-9)
+    assert near_face_noise(sigma) == pytest.approx(sigma)
+    est, pose = _measure(tello, [0.0, 0.0, 1.0], [0.19, 0.18, 0.04])
+    assert est.flown
+    np.testing.assert_allclose(pose.extra["raw_position"], [-0.005 + sigma * 3.0 / rng, 0.0, 1.0], atol=1e-9)
+    _, short = _measure(tello, [0.0, 0.0, 1.0], [0.10, 0.17, 0.04])
+    np.testing.assert_allclose(short.extra["raw_position"], [0.035, 0.0, 1.0], atol=1e-9)
 
 
 def test_a_ground_robot_merged_with_something_taller_stays_on_the_floor():
@@ -202,7 +204,7 @@ def test_a_simulated_x500_take_off_stays_within_5_cm():
 def test_a_simulated_x500_is_not_pulled_toward_the_sensor():
     """20 s of the X500 flight under the Avia, its box model (placed, not fitted: its residuals are a bounding
     box's): the mean horizontal offset toward the sensor was +7.0 mm (complete-looking views, 13 mm toward the
-    sensor, all but exact in the filter); now -0.9 mm."""
+    sensor, all but exact in the filter)."""
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benches"))
     from bench_accuracy import run
     from rptrack.sim.scenarios import make_scenario

@@ -60,19 +60,21 @@ def view_direction(center, viewpoints) -> np.ndarray | None:
     return r.mean(axis=0) if len(r) else None
 
 
-NEAR_NOISE_SHARE = 0.5  # of a noise width: how far a robot in the air's seen near faces lie in front of it
+NEAR_NOISE_SHARE = 1.0  # noise widths: how far a robot in the air's seen near faces lie in front of it
 
 
 def near_face_noise(sigma: float) -> float:
     """How far (m) range noise of ``sigma`` (m, at the robot's range) puts the seen box's near faces of a robot
-    in the air in front of its surface: :data:`NEAR_NOISE_SHARE` of a noise width.
+    in the air in front of its surface: :data:`NEAR_NOISE_SHARE` noise widths (``place_model``'s
+    ``near_noise``, applied where the seen box spans the model along the view).
 
     The seen box spans the returns' extremes, and on the faces turned to the sensor those are the returns the
-    noise moved toward it. A drone's few, scattered returns do not reach its true extremes either (thin prop
-    rims), so the pull is less than the extreme of many samples (two noise widths and more); on the X500
-    under the Avia's 2 cm, the frames whose seen box covered the model's depth sat 13 mm toward the sensor,
-    about 0.6 noise widths, and the smoothed path +8 mm (now -1 mm; the Tello, whose box fit is used, moves
-    by under 1 mm).
+    noise moved toward it; the far faces, seen at grazing incidence over the robot or not at all, have few
+    returns to spread. On the X500 under the Avia's 2 cm, the frames whose seen box spanned the model's depth
+    (by 3.3 cm on average) sat 13 mm toward the sensor: the near face had taken 3 cm of it. Moved back by one
+    noise width: the X500's smoothed path +8.2 -> -0.2 mm toward the sensor, 2.08 -> 1.74 cm. A drone's
+    sparse views seen short are left alone (their near face is behind its surface more often than in front:
+    the Tello with few returns, integrated over 0.1 s, went -1.4 -> -3.1 mm when they were moved too).
     """
     return NEAR_NOISE_SHARE * max(float(sigma), 0.0)
 
@@ -97,8 +99,9 @@ def place_model(center, dims, yaw: float, model_dims, direction, full_shift_angl
 
     ``near_noise`` (m): how far range noise put the seen box's faces turned to the sensors in front of the
     surface they were measured on (its nearest returns are the ones the noise pulled toward the sensors).
-    Those faces are moved back by it (on each horizontal axis by its cosine with the view) before the model
-    is laid against them; see :func:`near_face_noise`.
+    Along each horizontal axis on which the seen box spans the model's extent, the face turned to the sensors
+    is moved back by it (times the axis's cosine with the view) before the model is laid against it; see
+    :func:`near_face_noise`.
     """
     c = np.asarray(center, dtype=np.float64).copy()
     if direction is None:
@@ -109,7 +112,11 @@ def place_model(center, dims, yaw: float, model_dims, direction, full_shift_angl
     along = axes @ d  # how much the sensors look along each axis (cosines, with the mean's length)
     dims = np.asarray(dims, np.float64)
     if near_noise > 0:
-        back = near_noise * along * np.array([1.0, 1.0, 0.0])  # signed: toward +axis where the view runs along it
+        # Only where the seen box already spans the model: there the surplus is noise; a box seen short along an
+        # axis has the missing part laid behind its near face already (a drone's sparse returns rarely reach
+        # its true extremes: its near face is then behind the surface, not in front of it).
+        complete = dims >= np.asarray(model_dims, np.float64)
+        back = near_noise * along * complete * np.array([1.0, 1.0, 0.0])  # signed: along the view's direction
         dims = np.maximum(dims - np.abs(back), 0.0)
         c = c + axes.T @ (0.5 * back)
     missing = np.maximum(np.asarray(model_dims, np.float64) - dims, 0.0)
