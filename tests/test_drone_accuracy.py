@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from rptrack import TrackerConfig
-from rptrack.pipeline.model_fit import place_model
+from rptrack.pipeline.model_fit import near_face_noise, place_model
 from rptrack.tracking.estimate import RobotEstimator
 from rptrack.tracking.motion import MotionConfig, MotionFilter, cv_transition
 from rptrack.types import Cluster, RobotModel
@@ -130,9 +130,62 @@ def test_partial_view_noise_grows_along_what_a_drone_box_misses():
     std = np.asarray(pose.extra["std"])
     assert std.shape == (3,) and std[2] < std[0]  # its height measured directly
     p = est.filter.history[-1].covariance
-    # Missing 15 cm across (y), nothing along x: y's variance holds that missing extent, x's does not.
-    assert p[1, 1] == pytest.approx(std[1] ** 2 + 0.15**2, rel=1e-6)
-    assert p[0, 0] == pytest.approx(std[0] ** 2, rel=1e-6)
+    # Missing 15 cm across (y), nothing along x: y's variance holds that missing extent, x's does not; both
+    # hold the floor of two range-noise widths (the seen faces are noisy extremes): the default ToF noise,
+    # 0.5 % of the 3.04 m range + 5 mm.
+    floor = (2.0 * (0.005 * math.hypot(3.0, 0.5) + 0.005)) ** 2
+    assert p[1, 1] == pytest.approx(std[1] ** 2 + 0.15**2 + floor, rel=1e-6)
+    assert p[0, 0] == pytest.approx(std[0] ** 2 + floor, rel=1e-6)
+
+
+def test_a_drones_near_faces_are_moved_back_by_the_noise_where_its_seen_box_spans_the_model():
+    """View along x, model 50 cm deep. Seen 54 cm: the surplus is noise, its near face (x = -0.27) moved back
+    by 2 cm to -0.25, the box still spans the model (52 cm) and is centred at +0.01. Seen exactly 50 cm: the
+    near face at -0.23 leaves 2 cm to lay behind: +0.02. Seen 40 cm (short): the missing part is laid behind
+    its near face as before, +0.05, nothing moved back."""
+    view, model = np.array([1.0, 0.0, 0.0]), np.array([0.5, 0.3, 0.1])
+
+    def placed(dims):
+        return place_model(np.zeros(3), np.array(dims), 0.0, model, view, near_noise=0.02)
+
+    np.testing.assert_allclose(placed([0.54, 0.3, 0.1]), [0.01, 0, 0], atol=1e-12)
+    np.testing.assert_allclose(placed([0.5, 0.3, 0.1]), [0.02, 0, 0], atol=1e-12)
+    np.testing.assert_allclose(placed([0.4, 0.3, 0.1]), [0.05, 0, 0], atol=1e-12)
+    assert place_model(np.zeros(3), np.array([0.4, 0.3, 0.1]), 0.0, model, view)[0] == pytest.approx(0.05)
+    # Across the view (y, seen 20 of 30 cm) nothing moves: no face there is turned to the sensor.
+    np.testing.assert_allclose(placed([0.5, 0.2, 0.1]), [0.02, 0.0, 0.0], atol=1e-12)
+
+
+def test_a_drone_in_the_air_is_placed_from_its_noise_corrected_near_face():
+    """A Tello seen from (-3, 0, 1.5), 19 x 18 cm: its near face (x = -0.095) moved back by one range-noise
+    width at 3.04 m times the view's horizontal cosine, the model's 18 cm laid behind it, by hand. Seen 10 cm
+    deep (short; its 17 cm width then along x): the model from the near face as before, +0.035."""
+    tello = RobotModel("tello", 0.18, 0.17, 0.04)
+    rng = math.hypot(3.0, 0.5)
+    sigma = 0.005 * rng + 0.005  # the default ToF noise
+    assert near_face_noise(sigma) == pytest.approx(sigma)
+    est, pose = _measure(tello, [0.0, 0.0, 1.0], [0.19, 0.18, 0.04])
+    assert est.flown
+    np.testing.assert_allclose(pose.extra["raw_position"], [-0.005 + sigma * 3.0 / rng, 0.0, 1.0], atol=1e-9)
+    _, short = _measure(tello, [0.0, 0.0, 1.0], [0.10, 0.17, 0.04])
+    np.testing.assert_allclose(short.extra["raw_position"], [0.035, 0.0, 1.0], atol=1e-9)
+
+
+def test_a_ground_robot_merged_with_something_taller_stays_on_the_floor():
+    """A person passing Pepper: a 1.52 m box whose bottom (14 cm up) the person's legs hid, its top too high
+    for Pepper hung from it to stand. A robot that stood on the floor keeps that floor; one never seen
+    standing is taken as in the air, as before."""
+    pepper = RobotModel("pepper", 0.425, 0.48, 1.21)
+    est, first = _measure(pepper, [0.0, 0.0, 0.62], [0.4, 0.4, 1.15])
+    assert first.position[2] == pytest.approx(0.605)
+    _, merged = _measure(pepper, [0.0, 0.0, 0.9], [0.9, 0.36, 1.52], est)
+    assert merged.position[2] == pytest.approx(0.605) and not est.flown and not est.filter.flying
+    fresh, _ = _measure(pepper, [0.0, 0.0, 0.9], [0.9, 0.36, 1.52])
+    assert fresh.flown
+    # Only clearly taller than the model: 1.40 m (under 1.21 + 20 %) is left to the floor tests as before.
+    est2, _ = _measure(pepper, [0.0, 0.0, 0.62], [0.4, 0.4, 1.15])
+    _measure(pepper, [0.0, 0.0, 0.84], [0.4, 0.4, 1.40], est2)
+    assert est2.flown
 
 
 def test_a_simulated_x500_take_off_stays_within_5_cm():
@@ -146,6 +199,40 @@ def test_a_simulated_x500_take_off_stays_within_5_cm():
     assert r["tracked_offline"] > 0.97
     assert r["max_offline"] < 0.05, r["max_offline"]
     assert r["rmse_offline"] < 0.02, r["rmse_offline"]
+
+
+def test_a_simulated_x500_is_not_pulled_toward_the_sensor():
+    """20 s of the X500 flight under the Avia, its box model (placed, not fitted: its residuals are a bounding
+    box's): the mean horizontal offset toward the sensor was +7.0 mm (complete-looking views, 13 mm toward the
+    sensor, all but exact in the filter)."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benches"))
+    from bench_accuracy import run
+    from rptrack.sim.scenarios import make_scenario
+
+    (r,), _, _ = run(make_scenario("avia_x500_flight", duration=20), "default")
+    assert abs(r["toward_offline"]) < 0.003, r["toward_offline"]
+    assert r["rmse_offline"] < 0.02, r["rmse_offline"]
+
+
+def test_a_ground_robots_fit_has_its_prior_replaced_by_its_starts_noise_too():
+    """A Tello standing on the floor, seen on its prop discs' tops: its fit measured y to 1 cm, x not at all
+    (the prior's 10 cm); the filter gets its start's noise on x instead (base 1 cm, 10 cm per point over 200
+    points: 0.0122 m), the points' information on y with it, and z (held: the floor's) stays exact."""
+    from rptrack.pipeline.shape_fit import ShapeFit
+    from rptrack.tracking.estimate import FIT_PRIOR_POSITION
+
+    tello = RobotModel("tello", 0.18, 0.17, 0.04)
+    est = RobotEstimator(tello, TrackerConfig(profile="default"))
+    p = 1.0 / FIT_PRIOR_POSITION**2
+    cov = np.zeros((4, 4))
+    cov[0, 0], cov[1, 1], cov[3, 3] = 1.0 / p, 1.0 / (1e4 + p), 0.01
+    fit = ShapeFit(np.array([0.0, 0.0, 0.02]), 0.0, cov, 0.01, 0.6, 200, 200)
+    cluster = Cluster(center=np.array([0.0, 0.0, 0.02]), dims=np.array([0.18, 0.17, 0.04]), yaw=0.0, n_points=200)
+    _, out = est._noise(cluster, cluster.dims, 0.0, None, fit, False, 0.02)
+    start_var = 0.01**2 + 0.1**2 / 200
+    assert out[0, 0] == pytest.approx(start_var, rel=1e-6)
+    assert out[1, 1] == pytest.approx(1.0 / (1e4 + 1.0 / start_var), rel=1e-6)
+    assert out[2, 2] < 1e-9
 
 
 def test_a_fits_prior_is_replaced_by_its_starts_noise():
