@@ -170,10 +170,10 @@ pub fn grow_clusters(
         // Growing visits the neighbourhood (some hundred candidates on 5 cm voxels and a 20 cm radius)
         // of every point it reaches: little where the foreground is a robot or two (a ToF frame: about
         // 150 visits for 16k voxels, 0.6 ms), the whole cloud where much of it is foreground (a
-        // rosette's first seconds, whose pattern keeps hitting unmodelled spots: 15k visits for 11k
-        // voxels, 37% foreground, 15 ms), while the components cost about as much as an eighth of
-        // the points' visits whatever the foreground (2 ms there). So growing gives up past that and
-        // the components answer; the valid clusters are the same either way.
+        // rosette's first seconds, whose pattern keeps hitting unmodelled spots: 37-43% of 11k voxels
+        // foreground, 14 ms a frame), while the components cost about as much as one visit per 16
+        // points whatever the foreground (2 ms there). So growing gives up past that and the
+        // components answer; the valid clusters are the same either way.
         // Every foreground point is usually visited at least once: with more of them than the budget,
         // growing would only give up later.
         let budget = points.len() / POINTS_PER_VISIT;

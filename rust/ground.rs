@@ -136,7 +136,7 @@ pub fn fit_plane_ransac(
     }
     let count = |&(n, d): &(Vector3<f64>, f64)| count_inliers(points, &n, d, distance);
     let counts: Vec<usize> =
-        if crate::par::workers() > 1 && points.len() * hypotheses.len() >= 1 << 20 {
+        if crate::par::workers() > 1 && points.len().saturating_mul(hypotheses.len()) >= 1 << 20 {
             use rayon::prelude::*;
             crate::par::install(|| hypotheses.par_iter().map(count).collect())
         } else {
