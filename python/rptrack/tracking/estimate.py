@@ -142,7 +142,7 @@ class RobotEstimator:
             standing = None if floor is not None or cfg.refine.floor_contact is None else \
                 self._standing(center, dims, on_floor)
         airborne = floor is None and cfg.refine.floor_contact is not None and standing is None
-        sigma = self._range_noise(center, viewpoints)
+        sigma = self._range_noise(center, viewpoints) if airborne else 0.0  # used for a robot in the air only
         if airborne and self._merged_taller(dims, sigma):
             airborne, floor = False, self._floor  # on the floor where it stood, beside something taller
         if floor is not None:
@@ -210,8 +210,8 @@ class RobotEstimator:
     def _range_noise(self, center, viewpoints) -> float:
         """The sensor's range noise (m, one sigma) at the robot: from its nearest viewpoint (the origin without)."""
         rel, absolute = noise_of(self.config)
-        views = np.zeros((0, 3)) if viewpoints is None else np.asarray(viewpoints, np.float64).reshape(-1, 3)
-        if not len(views):
+        views = None if viewpoints is None else np.asarray(viewpoints, np.float64).reshape(-1, 3)
+        if views is None or not len(views):
             views = np.zeros((1, 3))
         reach = float(np.min(np.linalg.norm(views - np.asarray(center, np.float64), axis=1)))
         return rel * reach + absolute
@@ -321,17 +321,14 @@ class RobotEstimator:
         cfg = self._motion
         n = int(cluster.n_points)
         std = motion.measurement_std(n, self._excess_fit(dims), cfg, fit_var=None if fit is None else 0.0)
-        cov = None if fit is None else np.asarray(fit.covariance, np.float64)[:3, :3]
+        cov = None if fit is None else _start_for_prior(np.asarray(fit.covariance, np.float64)[:3, :3],
+                                                        motion.measurement_std(n, 0.0, cfg) ** 2)
         if not airborne:
-            if fit is not None:
-                cov = _start_for_prior(cov, motion.measurement_std(n, 0.0, cfg) ** 2)
             return std, cov
         seen_off = 0.5 * (float(dims[2]) - float(self.model.height))
         std_z = math.sqrt(cfg.base_std**2 + cfg.point_std**2 / max(n, 1) + seen_off**2)
         std = np.array([std, std, min(std, std_z)])
-        if fit is not None:
-            return std, _start_for_prior(cov, motion.measurement_std(n, 0.0, cfg) ** 2)
-        if extents is None:
+        if fit is not None or extents is None:
             return std, cov
         missing = np.maximum(np.asarray(extents, np.float64) - np.asarray(dims, np.float64), 0.0)
         cy, sy = math.cos(box_yaw), math.sin(box_yaw)
