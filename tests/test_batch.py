@@ -13,10 +13,11 @@ import tomllib
 from typer.testing import CliRunner
 
 from rptrack import cli_dataset
-from rptrack.batch import config_toml, find_recordings, recording_names
+from rptrack.batch import config_toml, recording_names
 from rptrack.cli import app
 from rptrack.config import TrackerConfig
 from rptrack.eval import evaluate
+from rptrack.inputs import find_recordings
 from rptrack.io.tum import read_tum
 from rptrack.results import find_ground_truth, ground_truth_candidates
 from rptrack.sim import turtlebot_scenario

@@ -393,7 +393,7 @@ def test_ros1_mcap_written_and_truncated(tmp_path):
     msgs.append(("/tf_static", TF, T0, tf_static(ts, T0, [("map", "os", (1.0, 2.0, 3.0), (0, 0, 0, 1))])))
     path = write_ros1_mcap(tmp_path / "r1.mcap", msgs)
     with open_recording(path) as rec:
-        assert type(rec).__name__ == "McapRos1Recording"
+        assert type(rec).__name__ == "McapRecording" and rec.profile == "ros1"
         assert rec.topics == ["/p"] and rec.message_count == 6 and rec.frame_ids == {"/p": "os"}
         frames = list(rec)
         tfs = rec.static_transforms()
@@ -459,3 +459,54 @@ def test_rosbag2_without_message_definitions_is_read_with_the_standard_types(tmp
             frames = list(rec)
         assert len(frames) == 1
         np.testing.assert_array_equal(frames[0].points, xyz_of(arr))
+
+
+# --------------------------------------------------------------------------------------------- ros2 mcap
+
+
+@pytest.mark.parametrize("two_topic_bag", ["mcap"], indirect=True)
+def test_ros2_mcap_read_with_mcap_as_rosbags_reads_it(two_topic_bag):
+    """A standalone ROS 2 .mcap file is read with the mcap library (io.mcap_file: no rosbags start-up cost), and
+    gives what rosbags gives for the same file: the same frames, stamps, times, frame ids and transforms."""
+    from rptrack.io.bag import BagRecording
+
+    _kind, folder, _expected = two_topic_bag
+    (path,) = folder.glob("*.mcap")
+    with open_recording(path, all_topics=True) as rec:
+        assert type(rec).__name__ == "McapRecording" and rec.profile == "ros2"
+        ours = (list(rec), rec.static_transforms(), rec.frame_ids, rec.available_topics, rec.topic_types)
+    with BagRecording(path, all_topics=True) as rec:
+        theirs = (list(rec), rec.static_transforms(), rec.frame_ids, rec.available_topics, rec.topic_types)
+    assert len(ours[0]) == len(theirs[0]) > 0
+    for a, b in zip(ours[0], theirs[0], strict=True):
+        assert (a.stamp, a.frame_id, a.topic) == (b.stamp, b.frame_id, b.topic)
+        np.testing.assert_array_equal(a.points, b.points)
+        assert (a.times is None) == (b.times is None)
+        if a.times is not None:
+            np.testing.assert_array_equal(a.times, b.times)
+    assert [(t.parent, t.child) for t in ours[1]] == [(t.parent, t.child) for t in theirs[1]]
+    for a, b in zip(ours[1], theirs[1], strict=True):
+        np.testing.assert_array_equal(a.translation, b.translation)
+        np.testing.assert_array_equal(a.rotation, b.rotation)
+    assert ours[2:] == theirs[2:]
+
+
+def test_ros2_mcap_channel_without_a_definition_goes_to_rosbags(tmp_path):
+    """A ROS 2 MCAP file with a channel the mcap decoder has no definition for is read by rosbags (which brings
+    its store of standard types), as before the mcap reader: here a cloud channel without a schema, which
+    rosbags lists as schemaless, so the file has no cloud topic to track."""
+    from mcap.writer import Writer
+
+    ts = store("mcap")
+    path = tmp_path / "noschema.mcap"
+    with open(path, "wb") as fh:
+        w = Writer(fh)
+        w.start(profile="ros2", library="rptrack-tests")
+        cid = w.register_channel(topic="/p", message_encoding="cdr", schema_id=0)
+        w.add_message(cid, log_time=T0, publish_time=T0, data=ts.serialize_cdr(pointcloud2(ts, xyz_array(40, 5), T0),
+                                                                                PC2))
+        w.finish()
+    with pytest.raises(RecordingError) as info:
+        open_recording(path)
+    text = str(info.value)
+    assert text.startswith(str(path)) and "no sensor_msgs/PointCloud2 topic" in text and "__schemaless__" in text

@@ -121,8 +121,8 @@ def track(
     from pydantic import ValidationError
 
     from rptrack import TrackerConfig
-    from rptrack.batch import default_jobs, find_recordings
     from rptrack.cli_fleet import parse_start_at
+    from rptrack.inputs import default_jobs, find_recordings
     from rptrack.models import parse_models
     from rptrack.tracking.fleet import check_starts
 

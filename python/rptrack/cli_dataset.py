@@ -7,9 +7,10 @@ from pathlib import Path
 
 import typer
 
-from rptrack.batch import Inputs, make_jobs, run_jobs
+from rptrack.batch import make_jobs, run_jobs
 from rptrack.cli_common import fail, note, result, warn
 from rptrack.diagnostics import plural
+from rptrack.inputs import Inputs
 from rptrack.results import SUMMARY_COLUMNS, markdown, summary_rows, write_tables
 
 

@@ -26,9 +26,9 @@ def open_recording(path: str | Path, topics: str | Iterable[str] | None = None, 
     """Opens a recording, choosing the reader from the path.
 
     - ``.bag`` (ROS 1), a folder with ``metadata.yaml`` (ROS 2 bag, sqlite3 or mcap storage), ``.db3``,
-      ``.mcap`` (ROS 2 or ros1 profile): :class:`rptrack.io.bag.BagRecording` /
-      :class:`rptrack.io.bag.McapRos1Recording`; a damaged one, or a ROS 2 bag folder without its
-      ``metadata.yaml`` (a recorder that was killed): :class:`rptrack.io.salvage.SalvagedRecording`, the
+      ``.mcap`` (ROS 2 or ros1 profile): :class:`rptrack.io.bag.BagRecording` (rosbags), or
+      :class:`rptrack.io.mcap_file.McapRecording` (mcap) for a .mcap file; a damaged one, or a ROS 2 bag folder
+      without its ``metadata.yaml`` (a recorder that was killed): :class:`rptrack.io.salvage.SalvagedRecording`, the
       messages up to the damage;
     - a folder of ``.pcd`` / ``.ply`` / ``.npy`` files, or one such file: :class:`rptrack.io.folder.FolderRecording`.
 

@@ -17,9 +17,9 @@ from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
-from rptrack.io.bag import TFMESSAGE, _first_line, _MessageRecording, broken_line
 from rptrack.io.base import choose_topics
 from rptrack.io.frames import RecordingError, ns_to_seconds, warn
+from rptrack.io.messages import TFMESSAGE, MessageRecording, broken_line, first_line
 from rptrack.io.scanners import Damage, RawMessage, scanner_of
 
 
@@ -31,7 +31,7 @@ def storage_files(path: Path) -> list[Path]:
     return [path]
 
 
-class SalvagedRecording(_MessageRecording):
+class SalvagedRecording(MessageRecording):
     """The readable messages of a damaged recording (see the module docstring).
 
     ``reason`` says why the regular reader refused the file. :attr:`broken` says, in one line, where the
@@ -118,7 +118,7 @@ class SalvagedRecording(_MessageRecording):
                     except Exception as err:  # noqa: BLE001 - rosbags raises several types on bad data
                         self.skipped += 1
                         warn(f"{self.path} [{conn.topic}]: message at {ns_to_seconds(m.log_ns)!r} s cannot be "
-                             f"decoded ({_first_line(err)}); skipped")
+                             f"decoded ({first_line(err)}); skipped")
                         continue
                     yield conn, m.log_ns, msg
             except (Damage, OSError):

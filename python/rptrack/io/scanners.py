@@ -27,10 +27,10 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
-from rptrack.io.bag import _first_line
+from rptrack.io.mcap_file import MCAP_MAGIC
+from rptrack.io.messages import first_line
 
 ROS1_MAGIC = b"#ROSBAG V2.0\n"
-MCAP_MAGIC = b"\x89MCAP0\r\n"
 SQLITE_MAGIC = b"SQLite format 3\x00"
 MAX_HEADER = 1 << 24  # bytes: no ROS 1 record header is this long; a longer one is damage
 
@@ -135,7 +135,7 @@ def _decompress(kind: bytes, data: bytes, size: int, at: int) -> bytes:
     except Damage:
         raise
     except Exception as err:  # noqa: BLE001 - bz2/lz4 raise several types on corrupt data
-        raise Damage(f"byte {at}", f"chunk cannot be decompressed ({_first_line(err)})") from None
+        raise Damage(f"byte {at}", f"chunk cannot be decompressed ({first_line(err)})") from None
     if len(out) != size:
         raise Damage(f"byte {at}", f"chunk unpacks to {len(out)} bytes, its header says {size}")
     return out
@@ -252,7 +252,7 @@ def _unpack_chunk(compression: str, data: bytes, size: int, at: int) -> bytes:
     except Damage:
         raise
     except Exception as err:  # noqa: BLE001 - decompressors raise several types on corrupt data
-        raise Damage(f"byte {at}", f"chunk cannot be decompressed ({_first_line(err)})") from None
+        raise Damage(f"byte {at}", f"chunk cannot be decompressed ({first_line(err)})") from None
     if len(out) != size:
         raise Damage(f"byte {at}", f"chunk unpacks to {len(out)} bytes, its header says {size}")
     return out
@@ -401,7 +401,7 @@ def scan_db3(path: Path) -> Iterator[RawMessage]:
                 conns[row[0]] = Connection(str(row[1]), msgtype_name(str(row[2])), encoding)
             rows = con.execute("SELECT topic_id, timestamp, data FROM messages ORDER BY rowid")
         except apsw.Error as err:
-            raise Damage("the start", f"its tables cannot be read ({_first_line(err)})") from None
+            raise Damage("the start", f"its tables cannot be read ({first_line(err)})") from None
         try:
             n, first, last = 0, None, None
             while True:
@@ -409,7 +409,7 @@ def scan_db3(path: Path) -> Iterator[RawMessage]:
                     row = next(rows, None)
                 except apsw.Error as err:
                     raise Damage(_after(first, last, f"row {n + 1}"),
-                                 f"{_first_line(err)} (truncated or damaged)") from None
+                                 f"{first_line(err)} (truncated or damaged)") from None
                 if row is None:
                     return
                 if not (isinstance(row[0], int) and isinstance(row[1], int) and isinstance(row[2], bytes)):

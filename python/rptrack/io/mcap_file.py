@@ -1,0 +1,207 @@
+"""Standalone ``.mcap`` files, either profile, read with the ``mcap`` library: ``mcap-ros2-support`` decodes the
+ROS 2 profile's CDR messages and ``mcap-ros1-support`` the ROS 1 profile's (which rosbags refuses).
+
+Why not rosbags for ROS 2 MCAP files too: opening one through rosbags' AnyReader costs its ROS 1 and ROS 2
+readers' imports (ruamel.yaml among them) and a message type store built from the file's definitions, about
+0.1 s of every run's start (issue 12: the first frame within 0.5 s); the mcap library reads the same messages
+as fast. A file whose clouds or transforms the ROS 2 decoder cannot read (no schema, or IDL schemas) raises
+:class:`NeedsTypeStore`, and :func:`rptrack.io.bag.open_bag` gives it to rosbags instead, which brings its own
+store of standard types.
+
+Damage: a ROS 2 file without its summary (cut off while recording) is :class:`~rptrack.io.messages.Unreadable`
+here, as it is for rosbags, so that :mod:`rptrack.io.salvage` reads it up to the damage as before; a ROS 1
+file is read linearly up to its last complete message, with a warning. A file that breaks while it is read (a
+corrupt chunk) ends there, with the frames before it: chunks' CRCs are checked (the mcap library does not by
+default, and a corrupt uncompressed chunk would give wrong points, not an error).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Iterator
+from pathlib import Path
+from typing import Any
+
+from rptrack.io.base import choose_topics
+from rptrack.io.frames import RecordingError, warn, where
+from rptrack.io.messages import POINTCLOUD2, MessageRecording, Unreadable, broken_line, first_line
+
+__all__ = ["MCAP_MAGIC", "McapRecording", "NeedsTypeStore", "mcap_profile"]
+
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+TRUNCATED = "it ends before its footer (truncated); `mcap recover` can repair it"
+
+
+def mcap_profile(path: Path) -> str | None:
+    """The profile of an MCAP file's header ('ros1', 'ros2', ...); None when it is not an MCAP file."""
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(4096)
+    except OSError as err:
+        raise RecordingError(f"{path}: cannot be read ({err.strerror or err})") from None
+    if not head.startswith(MCAP_MAGIC):
+        return None
+    # Header record: opcode 0x01, uint64 length, then the profile as a uint32-length-prefixed string.
+    rec = head[len(MCAP_MAGIC):]
+    if len(rec) < 13 or rec[0] != 0x01:
+        return ""
+    n = int.from_bytes(rec[9:13], "little")
+    return rec[13:13 + n].decode("utf-8", "replace")
+
+
+class NeedsTypeStore(Exception):
+    """A ROS 2 MCAP file whose clouds or transforms carry no definition the ROS 2 decoder reads."""
+
+
+def _decoder_factory(profile: str):
+    if profile == "ros1":
+        from mcap_ros1.decoder import DecoderFactory
+    else:
+        from mcap_ros2.decoder import DecoderFactory
+    return DecoderFactory()
+
+
+class McapRecording(MessageRecording):
+    """A standalone .mcap file with the ``ros1`` or ``ros2`` profile, via mcap (see the module docstring)."""
+
+    def __init__(self, path: Path, topics: str | Iterable[str] | None = None, start: float | None = None,
+                 duration: float | None = None, *, all_topics: bool = False, profile: str = "ros2"):
+        from mcap.reader import make_reader
+
+        if profile not in ("ros1", "ros2"):
+            raise ValueError(f"an MCAP profile 'ros1' or 'ros2' is needed, got {profile!r}")
+        super().__init__(Path(path), start, duration)
+        path = self.path
+        self.profile = profile
+        self._factory = _decoder_factory(profile)
+        self._decoders: dict[int, Any] = {}
+        self._warned: set[str] = set()
+        self._make_reader = make_reader
+        self.truncated = False
+        self._closed = False
+        try:
+            with open(path, "rb") as fh:
+                self._scan(fh)
+        except OSError as err:
+            raise RecordingError(f"{path}: cannot be read ({err.strerror or err})") from None
+        if profile == "ros2":
+            self._check_decodable()
+        self.topics = choose_topics(path, topics, self.available_topics, self.topic_types, all_topics)
+        self.frame_ids  # noqa: B018 - checks that the first message decodes
+
+    def _scan(self, fh):
+        """Channels, schemas and message counts, from the summary or, without one, a pass over the file."""
+        channels, schemas, counts = {}, {}, {}
+        self.start_ns = None
+        try:
+            summary = self._make_reader(fh, validate_crcs=True).get_summary()
+        except Exception:  # noqa: BLE001 - no footer: cut off
+            summary = None
+        if summary is None and self.profile == "ros2":
+            raise Unreadable(f"{self.path}: not a readable ROS bag ({TRUNCATED})", TRUNCATED)
+        if summary is not None and summary.statistics is not None:
+            channels, schemas = dict(summary.channels), dict(summary.schemas)
+            counts = dict(summary.statistics.channel_message_counts)
+            self.start_ns = summary.statistics.message_start_time
+        else:
+            from mcap.reader import NonSeekingReader
+
+            fh.seek(0)
+            n = 0
+            try:
+                linear = NonSeekingReader(fh, validate_crcs=True)
+                for schema, channel, message in linear.iter_messages(log_time_order=False):
+                    channels[channel.id] = channel
+                    if schema is not None:
+                        schemas[schema.id] = schema
+                    counts[channel.id] = counts.get(channel.id, 0) + 1
+                    t = message.log_time
+                    self.start_ns = t if self.start_ns is None else min(self.start_ns, t)
+                    n += 1
+            except Exception as err:  # noqa: BLE001
+                if n == 0:
+                    raise RecordingError(f"{self.path}: not a readable MCAP file ({first_line(err)})") from None
+                self.truncated = True
+                self.broken = broken_line(self.path, f"message {n + 1}", first_line(err), n)
+                warn(f"{self.path}: MCAP file is truncated ({first_line(err)}); reading its first {n} messages")
+        self._channels, self._schemas = channels, schemas
+        self.topic_types, self.available_topics = {}, {}
+        for cid, ch in channels.items():
+            schema = schemas.get(ch.schema_id)
+            name = schema.name if schema is not None else "?"
+            self.topic_types[ch.topic] = name
+            if name in POINTCLOUD2:
+                self.available_topics[ch.topic] = self.available_topics.get(ch.topic, 0) + int(counts.get(cid, 0))
+
+    def _check_decodable(self):
+        """Raises :class:`NeedsTypeStore` where a channel has no definition the ROS 2 decoder reads (none, IDL,
+        or one it cannot parse); checked for every channel before the topics are chosen (a cloud topic
+        without a schema would not even be known as a cloud)."""
+        for ch in self._channels.values():
+            schema = self._schemas.get(ch.schema_id)
+            try:
+                dec = self._factory.decoder_for(ch.message_encoding, schema)  # built once, kept by the factory
+            except Exception:  # noqa: BLE001 - a definition it cannot parse (empty, or not .msg syntax)
+                dec = None
+            if dec is None:
+                raise NeedsTypeStore(f"{self.path}: {ch.topic} has no ros2msg definition the decoder reads")
+
+    def close(self):
+        self._closed = True
+
+    def _decode(self, schema, channel, message):
+        dec = self._decoders.get(channel.id)
+        if dec is None:
+            dec = self._factory.decoder_for(channel.message_encoding, schema)
+            if dec is None:
+                raise RecordingError(f"{where(self.path, channel.topic)}: no decoder for "
+                                     f"{channel.message_encoding!r} messages")
+            self._decoders[channel.id] = dec
+        return dec(message.data)
+
+    def _messages(self, topics, start_ns=None, stop_ns=None) -> Iterator[tuple[Any, int, Any]]:
+        if self._closed:
+            raise RecordingError(f"{self.path}: the recording is closed")
+        from mcap.reader import NonSeekingReader
+
+        with open(self.path, "rb") as fh:  # one handle per pass: passes may interleave
+            yield from self._messages_from(fh, NonSeekingReader, topics, start_ns, stop_ns)
+
+    def _messages_from(self, fh, non_seeking, topics, start_ns, stop_ns):
+        if self.truncated:
+            gen = non_seeking(fh, validate_crcs=True).iter_messages(topics=list(topics), log_time_order=False)
+        else:
+            gen = self._make_reader(fh, validate_crcs=True).iter_messages(topics=list(topics), log_time_order=True)
+        n, last = 0, None
+        while True:
+            try:
+                schema, channel, message = next(gen)
+            except StopIteration:
+                return
+            except Exception as err:  # noqa: BLE001
+                if self.truncated:
+                    return  # the cut-off end, already warned about
+                if n == 0:
+                    raise RecordingError(f"{self.path}: cannot read further ({first_line(err)})") from None
+                self._break(f"the message after +{(last - (self.start_ns or last)) * 1e-9:.3f} s", first_line(err), n)
+                return
+            t = message.log_time
+            n, last = n + 1, t
+            if start_ns is not None and t < start_ns:
+                continue
+            if stop_ns is not None and t >= stop_ns:
+                if self.truncated:
+                    continue
+                return
+            try:
+                msg = self._decode(schema, channel, message)
+            except RecordingError:
+                raise
+            except Exception as err:  # noqa: BLE001
+                self.skipped += 1
+                warn(f"{where(self.path, channel.topic)}: message at {t * 1e-9!r} s cannot be decoded "
+                     f"({first_line(err)}); skipped")
+                continue
+            yield channel, t, msg
+
+    def _first_ns(self) -> int:
+        return self.start_ns or 0
