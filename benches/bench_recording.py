@@ -8,7 +8,8 @@ in a cache folder ($TMPDIR/rptrack-bench-recording, about 1 MB a frame), so late
 
 Baselines in the same run, each a subprocess of its own:
 
-* start-up: ``rptrack track --help`` (the imports every run pays);
+* start-up: ``rptrack track --help`` (the imports every run pays), and the time from starting ``rptrack track``
+  to its first frame entering the tracker (five runs; the bare interpreter's start for comparison);
 * reading only: the recording read, decoded and filtered (range gate, flying pixels) exactly as ``track``
   reads it (``RawFilter.frames``), nothing tracked;
 * the ``paper`` profile through the same CLI;
@@ -47,6 +48,19 @@ with open_recording(sys.argv[1]) as rec:
     for frame in RawFilter(TrackerConfig().input).frames(rec):
         n += len(frame.points)
 print(n)
+"""
+
+# `rptrack track` up to the moment its first frame enters the tracker: prints that moment (time.time()) and stops.
+FIRST_FRAME = """
+import os, sys, time
+from rptrack import tracker
+def first(self, *args, **kwargs):
+    print(f"FIRST {time.time():.6f}", flush=True)
+    os._exit(0)
+tracker.Tracker.prepare = first
+from rptrack.cli import app
+sys.argv = ["rptrack", *sys.argv[1:]]
+app()
 """
 
 
@@ -98,6 +112,21 @@ def track(rec: Path, profile: str, threads: int, out: Path, env: dict | None = N
     return wall, stage_ms * frames / 1000.0, frames, per_frame
 
 
+def first_frame(rec: Path, out: Path, runs: int = 5) -> list[float]:
+    """Seconds from starting ``rptrack track`` (the interpreter included) to its first frame entering the
+    tracker (issue 12: within 0.5 s), ``runs`` times."""
+    times = []
+    for _ in range(runs):
+        t0 = time.time()
+        res = subprocess.run([sys.executable, "-c", FIRST_FRAME, "track", str(rec), "-m", "turtlebot", "-o", str(out)],
+                             capture_output=True, text=True)
+        found = re.search(r"FIRST ([\d.]+)", res.stdout)
+        if found is None:
+            sys.exit(f"the first-frame run failed ({res.returncode}):\n{res.stdout}\n{res.stderr}")
+        times.append(float(found.group(1)) - t0)
+    return times
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--minutes", type=float, default=10.0, help="recording length (5 Hz)")
@@ -114,6 +143,8 @@ def main(argv=None):
 
     with tempfile.TemporaryDirectory() as tmp:
         startup, _ = timed([sys.executable, "-m", "rptrack", "track", "--help"])
+        bare, _ = timed([sys.executable, "-c", "pass"])
+        firsts = first_frame(rec, Path(tmp) / "first.tum")
         read, _ = timed([sys.executable, "-c", READ_ONLY, str(rec)])
         runs = {p: track(rec, p, args.threads, Path(tmp) / f"{p}.tum") for p in ("default", "paper")}
         in_line = track(rec, "default", args.threads, Path(tmp) / "in_line.tum", {"RPTRACK_READ_AHEAD": "0"})
@@ -126,6 +157,8 @@ def main(argv=None):
 
     print(f"\n  {'run':<46}{'wall s':>8}{'frames/s':>10}{'x real time':>13}")
     print(f"  {'start-up (track --help)':<46}{startup:8.2f}")
+    print(f"  {'first frame in the tracker (5 runs, median)':<46}{np.median(firsts):8.2f}   (min {min(firsts):.2f}, "
+          f"max {max(firsts):.2f}; the bare interpreter: {bare:.2f})")
     print(f"  {'reading only (decode + filter)':<46}{read:8.2f}{n_frames / read:10.1f}{span / read:13.1f}")
     for profile, (wall, _tracker_s, frames, _stages) in runs.items():
         print(f"  {'rptrack track, ' + profile + ' profile':<46}{wall:8.2f}{frames / wall:10.1f}{span / wall:13.1f}")
@@ -150,6 +183,8 @@ def main(argv=None):
           f"the wall)")
     for profile, (*_, stages) in runs.items():
         print(f"  {profile} profile, mean per frame: {stages}")
+    verdict = "met" if np.median(firsts) <= 0.5 else "missed"
+    print(f"\n  target (issue 12): the first frame within 0.5 s: median {np.median(firsts):.2f} s -> {verdict}")
     wall = runs["default"][0]
     verdict = "met" if wall <= 30.0 * args.minutes / 10.0 else "missed"
     print(f"\n  target (issue 12): 10 minutes in at most 30 s wall, default profile: {wall:.1f} s for "
