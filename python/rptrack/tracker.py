@@ -19,7 +19,7 @@ import numpy as np
 from rptrack import _core
 from rptrack.config import TrackerConfig
 from rptrack.pipeline.background import BackgroundRemoval
-from rptrack.pipeline.clusters import ClusterDetection
+from rptrack.pipeline.clusters import ClusterDetection, ClusterFrame
 from rptrack.pipeline.ground import GroundRemoval
 from rptrack.pipeline.refine import refind, refine
 from rptrack.tracking import interpolate
@@ -44,8 +44,8 @@ log = logging.getLogger("rptrack")
 @dataclass(frozen=True)
 class Prepared:
     """A frame after :meth:`Tracker.prepare`: its stamp (in order), cloud, no-ground cloud (and its points' times where
-    the fill or own motion needs them), foreground mask, the tracked robots' paths it was compensated on, and
-    the seconds of the input, ground and background stages."""
+    the fill or own motion needs them), foreground mask, the tracked robots' paths it was compensated on, its
+    clusters and what their detection saw, and the seconds of the input, ground, background and cluster stages."""
 
     stamp: float
     cloud: np.ndarray  # what the ground removal got (the viewer's ground points are those it cut)
@@ -53,7 +53,9 @@ class Prepared:
     times: np.ndarray | None
     foreground: np.ndarray
     paths: list
-    seconds: tuple[float, float, float]
+    clusters: list[Cluster]
+    cluster_frame: ClusterFrame
+    seconds: tuple[float, float, float, float]
 
 
 def _unseen(points: np.ndarray, times: np.ndarray, tracks) -> np.ndarray:
@@ -153,6 +155,7 @@ class Tracker:
         self.last_cloud: np.ndarray | None = None  # the last finished frame's cloud as the ground removal got it
         self.last_no_ground: np.ndarray | None = None
         self.last_foreground: np.ndarray | None = None
+        self.last_clusters: list[Cluster] = []  # the clusters the last finished frame's tracks were given
         self.frames = 0
         self._frame = 0  # frames since the last reset
         self.stamps_back = 0  # frames stamped a little earlier than their predecessor (taken as simultaneous)
@@ -297,7 +300,7 @@ class Tracker:
 
     def prepare(self, points, stamp: float, times=None) -> Prepared:
         """The first stages of :meth:`process`: input checks, the stamp's order, compensation by the tracks,
-        ground removal and the background model (the per-point kernels of the frame)."""
+        ground removal, the background model and the clusters (the per-point kernels of the frame)."""
         stamp = float(stamp)
         if not np.isfinite(stamp):
             raise ValueError(f"stamp must be a finite number of seconds, got {stamp}")
@@ -334,22 +337,29 @@ class Tracker:
         t2 = time.perf_counter()
         fg = self.background.process(no_ground, stamp)
         t3 = time.perf_counter()
-        return Prepared(stamp, pts, no_ground, ng_times, fg, paths, (t1 - t0, t2 - t1, t3 - t2))
+        # The clusters depend on nothing but this frame's no-ground cloud and foreground (own motion, which
+        # moves them with the tracks, runs when the frame is finished): kernels too, so offline they run in the
+        # preparing thread while the frame before is finished.
+        clusters, cluster_frame = self.clusters.detect(no_ground, fg, stamp)
+        t4 = time.perf_counter()
+        return Prepared(stamp, pts, no_ground, ng_times, fg, paths, clusters, cluster_frame,
+                        (t1 - t0, t2 - t1, t3 - t2, t4 - t3))
 
     def finish(self, prepared: Prepared) -> list[Pose]:
-        """The rest of :meth:`process` on a frame :meth:`prepare` returned: clusters, tracks, refinement, poses."""
+        """The rest of :meth:`process` on a frame :meth:`prepare` returned: own motion, tracks, refinement, poses."""
         cfg = self.config
         t3 = time.perf_counter()
         _core.set_threads(cfg.threads)
         stamp, no_ground, ng_times, fg, paths = (prepared.stamp, prepared.no_ground, prepared.times,
                                                  prepared.foreground, prepared.paths)
         own = cfg.tracking.motion_compensation and cfg.tracking.own_motion
-        clusters = self.clusters.process(no_ground, fg, stamp)
+        clusters, self.clusters.last = prepared.clusters, prepared.cluster_frame
         if cfg.tracking.floor_match:
             self._add_floor_dims(clusters)
         kept = no_ground  # the fill's cloud, as the tracks compensated it (it compensates with its own velocities)
         if ng_times is not None and own:
             no_ground, clusters = self._own_motion(no_ground, ng_times, fg, clusters, stamp, paths)
+        self.last_clusters = clusters  # every cluster the tracks were given (the viewer's)
         t4 = time.perf_counter()
         method = cfg.clusters.box_method
 
@@ -387,6 +397,7 @@ class Tracker:
             self.fill.frame(self._frame, stamp, kept, measured, ng_times)
         self._frame += 1
         t6 = time.perf_counter()
-        self.timings = dict(zip(STAGES, (*prepared.seconds, t4 - t3, t5 - t4, t6 - t5), strict=True))
+        *ahead, detected = prepared.seconds
+        self.timings = dict(zip(STAGES, (*ahead, detected + t4 - t3, t5 - t4, t6 - t5), strict=True))
         self.last_cloud, self.last_no_ground, self.last_foreground = prepared.cloud, no_ground, fg
         return poses

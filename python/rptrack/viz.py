@@ -16,10 +16,10 @@ its track followed long enough. :func:`frame_scene` gathers exactly that from a 
 - ``robots/NAME/...``: time series of the published shape error and the motion filter's innovation and
   measurement noise (any number the estimator puts in ``Pose.extra``), i.e. how well the fit did.
 
-The tracker keeps neither a frame's input points nor its clusters (its memory stays flat in a live run), so
-a :class:`Watcher` (``RerunView.attach``, ``FoxgloveSink.attach``) watches the tracker's ground-removal and
-clustering stages while it runs; without it the view shows the clusters that reached a track and no ground
-points. The Foxglove sink (:mod:`rptrack.live.sinks`) sends the same scene's clusters.
+The tracker keeps only its last frame's input points and clusters (its memory stays flat in a live run), so
+a :class:`Watcher` (``RerunView.attach``, ``FoxgloveSink.attach``) takes them after every frame; without it the
+view shows the clusters that reached a track and no ground points. The Foxglove sink (:mod:`rptrack.live.sinks`)
+sends the same scene's clusters.
 """
 
 from __future__ import annotations
@@ -142,32 +142,26 @@ def frame_scene(stamp: float, tracker, poses, ground_input=None, clusters=None) 
 
 
 class Watcher:
-    """What a frame's scene needs that the tracker does not keep: every cluster its clustering made (also those
-    that start no track). The ground points are those the ground removal cut from the frame's cloud, which the
-    tracker keeps (``last_cloud``: the cloud of the frame last finished, also when the next one was prepared
-    ahead, pipeline.lookahead).
+    """What a frame's scene needs that the tracker keeps only for its last frame: every cluster its clustering
+    made (also those that start no track: ``last_clusters``) and the cloud the ground removal cut the ground
+    points from (``last_cloud``). Both are the frame last finished, also when the next one was prepared ahead
+    (pipeline.lookahead: the next frame's clusters are made while this one is finished).
 
-    It wraps the cluster stage's ``process`` on this tracker object only (clustering runs as a frame is
-    finished); each frame's clusters replace the last.
+    :meth:`take` hands a finished frame's clusters out once, so a frame never shows an older one's.
     """
 
     def __init__(self, tracker):
         self.tracker = tracker
-        self.clusters = None
-        clusters = tracker.clusters
-        cluster_process = clusters.process
-
-        def watched_clusters(*args, **kwargs):
-            self.clusters = cluster_process(*args, **kwargs)
-            return self.clusters
-
-        clusters.process = watched_clusters
+        self._taken = None
 
     def take(self):
-        """This frame's (ground input, clusters), forgotten here so a frame never shows an older one's."""
-        out = getattr(self.tracker, "last_cloud", None), self.clusters
-        self.clusters = None
-        return out
+        """This frame's (ground input, clusters); the clusters are None where this frame's were taken already."""
+        clusters = getattr(self.tracker, "last_clusters", None)
+        if clusters is self._taken:
+            clusters = None
+        else:
+            self._taken = clusters
+        return getattr(self.tracker, "last_cloud", None), clusters
 
 
 def scene_of(stamp: float, tracker, poses, watcher: Watcher | None = None) -> FrameScene:
