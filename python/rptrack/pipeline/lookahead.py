@@ -1,10 +1,11 @@
 """Offline, the next frame's per-point stages run while this frame's tracking does.
 
-A frame's ground removal and background model (:meth:`rptrack.tracker.Tracker.prepare`) are Rust kernels that
-release the GIL; its clusters, tracks, refinement and poses (:meth:`~rptrack.tracker.Tracker.finish`) are
+A frame's ground removal, background model and clusters (:meth:`rptrack.tracker.Tracker.prepare`) are Rust
+kernels that release the GIL; its tracks, refinement and poses (:meth:`~rptrack.tracker.Tracker.finish`) are
 mostly Python. The background model of frame k+1 depends on frames up to k only through the model itself, not
-on their tracks, so frame k+1 is prepared in a worker thread while frame k is finished in the caller's: on two
-cores a ToF frame then costs about the longer of the two parts instead of their sum. Frames are prepared in
+on their tracks, and its clusters only on its own no-ground cloud and foreground, so frame k+1 is prepared in a
+worker thread while frame k is finished in the caller's: on two cores a ToF frame then costs about the longer
+of the two parts instead of their sum. Frames are prepared in
 order, one at a time, and finished in order, so the poses are those :meth:`~rptrack.tracker.Tracker.process`
 gives. A frame whose preparation reads what finishing the earlier ones changes (before the floor is fitted, a
 scanned cloud that the tracks compensate, a stamp going back) is prepared after them, as ``process`` would.
