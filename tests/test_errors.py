@@ -171,3 +171,28 @@ def test_volume_error_is_not_symmetric():
     # Larger-than-reference is penalised without bound, smaller by at most 1/3.
     assert volume_error((1.0, 1.0, 1.0), (0.5, 0.5, 0.5)) == pytest.approx(7 / 3)
     assert volume_error((0.5, 0.5, 0.5), (1.0, 1.0, 1.0)) == pytest.approx(0.875 / 3)
+
+
+positive = st.floats(min_value=1e-4, max_value=10.0, allow_nan=False)
+
+
+@settings(max_examples=500, deadline=None)
+@given(st.tuples(positive, positive, positive), st.tuples(positive, positive, positive), point, point,
+       st.sampled_from(["array", "tuple", "float32"]))
+def test_one_box_path_gives_the_array_paths_bits(a, b, pa, pb, kind):
+    """One box against one box takes a plain-float path (the tracker makes dozens of such comparisons a frame);
+    it must give exactly what the broadcasting path gives, whatever form the numbers come in."""
+    conv = {"array": np.asarray, "tuple": tuple, "float32": lambda v: np.asarray(v, np.float32)}[kind]
+    one_a, one_pa = conv(a), conv(pa)
+    # The broadcasting path, forced with a leading axis of one box.
+    wide_a, wide_pa = np.asarray(one_a, np.float64)[None], np.asarray(one_pa, np.float64)[None]
+    assert static_error(one_a, b) == static_error(wide_a, b)[0]
+    assert continuous_error(one_a, one_pa, b, pb) == continuous_error(wide_a, wide_pa, b, pb)[0]
+    assert isinstance(static_error(one_a, b), np.float64)
+
+
+def test_one_box_path_leaves_non_finite_boxes_to_the_array_path():
+    assert np.isnan(static_error((np.nan, 0.3, 0.3), TURTLEBOT))
+    assert static_error((np.inf, 0.3, 0.3), TURTLEBOT) == static_error(np.array([[np.inf, 0.3, 0.3]]), TURTLEBOT)[0]
+    with pytest.raises(ValueError, match="min_dim"):
+        static_error(BOX, TURTLEBOT, min_dim=0.0)

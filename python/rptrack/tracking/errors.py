@@ -16,6 +16,8 @@ so :func:`static_error` and :func:`continuous_error` follow the reference (DESIG
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 __all__ = [
@@ -28,6 +30,66 @@ __all__ = [
 ]
 
 DEFAULT_MIN_DIM = 0.05
+
+
+def _one_box(dims, min_dim) -> tuple[float, float, float] | None:
+    """One box's dims clamped and sorted descending as Python floats, where ``dims`` is one finite box (three
+    numbers): the tracker compares boxes one at a time dozens of times a frame, and NumPy's call overhead on
+    three numbers was most of a comparison's time. The arithmetic below does the same IEEE operations in the
+    same order as the array path, so both give the same bits (tests/test_errors.py compares them). None where
+    the array path is needed (arrays of boxes, non-finite values)."""
+    if isinstance(dims, np.ndarray):
+        if dims.shape != (3,):
+            return None
+        a, b, c = dims.tolist()
+    elif isinstance(dims, (tuple, list)) and len(dims) == 3:
+        try:
+            a, b, c = float(dims[0]), float(dims[1]), float(dims[2])
+        except (TypeError, ValueError):
+            return None
+    else:
+        return None
+    if not (math.isfinite(a) and math.isfinite(b) and math.isfinite(c) and math.isfinite(min_dim) and min_dim > 0):
+        return None
+    a, b, c = (a if a > min_dim else float(min_dim)), (b if b > min_dim else float(min_dim)), \
+        (c if c > min_dim else float(min_dim))
+    if a < b:
+        a, b = b, a
+    if b < c:
+        b, c = c, b
+        if a < b:
+            a, b = b, a
+    return a, b, c
+
+
+def _one_point(p) -> tuple[float, float, float] | None:
+    """One finite point (three numbers) as Python floats, or None (see :func:`_one_box`)."""
+    if isinstance(p, np.ndarray):
+        if p.shape != (3,):
+            return None
+        x, y, z = p.tolist()
+    elif isinstance(p, (tuple, list)) and len(p) == 3:
+        try:
+            x, y, z = float(p[0]), float(p[1]), float(p[2])
+        except (TypeError, ValueError):
+            return None
+    else:
+        return None
+    return (x, y, z) if math.isfinite(x) and math.isfinite(y) and math.isfinite(z) else None
+
+
+def _aspect_one(sa: tuple[float, float, float], sb: tuple[float, float, float]) -> float:
+    d1, d2 = sa[1] / sa[0] - sb[1] / sb[0], sa[2] / sa[0] - sb[2] / sb[0]
+    return math.sqrt(d1 * d1 + d2 * d2)
+
+
+def _volume_one(sa: tuple[float, float, float], sb: tuple[float, float, float]) -> float:
+    return abs((sa[0] * sa[1]) * sa[2] / ((sb[0] * sb[1]) * sb[2]) - 1.0)
+
+
+def _static_one(sa: tuple[float, float, float], sb: tuple[float, float, float]) -> float:
+    """:func:`static_error` of two boxes from :func:`_one_box`."""
+    return (3.0 * _aspect_one(sa, sb) + _volume_one(sa, sb)) / 4.0
 
 
 def sorted_dims(dims, min_dim: float = DEFAULT_MIN_DIM) -> np.ndarray:
@@ -97,6 +159,9 @@ def static_error(cluster_dims, model_dims, min_dim: float = DEFAULT_MIN_DIM):
     ``(3 E_a + |V_c/V_m - 1|) / 4``, which equals ``3/4 (E_a + E_v)`` with the paper's ``E_v``. The cluster
     is the first argument, so clusters larger than the model are the ones penalised most.
     """
+    fa, fb = _one_box(cluster_dims, min_dim), _one_box(model_dims, min_dim)
+    if fa is not None and fb is not None:
+        return np.float64(_static_one(fa, fb))
     sa, sb = sorted_dims(cluster_dims, min_dim), sorted_dims(model_dims, min_dim)
     return (3.0 * _aspect(sa, sb) + _volume_ratio(sa, sb)) / 4.0
 
@@ -107,5 +172,12 @@ def continuous_error(dims_a, center_a, dims_b, center_b, min_dim: float = DEFAUL
     ``(3 E_a + |V_a/V_b - 1| + 3 E_d) / 7``, which equals ``3/7 (E_a + E_v + E_d)`` with the paper's
     ``E_v``. Not symmetric, because the volume error is not.
     """
+    fa, fb = _one_box(dims_a, min_dim), _one_box(dims_b, min_dim)
+    if fa is not None and fb is not None:
+        pa, pb = _one_point(center_a), _one_point(center_b)
+        if pa is not None and pb is not None:
+            dx, dy, dz = pa[0] - pb[0], pa[1] - pb[1], pa[2] - pb[2]
+            distance = math.sqrt(dx * dx + dy * dy + dz * dz)
+            return np.float64((3.0 * _aspect_one(fa, fb) + _volume_one(fa, fb) + 3.0 * distance) / 7.0)
     sa, sb = sorted_dims(dims_a, min_dim), sorted_dims(dims_b, min_dim)
     return (3.0 * _aspect(sa, sb) + _volume_ratio(sa, sb) + 3.0 * distance_error(center_a, center_b)) / 7.0

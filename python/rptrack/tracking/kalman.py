@@ -91,6 +91,17 @@ class CVFilter:
         self._keep = keep_history
         self.reset()
 
+    @property
+    def _accel_var(self):
+        return self._accel
+
+    @_accel_var.setter
+    def _accel_var(self, value) -> None:
+        # The transitions' cache key, made once here rather than at every prediction (cv_transition's own
+        # normalisation of the same value: a few microseconds, several times per robot and frame).
+        self._accel = value
+        self._q = tuple(float(v) for v in np.broadcast_to(np.asarray(value, dtype=float), (int(self._dim),)))
+
     def reset(self) -> None:
         """Forget the state and the history; the next measurement starts segment 0."""
         self._x: np.ndarray | None = None
@@ -127,7 +138,7 @@ class CVFilter:
 
     def _predicted(self, stamp: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         dt = stamp - self._stamp
-        F, Q = cv_transition(dt, self._accel_var, self._dim)
+        F, Q = _cv_transition(float(dt), self._q, self._dim)  # = cv_transition(dt, self._accel_var, self._dim)
         if dt == 0:
             return self._x.copy(), self._P.copy(), F
         P = F @ self._P @ F.T + Q
@@ -165,10 +176,16 @@ class CVFilter:
         """The measurement's covariance: ``diag(std^2)`` (``std`` one value for every axis or one per axis)
         plus ``covariance`` ((d, d), symmetric positive semi-definite) where given."""
         d = self._dim
-        std = np.broadcast_to(np.asarray(std, dtype=float), (d,)) if np.ndim(std) <= 1 else np.asarray(std)
-        if std.shape != (d,) or not (np.all(np.isfinite(std)) and np.all(std > 0)):
-            raise ValueError(f"std must be finite and > 0 (one value or {d}), got {std}")
-        R = np.diag(std * std)
+        if isinstance(std, (float, int, np.floating, np.integer)):  # one value for every axis: no array to check
+            v = float(std)
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"std must be finite and > 0 (one value or {d}), got {std}")
+            R = np.diag(np.full(d, v * v))
+        else:
+            std = np.broadcast_to(np.asarray(std, dtype=float), (d,)) if np.ndim(std) <= 1 else np.asarray(std)
+            if std.shape != (d,) or not (np.all(np.isfinite(std)) and np.all(std > 0)):
+                raise ValueError(f"std must be finite and > 0 (one value or {d}), got {std}")
+            R = np.diag(std * std)
         if covariance is not None:
             c = np.asarray(covariance, dtype=float)
             if c.shape != (d, d) or not np.all(np.isfinite(c)):
