@@ -477,6 +477,10 @@ def test_ros2_mcap_read_with_mcap_as_rosbags_reads_it(two_topic_bag):
         ours = (list(rec), rec.static_transforms(), rec.frame_ids, rec.available_topics, rec.topic_types)
     with BagRecording(path, all_topics=True) as rec:
         theirs = (list(rec), rec.static_transforms(), rec.frame_ids, rec.available_topics, rec.topic_types)
+    # The bag folder of that one file too: read from its file, named as the folder.
+    with open_recording(folder, all_topics=True) as rec:
+        assert type(rec).__name__ == "McapRecording" and rec.path == folder and rec.storage == path
+        assert [f.stamp for f in rec] == [f.stamp for f in ours[0]]
     assert len(ours[0]) == len(theirs[0]) > 0
     for a, b in zip(ours[0], theirs[0], strict=True):
         assert (a.stamp, a.frame_id, a.topic) == (b.stamp, b.frame_id, b.topic)
@@ -510,3 +514,31 @@ def test_ros2_mcap_channel_without_a_definition_goes_to_rosbags(tmp_path):
         open_recording(path)
     text = str(info.value)
     assert text.startswith(str(path)) and "no sensor_msgs/PointCloud2 topic" in text and "__schemaless__" in text
+
+
+@pytest.mark.parametrize("two_topic_bag", ["mcap"], indirect=True)
+def test_only_a_bag_folder_of_one_plain_mcap_file_is_read_with_mcap(tmp_path, two_topic_bag):
+    """A bag split into several files, or with file compression, stays with rosbags (single_mcap is None)."""
+    import shutil
+
+    import yaml
+
+    from rptrack.io.mcap_file import single_mcap
+
+    _kind, folder, _expected = two_topic_bag
+    (file,) = folder.glob("*.mcap")
+    assert single_mcap(folder) == file
+    for change in ("split", "compressed", "sqlite3"):
+        copy = tmp_path / change
+        shutil.copytree(folder, copy)
+        meta = yaml.safe_load((copy / "metadata.yaml").read_text())
+        info = meta["rosbag2_bagfile_information"]
+        if change == "split":
+            info["relative_file_paths"] = [file.name, "second.mcap"]
+            shutil.copy(file, copy / "second.mcap")
+        elif change == "compressed":
+            info["compression_format"] = "zstd"
+        else:
+            info["storage_identifier"] = "sqlite3"
+        (copy / "metadata.yaml").write_text(yaml.safe_dump(meta))
+        assert single_mcap(copy) is None, change

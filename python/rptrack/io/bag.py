@@ -1,6 +1,7 @@
 """ROS recordings: ROS 1 ``.bag``, ROS 2 bag folders (sqlite3 or mcap storage) and standalone ``.db3`` files,
-read with ``rosbags`` (``AnyReader``); standalone ``.mcap`` files with ``mcap`` (:mod:`rptrack.io.mcap_file`),
-except a ROS 2 one without definitions its decoder reads, which rosbags reads with its store of standard types.
+read with ``rosbags`` (``AnyReader``); standalone ``.mcap`` files and ROS 2 bag folders of one .mcap file with
+``mcap`` (:mod:`rptrack.io.mcap_file`), except a ROS 2 one without definitions its decoder reads, which rosbags
+reads with its store of standard types.
 
 Frames come from sensor_msgs/PointCloud2 topics, stamped with their header stamp (the receive time when the
 header stamp is zero but the receive time is not: an unset header, with a warning). Frame ids lose a leading
@@ -20,7 +21,7 @@ from typing import Any
 
 from rptrack.io.base import Recording, choose_topics
 from rptrack.io.frames import RecordingError, warn, where
-from rptrack.io.mcap_file import McapRecording, NeedsTypeStore, mcap_profile
+from rptrack.io.mcap_file import McapRecording, NeedsTypeStore, mcap_profile, single_mcap
 from rptrack.io.messages import POINTCLOUD2, MessageRecording, Unreadable, first_line
 from rptrack.io.salvage import SalvagedRecording
 
@@ -31,13 +32,18 @@ def open_bag(path: Path, topics=None, start=None, duration=None, *, all_topics: 
     """The reader of a ``.bag`` / ``.db3`` / ``.mcap`` file or a ROS 2 bag folder; a damaged one that the
     regular reader refuses is salvaged (see the module docstring)."""
     try:
+        profile, storage = None, None
         if path.suffix.lower() == ".mcap" and path.is_file():
             profile = mcap_profile(path)
-            if profile in ("ros1", "ros2"):
-                try:
-                    return McapRecording(path, topics, start, duration, all_topics=all_topics, profile=profile)
-                except NeedsTypeStore:
-                    pass  # rosbags, with its store of standard types
+        elif path.is_dir():
+            storage = single_mcap(path)
+            profile = "ros2" if storage is not None else None
+        if profile in ("ros1", "ros2"):
+            try:
+                return McapRecording(path, topics, start, duration, all_topics=all_topics, profile=profile,
+                                     storage=storage)
+            except NeedsTypeStore:
+                pass  # rosbags, with its store of standard types
         return BagRecording(path, topics, start, duration, all_topics=all_topics)
     except RecordingError as err:
         if not isinstance(err, Unreadable):

@@ -1,5 +1,6 @@
-"""Standalone ``.mcap`` files, either profile, read with the ``mcap`` library: ``mcap-ros2-support`` decodes the
-ROS 2 profile's CDR messages and ``mcap-ros1-support`` the ROS 1 profile's (which rosbags refuses).
+"""Standalone ``.mcap`` files of either profile, and ROS 2 bag folders of one .mcap file, read with the ``mcap``
+library: ``mcap-ros2-support`` decodes the ROS 2 profile's CDR messages and ``mcap-ros1-support`` the ROS 1
+profile's (which rosbags refuses).
 
 Why not rosbags for ROS 2 MCAP files too: opening one through rosbags' AnyReader costs its ROS 1 and ROS 2
 readers' imports (ruamel.yaml among them) and a message type store built from the file's definitions, about
@@ -25,7 +26,7 @@ from rptrack.io.base import choose_topics
 from rptrack.io.frames import RecordingError, warn, where
 from rptrack.io.messages import POINTCLOUD2, MessageRecording, Unreadable, broken_line, first_line
 
-__all__ = ["MCAP_MAGIC", "McapRecording", "NeedsTypeStore", "mcap_profile"]
+__all__ = ["MCAP_MAGIC", "McapRecording", "NeedsTypeStore", "mcap_profile", "single_mcap"]
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 TRUNCATED = "it ends before its footer (truncated); `mcap recover` can repair it"
@@ -48,6 +49,25 @@ def mcap_profile(path: Path) -> str | None:
     return rec[13:13 + n].decode("utf-8", "replace")
 
 
+def single_mcap(folder: Path) -> Path | None:
+    """The one uncompressed .mcap file of a ROS 2 bag folder, which :class:`McapRecording` reads as rosbags would
+    read the folder (the file holds its own schemas, channels and counts); None for anything else (sqlite3
+    storage, a bag split into several files, file compression, an unreadable metadata.yaml): rosbags reads
+    those."""
+    import yaml
+
+    try:
+        with open(folder / "metadata.yaml", encoding="utf-8") as fh:
+            info = yaml.load(fh, Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))["rosbag2_bagfile_information"]
+        files = info["relative_file_paths"]
+        if info.get("storage_identifier") != "mcap" or info.get("compression_format") or len(files) != 1:
+            return None
+        file = folder / str(files[0])
+    except Exception:  # noqa: BLE001 - whatever is odd about it, rosbags says what
+        return None
+    return file if file.suffix == ".mcap" and file.is_file() and mcap_profile(file) == "ros2" else None
+
+
 class NeedsTypeStore(Exception):
     """A ROS 2 MCAP file whose clouds or transforms carry no definition the ROS 2 decoder reads."""
 
@@ -64,13 +84,17 @@ class McapRecording(MessageRecording):
     """A standalone .mcap file with the ``ros1`` or ``ros2`` profile, via mcap (see the module docstring)."""
 
     def __init__(self, path: Path, topics: str | Iterable[str] | None = None, start: float | None = None,
-                 duration: float | None = None, *, all_topics: bool = False, profile: str = "ros2"):
+                 duration: float | None = None, *, all_topics: bool = False, profile: str = "ros2",
+                 storage: Path | None = None):
+        """``path``: the recording as the user named it; ``storage``: the .mcap file to read, where that is not
+        ``path`` itself (a ROS 2 bag folder's only file, :func:`single_mcap`)."""
         from mcap.reader import make_reader
 
         if profile not in ("ros1", "ros2"):
             raise ValueError(f"an MCAP profile 'ros1' or 'ros2' is needed, got {profile!r}")
         super().__init__(Path(path), start, duration)
-        path = self.path
+        self.storage = Path(storage) if storage is not None else self.path
+        path = self.storage
         self.profile = profile
         self._factory = _decoder_factory(profile)
         self._decoders: dict[int, Any] = {}
@@ -82,7 +106,8 @@ class McapRecording(MessageRecording):
             with open(path, "rb") as fh:
                 self._scan(fh)
         except OSError as err:
-            raise RecordingError(f"{path}: cannot be read ({err.strerror or err})") from None
+            raise RecordingError(f"{self.path}: cannot be read ({err.strerror or err})") from None
+        path = self.path
         if profile == "ros2":
             self._check_decodable()
         self.topics = choose_topics(path, topics, self.available_topics, self.topic_types, all_topics)
@@ -163,7 +188,7 @@ class McapRecording(MessageRecording):
             raise RecordingError(f"{self.path}: the recording is closed")
         from mcap.reader import NonSeekingReader
 
-        with open(self.path, "rb") as fh:  # one handle per pass: passes may interleave
+        with open(self.storage, "rb") as fh:  # one handle per pass: passes may interleave
             yield from self._messages_from(fh, NonSeekingReader, topics, start_ns, stop_ns)
 
     def _messages_from(self, fh, non_seeking, topics, start_ns, stop_ns):
