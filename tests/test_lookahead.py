@@ -51,6 +51,31 @@ def test_the_same_poses_as_process_and_prepared_in_the_worker(tof_frames):
     assert tr.timings.keys() == ref.timings.keys()
 
 
+def test_clusters_are_made_ahead_and_each_frame_keeps_its_own(tof_frames):
+    """The clusters are made while the frame is prepared (in the worker thread), and when a frame is finished
+    the tracker's cluster frame (the fleet splitter's, the shape search's, the viewer's) is that frame's, not
+    the next one's that the worker may be preparing meanwhile."""
+    from rptrack.pipeline.clusters import ClusterDetection
+
+    models, frames = tof_frames
+    tr = Tracker(models, TrackerConfig())
+    detect, threads = tr.clusters.detect, []
+
+    def noted(*args, **kwargs):
+        threads.append(threading.current_thread().name)
+        return detect(*args, **kwargs)
+
+    tr.clusters.detect = noted
+    fresh = ClusterDetection(tr.config.clusters)
+    checked = 0
+    for _frame, _poses in tracked(tr, frames, ahead=True):
+        own, seen = fresh.detect(tr.last_no_ground, tr.last_foreground, 0.0)
+        np.testing.assert_array_equal(tr.clusters.last.points, seen.points)
+        assert [c.center.tolist() for c in tr.last_clusters] == [c.center.tolist() for c in own]
+        checked += 1
+    assert checked == len(frames) and sum(t.startswith("rptrack-prepare") for t in threads) == len(frames) - 1
+
+
 def test_without_ahead_everything_runs_in_the_callers_thread(tof_frames):
     models, frames = tof_frames
     tr = CountingTracker(models, TrackerConfig())
