@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from rptrack.io.base import Recording, choose_topics
-from rptrack.io.frames import RecordingError, warn, where
+from rptrack.io.frames import RecordingError
 from rptrack.io.mcap_file import McapRecording, NeedsTypeStore, mcap_profile, single_mcap
 from rptrack.io.messages import POINTCLOUD2, MessageRecording, Unreadable, first_line
 from rptrack.io.salvage import SalvagedRecording
@@ -133,9 +133,7 @@ class BagRecording(MessageRecording):
             try:
                 msg = reader.deserialize(raw, conn.msgtype)
             except Exception as err:  # noqa: BLE001
-                self.skipped += 1
-                warn(f"{where(self.path, conn.topic)}: message at {t * 1e-9!r} s cannot be decoded "
-                     f"({first_line(err)}); skipped")
+                self._undecodable(conn.topic, t, err)
                 continue
             yield conn, t, msg
 

@@ -222,9 +222,7 @@ class McapRecording(MessageRecording):
             except RecordingError:
                 raise
             except Exception as err:  # noqa: BLE001
-                self.skipped += 1
-                warn(f"{where(self.path, channel.topic)}: message at {t * 1e-9!r} s cannot be decoded "
-                     f"({first_line(err)}); skipped")
+                self._undecodable(channel.topic, t, err)
                 continue
             yield channel, t, msg
 

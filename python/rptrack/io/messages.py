@@ -103,6 +103,12 @@ class MessageRecording(Recording):
             self.broken = broken_line(self.path, where, why, n)
             warn(self.broken)
 
+    def _undecodable(self, topic: str, log_time_ns: int, err: BaseException):
+        """A message that cannot be decoded is skipped, with a warning naming it."""
+        self.skipped += 1
+        warn(f"{where(self.path, topic)}: message at {ns_to_seconds(log_time_ns)!r} s cannot be decoded "
+             f"({first_line(err)}); skipped")
+
     def _messages(self, topics, start_ns=None, stop_ns=None) -> Iterator[tuple[Any, int, Any]]:
         raise NotImplementedError
 

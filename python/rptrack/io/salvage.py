@@ -18,8 +18,8 @@ from pathlib import Path
 from typing import Any
 
 from rptrack.io.base import choose_topics
-from rptrack.io.frames import RecordingError, ns_to_seconds, warn
-from rptrack.io.messages import TFMESSAGE, MessageRecording, broken_line, first_line
+from rptrack.io.frames import RecordingError, warn
+from rptrack.io.messages import TFMESSAGE, MessageRecording, broken_line
 from rptrack.io.scanners import Damage, RawMessage, scanner_of
 
 
@@ -116,9 +116,7 @@ class SalvagedRecording(MessageRecording):
                     try:
                         msg = self._decode(m)
                     except Exception as err:  # noqa: BLE001 - rosbags raises several types on bad data
-                        self.skipped += 1
-                        warn(f"{self.path} [{conn.topic}]: message at {ns_to_seconds(m.log_ns)!r} s cannot be "
-                             f"decoded ({first_line(err)}); skipped")
+                        self._undecodable(conn.topic, m.log_ns, err)
                         continue
                     yield conn, m.log_ns, msg
             except (Damage, OSError):

@@ -38,19 +38,10 @@ def _one_box(dims, min_dim) -> tuple[float, float, float] | None:
     three numbers was most of a comparison's time. The arithmetic below does the same IEEE operations in the
     same order as the array path, so both give the same bits (tests/test_errors.py compares them). None where
     the array path is needed (arrays of boxes, non-finite values)."""
-    if isinstance(dims, np.ndarray):
-        if dims.shape != (3,):
-            return None
-        a, b, c = dims.tolist()
-    elif isinstance(dims, (tuple, list)) and len(dims) == 3:
-        try:
-            a, b, c = float(dims[0]), float(dims[1]), float(dims[2])
-        except (TypeError, ValueError):
-            return None
-    else:
+    box = _one_point(dims)
+    if box is None or not (math.isfinite(min_dim) and min_dim > 0):
         return None
-    if not (math.isfinite(a) and math.isfinite(b) and math.isfinite(c) and math.isfinite(min_dim) and min_dim > 0):
-        return None
+    a, b, c = box
     a, b, c = (a if a > min_dim else float(min_dim)), (b if b > min_dim else float(min_dim)), \
         (c if c > min_dim else float(min_dim))
     if a < b:
@@ -63,17 +54,16 @@ def _one_box(dims, min_dim) -> tuple[float, float, float] | None:
 
 
 def _one_point(p) -> tuple[float, float, float] | None:
-    """One finite point (three numbers) as Python floats, or None (see :func:`_one_box`)."""
+    """One finite point or box (three numbers) as Python floats, or None (see :func:`_one_box`)."""
     if isinstance(p, np.ndarray):
-        if p.shape != (3,):
+        if p.shape != (3,) or p.dtype.kind not in "fiu":
             return None
-        x, y, z = p.tolist()
-    elif isinstance(p, (tuple, list)) and len(p) == 3:
-        try:
-            x, y, z = float(p[0]), float(p[1]), float(p[2])
-        except (TypeError, ValueError):
-            return None
-    else:
+        p = p.tolist()
+    elif not (isinstance(p, (tuple, list)) and len(p) == 3):
+        return None
+    try:
+        x, y, z = float(p[0]), float(p[1]), float(p[2])  # as the array path's float64 would hold them
+    except (TypeError, ValueError):
         return None
     return (x, y, z) if math.isfinite(x) and math.isfinite(y) and math.isfinite(z) else None
 
