@@ -26,9 +26,10 @@ def by_process(models, frames, **cfg):
 class CountingTracker(Tracker):
     """Notes the thread each frame was prepared in."""
 
-    def prepare(self, points, stamp, times=None):
+    def prepare(self, points, stamp, times=None, threads=None):
         self.prepared_in = getattr(self, "prepared_in", []) + [threading.current_thread().name]
-        return super().prepare(points, stamp, times)
+        self.prepare_threads = getattr(self, "prepare_threads", []) + [threads]
+        return super().prepare(points, stamp, times, threads)
 
 
 @pytest.fixture(scope="module")
@@ -49,6 +50,11 @@ def test_the_same_poses_as_process_and_prepared_in_the_worker(tof_frames):
     workers = [name.startswith("rptrack-prepare") for name in tr.prepared_in]
     assert not workers[0] and all(workers[1:])
     assert tr.timings.keys() == ref.timings.keys()
+    # The worker's kernels leave a core to the caller's thread, which finishes the frames meanwhile.
+    from rptrack import _core
+
+    assert tr.prepare_threads[0] is None
+    assert set(tr.prepare_threads[1:]) == {max(1, _core.resolve_threads(0) - 1)}
 
 
 def test_clusters_are_made_ahead_and_each_frame_keeps_its_own(tof_frames):

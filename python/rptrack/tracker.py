@@ -298,15 +298,18 @@ class Tracker:
         return (self.ground.plane is not None and not compensated and np.isfinite(stamp)
                 and (after is None or stamp >= after))
 
-    def prepare(self, points, stamp: float, times=None) -> Prepared:
+    def prepare(self, points, stamp: float, times=None, threads: int | None = None) -> Prepared:
         """The first stages of :meth:`process`: input checks, the stamp's order, compensation by the tracks,
-        ground removal, the background model and the clusters (the per-point kernels of the frame)."""
+        ground removal, the background model and the clusters (the per-point kernels of the frame).
+
+        ``threads``: the kernels' threads here (None: ``config.threads``); the results do not depend on it."""
         stamp = float(stamp)
         if not np.isfinite(stamp):
             raise ValueError(f"stamp must be a finite number of seconds, got {stamp}")
         cfg = self.config
         t0 = time.perf_counter()
-        _core.set_threads(cfg.threads)  # this thread's kernel calls (a per-thread setting: see rust/par.rs)
+        # This thread's kernel calls (a per-thread setting: see rust/par.rs).
+        _core.set_threads(cfg.threads if threads is None else threads)
         pts, times = as_cloud(points, times)
         if times is not None and (not len(times) or float(np.ptp(times)) <= _SCANNED):
             times = None  # measured at once (a camera's frame): nothing to compensate

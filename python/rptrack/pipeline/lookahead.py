@@ -18,6 +18,8 @@ from collections.abc import Iterator
 from concurrent.futures import Future, ThreadPoolExecutor
 from typing import Any
 
+from rptrack import _core
+
 
 def enabled() -> bool:
     """Preparing ahead is on unless ``RPTRACK_TRACK_AHEAD=0`` (benchmarks compare the two)."""
@@ -45,7 +47,10 @@ class Lookahead:
         if parallel:
             if self._pool is None:
                 self._pool = ThreadPoolExecutor(1, thread_name_prefix="rptrack-prepare")
-            nxt = self._pool.submit(tr.prepare, points, stamp, times)
+            # The caller's thread keeps one core busy finishing frames: the worker's kernels take the others
+            # (on two cores one thread was faster than two: 4.4 against 5.3 ms a frame, docs/speed.md).
+            workers = max(1, _core.resolve_threads(tr.config.threads) - 1)
+            nxt = self._pool.submit(tr.prepare, points, stamp, times, threads=workers)
             out.append(self._finish_pending())
             self._pending = (item, nxt)
         else:
