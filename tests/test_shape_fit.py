@@ -17,7 +17,7 @@ from rptrack.sim.paths import PATHS
 from rptrack.sim.recording import Scenario, corner_camera
 from rptrack.sim.scene import Robot, Room
 from rptrack.tracking import motion
-from rptrack.types import RobotModel
+from rptrack.types import Cluster, RobotModel
 
 CART = RobotModel("cart", 0.7, 0.4, 0.3)
 ROUND = RobotModel("round", 0.354, 0.354, 0.354, shape="cylinder")
@@ -291,3 +291,46 @@ def test_a_mesh_fit_started_a_quarter_turn_off_finds_the_robots_heading():
     got = fit(pts, model, (2.02, 1.48, model.height / 2), 0.3 + math.pi / 2 + 0.1, cams)
     assert abs(math.remainder(got.axis_yaw - 0.3, 2 * math.pi)) < math.radians(3.0), math.degrees(got.axis_yaw)
     assert np.hypot(got.position[0] - 2.0, got.position[1] - 1.5) < 0.005
+
+
+def test_noise_that_hides_a_thin_robots_shape_keeps_its_fit_out():
+    # Half the smallest extent against two noise widths: a Tello's 4.3 cm box under a LiDAR's 2 cm (2.15 cm
+    # against 4 cm) cannot be told from what lies inside it; a ToF camera's 5.5 mm at 1 m can (0.0215 > 0.011).
+    from rptrack.pipeline.shape_fit import noise_hides_shape
+    from rptrack.sim.meshes import box_mesh
+
+    tello = RobotModel("tello", 0.176, 0.17, 0.043)
+    assert noise_hides_shape(tello, 0.02)
+    assert not noise_hides_shape(tello, 0.0055)
+    # Every ground robot is at least 10 noise widths thick: a cart under a ToF camera at 6 m, a round one under
+    # a LiDAR.
+    assert not noise_hides_shape(CART, 0.005 * 6 + 0.005)
+    assert not noise_hides_shape(ROUND, 0.02)
+    # A mesh is the robot's own surface, whatever the noise.
+    assert not noise_hides_shape(RobotModel.from_triangles("tello", *box_mesh((0.176, 0.17, 0.043))), 0.02)
+
+
+def _thin_box_cluster(sensor, sigma, seed=0):
+    """A cluster of returns on a Tello-sized box in the air at the origin, seen from ``sensor``."""
+    rng = np.random.default_rng(seed)
+    half = np.array([0.088, 0.085, 0.0215])
+    d = rng.uniform(-1, 1, (80, 3)) * half - sensor
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    t = np.max(np.minimum((-half - sensor) / d, (half - sensor) / d), axis=1)
+    pts = (sensor + (t + rng.normal(0.0, sigma, 80))[:, None] * d).astype(np.float32)
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    return Cluster(center=0.5 * (lo + hi), dims=hi - lo, yaw=0.0, n_points=len(pts), points=pts)
+
+
+@pytest.mark.parametrize("noise_abs,fitted", [(0.02, False), (0.004, True)])
+def test_a_drone_in_the_air_is_fitted_only_where_the_noise_shows_its_shape(noise_abs, fitted):
+    from rptrack.tracking.estimate import RobotEstimator
+
+    tello = RobotModel("tello", 0.176, 0.17, 0.043)
+    sensor = np.array([-4.0, 0.3, 1.0])
+    cfg = TrackerConfig(profile="default", refine={"sensor": "lidar", "noise_abs": noise_abs})
+    est = RobotEstimator(tello, cfg)
+    cluster = _thin_box_cluster(sensor, noise_abs)
+    pose = est.measure(0.0, cluster, 1, lambda *a: None, [sensor])
+    assert ("fit" in pose.extra) == fitted
+    assert cluster.points is None  # let go either way

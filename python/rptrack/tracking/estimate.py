@@ -38,7 +38,7 @@ from rptrack.pipeline.model_fit import (
     place_model,
     view_direction,
 )
-from rptrack.pipeline.shape_fit import ShapeFit, ShapeTrust, fit_shape, noise_of
+from rptrack.pipeline.shape_fit import ShapeFit, ShapeTrust, fit_shape, noise_hides_shape, noise_of
 from rptrack.tracking import motion
 from rptrack.tracking.errors import static_error
 from rptrack.types import Cluster, Pose, RobotModel
@@ -243,7 +243,11 @@ class RobotEstimator:
 
     def _fit(self, cluster: Cluster, extents, start, box_yaw: float, free_z: bool, viewpoints) -> ShapeFit | None:
         """The model fit of the cluster's points, made once per cluster: the offline pass measures the same
-        clusters again and reuses it. The points are let go once fitted (a recording's clusters are kept)."""
+        clusters again and reuses it. The points are let go once fitted (a recording's clusters are kept).
+        None where the sensor's noise at the robot hides its shape (:func:`noise_hides_shape`)."""
+        if cluster.fit is None and cluster.points is not None \
+                and noise_hides_shape(self.model, self._range_noise(start, viewpoints)):
+            cluster.fit, cluster.points = False, None
         if cluster.fit is None and cluster.points is not None:
             cluster.fit = fit_shape(cluster.points, self.model, extents, start, box_yaw, viewpoints, free_z,
                                     self.config) or False
