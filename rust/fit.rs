@@ -73,6 +73,9 @@ pub struct FitResult {
     pub inliers: usize,
     pub iterations: usize,
     pub converged: bool,
+    /// The robust cost of the points at the fitted pose (the prior's not included): what tells the best of
+    /// several starts.
+    pub cost: f64,
 }
 
 struct Eval {
@@ -323,5 +326,6 @@ pub fn fit_pose(
         inliers: ev.inliers,
         iterations,
         converged,
+        cost: ev.cost,
     })
 }

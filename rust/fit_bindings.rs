@@ -38,7 +38,7 @@ fn at_least(value: f64, low: f64, what: &str) -> PyResult<f64> {
 /// the frame of its bounding box's centre). `free` says which of
 /// (x, y, z, yaw) are fitted; `viewpoints` ((K,3) float64, possibly empty: the origin) decide which parts
 /// of the surface can have been seen. Returns (pose (4,), covariance (4,4), rms (m), rms in noise widths,
-/// skew (mean residual over rms), inliers, iterations, converged) or None when no point lies near a seen part at the start.
+/// skew (mean residual over rms), inliers, iterations, converged, cost: the points' robust cost) or None when no point lies near a seen part at the start.
 #[pyfunction]
 #[pyo3(signature = (points, shape, dims, start, viewpoints, free=(true, true, false, true), noise_rel=0.005,
                     noise_abs=0.005, huber=1.345, cutoff_sigmas=4.0, min_cutoff=0.02, prior_position=0.1,
@@ -71,6 +71,7 @@ pub fn fit_pose<'py>(
         usize,
         usize,
         bool,
+        f64,
     )>,
 > {
     finite_in(&dims, "dims")?;
@@ -153,6 +154,7 @@ pub fn fit_pose<'py>(
             r.inliers,
             r.iterations,
             r.converged,
+            r.cost,
         )
     }))
 }

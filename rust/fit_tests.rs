@@ -191,3 +191,28 @@ fn nothing_near_a_seen_face_is_no_fit() {
     assert!(fit_pose(&far, &CART, [2.0, 0.0, 0.15, 0.0], &views, &options(0.01)).is_none());
     assert!(fit_pose(&[], &CART, [2.0, 0.0, 0.15, 0.0], &views, &options(0.01)).is_none());
 }
+
+#[test]
+fn the_cost_is_the_points_robust_loss_at_the_fitted_pose() {
+    // Nothing free: the pose stays where it starts, and the cost is the Huber loss of each point's residual in
+    // noise widths (1 cm), truncated at the cutoff (4 widths), by hand (to the points' f32 rounding).
+    let b = BoxSurface {
+        half: [0.35, 0.2, 0.15],
+    };
+    let views = [V3::new(0.0, 0.0, 0.15)]; // sees only the -x face, at x = 1.65
+    let pts: Vec<P3> = vec![
+        [1.65, 0.0, 0.15],   // on the face: 0
+        [1.64, 0.05, 0.15],  // 1 width in front: 0.5
+        [1.62, -0.05, 0.15], // 3 widths: 1.345 * 3 - 1.345^2 / 2
+        [1.0, 0.0, 0.15],    // beyond the cutoff: as at 4 widths
+    ];
+    let o = FitOptions {
+        free: [false; 4],
+        ..options(0.01)
+    };
+    let r = fit_pose(&pts, &b, [2.0, 0.0, 0.15, 0.0], &views, &o).unwrap();
+    let k = 1.345;
+    let want = 0.5 + (3.0 * k - 0.5 * k * k) + (4.0 * k - 0.5 * k * k);
+    assert!((r.cost - want).abs() < 1e-5, "{} vs {want}", r.cost); // f32 points
+    assert_eq!(r.inliers, 3);
+}

@@ -284,3 +284,30 @@ def test_a_thin_mesh_under_lidar_noise_is_fitted_where_it_is_not_toward_the_sens
 
     model = RobotModel.from_triangles("tello", *box_mesh((0.18, 0.17, 0.04)))
     assert abs(_toward(model, np.array([-4.0, 0.3, height]))) < 0.004
+
+
+def test_a_simulated_tello_box_keeps_its_model_aware_placement_not_the_fit():
+    """20 s of the Tello flight under the Avia, its 4.3 cm box model: the noise (2 cm) hides whether the Tello is
+    its box's surface, so the fit is not used (shape_fit.noise_hides_shape). Fitted, it was 2.42 cm RMSE, 3.8 mm
+    toward the sensor, 5.5 cm at most; placed, 1.63 cm, 0.7 mm, 3.6 cm."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benches"))
+    from bench_accuracy import run
+    from rptrack.sim.scenarios import make_scenario
+
+    (r,), _, _ = run(make_scenario("avia_tello_flight", duration=20), "default")
+    assert r["rmse_offline"] < 0.019, r["rmse_offline"]
+    assert abs(r["toward_offline"]) < 0.003, r["toward_offline"]
+    assert r["max_offline"] < 0.05, r["max_offline"]
+
+
+def test_a_simulated_tello_mesh_is_fitted_from_its_best_start():
+    """20 s of the Tello flight under the Avia, its own mesh as its model: one start left the fit in the minimum
+    nearest the model-aware box (1.83 cm RMSE, 5.3 mm toward the sensor, 5.2 cm at most); the best of five
+    (shape_fit._with_spread) 1.53 cm, 2.3 mm, 4.1 cm."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benches"))
+    from bench_accuracy import run, scenario_set
+
+    (r,), _, _ = run(scenario_set()["avia_tello_flight+mesh"][0](20.0, 0), "default")
+    assert r["rmse_offline"] < 0.017, r["rmse_offline"]
+    assert abs(r["toward_offline"]) < 0.003, r["toward_offline"]
+    assert r["max_offline"] < 0.046, r["max_offline"]

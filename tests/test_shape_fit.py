@@ -334,3 +334,41 @@ def test_a_drone_in_the_air_is_fitted_only_where_the_noise_shows_its_shape(noise
     pose = est.measure(0.0, cluster, 1, lambda *a: None, [sensor])
     assert ("fit" in pose.extra) == fitted
     assert cluster.points is None  # let go either way
+
+
+def _answer(x, cost, inliers=100):
+    """A ``_core.fit_pose`` answer at (x, 0, 0, 0) with a unit covariance of 1e-6 and the given cost."""
+    return (np.array([x, 0.0, 0.0, 0.0]), np.eye(4) * 1e-6, 0.01, 0.6, 0.0, inliers, 5, True, cost)
+
+
+def test_the_lowest_of_five_starts_wins_and_the_as_good_ones_widen_its_covariance():
+    from rptrack.pipeline.shape_fit import SPREAD_COST, SPREAD_STEP_SIGMAS, _with_spread
+
+    starts = []
+    # Started 2 noise widths (0.02 m) off along +x, -x, +y, -y: a lower answer at x = 0.01, one as good (within
+    # SPREAD_COST of it) at -0.03, one far worse, one with too few inliers (not counted even at the lowest cost).
+    answers = iter([_answer(0.01, 9.0), _answer(-0.03, 9.0 + 0.9 * SPREAD_COST), _answer(0.05, 30.0),
+                    _answer(0.2, 1.0, inliers=90)])
+
+    def fit_from(start):
+        starts.append(start)
+        return next(answers)
+
+    best = _with_spread(_answer(0.0, 10.0), fit_from, np.zeros(4), 0.01)
+    step = SPREAD_STEP_SIGMAS * 0.01
+    assert starts == [(step, 0.0, 0.0, 0.0), (-step, 0.0, 0.0, 0.0), (0.0, step, 0.0, 0.0), (0.0, -step, 0.0, 0.0)]
+    assert best[0][0] == 0.01 and best[8] == 9.0
+    # About x = 0.01: itself (0), the first answer (-0.01, cost 10 within 2 of 9) and -0.03 (-0.04); by hand.
+    assert best[1][0, 0] == pytest.approx(1e-6 + (0.0 + 0.01**2 + 0.04**2) / 3)
+    assert best[1][1, 1] == pytest.approx(1e-6) and best[1][3, 3] == pytest.approx(1e-6)
+
+
+def test_a_cart_seen_by_a_tof_camera_gets_the_same_answer_from_every_start():
+    cams = [camera_at((0.3, 0.2, 1.2))]
+    pts = seen(Robot.box(CART.dims, "cart"), (2.0, 1.5, 0.4), cams)
+    start = (2.03, 1.47, CART.height / 2)
+    got = fit(pts, CART, start, 0.35, cams)
+    single = _core.fit_pose(pts, "box", tuple(CART.dims), (*start, 0.35), np.array([c.position for c in cams]),
+                            free=(True, True, False, True))
+    np.testing.assert_allclose(got.position[:2], single[0][:2], atol=2e-4)
+    np.testing.assert_allclose(got.covariance[:2, :2], single[1][:2, :2], atol=(2e-4) ** 2)

@@ -27,6 +27,8 @@ from rptrack.types import RobotModel
 
 __all__ = ["LIDAR_NOISE", "ShapeFit", "ShapeTrust", "fit_shape", "noise_hides_shape", "noise_of"]
 
+SPREAD_STEP_SIGMAS = 2.0  # noise widths: how far from its answer the fit starts again, along x and y (_with_spread)
+SPREAD_COST = 2.0  # robust cost above the best answer within which another answer is as good
 TRUST_FITS_KEPT = 25  # recent fits whose residuals decide whether a robot is its model's surface
 HIDDEN_DEPTH_SIGMAS = 2.0  # noise widths within which parts inside a box or cylinder look like its surface
 
@@ -115,9 +117,9 @@ def fit_shape(points: np.ndarray, model: RobotModel, extents, start, yaw: float,
     turn = 0.5 * np.pi if model.shape == "mesh" and not np.isclose(extents[0], model.length) else 0.0
     pts = np.ascontiguousarray(pts)
 
-    def fitted(offset: float):
-        return _core.fit_pose(pts, model.shape, tuple(float(v) for v in extents),
-                              (float(start[0]), float(start[1]), float(start[2]), float(yaw) + turn + offset), views,
+    def fitted(offset: float, at=None):
+        at = (float(start[0]), float(start[1]), float(start[2]), float(yaw) + turn + offset) if at is None else at
+        return _core.fit_pose(pts, model.shape, tuple(float(v) for v in extents), at, views,
                               free=(True, True, bool(free_z), not round_), noise_rel=rel, noise_abs=absolute,
                               huber=config.fit_huber, cutoff_sigmas=config.fit_cutoff_sigmas,
                               min_cutoff=config.fit_min_cutoff,
@@ -135,7 +137,9 @@ def fit_shape(points: np.ndarray, model: RobotModel, extents, start, yaw: float,
         res = fitted(0.0)
     if res is None:
         return None
-    pose, cov, rms, normalized, skew, inliers, _, _ = res
+    sigma = rel * _reach(start, views) + absolute
+    res = _with_spread(res, lambda p: fitted(0.0, p), np.asarray(res[0], np.float64), sigma)
+    pose, cov, rms, normalized, skew, inliers, *_ = res
     fit = ShapeFit(np.asarray(pose[:3], np.float64), float(pose[3]) - turn, np.asarray(cov), float(rms),
                    float(normalized), int(inliers), len(pts), float(skew), float(pose[3]))
     if inliers < config.fit_min_inlier_share * len(pts):
@@ -143,6 +147,42 @@ def fit_shape(points: np.ndarray, model: RobotModel, extents, start, yaw: float,
     if np.linalg.norm(fit.position - start) > 0.5 * float(np.max(model.dims)):
         return None
     return fit
+
+
+def _reach(at, views) -> float:
+    """The range (m) from the nearest of ``views`` ((K,3); none: the origin) to ``at``."""
+    at = np.asarray(at, np.float64)
+    return float(np.min(np.linalg.norm(views - at, axis=1))) if len(views) else float(np.linalg.norm(at))
+
+
+def _with_spread(res, fit_from, pose: np.ndarray, sigma: float):
+    """The best of the fit ``res`` (``_core.fit_pose``'s answer at ``pose``) and four more started
+    :data:`SPREAD_STEP_SIGMAS` noise widths off it along x and y (``fit_from(start)``): the lowest robust cost
+    among those keeping nearly as many inliers; its position covariance widened by the spread about it of every
+    answer within :data:`SPREAD_COST` of that cost.
+
+    Why. Where range noise is comparable to the parts the points come from (a Tello's own mesh under the Avia's
+    2 cm: a prop's edge or the motor behind it; an X500's thin arms and props), the cost has many minima and the
+    fit stops in the one nearest its start, the model-aware box, keeping much of its error (Tello mesh, per frame:
+    2.8 cm off started there, 1.1 cm started at the true pose). Started again from either side it finds lower
+    ones: the Tello mesh's path 1.83 -> 1.60 cm (4.5 -> 2.7 mm toward the sensor), the X500 mesh's 1.26 -> 1.00 cm
+    (with the first answer kept and only its covariance widened: 1.79 and 1.22 cm). The curvature at one minimum
+    says nothing of how far the others lie, hence the spread. Where the points decide (a cart, a Kobuki base
+    under a ToF camera) every start comes back to the same answer: the same poses to 0.01 cm. Four more fits
+    per frame.
+    """
+    step = SPREAD_STEP_SIGMAS * sigma
+    answers = [res]
+    for dx, dy in ((1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0)):
+        other = fit_from((float(pose[0] + step * dx), float(pose[1] + step * dy), float(pose[2]), float(pose[3])))
+        if other is not None and other[5] >= 0.95 * res[5]:
+            answers.append(other)
+    best = min(answers, key=lambda r: r[8])
+    at = np.asarray(best[0][:3], np.float64)
+    near = [np.asarray(r[0][:3], np.float64) - at for r in answers if r[8] <= best[8] + SPREAD_COST]
+    cov = np.array(best[1], np.float64)
+    cov[:3, :3] += sum(np.outer(d, d) for d in near) / len(near)
+    return (best[0], cov, *best[2:])
 
 
 class ShapeTrust:
