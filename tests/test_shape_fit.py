@@ -334,6 +334,8 @@ def test_a_drone_in_the_air_is_fitted_only_where_the_noise_shows_its_shape(noise
     pose = est.measure(0.0, cluster, 1, lambda *a: None, [sensor])
     assert ("fit" in pose.extra) == fitted
     assert cluster.points is None  # let go either way
+    line = est.shape_trust.line("box")
+    assert ("not made for 1 measurements" in line and "--model NAME=robot.stl" in line) != fitted, line
 
 
 def _answer(x, cost, inliers=100):

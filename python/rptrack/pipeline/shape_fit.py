@@ -205,6 +205,7 @@ class ShapeTrust:
         self._recent: deque[float] = deque(maxlen=TRUST_FITS_KEPT)
         self.used = 0  # fits used since construction (a run's count: reset keeps it)
         self.set_aside = 0  # fits made and not used
+        self.hidden = 0  # measurements not fitted: the noise hid the robot's shape (noise_hides_shape)
 
     def use(self, fit: ShapeFit) -> bool:
         self._recent.append(fit.normalized_rms)
@@ -223,7 +224,12 @@ class ShapeTrust:
         """What the run's summary says about this robot's fits, or None when none was made."""
         made = self.used + self.set_aside
         if not made:
-            return None
+            if not self.hidden:
+                return None
+            return (f"model fit ({shape}) not made for {self.hidden} measurements: the sensor's range noise at the "
+                    f"robot is over 1/{2 * HIDDEN_DEPTH_SIGMAS:g} of its smallest extent, so its points cannot tell "
+                    "its box's surface from parts inside it (the model-aware box is used); give its mesh, "
+                    "--model NAME=robot.stl, or its sensor's [refine] noise_rel/noise_abs")
         text = (f"model fit ({shape}) used for {100 * self.used / made:.0f}% of {made} measurements, latest "
                 f"residuals {self.typical:.2f} noise widths")
         if self.set_aside > self.used:

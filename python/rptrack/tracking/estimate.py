@@ -248,6 +248,7 @@ class RobotEstimator:
         if cluster.fit is None and cluster.points is not None \
                 and noise_hides_shape(self.model, self._range_noise(start, viewpoints)):
             cluster.fit, cluster.points = False, None
+            self.shape_trust.hidden += 1
         if cluster.fit is None and cluster.points is not None:
             cluster.fit = fit_shape(cluster.points, self.model, extents, start, box_yaw, viewpoints, free_z,
                                     self.config) or False
