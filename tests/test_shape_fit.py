@@ -17,7 +17,7 @@ from rptrack.sim.paths import PATHS
 from rptrack.sim.recording import Scenario, corner_camera
 from rptrack.sim.scene import Robot, Room
 from rptrack.tracking import motion
-from rptrack.types import RobotModel
+from rptrack.types import Cluster, RobotModel
 
 CART = RobotModel("cart", 0.7, 0.4, 0.3)
 ROUND = RobotModel("round", 0.354, 0.354, 0.354, shape="cylinder")
@@ -291,3 +291,86 @@ def test_a_mesh_fit_started_a_quarter_turn_off_finds_the_robots_heading():
     got = fit(pts, model, (2.02, 1.48, model.height / 2), 0.3 + math.pi / 2 + 0.1, cams)
     assert abs(math.remainder(got.axis_yaw - 0.3, 2 * math.pi)) < math.radians(3.0), math.degrees(got.axis_yaw)
     assert np.hypot(got.position[0] - 2.0, got.position[1] - 1.5) < 0.005
+
+
+def test_noise_that_hides_a_thin_robots_shape_keeps_its_fit_out():
+    # Half the smallest extent against two noise widths: a Tello's 4.3 cm box under a LiDAR's 2 cm (2.15 cm
+    # against 4 cm) cannot be told from what lies inside it; a ToF camera's 5.5 mm at 1 m can (0.0215 > 0.011).
+    from rptrack.pipeline.shape_fit import noise_hides_shape
+    from rptrack.sim.meshes import box_mesh
+
+    tello = RobotModel("tello", 0.176, 0.17, 0.043)
+    assert noise_hides_shape(tello, 0.02)
+    assert not noise_hides_shape(tello, 0.0055)
+    # Every ground robot is at least 10 noise widths thick: a cart under a ToF camera at 6 m, a round one under
+    # a LiDAR.
+    assert not noise_hides_shape(CART, 0.005 * 6 + 0.005)
+    assert not noise_hides_shape(ROUND, 0.02)
+    # A mesh is the robot's own surface, whatever the noise.
+    assert not noise_hides_shape(RobotModel.from_triangles("tello", *box_mesh((0.176, 0.17, 0.043))), 0.02)
+
+
+def _thin_box_cluster(sensor, sigma, seed=0):
+    """A cluster of returns on a Tello-sized box in the air at the origin, seen from ``sensor``."""
+    rng = np.random.default_rng(seed)
+    half = np.array([0.088, 0.085, 0.0215])
+    d = rng.uniform(-1, 1, (80, 3)) * half - sensor
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    t = np.max(np.minimum((-half - sensor) / d, (half - sensor) / d), axis=1)
+    pts = (sensor + (t + rng.normal(0.0, sigma, 80))[:, None] * d).astype(np.float32)
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    return Cluster(center=0.5 * (lo + hi), dims=hi - lo, yaw=0.0, n_points=len(pts), points=pts)
+
+
+@pytest.mark.parametrize("noise_abs,fitted", [(0.02, False), (0.004, True)])
+def test_a_drone_in_the_air_is_fitted_only_where_the_noise_shows_its_shape(noise_abs, fitted):
+    from rptrack.tracking.estimate import RobotEstimator
+
+    tello = RobotModel("tello", 0.176, 0.17, 0.043)
+    sensor = np.array([-4.0, 0.3, 1.0])
+    cfg = TrackerConfig(profile="default", refine={"sensor": "lidar", "noise_abs": noise_abs})
+    est = RobotEstimator(tello, cfg)
+    cluster = _thin_box_cluster(sensor, noise_abs)
+    pose = est.measure(0.0, cluster, 1, lambda *a: None, [sensor])
+    assert ("fit" in pose.extra) == fitted
+    assert cluster.points is None  # let go either way
+    line = est.shape_trust.line("box")
+    assert ("not made for 1 measurements" in line and "--model NAME=robot.stl" in line) != fitted, line
+
+
+def _answer(x, cost, inliers=100):
+    """A ``_core.fit_pose`` answer at (x, 0, 0, 0) with a unit covariance of 1e-6 and the given cost."""
+    return (np.array([x, 0.0, 0.0, 0.0]), np.eye(4) * 1e-6, 0.01, 0.6, 0.0, inliers, 5, True, cost)
+
+
+def test_the_lowest_of_five_starts_wins_and_the_as_good_ones_widen_its_covariance():
+    from rptrack.pipeline.shape_fit import SPREAD_COST, SPREAD_STEP_SIGMAS, _with_spread
+
+    starts = []
+    # Started 2 noise widths (0.02 m) off along +x, -x, +y, -y: a lower answer at x = 0.01, one as good (within
+    # SPREAD_COST of it) at -0.03, one far worse, one with too few inliers (not counted even at the lowest cost).
+    answers = iter([_answer(0.01, 9.0), _answer(-0.03, 9.0 + 0.9 * SPREAD_COST), _answer(0.05, 30.0),
+                    _answer(0.2, 1.0, inliers=90)])
+
+    def fit_from(start):
+        starts.append(start)
+        return next(answers)
+
+    best = _with_spread(_answer(0.0, 10.0), fit_from, np.zeros(4), 0.01)
+    step = SPREAD_STEP_SIGMAS * 0.01
+    assert starts == [(step, 0.0, 0.0, 0.0), (-step, 0.0, 0.0, 0.0), (0.0, step, 0.0, 0.0), (0.0, -step, 0.0, 0.0)]
+    assert best[0][0] == 0.01 and best[8] == 9.0
+    # About x = 0.01: itself (0), the first answer (-0.01, cost 10 within 2 of 9) and -0.03 (-0.04); by hand.
+    assert best[1][0, 0] == pytest.approx(1e-6 + (0.0 + 0.01**2 + 0.04**2) / 3)
+    assert best[1][1, 1] == pytest.approx(1e-6) and best[1][3, 3] == pytest.approx(1e-6)
+
+
+def test_a_cart_seen_by_a_tof_camera_gets_the_same_answer_from_every_start():
+    cams = [camera_at((0.3, 0.2, 1.2))]
+    pts = seen(Robot.box(CART.dims, "cart"), (2.0, 1.5, 0.4), cams)
+    start = (2.03, 1.47, CART.height / 2)
+    got = fit(pts, CART, start, 0.35, cams)
+    single = _core.fit_pose(pts, "box", tuple(CART.dims), (*start, 0.35), np.array([c.position for c in cams]),
+                            free=(True, True, False, True))
+    np.testing.assert_allclose(got.position[:2], single[0][:2], atol=2e-4)
+    np.testing.assert_allclose(got.covariance[:2, :2], single[1][:2, :2], atol=(2e-4) ** 2)

@@ -25,9 +25,12 @@ from rptrack import _core
 from rptrack.config import TrackerConfig
 from rptrack.types import RobotModel
 
-__all__ = ["LIDAR_NOISE", "ShapeFit", "ShapeTrust", "fit_shape", "noise_of"]
+__all__ = ["LIDAR_NOISE", "ShapeFit", "ShapeTrust", "fit_shape", "noise_hides_shape", "noise_of"]
 
+SPREAD_STEP_SIGMAS = 2.0  # noise widths: how far from its answer the fit starts again, along x and y (_with_spread)
+SPREAD_COST = 2.0  # robust cost above the best answer within which another answer is as good
 TRUST_FITS_KEPT = 25  # recent fits whose residuals decide whether a robot is its model's surface
+HIDDEN_DEPTH_SIGMAS = 2.0  # noise widths within which parts inside a box or cylinder look like its surface
 
 # A LiDAR's range noise (relative to range, absolute in m) as datasheets give it: a Livox or Ouster about
 # 2 cm at any range. A ToF camera's is the one the flying-pixel filter is configured with ([input]).
@@ -65,6 +68,24 @@ def noise_of(config: TrackerConfig) -> tuple[float, float]:
             absolute if refine.noise_abs is None else refine.noise_abs)
 
 
+def noise_hides_shape(model: RobotModel, sigma: float) -> bool:
+    """Whether range noise of ``sigma`` (m, at the robot) hides whether the robot is its box's (or cylinder's)
+    surface or only lies inside it: then neither :class:`ShapeTrust` nor the fit can tell, and the fit is not
+    used. A mesh is the robot's own surface: never.
+
+    Parts inside a box lie at most half its smallest extent behind the face they are seen through; where that
+    is within :data:`HIDDEN_DEPTH_SIGMAS` noise widths, their points scatter about the face as a solid box's
+    would (a Tello's 4.3 cm box under the Avia's 2 cm: 0.6 noise widths, as a cart's), so the residual test
+    passes whatever the robot is, and the fit takes the inner parts for the surface: per frame, the Tello's box
+    fit was 3.3 cm off against the model-aware box's 2.9 cm, 8 mm low (its motors and body, seen through the
+    props' gaps, pulled the top face down), and its path 2.10 cm against 1.64 cm. Every ground robot of the
+    library is at least 10 noise widths thick under a ToF camera at 6 m or a LiDAR.
+    """
+    if model.shape == "mesh":
+        return False
+    return 0.5 * float(np.min(model.dims)) < HIDDEN_DEPTH_SIGMAS * float(sigma)
+
+
 def fit_shape(points: np.ndarray, model: RobotModel, extents, start, yaw: float, viewpoints, free_z: bool,
               tracker_config: TrackerConfig) -> ShapeFit | None:
     """The model's surface fitted to the robot's ``points`` ((n,3)), or None when the fit is not to be used.
@@ -96,9 +117,9 @@ def fit_shape(points: np.ndarray, model: RobotModel, extents, start, yaw: float,
     turn = 0.5 * np.pi if model.shape == "mesh" and not np.isclose(extents[0], model.length) else 0.0
     pts = np.ascontiguousarray(pts)
 
-    def fitted(offset: float):
-        return _core.fit_pose(pts, model.shape, tuple(float(v) for v in extents),
-                              (float(start[0]), float(start[1]), float(start[2]), float(yaw) + turn + offset), views,
+    def fitted(offset: float, at=None):
+        at = (float(start[0]), float(start[1]), float(start[2]), float(yaw) + turn + offset) if at is None else at
+        return _core.fit_pose(pts, model.shape, tuple(float(v) for v in extents), at, views,
                               free=(True, True, bool(free_z), not round_), noise_rel=rel, noise_abs=absolute,
                               huber=config.fit_huber, cutoff_sigmas=config.fit_cutoff_sigmas,
                               min_cutoff=config.fit_min_cutoff,
@@ -116,7 +137,9 @@ def fit_shape(points: np.ndarray, model: RobotModel, extents, start, yaw: float,
         res = fitted(0.0)
     if res is None:
         return None
-    pose, cov, rms, normalized, skew, inliers, _, _ = res
+    sigma = rel * _reach(start, views) + absolute
+    res = _with_spread(res, lambda p: fitted(0.0, p), np.asarray(res[0], np.float64), sigma)
+    pose, cov, rms, normalized, skew, inliers, *_ = res
     fit = ShapeFit(np.asarray(pose[:3], np.float64), float(pose[3]) - turn, np.asarray(cov), float(rms),
                    float(normalized), int(inliers), len(pts), float(skew), float(pose[3]))
     if inliers < config.fit_min_inlier_share * len(pts):
@@ -124,6 +147,42 @@ def fit_shape(points: np.ndarray, model: RobotModel, extents, start, yaw: float,
     if np.linalg.norm(fit.position - start) > 0.5 * float(np.max(model.dims)):
         return None
     return fit
+
+
+def _reach(at, views) -> float:
+    """The range (m) from the nearest of ``views`` ((K,3); none: the origin) to ``at``."""
+    at = np.asarray(at, np.float64)
+    return float(np.min(np.linalg.norm(views - at, axis=1))) if len(views) else float(np.linalg.norm(at))
+
+
+def _with_spread(res, fit_from, pose: np.ndarray, sigma: float):
+    """The best of the fit ``res`` (``_core.fit_pose``'s answer at ``pose``) and four more started
+    :data:`SPREAD_STEP_SIGMAS` noise widths off it along x and y (``fit_from(start)``): the lowest robust cost
+    among those keeping nearly as many inliers; its position covariance widened by the spread about it of every
+    answer within :data:`SPREAD_COST` of that cost.
+
+    Why. Where range noise is comparable to the parts the points come from (a Tello's own mesh under the Avia's
+    2 cm: a prop's edge or the motor behind it; an X500's thin arms and props), the cost has many minima and the
+    fit stops in the one nearest its start, the model-aware box, keeping much of its error (Tello mesh, per frame:
+    2.8 cm off started there, 1.1 cm started at the true pose). Started again from either side it finds lower
+    ones: the Tello mesh's path 1.83 -> 1.60 cm (4.5 -> 2.7 mm toward the sensor), the X500 mesh's 1.26 -> 1.00 cm
+    (with the first answer kept and only its covariance widened: 1.79 and 1.22 cm). The curvature at one minimum
+    says nothing of how far the others lie, hence the spread. Where the points decide (a cart, a Kobuki base
+    under a ToF camera) every start comes back to the same answer: the same poses to 0.01 cm. Four more fits
+    per frame.
+    """
+    step = SPREAD_STEP_SIGMAS * sigma
+    answers = [res]
+    for dx, dy in ((1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0)):
+        other = fit_from((float(pose[0] + step * dx), float(pose[1] + step * dy), float(pose[2]), float(pose[3])))
+        if other is not None and other[5] >= 0.95 * res[5]:
+            answers.append(other)
+    best = min(answers, key=lambda r: r[8])
+    at = np.asarray(best[0][:3], np.float64)
+    near = [np.asarray(r[0][:3], np.float64) - at for r in answers if r[8] <= best[8] + SPREAD_COST]
+    cov = np.array(best[1], np.float64)
+    cov[:3, :3] += sum(np.outer(d, d) for d in near) / len(near)
+    return (best[0], cov, *best[2:])
 
 
 class ShapeTrust:
@@ -146,6 +205,7 @@ class ShapeTrust:
         self._recent: deque[float] = deque(maxlen=TRUST_FITS_KEPT)
         self.used = 0  # fits used since construction (a run's count: reset keeps it)
         self.set_aside = 0  # fits made and not used
+        self.hidden = 0  # measurements not fitted: the noise hid the robot's shape (noise_hides_shape)
 
     def use(self, fit: ShapeFit) -> bool:
         self._recent.append(fit.normalized_rms)
@@ -164,7 +224,12 @@ class ShapeTrust:
         """What the run's summary says about this robot's fits, or None when none was made."""
         made = self.used + self.set_aside
         if not made:
-            return None
+            if not self.hidden:
+                return None
+            return (f"model fit ({shape}) not made for {self.hidden} measurements: the sensor's range noise at the "
+                    f"robot is over 1/{2 * HIDDEN_DEPTH_SIGMAS:g} of its smallest extent, so its points cannot tell "
+                    "its box's surface from parts inside it (the model-aware box is used); give its mesh, "
+                    "--model NAME=robot.stl, or its sensor's [refine] noise_rel/noise_abs")
         text = (f"model fit ({shape}) used for {100 * self.used / made:.0f}% of {made} measurements, latest "
                 f"residuals {self.typical:.2f} noise widths")
         if self.set_aside > self.used:
