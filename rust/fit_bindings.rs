@@ -39,65 +39,59 @@ fn at_least(value: f64, low: f64, what: &str) -> PyResult<f64> {
 /// (x, y, z, yaw) are fitted; `viewpoints` ((K,3) float64, possibly empty: the origin) decide which parts
 /// of the surface can have been seen. Returns (pose (4,), covariance (4,4), rms (m), rms in noise widths,
 /// skew (mean residual over rms), inliers, iterations, converged, cost: the points' robust cost) or None when no point lies near a seen part at the start.
-#[pyfunction]
-#[pyo3(signature = (points, shape, dims, start, viewpoints, free=(true, true, false, true), noise_rel=0.005,
-                    noise_abs=0.005, huber=1.345, cutoff_sigmas=4.0, min_cutoff=0.02, prior_position=0.1,
-                    prior_yaw=0.3, max_iterations=30, mesh=None))]
+/// One fit's answer as Python gets it: (pose, covariance, rms, normalised rms, skew, inliers, iterations,
+/// converged, cost).
+type FitAnswer<'py> = (
+    Bound<'py, numpy::PyArray1<f64>>,
+    Bound<'py, PyArray2<f64>>,
+    f64,
+    f64,
+    f64,
+    usize,
+    usize,
+    bool,
+    f64,
+);
+
+fn answer<'py>(py: Python<'py>, r: crate::fit::FitResult) -> FitAnswer<'py> {
+    let cov = Array2::from_shape_fn((4, 4), |(i, k)| r.covariance[i][k]);
+    (
+        r.pose.to_vec().into_pyarray(py),
+        cov.into_pyarray(py),
+        r.rms,
+        r.normalized_rms,
+        r.skew,
+        r.inliers,
+        r.iterations,
+        r.converged,
+        r.cost,
+    )
+}
+
+/// The arguments both bindings share, checked, and `run` on them with the GIL released.
 #[allow(clippy::too_many_arguments)]
-pub fn fit_pose<'py>(
+fn with_fit<'py, R: Send>(
     py: Python<'py>,
-    points: PyReadonlyArray2<'py, f32>,
+    points: &PyReadonlyArray2<'py, f32>,
     shape: &str,
     dims: [f64; 3],
-    start: [f64; 4],
-    viewpoints: PyReadonlyArray2<'py, f64>,
-    free: (bool, bool, bool, bool),
-    noise_rel: f64,
-    noise_abs: f64,
-    huber: f64,
-    cutoff_sigmas: f64,
-    min_cutoff: f64,
-    prior_position: f64,
-    prior_yaw: f64,
-    max_iterations: usize,
-    mesh: Option<PyRef<'py, Mesh>>,
-) -> PyResult<
-    Option<(
-        Bound<'py, numpy::PyArray1<f64>>,
-        Bound<'py, PyArray2<f64>>,
-        f64,
-        f64,
-        f64,
-        usize,
-        usize,
-        bool,
-        f64,
-    )>,
-> {
+    viewpoints: &PyReadonlyArray2<'py, f64>,
+    options: FitOptions,
+    mesh: Option<&PyRef<'py, Mesh>>,
+    run: impl FnOnce(&[crate::grid::P3], &dyn Surface, &[V3], &FitOptions) -> R + Send,
+) -> PyResult<R> {
     finite_in(&dims, "dims")?;
     if dims.iter().any(|&d| d <= 0.0) {
         return Err(PyValueError::new_err(format!(
             "dims must be positive, got {dims:?}"
         )));
     }
-    finite_in(&start, "start")?;
-    let options = FitOptions {
-        free: [free.0, free.1, free.2, free.3],
-        noise_rel: at_least(noise_rel, 0.0, "noise_rel")?,
-        noise_abs: at_least(noise_abs, 0.0, "noise_abs")?,
-        huber: at_least(huber, 1e-6, "huber")?,
-        cutoff_sigmas: at_least(cutoff_sigmas, 1e-6, "cutoff_sigmas")?,
-        min_cutoff: at_least(min_cutoff, 0.0, "min_cutoff")?,
-        prior_position: at_least(prior_position, 1e-9, "prior_position")?,
-        prior_yaw: at_least(prior_yaw, 1e-9, "prior_yaw")?,
-        max_iterations,
-    };
-    if noise_rel + noise_abs <= 0.0 {
+    if options.noise_rel + options.noise_abs <= 0.0 {
         return Err(PyValueError::new_err(
             "noise_rel + noise_abs must be positive (a point's noise weights its residual)",
         ));
     }
-    let views = points_of(&viewpoints, "viewpoints")?;
+    let views = points_of(viewpoints, "viewpoints")?;
     let views: Vec<V3> = views.iter().map(|v| V3::new(v[0], v[1], v[2])).collect();
     finite_in(
         views
@@ -108,11 +102,10 @@ pub fn fit_pose<'py>(
             .as_slice(),
         "viewpoints",
     )?;
-    let pts = finite_points_of(&points, "points")?;
-    let surface: Box<dyn Surface + '_> = match (shape, mesh.as_ref()) {
+    let pts = finite_points_of(points, "points")?;
+    let surface: Box<dyn Surface + '_> = match (shape, mesh) {
         ("mesh", Some(m)) => Box::new(MeshFitSurface {
             mesh: m.surface(),
-            // The farthest a point can lie from the surface and still count: the mesh search stops there.
             reach: crate::fit::max_cutoff(&pts, &views, &options),
         }),
         ("mesh", None) => {
@@ -140,25 +133,147 @@ pub fn fit_pose<'py>(
             }
         },
     };
-    let result = detached(py, || {
-        core_fit(&pts, surface.as_ref(), start, &views, &options)
-    })?;
-    Ok(result.map(|r| {
-        let cov = Array2::from_shape_fn((4, 4), |(i, k)| r.covariance[i][k]);
-        (
-            r.pose.to_vec().into_pyarray(py),
-            cov.into_pyarray(py),
-            r.rms,
-            r.normalized_rms,
-            r.skew,
-            r.inliers,
-            r.iterations,
-            r.converged,
-            r.cost,
-        )
-    }))
+    let surface: &dyn Surface = surface.as_ref();
+    detached(py, || run(&pts, surface, &views, &options))
+}
+
+#[allow(clippy::too_many_arguments)]
+fn options_of(
+    free: (bool, bool, bool, bool),
+    noise_rel: f64,
+    noise_abs: f64,
+    huber: f64,
+    cutoff_sigmas: f64,
+    min_cutoff: f64,
+    prior_position: f64,
+    prior_yaw: f64,
+    max_iterations: usize,
+) -> PyResult<FitOptions> {
+    Ok(FitOptions {
+        free: [free.0, free.1, free.2, free.3],
+        noise_rel: at_least(noise_rel, 0.0, "noise_rel")?,
+        noise_abs: at_least(noise_abs, 0.0, "noise_abs")?,
+        huber: at_least(huber, 1e-6, "huber")?,
+        cutoff_sigmas: at_least(cutoff_sigmas, 1e-6, "cutoff_sigmas")?,
+        min_cutoff: at_least(min_cutoff, 0.0, "min_cutoff")?,
+        prior_position: at_least(prior_position, 1e-9, "prior_position")?,
+        prior_yaw: at_least(prior_yaw, 1e-9, "prior_yaw")?,
+        max_iterations,
+    })
+}
+
+#[pyfunction]
+#[pyo3(signature = (points, shape, dims, start, viewpoints, free=(true, true, false, true), noise_rel=0.005,
+                    noise_abs=0.005, huber=1.345, cutoff_sigmas=4.0, min_cutoff=0.02, prior_position=0.1,
+                    prior_yaw=0.3, max_iterations=30, mesh=None))]
+#[allow(clippy::too_many_arguments)]
+pub fn fit_pose<'py>(
+    py: Python<'py>,
+    points: PyReadonlyArray2<'py, f32>,
+    shape: &str,
+    dims: [f64; 3],
+    start: [f64; 4],
+    viewpoints: PyReadonlyArray2<'py, f64>,
+    free: (bool, bool, bool, bool),
+    noise_rel: f64,
+    noise_abs: f64,
+    huber: f64,
+    cutoff_sigmas: f64,
+    min_cutoff: f64,
+    prior_position: f64,
+    prior_yaw: f64,
+    max_iterations: usize,
+    mesh: Option<PyRef<'py, Mesh>>,
+) -> PyResult<Option<FitAnswer<'py>>> {
+    finite_in(&start, "start")?;
+    let options = options_of(
+        free,
+        noise_rel,
+        noise_abs,
+        huber,
+        cutoff_sigmas,
+        min_cutoff,
+        prior_position,
+        prior_yaw,
+        max_iterations,
+    )?;
+    let result = with_fit(
+        py,
+        &points,
+        shape,
+        dims,
+        &viewpoints,
+        options,
+        mesh.as_ref(),
+        |pts, surface, views, options| core_fit(pts, surface, start, views, options),
+    )?;
+    Ok(result.map(|r| answer(py, r)))
+}
+
+/// :func:`fit_pose` from each of `starts`, the starts fitted in parallel (`set_threads`): one answer (or
+/// None) per start, each the same as :func:`fit_pose` from that start gives, whatever the threads.
+#[pyfunction]
+#[pyo3(signature = (points, shape, dims, starts, viewpoints, free=(true, true, false, true), noise_rel=0.005,
+                    noise_abs=0.005, huber=1.345, cutoff_sigmas=4.0, min_cutoff=0.02, prior_position=0.1,
+                    prior_yaw=0.3, max_iterations=30, mesh=None))]
+#[allow(clippy::too_many_arguments)]
+pub fn fit_poses<'py>(
+    py: Python<'py>,
+    points: PyReadonlyArray2<'py, f32>,
+    shape: &str,
+    dims: [f64; 3],
+    starts: Vec<[f64; 4]>,
+    viewpoints: PyReadonlyArray2<'py, f64>,
+    free: (bool, bool, bool, bool),
+    noise_rel: f64,
+    noise_abs: f64,
+    huber: f64,
+    cutoff_sigmas: f64,
+    min_cutoff: f64,
+    prior_position: f64,
+    prior_yaw: f64,
+    max_iterations: usize,
+    mesh: Option<PyRef<'py, Mesh>>,
+) -> PyResult<Vec<Option<FitAnswer<'py>>>> {
+    for start in &starts {
+        finite_in(start, "start")?;
+    }
+    let options = options_of(
+        free,
+        noise_rel,
+        noise_abs,
+        huber,
+        cutoff_sigmas,
+        min_cutoff,
+        prior_position,
+        prior_yaw,
+        max_iterations,
+    )?;
+    let results = with_fit(
+        py,
+        &points,
+        shape,
+        dims,
+        &viewpoints,
+        options,
+        mesh.as_ref(),
+        |pts, surface, views, options| {
+            let one = |start: &[f64; 4]| core_fit(pts, surface, *start, views, options);
+            if crate::par::workers() > 1 && starts.len() > 1 {
+                use rayon::prelude::*;
+                crate::par::install(|| starts.par_iter().map(one).collect::<Vec<_>>())
+            } else {
+                starts.iter().map(one).collect()
+            }
+        },
+    )?;
+    Ok(results
+        .into_iter()
+        .map(|r| r.map(|r| answer(py, r)))
+        .collect())
 }
 
 pub(crate) fn add_to(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add_function(wrap_pyfunction!(fit_pose, m)?)
+    m.add_function(wrap_pyfunction!(fit_pose, m)?)?;
+    m.add_function(wrap_pyfunction!(fit_poses, m)?)
 }

@@ -352,9 +352,9 @@ def test_the_lowest_of_five_starts_wins_and_the_as_good_ones_widen_its_covarianc
     answers = iter([_answer(0.01, 9.0), _answer(-0.03, 9.0 + 0.9 * SPREAD_COST), _answer(0.05, 30.0),
                     _answer(0.2, 1.0, inliers=90)])
 
-    def fit_from(start):
-        starts.append(start)
-        return next(answers)
+    def fit_from(four):
+        starts.extend(four)
+        return [next(answers) for _ in four]
 
     best = _with_spread(_answer(0.0, 10.0), fit_from, np.zeros(4), 0.01)
     step = SPREAD_STEP_SIGMAS * 0.01
@@ -365,7 +365,31 @@ def test_the_lowest_of_five_starts_wins_and_the_as_good_ones_widen_its_covarianc
     assert best[1][1, 1] == pytest.approx(1e-6) and best[1][3, 3] == pytest.approx(1e-6)
 
 
-def test_a_cart_seen_by_a_tof_camera_gets_the_same_answer_from_every_start():
+def test_fit_poses_gives_each_starts_own_answer_whatever_the_threads():
+    """The starts of one fit run in parallel (``_core.fit_poses``); each answer is the one ``fit_pose`` gives
+    from that start, bit for bit, with one thread or several."""
+    cams = [camera_at((0.3, 0.2, 1.2))]
+    pts = seen(Robot.box(CART.dims, "cart"), (2.0, 1.5, 0.4), cams)
+    views = np.array([c.position for c in cams])
+    starts = [(2.03, 1.47, CART.height / 2, 0.35), (1.98, 1.55, CART.height / 2, 0.3), (2.1, 1.4, 0.2, 1.2),
+              (9.0, 9.0, 0.2, 0.0)]
+    singles = [_core.fit_pose(pts, "box", tuple(CART.dims), s, views) for s in starts]
+    assert singles[-1] is None and all(r is not None for r in singles[:-1])  # nothing near the last start
+    try:
+        for threads in (1, 2, 3):
+            _core.set_threads(threads)
+            many = _core.fit_poses(pts, "box", tuple(CART.dims), starts, views)
+            assert len(many) == len(starts) and many[-1] is None
+            for one, other in zip(singles[:-1], many[:-1], strict=True):
+                np.testing.assert_array_equal(one[0], other[0])
+                np.testing.assert_array_equal(one[1], other[1])
+                assert one[2:] == other[2:]
+    finally:
+        _core.set_threads(0)
+
+
+def test_a_box_model_is_fitted_from_its_one_start():
+    """A box has one basin about its seen faces: it is not started again (a mesh is), and gets what one fit gives."""
     cams = [camera_at((0.3, 0.2, 1.2))]
     pts = seen(Robot.box(CART.dims, "cart"), (2.0, 1.5, 0.4), cams)
     start = (2.03, 1.47, CART.height / 2)

@@ -117,28 +117,30 @@ def fit_shape(points: np.ndarray, model: RobotModel, extents, start, yaw: float,
     turn = 0.5 * np.pi if model.shape == "mesh" and not np.isclose(extents[0], model.length) else 0.0
     pts = np.ascontiguousarray(pts)
 
-    def fitted(offset: float, at=None):
-        at = (float(start[0]), float(start[1]), float(start[2]), float(yaw) + turn + offset) if at is None else at
-        return _core.fit_pose(pts, model.shape, tuple(float(v) for v in extents), at, views,
-                              free=(True, True, bool(free_z), not round_), noise_rel=rel, noise_abs=absolute,
-                              huber=config.fit_huber, cutoff_sigmas=config.fit_cutoff_sigmas,
-                              min_cutoff=config.fit_min_cutoff,
-                              mesh=model.mesh.surface if model.shape == "mesh" else None)
+    def fitted(starts: list[tuple[float, float, float, float]]):
+        """The fit from each of ``starts``, in parallel (the kernel's threads): one answer or None each."""
+        return _core.fit_poses(pts, model.shape, tuple(float(v) for v in extents), starts, views,
+                               free=(True, True, bool(free_z), not round_), noise_rel=rel, noise_abs=absolute,
+                               huber=config.fit_huber, cutoff_sigmas=config.fit_cutoff_sigmas,
+                               min_cutoff=config.fit_min_cutoff,
+                               mesh=model.mesh.surface if model.shape == "mesh" else None)
 
+    at = (float(start[0]), float(start[1]), float(start[2]))
     if model.shape == "mesh":
         # A robot's own surface is not symmetric like its box: the seen box's axis may be a quarter or half turn
         # from its heading (a nearly square robot's box says nothing of it), and the fit from there can stop
         # in a local minimum. Four starts a quarter turn apart; of those keeping nearly the most inliers, the
         # one with the smallest residual wins.
-        tries = [r for r in (fitted(k * 0.5 * np.pi) for k in range(4)) if r is not None]
+        tries = [r for r in fitted([(*at, float(yaw) + turn + k * 0.5 * np.pi) for k in range(4)]) if r is not None]
         most = max((r[5] for r in tries), default=0)
         res = min((r for r in tries if r[5] >= 0.95 * most), key=lambda r: r[3]) if tries else None
     else:
-        res = fitted(0.0)
+        (res,) = fitted([(*at, float(yaw) + turn)])
     if res is None:
         return None
-    sigma = rel * _reach(start, views) + absolute
-    res = _with_spread(res, lambda p: fitted(0.0, p), np.asarray(res[0], np.float64), sigma)
+    if model.shape == "mesh":
+        sigma = rel * _reach(start, views) + absolute
+        res = _with_spread(res, fitted, np.asarray(res[0], np.float64), sigma)
     pose, cov, rms, normalized, skew, inliers, *_ = res
     fit = ShapeFit(np.asarray(pose[:3], np.float64), float(pose[3]) - turn, np.asarray(cov), float(rms),
                    float(normalized), int(inliers), len(pts), float(skew), float(pose[3]))
@@ -157,9 +159,9 @@ def _reach(at, views) -> float:
 
 def _with_spread(res, fit_from, pose: np.ndarray, sigma: float):
     """The best of the fit ``res`` (``_core.fit_pose``'s answer at ``pose``) and four more started
-    :data:`SPREAD_STEP_SIGMAS` noise widths off it along x and y (``fit_from(start)``): the lowest robust cost
-    among those keeping nearly as many inliers; its position covariance widened by the spread about it of every
-    answer within :data:`SPREAD_COST` of that cost.
+    :data:`SPREAD_STEP_SIGMAS` noise widths off it along x and y (``fit_from(starts)``: the four fitted at once,
+    in parallel): the lowest robust cost among those keeping nearly as many inliers; its position covariance
+    widened by the spread about it of every answer within :data:`SPREAD_COST` of that cost. For mesh models only.
 
     Why. Where range noise is comparable to the parts the points come from (a Tello's own mesh under the Avia's
     2 cm: a prop's edge or the motor behind it; an X500's thin arms and props), the cost has many minima and the
@@ -168,15 +170,16 @@ def _with_spread(res, fit_from, pose: np.ndarray, sigma: float):
     ones: the Tello mesh's path 1.83 -> 1.60 cm (4.5 -> 2.7 mm toward the sensor), the X500 mesh's 1.26 -> 1.00 cm
     (with the first answer kept and only its covariance widened: 1.79 and 1.22 cm). The curvature at one minimum
     says nothing of how far the others lie, hence the spread. Where the points decide (a cart, a Kobuki base
-    under a ToF camera) every start comes back to the same answer: the same poses to 0.01 cm. Four more fits
-    per frame.
+    under a ToF camera) every start comes back to the same answer: the same poses to 0.01 cm. A box or cylinder
+    has one basin about the seen faces (its surface has no parts), so only a mesh is started again: four more
+    fits per frame (a box's would cost about 2 ms a robot and frame for spinning-LiDAR rows 0.03-0.06 cm
+    better offline and 0.06 cm worse live).
     """
     step = SPREAD_STEP_SIGMAS * sigma
     answers = [res]
-    for dx, dy in ((1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0)):
-        other = fit_from((float(pose[0] + step * dx), float(pose[1] + step * dy), float(pose[2]), float(pose[3])))
-        if other is not None and other[5] >= 0.95 * res[5]:
-            answers.append(other)
+    starts = [(float(pose[0] + step * dx), float(pose[1] + step * dy), float(pose[2]), float(pose[3]))
+              for dx, dy in ((1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0))]
+    answers += [other for other in fit_from(starts) if other is not None and other[5] >= 0.95 * res[5]]
     best = min(answers, key=lambda r: r[8])
     at = np.asarray(best[0][:3], np.float64)
     near = [np.asarray(r[0][:3], np.float64) - at for r in answers if r[8] <= best[8] + SPREAD_COST]
