@@ -26,10 +26,10 @@ def by_process(models, frames, **cfg):
 class CountingTracker(Tracker):
     """Notes the thread each frame was prepared in."""
 
-    def prepare(self, points, stamp, times=None, threads=None):
+    def prepare(self, points, stamp, times=None, threads=None, clusters=True):
         self.prepared_in = getattr(self, "prepared_in", []) + [threading.current_thread().name]
         self.prepare_threads = getattr(self, "prepare_threads", []) + [threads]
-        return super().prepare(points, stamp, times, threads)
+        return super().prepare(points, stamp, times, threads, clusters)
 
 
 @pytest.fixture(scope="module")
@@ -57,10 +57,10 @@ def test_the_same_poses_as_process_and_prepared_in_the_worker(tof_frames):
     assert set(tr.prepare_threads[1:]) == {max(1, _core.resolve_threads(0) - 1)}
 
 
-def test_clusters_are_made_ahead_and_each_frame_keeps_its_own(tof_frames):
-    """The clusters are made while the frame is prepared (in the worker thread), and when a frame is finished
-    the tracker's cluster frame (the fleet splitter's, the shape search's, the viewer's) is that frame's, not
-    the next one's that the worker may be preparing meanwhile."""
+def test_each_finished_frame_keeps_its_own_clusters(tof_frames):
+    """Prepared ahead, a frame's clusters are made as it is finished (in the caller's thread), and the tracker's
+    cluster frame (the fleet splitter's, the shape search's, the viewer's) is that frame's, whatever the worker
+    prepares meanwhile; Tracker.process makes them as it prepares the frame: the same clusters either way."""
     from rptrack.pipeline.clusters import ClusterDetection
 
     models, frames = tof_frames
@@ -79,7 +79,7 @@ def test_clusters_are_made_ahead_and_each_frame_keeps_its_own(tof_frames):
         np.testing.assert_array_equal(tr.clusters.last.points, seen.points)
         assert [c.center.tolist() for c in tr.last_clusters] == [c.center.tolist() for c in own]
         checked += 1
-    assert checked == len(frames) and sum(t.startswith("rptrack-prepare") for t in threads) == len(frames) - 1
+    assert checked == len(frames) and set(threads) == {threading.current_thread().name}
 
 
 def test_without_ahead_everything_runs_in_the_callers_thread(tof_frames):

@@ -53,8 +53,8 @@ class Prepared:
     times: np.ndarray | None
     foreground: np.ndarray
     paths: list
-    clusters: list[Cluster]
-    cluster_frame: ClusterFrame
+    clusters: list[Cluster] | None  # None: finish makes them
+    cluster_frame: ClusterFrame | None
     seconds: tuple[float, float, float, float]
 
 
@@ -298,11 +298,13 @@ class Tracker:
         return (self.ground.plane is not None and not compensated and np.isfinite(stamp)
                 and (after is None or stamp >= after))
 
-    def prepare(self, points, stamp: float, times=None, threads: int | None = None) -> Prepared:
+    def prepare(self, points, stamp: float, times=None, threads: int | None = None,
+                clusters: bool = True) -> Prepared:
         """The first stages of :meth:`process`: input checks, the stamp's order, compensation by the tracks,
-        ground removal, the background model and the clusters (the per-point kernels of the frame).
+        ground removal, the background model and (with ``clusters``) the clusters: the per-point kernels of
+        the frame. Without ``clusters``, :meth:`finish` makes them.
 
-        ``threads``: the kernels' threads here (None: ``config.threads``); the results do not depend on it."""
+        ``threads``: the kernels' threads here (None: ``config.threads``). Neither changes the results."""
         stamp = float(stamp)
         if not np.isfinite(stamp):
             raise ValueError(f"stamp must be a finite number of seconds, got {stamp}")
@@ -341,11 +343,11 @@ class Tracker:
         fg = self.background.process(no_ground, stamp)
         t3 = time.perf_counter()
         # The clusters depend on nothing but this frame's no-ground cloud and foreground (own motion, which
-        # moves them with the tracks, runs when the frame is finished): kernels too, so offline they run in the
-        # preparing thread while the frame before is finished.
-        clusters, cluster_frame = self.clusters.detect(no_ground, fg, stamp)
+        # moves them with the tracks, runs when the frame is finished): kernels too, so offline they may run in
+        # the preparing thread while the frame before is finished (pipeline.lookahead decides).
+        found, cluster_frame = self.clusters.detect(no_ground, fg, stamp) if clusters else (None, None)
         t4 = time.perf_counter()
-        return Prepared(stamp, pts, no_ground, ng_times, fg, paths, clusters, cluster_frame,
+        return Prepared(stamp, pts, no_ground, ng_times, fg, paths, found, cluster_frame,
                         (t1 - t0, t2 - t1, t3 - t2, t4 - t3))
 
     def finish(self, prepared: Prepared) -> list[Pose]:
@@ -356,7 +358,10 @@ class Tracker:
         stamp, no_ground, ng_times, fg, paths = (prepared.stamp, prepared.no_ground, prepared.times,
                                                  prepared.foreground, prepared.paths)
         own = cfg.tracking.motion_compensation and cfg.tracking.own_motion
-        clusters, self.clusters.last = prepared.clusters, prepared.cluster_frame
+        if prepared.clusters is None:
+            clusters, self.clusters.last = self.clusters.detect(no_ground, fg, stamp)
+        else:
+            clusters, self.clusters.last = prepared.clusters, prepared.cluster_frame
         if cfg.tracking.floor_match:
             self._add_floor_dims(clusters)
         kept = no_ground  # the fill's cloud, as the tracks compensated it (it compensates with its own velocities)

@@ -1,14 +1,13 @@
 """Offline, the next frame's per-point stages run while this frame's tracking does.
 
-A frame's ground removal, background model and clusters (:meth:`rptrack.tracker.Tracker.prepare`) are Rust
-kernels that release the GIL; its tracks, refinement and poses (:meth:`~rptrack.tracker.Tracker.finish`) are
-mostly Python. The background model of frame k+1 depends on frames up to k only through the model itself, not
-on their tracks, and its clusters only on its own no-ground cloud and foreground, so frame k+1 is prepared in a
-worker thread while frame k is finished in the caller's: on two cores a ToF frame then costs about the longer
-of the two parts instead of their sum. Frames are prepared in
-order, one at a time, and finished in order, so the poses are those :meth:`~rptrack.tracker.Tracker.process`
-gives. A frame whose preparation reads what finishing the earlier ones changes (before the floor is fitted, a
-scanned cloud that the tracks compensate, a stamp going back) is prepared after them, as ``process`` would.
+A frame's ground removal and background model (:meth:`rptrack.tracker.Tracker.prepare`) are Rust kernels that
+release the GIL; its clusters, tracks, refinement and poses (:meth:`~rptrack.tracker.Tracker.finish`) are mostly
+Python. The background model of frame k+1 depends on frames up to k only through the model itself, not on their
+tracks, so frame k+1 is prepared in a worker thread while frame k is finished in the caller's: on two cores a
+ToF frame then costs about the longer of the two parts instead of their sum. Frames are prepared in order, one
+at a time, and finished in order, so the poses are those :meth:`~rptrack.tracker.Tracker.process` gives. A frame
+whose preparation reads what finishing the earlier ones changes (before the floor is fitted, a scanned cloud
+that the tracks compensate, a stamp going back) is prepared after them, as ``process`` would.
 """
 
 from __future__ import annotations
@@ -50,7 +49,10 @@ class Lookahead:
             # The caller's thread keeps one core busy finishing frames: the worker's kernels take the others
             # (on two cores one thread was faster than two: 4.4 against 5.3 ms a frame, docs/speed.md).
             workers = max(1, _core.resolve_threads(tr.config.threads) - 1)
-            nxt = self._pool.submit(tr.prepare, points, stamp, times, threads=workers)
+            # The clusters (kernels too) are made as the frame is finished: made ahead, they slowed both threads so
+            # much that a frame took longer, with one robot (4.8 -> 7.5 ms a 79k-point ToF frame) and with two
+            # (8.8 -> 9.5 ms), on this machine's two cores.
+            nxt = self._pool.submit(tr.prepare, points, stamp, times, threads=workers, clusters=False)
             out.append(self._finish_pending())
             self._pending = (item, nxt)
         else:
