@@ -147,6 +147,7 @@ def main(argv=None):
     n = _core.resolve_threads(args.threads)
     print(f"threads: 1 against {n} ({_core.resolve_threads(0)} cores), {args.rounds} interleaved rounds")
 
+    summary: dict = {}
     for robots in args.robots:
         if robots == 1:
             frames, _ = frames_with(args.points, args.frames)
@@ -185,9 +186,34 @@ def main(argv=None):
             a, b = (statistics.median(ahead[t]) * 1000 for t in (1, n))
             print(f"  {'offline':<11}{a:10.3f}{b:12.3f}{a / b:8.2f}   (ms per frame, the next frame prepared "
                   f"ahead in a second thread; same poses)")
+            for t in (1, n):
+                summary[(profile, robots, t)] = (statistics.median(r["frame"] for r in runs[t]) * 1000,
+                                                 statistics.median(ahead[t]) * 1000)
 
         kernel_table(tracker, frames, n, args.rounds, robots)
     _core.set_threads(0)
+    verdicts(summary, n)
+
+
+REFERENCE_MS = 45.0  # issue 12: the reference C++/PCL code's median on such frames, 40-50 ms
+
+
+def verdicts(summary: dict, n: int) -> None:
+    """Issue 12's per-frame targets against this run's medians (ms): the default profile at least 30 times the
+    reference's frame with every thread (about 1.5 ms), 15 times with one; two robots at most 1.3 times one."""
+    print("\nissue 12 targets (default profile; the reference's frame taken as 45 ms):")
+    for t, times in ((n, 30), (1, 15)):
+        got = summary.get(("default", 1, t))
+        if got is not None:
+            best = min(got)
+            print(f"  {t} thread(s): {got[0]:.2f} ms a `process` call, {got[1]:.2f} ms offline -> "
+                  f"{REFERENCE_MS / best:.1f}x the reference (target {times}x, {REFERENCE_MS / times:.1f} ms): "
+                  f"{'met' if REFERENCE_MS / best >= times else 'missed'}")
+    for t in (1, n):
+        one, two = summary.get(("default", 1, t)), summary.get(("default", 2, t))
+        if one and two:
+            print(f"  two robots / one, {t} thread(s): `process` {two[0] / one[0]:.2f}, offline "
+                  f"{two[1] / one[1]:.2f} (target at most 1.3)")
 
 
 if __name__ == "__main__":
