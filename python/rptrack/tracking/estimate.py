@@ -55,6 +55,8 @@ LIFT_HEIGHT_SHARE = 0.9  # ... where it spans this share of the model's height (
 FIT_PRIOR_POSITION = 0.1  # m: the model fit's prior about its start (rust/fit.rs, fit_pose's default)
 PARTIAL_STD = 1.0  # noise of a flying robot's model-aware centre per metre of the model it misses along an axis
 PARTIAL_FLOOR = 2.0  # ... and at least this many range-noise widths where it misses nothing (its faces are noisy)
+ACROSS_MEAN_SHARE = 0.3  # share of the model's width across the view a seen box misses from which the points'
+# mean places a robot in the air across the view (_across_middle)
 MERGE_HEIGHT_SHARE = 0.2  # a box this much taller than the model is a merge, not the robot (_merged_taller)
 FloorFn = Callable[[np.ndarray, np.ndarray, RobotModel], "np.ndarray | None"]
 
@@ -154,7 +156,11 @@ class RobotEstimator:
             direction = view_direction(center, viewpoints)
             position = place_model(center, dims, box_yaw, extents, direction, cfg.refine.full_shift_angle,
                                    along_view=airborne)
-            placed = self._placed(center, dims, box_yaw, extents, direction, airborne, sigma, position)
+            if airborne and cluster.centroid is None and cluster.points is not None and len(cluster.points):
+                # Kept on the cluster: the offline pass measures it again after the fit let its points go.
+                cluster.centroid = np.asarray(cluster.points, np.float64).mean(axis=0)
+            placed = self._placed(center, dims, box_yaw, extents, direction, airborne, sigma, position,
+                                  cluster.centroid)
         self.flown = self.flown or airborne
         if floor is None and standing is not None and cfg.refine.centring == "fit":
             floor = standing  # a ground robot seen only from above still stands on the floor
@@ -217,15 +223,16 @@ class RobotEstimator:
         return rel * reach + absolute
 
     def _placed(self, center, dims, box_yaw: float, extents, direction, airborne: bool, sigma: float,
-                position) -> np.ndarray:
+                position, centroid=None) -> np.ndarray:
         """The model-aware centre published where no fit is used: ``position`` (:func:`place_model`'s), for a
         robot in the air with its seen near faces moved back by the range noise that put them in front of it
         (:func:`near_face_noise`). The fit starts from ``position``: that bias is the placement's, not the
         fit's."""
         if direction is None or not airborne:
             return position
-        return place_model(center, dims, box_yaw, extents, direction, self.config.refine.full_shift_angle,
-                           along_view=True, near_noise=near_face_noise(sigma))
+        placed = place_model(center, dims, box_yaw, extents, direction, self.config.refine.full_shift_angle,
+                             along_view=True, near_noise=near_face_noise(sigma))
+        return _across_middle(placed, center, dims, box_yaw, extents, direction, centroid)
 
     def predicted(self, stamp: float, box_yaw: float) -> Cluster | None:
         """The model's box where the latest pose (moved on by its velocity) puts the robot at ``stamp``: a square
@@ -464,6 +471,37 @@ class _FirstHeading:
             heading.reset()
             return None
         return h
+
+
+def _across_middle(placed, center, dims, box_yaw: float, extents, direction, centroid) -> np.ndarray:
+    """``placed`` (a robot in the air's model-aware centre) moved across the view toward the points' mean
+    ``centroid``, by how much of the model's width across the view the seen box misses: not at all where it
+    spans the model, fully where it misses :data:`ACROSS_MEAN_SHARE` of it or more, linearly in between.
+
+    Across the view nothing is laid behind a seen face (:func:`place_model`'s ``along_view``): the centre
+    there is the seen box's, the middle of its two outermost returns. A drone's sparse views catch a few
+    strips of it, whose extremes are an accident of where the scan pattern fell; their mean is steadier
+    (Tello under the Avia, smoothed: across the view 1.20 -> 1.01 cm rms, 1.64 -> 1.50 cm). Where the seen
+    box spans the model its centre is the better one: taken always, the mean cost the X500 (its arms' and
+    body's returns are not spread evenly) 1.74 -> 2.29 cm. Widths across the view are the boxes' extents
+    projected on the horizontal normal to the view (the seen box's yaw is any for a drone's few points, the
+    model's extents are laid along the same axes)."""
+    if centroid is None or direction is None:
+        return placed
+    d = np.asarray(direction, np.float64)
+    flat = math.hypot(float(d[0]), float(d[1]))
+    if flat < 1e-9:
+        return placed
+    across = np.array([-d[1] / flat, d[0] / flat, 0.0])
+    cy, sy = math.cos(box_yaw), math.sin(box_yaw)
+    proj = np.abs(np.array([cy * across[0] + sy * across[1], -sy * across[0] + cy * across[1]]))
+    seen = float(np.asarray(dims, np.float64)[:2] @ proj)
+    model = float(np.asarray(extents, np.float64)[:2] @ proj)
+    if model <= 1e-9:
+        return placed
+    share = float(np.clip((1.0 - seen / model) / ACROSS_MEAN_SHARE, 0.0, 1.0))
+    off = float((np.asarray(centroid, np.float64) - np.asarray(center, np.float64)) @ across)
+    return np.asarray(placed, np.float64) + share * off * across
 
 
 def _start_for_prior(cov: np.ndarray, start_var: float) -> np.ndarray:
