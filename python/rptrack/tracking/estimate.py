@@ -226,8 +226,9 @@ class RobotEstimator:
                 position, centroid=None) -> np.ndarray:
         """The model-aware centre published where no fit is used: ``position`` (:func:`place_model`'s), for a
         robot in the air with its seen near faces moved back by the range noise that put them in front of it
-        (:func:`near_face_noise`). The fit starts from ``position``: that bias is the placement's, not the
-        fit's."""
+        (:func:`near_face_noise`) and, across the view, moved toward its points' mean ``centroid`` where the
+        seen box misses much of the model's width there (:func:`_across_middle`). The fit starts from
+        ``position``: those biases are the placement's, not the fit's."""
         if direction is None or not airborne:
             return position
         placed = place_model(center, dims, box_yaw, extents, direction, self.config.refine.full_shift_angle,
