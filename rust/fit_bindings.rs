@@ -32,13 +32,6 @@ fn at_least(value: f64, low: f64, what: &str) -> PyResult<f64> {
     }
 }
 
-/// Fits the robot's surface to its `points` ((N,3) float32, world frame) from the starting pose
-/// `start` = (x, y, z, yaw) of its bounding box's centre: `shape` "box" (extents `dims` along the body's
-/// x, y, z), "cylinder" (diameter the mean of dims[0] and dims[1], height dims[2]) or "mesh" (`mesh`, in
-/// the frame of its bounding box's centre). `free` says which of
-/// (x, y, z, yaw) are fitted; `viewpoints` ((K,3) float64, possibly empty: the origin) decide which parts
-/// of the surface can have been seen. Returns (pose (4,), covariance (4,4), rms (m), rms in noise widths,
-/// skew (mean residual over rms), inliers, iterations, converged, cost: the points' robust cost) or None when no point lies near a seen part at the start.
 /// One fit's answer as Python gets it: (pose, covariance, rms, normalised rms, skew, inliers, iterations,
 /// converged, cost).
 type FitAnswer<'py> = (
@@ -162,6 +155,14 @@ fn options_of(
     })
 }
 
+/// Fits the robot's surface to its `points` ((N,3) float32, world frame) from the starting pose
+/// `start` = (x, y, z, yaw) of its bounding box's centre: `shape` "box" (extents `dims` along the body's
+/// x, y, z), "cylinder" (diameter the mean of dims[0] and dims[1], height dims[2]) or "mesh" (`mesh`, in
+/// the frame of its bounding box's centre). `free` says which of
+/// (x, y, z, yaw) are fitted; `viewpoints` ((K,3) float64, possibly empty: the origin) decide which parts
+/// of the surface can have been seen. Returns (pose (4,), covariance (4,4), rms (m), rms in noise widths,
+/// skew (mean residual over rms), inliers, iterations, converged, cost: the points' robust cost), or None
+/// when no point lies near a seen part at the start.
 #[pyfunction]
 #[pyo3(signature = (points, shape, dims, start, viewpoints, free=(true, true, false, true), noise_rel=0.005,
                     noise_abs=0.005, huber=1.345, cutoff_sigmas=4.0, min_cutoff=0.02, prior_position=0.1,

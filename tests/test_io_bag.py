@@ -542,3 +542,33 @@ def test_only_a_bag_folder_of_one_plain_mcap_file_is_read_with_mcap(tmp_path, tw
             info["storage_identifier"] = "sqlite3"
         (copy / "metadata.yaml").write_text(yaml.safe_dump(meta))
         assert single_mcap(copy) is None, change
+
+
+def test_ros2_mcap_without_indexes_or_statistics_is_read_front_to_back(tmp_path):
+    """A ROS 2 MCAP written without chunk indexes and statistics is whole, not damaged: it is read front to back
+    (its CRCs checked), with no warning, and its --start/--duration window still applies."""
+    from mcap.writer import IndexType, Writer
+
+    ts = store("mcap")
+    msgdef, _ = ts.generate_msgdef(PC2, ros_version=2)
+    arrs = [xyz_array(500, i) for i in range(6)]
+    path = tmp_path / "plain.mcap"
+    with open(path, "wb") as fh:
+        w = Writer(fh, chunk_size=4_000, index_types=IndexType.NONE, use_statistics=False)
+        w.start(profile="ros2", library="rptrack-tests")
+        sid = w.register_schema(name=PC2, encoding="ros2msg", data=msgdef.encode())
+        cid = w.register_channel(topic="/p", message_encoding="cdr", schema_id=sid)
+        for i, a in enumerate(arrs):
+            t = T0 + i * 10**8
+            w.add_message(cid, log_time=t, publish_time=t, data=ts.serialize_cdr(pointcloud2(ts, a, t), PC2))
+        w.finish()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with open_recording(path) as rec:
+            assert type(rec).__name__ == "McapRecording" and rec.linear and not rec.truncated
+            assert rec.message_count == 6
+            frames = list(rec)
+        with open_recording(path, start=0.2, duration=0.25) as rec:
+            assert [round(f.stamp - T0 * 1e-9, 3) for f in rec] == [0.2, 0.3, 0.4]
+    for f, a in zip(frames, arrs, strict=True):
+        np.testing.assert_array_equal(f.points, xyz_of(a))

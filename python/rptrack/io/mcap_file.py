@@ -9,11 +9,12 @@ as fast. A file whose clouds or transforms the ROS 2 decoder cannot read (no sch
 :class:`NeedsTypeStore`, and :func:`rptrack.io.bag.open_bag` gives it to rosbags instead, which brings its own
 store of standard types.
 
-Damage: a ROS 2 file without its summary (cut off while recording) is :class:`~rptrack.io.messages.Unreadable`
-here, as it is for rosbags, so that :mod:`rptrack.io.salvage` reads it up to the damage as before; a ROS 1
-file is read linearly up to its last complete message, with a warning. A file that breaks while it is read (a
-corrupt chunk) ends there, with the frames before it: chunks' CRCs are checked (the mcap library does not by
-default, and a corrupt uncompressed chunk would give wrong points, not an error).
+Damage: a ROS 2 file cut off before its footer (a recorder that was killed), or whose summary fails its CRC, is
+:class:`~rptrack.io.messages.Unreadable` here, as it is for rosbags, so that :mod:`rptrack.io.salvage` reads it
+up to the damage as before; a ROS 1 file is read linearly up to its last complete message, with a warning. A
+file written without a summary or without chunk indexes is read front to back, in file order. A file that
+breaks while it is read (a corrupt chunk) ends there, with the frames before it: chunks' CRCs are checked (the
+mcap library does not by default, and a corrupt uncompressed chunk would give wrong points, not an error).
 """
 
 from __future__ import annotations
@@ -101,12 +102,13 @@ class McapRecording(MessageRecording):
         self._warned: set[str] = set()
         self._make_reader = make_reader
         self.truncated = False
+        self.linear = False  # read front to back (no chunk indexes), in file order
         self._closed = False
         try:
             with open(path, "rb") as fh:
                 self._scan(fh)
         except OSError as err:
-            raise RecordingError(f"{self.path}: cannot be read ({err.strerror or err})") from None
+            raise RecordingError(f"{self.storage}: cannot be read ({err.strerror or err})") from None
         path = self.path
         if profile == "ros2":
             self._check_decodable()
@@ -119,10 +121,13 @@ class McapRecording(MessageRecording):
         self.start_ns = None
         try:
             summary = self._make_reader(fh, validate_crcs=True).get_summary()
-        except Exception:  # noqa: BLE001 - no footer: cut off
+        except Exception:  # noqa: BLE001 - no footer (cut off), or a summary that fails its CRC
+            if self.profile == "ros2":
+                raise Unreadable(f"{self.path}: not a readable ROS bag ({TRUNCATED})", TRUNCATED) from None
             summary = None
-        if summary is None and self.profile == "ros2":
-            raise Unreadable(f"{self.path}: not a readable ROS bag ({TRUNCATED})", TRUNCATED)
+        # Without chunk indexes (a file written without a summary, or unchunked) the messages are read front to
+        # back: the library's own fallback would neither check the CRCs nor spare the memory of sorting them.
+        self.linear = summary is None or not summary.chunk_indexes
         if summary is not None and summary.statistics is not None:
             channels, schemas = dict(summary.channels), dict(summary.schemas)
             counts = dict(summary.statistics.channel_message_counts)
@@ -188,14 +193,21 @@ class McapRecording(MessageRecording):
             raise RecordingError(f"{self.path}: the recording is closed")
         from mcap.reader import NonSeekingReader
 
-        with open(self.storage, "rb") as fh:  # one handle per pass: passes may interleave
+        try:
+            fh = open(self.storage, "rb")  # one handle per pass: passes may interleave
+        except OSError as err:
+            raise RecordingError(f"{self.storage}: cannot be read ({err.strerror or err})") from None
+        with fh:
             yield from self._messages_from(fh, NonSeekingReader, topics, start_ns, stop_ns)
 
     def _messages_from(self, fh, non_seeking, topics, start_ns, stop_ns):
-        if self.truncated:
+        if self.truncated or self.linear:
             gen = non_seeking(fh, validate_crcs=True).iter_messages(topics=list(topics), log_time_order=False)
         else:
-            gen = self._make_reader(fh, validate_crcs=True).iter_messages(topics=list(topics), log_time_order=True)
+            # The window is handed to the index, which skips the chunks outside it (--start into a long recording
+            # reads only what it needs); the checks below stay for the linear passes.
+            gen = self._make_reader(fh, validate_crcs=True).iter_messages(
+                topics=list(topics), starting_at=start_ns, ending_before=stop_ns, log_time_order=True)
         n, last = 0, None
         while True:
             try:

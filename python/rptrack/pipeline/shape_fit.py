@@ -238,6 +238,8 @@ class ShapeTrust:
         if self.set_aside > self.used:
             text += (f" (above {self.max_residual:g}: the model only bounds the robot, or its sensor is noisier than "
                      "configured; give its mesh, --model NAME=robot.stl, or its sensor's [refine] noise_rel/noise_abs)")
+        if self.hidden:
+            text += f"; not made for {self.hidden} more, where the range noise hid its shape (farther away)"
         return text
 
     def reset(self):
