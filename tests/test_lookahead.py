@@ -26,10 +26,10 @@ def by_process(models, frames, **cfg):
 class CountingTracker(Tracker):
     """Notes the thread each frame was prepared in."""
 
-    def prepare(self, points, stamp, times=None, threads=None, clusters=True):
+    def prepare(self, points, stamp, times=None, threads=None):
         self.prepared_in = getattr(self, "prepared_in", []) + [threading.current_thread().name]
         self.prepare_threads = getattr(self, "prepare_threads", []) + [threads]
-        return super().prepare(points, stamp, times, threads, clusters)
+        return super().prepare(points, stamp, times, threads)
 
 
 @pytest.fixture(scope="module")
@@ -60,23 +60,23 @@ def test_the_same_poses_as_process_and_prepared_in_the_worker(tof_frames):
 def test_each_finished_frame_keeps_its_own_clusters(tof_frames):
     """Prepared ahead, a frame's clusters are made as it is finished (in the caller's thread), and the tracker's
     cluster frame (the fleet splitter's, the shape search's, the viewer's) is that frame's, whatever the worker
-    prepares meanwhile; Tracker.process makes them as it prepares the frame: the same clusters either way."""
+    prepares meanwhile."""
     from rptrack.pipeline.clusters import ClusterDetection
 
     models, frames = tof_frames
     tr = Tracker(models, TrackerConfig())
-    detect, threads = tr.clusters.detect, []
+    process, threads = tr.clusters.process, []
 
     def noted(*args, **kwargs):
         threads.append(threading.current_thread().name)
-        return detect(*args, **kwargs)
+        return process(*args, **kwargs)
 
-    tr.clusters.detect = noted
+    tr.clusters.process = noted
     fresh = ClusterDetection(tr.config.clusters)
     checked = 0
     for _frame, _poses in tracked(tr, frames, ahead=True):
-        own, seen = fresh.detect(tr.last_no_ground, tr.last_foreground, 0.0)
-        np.testing.assert_array_equal(tr.clusters.last.points, seen.points)
+        own = fresh.process(tr.last_no_ground, tr.last_foreground, 0.0)
+        np.testing.assert_array_equal(tr.clusters.last.points, fresh.last.points)
         assert [c.center.tolist() for c in tr.last_clusters] == [c.center.tolist() for c in own]
         checked += 1
     assert checked == len(frames) and set(threads) == {threading.current_thread().name}

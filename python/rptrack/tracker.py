@@ -19,7 +19,7 @@ import numpy as np
 from rptrack import _core
 from rptrack.config import TrackerConfig
 from rptrack.pipeline.background import BackgroundRemoval
-from rptrack.pipeline.clusters import ClusterDetection, ClusterFrame
+from rptrack.pipeline.clusters import ClusterDetection
 from rptrack.pipeline.ground import GroundRemoval
 from rptrack.pipeline.refine import refind, refine
 from rptrack.tracking import interpolate
@@ -44,8 +44,8 @@ log = logging.getLogger("rptrack")
 @dataclass(frozen=True)
 class Prepared:
     """A frame after :meth:`Tracker.prepare`: its stamp (in order), cloud, no-ground cloud (and its points' times where
-    the fill or own motion needs them), foreground mask, the tracked robots' paths it was compensated on, its
-    clusters and what their detection saw, and the seconds of the input, ground, background and cluster stages."""
+    the fill or own motion needs them), foreground mask, the tracked robots' paths it was compensated on, and
+    the seconds of the input, ground and background stages."""
 
     stamp: float
     cloud: np.ndarray  # what the ground removal got (the viewer's ground points are those it cut)
@@ -53,9 +53,7 @@ class Prepared:
     times: np.ndarray | None
     foreground: np.ndarray
     paths: list
-    clusters: list[Cluster] | None  # None: finish makes them
-    cluster_frame: ClusterFrame | None
-    seconds: tuple[float, float, float, float]
+    seconds: tuple[float, float, float]
 
 
 def _unseen(points: np.ndarray, times: np.ndarray, tracks) -> np.ndarray:
@@ -298,13 +296,11 @@ class Tracker:
         return (self.ground.plane is not None and not compensated and np.isfinite(stamp)
                 and (after is None or stamp >= after))
 
-    def prepare(self, points, stamp: float, times=None, threads: int | None = None,
-                clusters: bool = True) -> Prepared:
+    def prepare(self, points, stamp: float, times=None, threads: int | None = None) -> Prepared:
         """The first stages of :meth:`process`: input checks, the stamp's order, compensation by the tracks,
-        ground removal, the background model and (with ``clusters``) the clusters: the per-point kernels of
-        the frame. Without ``clusters``, :meth:`finish` makes them.
+        ground removal and the background model (the per-point kernels of the frame).
 
-        ``threads``: the kernels' threads here (None: ``config.threads``). Neither changes the results."""
+        ``threads``: the kernels' threads here (None: ``config.threads``); the results do not depend on it."""
         stamp = float(stamp)
         if not np.isfinite(stamp):
             raise ValueError(f"stamp must be a finite number of seconds, got {stamp}")
@@ -342,26 +338,21 @@ class Tracker:
         t2 = time.perf_counter()
         fg = self.background.process(no_ground, stamp)
         t3 = time.perf_counter()
-        # The clusters depend on nothing but this frame's no-ground cloud and foreground (own motion, which
-        # moves them with the tracks, runs when the frame is finished): kernels too, so offline they may run in
-        # the preparing thread while the frame before is finished (pipeline.lookahead decides).
-        found, cluster_frame = self.clusters.detect(no_ground, fg, stamp) if clusters else (None, None)
-        t4 = time.perf_counter()
-        return Prepared(stamp, pts, no_ground, ng_times, fg, paths, found, cluster_frame,
-                        (t1 - t0, t2 - t1, t3 - t2, t4 - t3))
+        return Prepared(stamp, pts, no_ground, ng_times, fg, paths, (t1 - t0, t2 - t1, t3 - t2))
 
     def finish(self, prepared: Prepared) -> list[Pose]:
-        """The rest of :meth:`process` on a frame :meth:`prepare` returned: own motion, tracks, refinement, poses."""
+        """The rest of :meth:`process` on a frame :meth:`prepare` returned: clusters, tracks, refinement, poses.
+
+        The clusters are made here, not ahead with the frame (they need only its no-ground cloud and foreground):
+        made in the preparing thread, both threads slowed each other so much that frames took longer, 4.8 -> 7.5
+        ms with one robot and 8.8 -> 9.5 ms with two (79k-point ToF frames, two cores; docs/speed.md)."""
         cfg = self.config
         t3 = time.perf_counter()
         _core.set_threads(cfg.threads)
         stamp, no_ground, ng_times, fg, paths = (prepared.stamp, prepared.no_ground, prepared.times,
                                                  prepared.foreground, prepared.paths)
         own = cfg.tracking.motion_compensation and cfg.tracking.own_motion
-        if prepared.clusters is None:
-            clusters, self.clusters.last = self.clusters.detect(no_ground, fg, stamp)
-        else:
-            clusters, self.clusters.last = prepared.clusters, prepared.cluster_frame
+        clusters = self.clusters.process(no_ground, fg, stamp)
         if cfg.tracking.floor_match:
             self._add_floor_dims(clusters)
         kept = no_ground  # the fill's cloud, as the tracks compensated it (it compensates with its own velocities)
@@ -405,7 +396,6 @@ class Tracker:
             self.fill.frame(self._frame, stamp, kept, measured, ng_times)
         self._frame += 1
         t6 = time.perf_counter()
-        *ahead, detected = prepared.seconds
-        self.timings = dict(zip(STAGES, (*ahead, detected + t4 - t3, t5 - t4, t6 - t5), strict=True))
+        self.timings = dict(zip(STAGES, (*prepared.seconds, t4 - t3, t5 - t4, t6 - t5), strict=True))
         self.last_cloud, self.last_no_ground, self.last_foreground = prepared.cloud, no_ground, fg
         return poses

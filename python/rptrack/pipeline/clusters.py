@@ -34,20 +34,13 @@ class ClusterDetection:
         self.last: ClusterFrame | None = None
 
     def process(self, points: np.ndarray, fg_mask: np.ndarray, stamp: float) -> list[Cluster]:
-        """The frame's valid clusters, boxed; :attr:`last` becomes its voxels and labels."""
-        clusters, self.last = self.detect(points, fg_mask, stamp)
-        return clusters
-
-    def detect(self, points: np.ndarray, fg_mask: np.ndarray, stamp: float) -> tuple[list[Cluster], ClusterFrame]:
-        """:meth:`process` without remembering anything: the clusters and the frame's voxels and labels. The
-        tracker runs it while it prepares a frame, which may be while the frame before is being finished."""
         cfg = self.config
         vox, is_fg = _core.voxel_downsample_labeled(points, fg_mask, cfg.voxel)
         labels, valid, _n_fg, n_total = _core.grow_clusters(vox, is_fg, cfg.radius, cfg.min_fg_share,
                                                             validity=cfg.validity)
-        frame = ClusterFrame(vox, is_fg, labels, valid)
+        self.last = ClusterFrame(vox, is_fg, labels, valid)
         if not valid.any():
-            return [], frame
+            return []
         # Box only the valid clusters: relabel the others to -1.
         keep = np.flatnonzero(valid)
         remap = np.full(len(valid), -1, dtype=np.int32)
@@ -58,7 +51,7 @@ class ClusterDetection:
             Cluster(center=centers[i].astype(np.float64), dims=dims[i].astype(np.float64), yaw=float(yaw[i]),
                     n_points=int(counts[i]), centroid=centroids[i].astype(np.float64), stamp=stamp)
             for i in range(len(keep))
-        ], frame
+        ]
 
 
 def model_part(points: np.ndarray, box: Cluster, top: float, gap: float, radius: float, method: str,

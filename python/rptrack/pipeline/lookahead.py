@@ -49,10 +49,7 @@ class Lookahead:
             # The caller's thread keeps one core busy finishing frames: the worker's kernels take the others
             # (on two cores one thread was faster than two: 4.4 against 5.3 ms a frame, docs/speed.md).
             workers = max(1, _core.resolve_threads(tr.config.threads) - 1)
-            # The clusters (kernels too) are made as the frame is finished: made ahead, they slowed both threads so
-            # much that a frame took longer, with one robot (4.8 -> 7.5 ms a 79k-point ToF frame) and with two
-            # (8.8 -> 9.5 ms), on this machine's two cores.
-            nxt = self._pool.submit(tr.prepare, points, stamp, times, threads=workers, clusters=False)
+            nxt = self._pool.submit(tr.prepare, points, stamp, times, threads=workers)
             out.append(self._finish_pending())
             self._pending = (item, nxt)
         else:

@@ -59,8 +59,12 @@ def cv_transition(dt: float, accel_var, dim: int) -> tuple[np.ndarray, np.ndarra
     are read-only and shared: a sensor's frames come at a few fixed intervals, and every filter of every
     track predicted with freshly built ones (a tenth of a millisecond each, several per robot and frame).
     """
-    q = tuple(float(v) for v in np.broadcast_to(np.asarray(accel_var, dtype=float), (int(dim),)))
-    return _cv_transition(float(dt), q, int(dim))
+    return _cv_transition(float(dt), _per_axis(accel_var, dim), int(dim))
+
+
+def _per_axis(accel_var, dim: int) -> tuple[float, ...]:
+    """``accel_var`` (one value, or one per axis) as one float per axis: the transitions' cache key."""
+    return tuple(float(v) for v in np.broadcast_to(np.asarray(accel_var, dtype=float), (int(dim),)))
 
 
 @functools.lru_cache(maxsize=256)
@@ -100,7 +104,7 @@ class CVFilter:
         # The transitions' cache key, made once here rather than at every prediction (cv_transition's own
         # normalisation of the same value: a few microseconds, several times per robot and frame).
         self._accel = value
-        self._q = tuple(float(v) for v in np.broadcast_to(np.asarray(value, dtype=float), (int(self._dim),)))
+        self._q = _per_axis(value, self._dim)
 
     def reset(self) -> None:
         """Forget the state and the history; the next measurement starts segment 0."""
