@@ -32,7 +32,9 @@ import numpy as np
 
 from rptrack import _core
 from rptrack.tracking import motion
+from rptrack.tracking.centre_filter import CentreFilter
 from rptrack.tracking.errors import continuous_error, static_error
+from rptrack.tracking.kalman import chi2_3dof_quantile
 from rptrack.types import Cluster, RobotModel
 
 __all__ = ["TrackMotion", "ambiguous", "check_starts", "fleet_names", "identity_cost", "mahalanobis2",
@@ -82,19 +84,21 @@ def fleet_names(models: Sequence[RobotModel]) -> set[str]:
 
 
 class TrackMotion:
-    """A track's box centre under a constant-velocity Kalman filter (:class:`~rptrack.tracking.motion.MotionFilter`
-    without history): its prediction for the next frame and how sure it is."""
+    """A track's box centre under a constant-velocity Kalman filter (:class:`~.centre_filter.CentreFilter`: the
+    position filter's model with one noise on every axis, per axis): its prediction for the next frame and how
+    sure it is."""
 
     def __init__(self):
         cfg = motion.MotionConfig(accel_std=ACCEL_STD, base_std=MEASUREMENT_STD, max_rejects=2, max_gap=1.0)
-        self.filter = motion.MotionFilter(cfg, keep_history=False)
+        self.filter = CentreFilter(cfg.accel_std, MEASUREMENT_STD, chi2_3dof_quantile(cfg.gate_probability),
+                                   cfg.max_rejects, cfg.max_gap, cfg.init_velocity_std)
         self.stamp = -np.inf
         self._predicted: tuple | None = None  # (stamp, position, covariance) of the last predict
 
     def update(self, stamp: float, center) -> None:
         if stamp < self.stamp:
             return  # a frame taken as simultaneous with the previous one
-        self.filter.update(stamp, np.asarray(center, np.float64), MEASUREMENT_STD)
+        self.filter.update(stamp, center)
         self.stamp = stamp
         self._predicted = None
 
@@ -105,8 +109,8 @@ class TrackMotion:
         ask), the same arrays answer: read them, do not change them."""
         if self._predicted is not None and self._predicted[0] == stamp:
             return self._predicted[1], self._predicted[2]
-        pos, _vel, cov = self.filter.predict(max(stamp, self.stamp))
-        cov = cov[:3, :3] + MEASUREMENT_STD**2 * np.eye(3)
+        pos, cov = self.filter.predict(max(stamp, self.stamp))
+        cov = cov + MEASUREMENT_STD**2 * np.eye(3)
         self._predicted = (stamp, pos, cov)
         return pos, cov
 

@@ -52,6 +52,7 @@ class Track:
     remembered: int = 0  # clusters added to the history over the track's life
     best_errors: dict = field(default_factory=dict)  # model dims -> (lowest model error so far, remembered then)
     _errors: dict = field(default_factory=dict, repr=False)  # model dims -> (remembered then, kept errors)
+    _usual: tuple[int, float] = field(default=(-1, 0.0), repr=False)  # (remembered then, usual_points)
 
     @classmethod
     def start(cls, track_id: int, cluster: Cluster, stamp: float, history: int,
@@ -116,8 +117,11 @@ class Track:
 
     @property
     def usual_points(self) -> float:
-        """The median point count of the track's clusters (0 before any)."""
-        return float(np.median(self.points_history)) if self.points_history else 0.0
+        """The median point count of the track's clusters (0 before any), worked out once per cluster added: the
+        assignment and the re-find ask for it several times a frame."""
+        if self._usual[0] != self.remembered:
+            self._usual = (self.remembered, float(np.median(self.points_history)) if self.points_history else 0.0)
+        return self._usual[1]
 
     def mean_model_error(self, model: RobotModel | np.ndarray, last: int | None = None,
                          views: PartViews | None = None) -> float:
@@ -149,9 +153,13 @@ class Track:
         key = tuple(np.asarray(model_dims, np.float64).round(9))
         done, errs = self._errors.get(key, (0, deque(maxlen=self.dims_history.maxlen)))
         new = min(self.remembered - done, len(self.dims_history))
-        if new > 0:
+        floor = self.floor_history is not None and len(self.floor_history) == len(self.dims_history)
+        if new == 1:  # the usual case, a frame's one new cluster: the one-box path, the same bits
+            err = static_error(self.dims_history[-1], model_dims, self.min_dim)
+            errs.append(min(err, static_error(self.floor_history[-1], model_dims, self.min_dim)) if floor else err)
+        elif new > 0:
             dims = np.stack(list(self.dims_history)[-new:])
-            if self.floor_history is not None and len(self.floor_history) == len(self.dims_history):
+            if floor:
                 errs.extend(shape_error(dims, np.stack(list(self.floor_history)[-new:]), model_dims, self.min_dim))
             else:
                 errs.extend(static_error(dims, model_dims, self.min_dim))

@@ -61,6 +61,23 @@ def _finite_cluster(c: Cluster) -> bool:
     return bool(np.isfinite(center).all() and np.isfinite(dims).all())
 
 
+def _distinct(models: Sequence[RobotModel]) -> tuple[list[RobotModel], list[int]]:
+    """The models of distinct shape (dims and surface), first ones first, and for each model the index of its
+    own among them. A track's model errors depend on the model's shape alone, and the robots of a fleet are
+    alike: their rows of the selection's error matrix are one row computed once (half the selection's time
+    with two identical robots)."""
+    firsts: dict[tuple, int] = {}
+    distinct: list[RobotModel] = []
+    of = []
+    for m in models:
+        key = (float(m.length), float(m.width), float(m.height), m.shape, id(m.mesh))
+        if key not in firsts:
+            firsts[key] = len(distinct)
+            distinct.append(m)
+        of.append(firsts[key])
+    return distinct, of
+
+
 def _content_key(c: Cluster) -> tuple:
     """A total order of clusters by content, so tie-breaks never depend on the input order."""
     center = np.asarray(c.center, dtype=np.float64)
@@ -82,6 +99,8 @@ class TrackManager:
     views: PartViews | None = None
     _next_id: int = field(default=0, init=False, repr=False)
     _fleet: set[str] = field(default_factory=set, init=False, repr=False)  # models sharing their dims
+    _fleet_key: tuple | None = field(default=None, init=False, repr=False)  # the models _fleet_set is of
+    _fleet_set: set[str] = field(default_factory=set, init=False, repr=False)
     _last_seen: dict[str, np.ndarray] = field(default_factory=dict, init=False, repr=False)
     _split_ids: set[int] = field(default_factory=set, init=False, repr=False)  # this frame's split parts
 
@@ -142,7 +161,7 @@ class TrackManager:
         # Clusters with non-finite centre or dims cannot be compared; they are ignored.
         # The canonical order makes new-track ids and tie-breaks independent of the input order.
         frame = sorted((c for c in clusters if _finite_cluster(c)), key=_content_key)
-        self._fleet = fleet_mod.fleet_names(models) if cfg.assignment == "global" else set()
+        self._fleet = self._fleet_of(models) if cfg.assignment == "global" else set()
         self._split_ids = set()
         preds = fleet_mod.predictions(self.selected, self._fleet, stamp) if self._fleet else {}
         if split is not None and self._fleet:
@@ -176,6 +195,13 @@ class TrackManager:
                 result[model.name] = (track, track.assigned)
                 self._last_seen[model.name] = np.asarray(track.center, np.float64)
         return result
+
+    def _fleet_of(self, models: Sequence[RobotModel]) -> set[str]:
+        """:func:`~.fleet.fleet_names` of ``models``, worked out again only when the models change."""
+        key = tuple((m.name, float(m.length), float(m.width), float(m.height)) for m in models)
+        if self._fleet_key != key:
+            self._fleet_key, self._fleet_set = key, fleet_mod.fleet_names(models)
+        return self._fleet_set
 
     # --- 1. assignment -------------------------------------------------------------------------------
 
@@ -380,8 +406,9 @@ class TrackManager:
         limit = self.config.acquire_max_error
         if limit is None:
             return np.ones((len(models), len(tracks)), bool)
-        return np.array([[t.best_model_error(m, self.views) <= limit for t in tracks] for m in models], bool).reshape(
-            len(models), len(tracks))
+        distinct, of = _distinct(models)
+        rows = np.array([[t.best_model_error(m, self.views) <= limit for t in tracks] for m in distinct], bool)
+        return rows.reshape(len(distinct), len(tracks))[of]
 
     def _select_global(self, models: Sequence[RobotModel], valid: list[Track]) -> dict[str, Track]:
         """Robots to valid tracks by the largest summed margin ``max_model_error - mean model error``.
@@ -393,7 +420,8 @@ class TrackManager:
             return {}
         cfg = self.config
         last = cfg.selection_history
-        cost = np.array([[t.mean_model_error(m, last, self.views) for t in valid] for m in models])
+        distinct, of = _distinct(models)
+        cost = np.array([[t.mean_model_error(m, last, self.views) for t in valid] for m in distinct])[of]
         allowed = (cost < cfg.max_model_error) & self._acquirable(models, valid)
         for mi, m in enumerate(models):
             prev = self.selected.get(m.name)
