@@ -30,6 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rptrack.median import median
 from rptrack.types import RobotModel
 
 __all__ = ["HeadingEstimator", "HeadingConfig", "angle_diff", "near_face_noise", "place_model", "view_direction"]
@@ -171,7 +172,7 @@ class HeadingEstimator:
         """Median agreement of the box's axes with the motion direction over the latest moving frames (1: always
         along; about 0 for a round robot). The median ignores the frames where the motion direction itself is
         off (starting, stopping, at corners)."""
-        return float(np.median(self._agree)) if self._agree else 0.0
+        return median(self._agree) if self._agree else 0.0
 
     def learn_from(self, other: HeadingEstimator):
         """Start with what ``other`` learned about the box's axes (the offline pass reuses the live one's)."""

@@ -23,6 +23,7 @@ import numpy as np
 
 from rptrack import _core
 from rptrack.config import TrackerConfig
+from rptrack.median import median
 from rptrack.types import RobotModel
 
 __all__ = ["LIDAR_NOISE", "ShapeFit", "ShapeTrust", "fit_shape", "noise_hides_shape", "noise_of"]
@@ -212,7 +213,7 @@ class ShapeTrust:
 
     def use(self, fit: ShapeFit) -> bool:
         self._recent.append(fit.normalized_rms)
-        typical = float(np.median(self._recent))
+        typical = median(self._recent)
         ok = typical <= self.max_residual and fit.normalized_rms <= 2.0 * self.max_residual
         self.used += ok
         self.set_aside += not ok
@@ -221,7 +222,7 @@ class ShapeTrust:
     @property
     def typical(self) -> float:
         """The median residual (noise widths) of the latest fits, nan before any."""
-        return float(np.median(self._recent)) if self._recent else float("nan")
+        return median(self._recent) if self._recent else float("nan")
 
     def line(self, shape: str) -> str | None:
         """What the run's summary says about this robot's fits, or None when none was made."""

@@ -39,6 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rptrack.config import TrackerConfig
+from rptrack.median import median
 from rptrack.tracking import deskew
 from rptrack.tracking.partial import PartViews, cluster_shape_error
 from rptrack.types import Cluster, RobotModel
@@ -183,7 +184,7 @@ class TrajectoryFill:
             center = center + velocity * (stamp - last.stamp)
         reach = 0.5 * float(np.linalg.norm(self.models[name].dims)) + cfg.fill_margin
         near = int(np.count_nonzero(np.sum((cloud - center.astype(np.float32)) ** 2, axis=1) <= reach * reach))
-        usual = float(np.median(self._points[name])) if self._points[name] else 0.0
+        usual = median(self._points[name]) if self._points[name] else 0.0
         return near >= max(_MIN_SEEN, (cfg.robot_min_point_share or 0.0) * usual)
 
     def _velocity(self, name: str, last: FilledMeasurement, k: int) -> np.ndarray | None:
@@ -203,7 +204,7 @@ class TrajectoryFill:
         if cluster_shape_error(found, model, cfg.min_box_dim, self.views) >= cfg.fill_max_shape_error:
             return False  # not shaped like the robot: a wall, a person, a merge
         share = cfg.robot_min_point_share
-        if share is not None and found.n_points < share * float(np.median(self._points[name])):
+        if share is not None and found.n_points < share * median(self._points[name]):
             return False  # a few stray points where the robot was
         step = float(np.linalg.norm(np.asarray(found.center)[:2] - np.asarray(last.cluster.center)[:2]))
         if step > cfg.fill_max_speed * abs(stamp - last.stamp) + _STEP_SLACK:

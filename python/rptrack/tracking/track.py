@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from rptrack.median import median
 from rptrack.tracking import fleet as fleet_mod
 from rptrack.tracking.errors import DEFAULT_MIN_DIM, static_error
 from rptrack.tracking.partial import PartHistory, PartViews, shape_error
@@ -120,7 +121,7 @@ class Track:
         """The median point count of the track's clusters (0 before any), worked out once per cluster added: the
         assignment and the re-find ask for it several times a frame."""
         if self._usual[0] != self.remembered:
-            self._usual = (self.remembered, float(np.median(self.points_history)) if self.points_history else 0.0)
+            self._usual = (self.remembered, median(self.points_history) if self.points_history else 0.0)
         return self._usual[1]
 
     def mean_model_error(self, model: RobotModel | np.ndarray, last: int | None = None,
