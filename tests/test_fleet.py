@@ -234,6 +234,14 @@ def test_the_gate_and_the_ambiguity_rule_by_hand():
     floor = fleet.GATE_FLOOR**2 / fleet.GATE
     d2 = fleet.mahalanobis2([[0.1, 0.0, 0.0], [0.0, 0.0, 0.0]], [0.0, 0.0, 0.0], 0.01 * np.eye(3))
     assert d2 == pytest.approx([0.01 / (0.01 + floor), 0.0])
+    # A covariance coupling x and y (the solve) against its diagonal (the per-axis division) and by hand.
+    cov = np.array([[0.02, 0.01, 0.0], [0.01, 0.02, 0.0], [0.0, 0.0, 0.03]])
+    pts = np.array([[0.1, -0.1, 0.05], [0.2, 0.1, 0.0]])
+    c = cov + floor * np.eye(3)
+    assert fleet.mahalanobis2(pts, np.zeros(3), cov) == pytest.approx([p @ np.linalg.inv(c) @ p for p in pts])
+    diag = np.diag(np.diagonal(cov))
+    assert fleet.mahalanobis2(pts, np.zeros(3), diag) == pytest.approx(
+        [sum(p[k] ** 2 / (cov[k, k] + floor) for k in range(3)) for p in pts])
     # Matched to cluster 0 at d2 = 1: a rival at 2.5 (within AMBIGUITY = 2) makes it ambiguous unless another
     # robot took the rival; one at 5 does not; one outside the gate never does.
     assert fleet.ambiguous(np.array([1.0, 2.5, np.inf]), 0, set())

@@ -121,6 +121,9 @@ def mahalanobis2(points, mean, cov) -> np.ndarray:
     floor = GATE_FLOOR**2 / GATE
     c = np.asarray(cov, np.float64) + floor * np.eye(3)
     d = np.asarray(points, np.float64).reshape(-1, 3) - np.asarray(mean, np.float64)
+    var = np.diagonal(c)
+    if not np.any(c - np.diag(var)):  # a track's filter keeps its axes apart: no solve needed
+        return np.einsum("ij,ij->i", d, d / var)
     return np.einsum("ij,ij->i", d, np.linalg.solve(c, d.T).T)
 
 

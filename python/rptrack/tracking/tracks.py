@@ -286,13 +286,18 @@ class TrackManager:
         column = {t.id: ti for ti, t in enumerate(self.tracks)}
         robot_cols: list[int] = []
         best_bonus = np.zeros(len(frame))
-        for model in models:
+        _, of = _distinct(models)
+        shapes: dict[int, np.ndarray] = {}  # per distinct model: the robots of a fleet share theirs
+        for model, k in zip(models, of, strict=True):
             track = self.selected.get(model.name)
             if track is None or track.id not in column:
                 continue
-            shape = shape_error(dims, floor, model.dims, cfg.min_box_dim)
-            if self.views is not None:
-                shape = np.minimum(shape, self.views.error(model, floor, centers, yaws, cfg.min_box_dim))
+            shape = shapes.get(k)
+            if shape is None:
+                shape = shape_error(dims, floor, model.dims, cfg.min_box_dim)
+                if self.views is not None:
+                    shape = np.minimum(shape, self.views.error(model, floor, centers, yaws, cfg.min_box_dim))
+                shapes[k] = shape
             ti = column[track.id]
             robot_cols.append(ti)
             cost[:, ti] += w * shape
