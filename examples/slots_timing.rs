@@ -1,6 +1,7 @@
 //! A/B timing of one- and two-level slot tables on a raw float32 frame:
 //! `cargo run --release --example slots_timing FRAME.bin [leaf]`.
-use rptrack_core::grid::{assign_slots_one_level, assign_slots_two_level, cell_coords, CellBox};
+use rptrack_core::grid::{cell_coords, CellBox};
+use rptrack_core::slots::{assign_slots_one_level, assign_slots_two_level};
 use std::time::Instant;
 
 fn main() {

@@ -1,7 +1,8 @@
 //! The phase-1 scan as it was before `background_scan.rs` (one input point against a padded buffer of
 //! a cell's candidates), kept for the tests: the new scan must give the same matches bit for bit.
 
-use crate::grid::{assign_slots_of_cells, CellBox, Grid, P3};
+use crate::grid::{CellBox, Grid, P3};
+use crate::slots::assign_slots_of_cells;
 
 use super::NONE;
 

@@ -19,7 +19,8 @@
 //! the order of the candidates, with the squared distance computed by the same expression as
 //! everywhere else in the module.
 
-use crate::grid::{assign_slots_of_cells, cell_coord, CellBox, Grid, P3};
+use crate::grid::{cell_coord, CellBox, Grid, P3};
+use crate::slots::assign_slots_of_cells;
 
 use super::NONE;
 

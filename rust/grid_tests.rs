@@ -1,6 +1,7 @@
 //! Tests of [`crate::grid`].
 
 use crate::grid::*;
+use crate::slots::*;
 
 fn lcg_points(n: usize, seed: u64, scale: f32) -> Vec<P3> {
     let mut s = seed;

@@ -36,8 +36,10 @@ mod raycast_tests;
 pub mod registration;
 #[cfg(test)]
 mod registration_tests;
+pub mod slots;
 pub mod split;
 pub mod surfaces;
 #[cfg(test)]
 mod test_rng;
+pub mod triangle;
 pub mod voxel;

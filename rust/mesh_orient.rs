@@ -8,7 +8,7 @@
 //! one flips the whole shell. Shells with a boundary edge (one triangle), a non-manifold edge (three or
 //! more) or no orientation keep the winding they were given: their inside is not defined.
 
-use crate::mesh::{cross, dot, sub, V3};
+use crate::triangle::{cross, dot, sub, V3};
 
 /// The outcome: per triangle whether its winding is reversed, and whether every shell was closed and
 /// oriented.

@@ -3,6 +3,7 @@
 
 use super::*;
 use crate::ground::SplitMix64;
+use crate::triangle::axpy;
 
 fn uniform(rng: &mut SplitMix64) -> f64 {
     (rng.next() >> 11) as f64 / (1u64 << 53) as f64

@@ -3,7 +3,8 @@
 //! PCL puts a point in voxel floor(p / leaf) and emits the mean of each voxel's points; so do we (the
 //! order of the output differs: ours is the order in which voxels are first met in the input).
 
-use crate::grid::{assign_slots, P3};
+use crate::grid::P3;
+use crate::slots::assign_slots;
 
 /// Per-voxel centroids of `points` for cubic voxels of edge `leaf`.
 pub fn voxel_downsample(points: &[P3], leaf: f32) -> Vec<P3> {
