@@ -99,10 +99,10 @@ fn loss(e: f64, k: f64, c: f64) -> f64 {
     }
 }
 
-fn evaluate(
+fn evaluate<S: Surface + ?Sized>(
     points: &[P3],
     sigmas: &[f64],
-    surface: &dyn Surface,
+    surface: &S,
     views_world: &[V3],
     pose: &[f64; 4],
     o: &FitOptions,
@@ -169,7 +169,7 @@ fn evaluate(
 /// The contact with the part the point's ray enters (`Surface::ray_contact`): of the views whose ray
 /// enters the surface, the one that leaves the point the smallest residual (the sensor that most likely
 /// measured it); None where no view's does.
-fn ray_contact(surface: &dyn Surface, q: &V3, views: &[V3]) -> Option<Contact> {
+fn ray_contact<S: Surface + ?Sized>(surface: &S, q: &V3, views: &[V3]) -> Option<Contact> {
     views
         .iter()
         .filter_map(|v| surface.ray_contact(q, v))
@@ -238,9 +238,12 @@ pub fn max_cutoff(points: &[P3], viewpoints: &[V3], o: &FitOptions) -> f64 {
 
 /// Fits `surface` to `points` from the pose `start` seen from `viewpoints` (world frame; the origin
 /// when empty). None without any inlier at the start.
-pub fn fit_pose(
+///
+/// Generic over the surface, so that each kind's nearest-part search is compiled into the loop over the
+/// points (through `dyn Surface` every point paid a call, and its contact's return through memory).
+pub fn fit_pose<S: Surface + ?Sized>(
     points: &[P3],
-    surface: &dyn Surface,
+    surface: &S,
     start: [f64; 4],
     viewpoints: &[V3],
     o: &FitOptions,

@@ -8,9 +8,9 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
 use crate::args::{detached, finite_points_of, points_of};
-use crate::fit::{fit_pose as core_fit, FitOptions};
+use crate::fit::{fit_pose as core_fit, FitOptions, FitResult};
 use crate::mesh_bindings::Mesh;
-use crate::surfaces::{BoxSurface, CylinderSurface, MeshFitSurface, Surface, V3};
+use crate::surfaces::{BoxSurface, CylinderSurface, MeshFitSurface, V3};
 
 fn finite_in(values: &[f64], what: &str) -> PyResult<()> {
     if values.iter().all(|v| v.is_finite()) {
@@ -61,6 +61,30 @@ fn answer<'py>(py: Python<'py>, r: crate::fit::FitResult) -> FitAnswer<'py> {
     )
 }
 
+/// The surface a fit is made to, of one of the three kinds: [`FitSurface::fit`] runs the fit compiled for
+/// that kind ([`crate::fit::fit_pose`] is generic over the surface).
+enum FitSurface<'a> {
+    Box(BoxSurface),
+    Cylinder(CylinderSurface),
+    Mesh(MeshFitSurface<'a>),
+}
+
+impl FitSurface<'_> {
+    fn fit(
+        &self,
+        points: &[crate::grid::P3],
+        start: [f64; 4],
+        views: &[V3],
+        o: &FitOptions,
+    ) -> Option<FitResult> {
+        match self {
+            FitSurface::Box(s) => core_fit(points, s, start, views, o),
+            FitSurface::Cylinder(s) => core_fit(points, s, start, views, o),
+            FitSurface::Mesh(s) => core_fit(points, s, start, views, o),
+        }
+    }
+}
+
 /// The arguments both bindings share, checked, and `run` on them with the GIL released.
 #[allow(clippy::too_many_arguments)]
 fn with_fit<'py, R: Send>(
@@ -71,7 +95,7 @@ fn with_fit<'py, R: Send>(
     viewpoints: &PyReadonlyArray2<'py, f64>,
     options: FitOptions,
     mesh: Option<&PyRef<'py, Mesh>>,
-    run: impl FnOnce(&[crate::grid::P3], &dyn Surface, &[V3], &FitOptions) -> R + Send,
+    run: impl FnOnce(&[crate::grid::P3], &FitSurface, &[V3], &FitOptions) -> R + Send,
 ) -> PyResult<R> {
     finite_in(&dims, "dims")?;
     if dims.iter().any(|&d| d <= 0.0) {
@@ -96,8 +120,8 @@ fn with_fit<'py, R: Send>(
         "viewpoints",
     )?;
     let pts = finite_points_of(points, "points")?;
-    let surface: Box<dyn Surface + '_> = match (shape, mesh) {
-        ("mesh", Some(m)) => Box::new(MeshFitSurface {
+    let surface = match (shape, mesh) {
+        ("mesh", Some(m)) => FitSurface::Mesh(MeshFitSurface {
             mesh: m.surface(),
             reach: crate::fit::max_cutoff(&pts, &views, &options),
         }),
@@ -112,10 +136,10 @@ fn with_fit<'py, R: Send>(
             )))
         }
         (shape, None) => match shape {
-            "box" => Box::new(BoxSurface {
+            "box" => FitSurface::Box(BoxSurface {
                 half: [0.5 * dims[0], 0.5 * dims[1], 0.5 * dims[2]],
             }),
-            "cylinder" => Box::new(CylinderSurface {
+            "cylinder" => FitSurface::Cylinder(CylinderSurface {
                 radius: 0.25 * (dims[0] + dims[1]),
                 half_height: 0.5 * dims[2],
             }),
@@ -126,8 +150,7 @@ fn with_fit<'py, R: Send>(
             }
         },
     };
-    let surface: &dyn Surface = surface.as_ref();
-    detached(py, || run(&pts, surface, &views, &options))
+    detached(py, || run(&pts, &surface, &views, &options))
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -206,7 +229,7 @@ pub fn fit_pose<'py>(
         &viewpoints,
         options,
         mesh.as_ref(),
-        |pts, surface, views, options| core_fit(pts, surface, start, views, options),
+        |pts, surface, views, options| surface.fit(pts, start, views, options),
     )?;
     Ok(result.map(|r| answer(py, r)))
 }
@@ -259,7 +282,7 @@ pub fn fit_poses<'py>(
         options,
         mesh.as_ref(),
         |pts, surface, views, options| {
-            let one = |start: &[f64; 4]| core_fit(pts, surface, *start, views, options);
+            let one = |start: &[f64; 4]| surface.fit(pts, *start, views, options);
             if crate::par::workers() > 1 && starts.len() > 1 {
                 use rayon::prelude::*;
                 crate::par::install(|| starts.par_iter().map(one).collect::<Vec<_>>())

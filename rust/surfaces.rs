@@ -118,6 +118,7 @@ impl Surface for BoxSurface {
     /// `x[axis] = ±half[axis]`, the point clamped to the face's extent on the other axes. Only the
     /// winner's direction is worked out (a square root and a division per face beyond whose edge the
     /// point lies were most of the fit's time).
+    #[inline]
     fn nearest_in(&self, q: &V3, _views: &[V3], parts: u8) -> Option<Contact> {
         let h = self.half;
         let mut best: Option<(f64, usize, f64, V3, bool)> = None;
@@ -142,8 +143,11 @@ impl Surface for BoxSurface {
             }
         }
         let (_, axis, sign, at, inside) = best?;
-        let mut normal = V3::zeros();
-        normal[axis] = sign;
+        // Built lane by lane, not by a store at `axis` into a zeroed vector: reading that vector back
+        // whole right after one of its lanes was stored stalled the processor (a fifth of this function's
+        // time in a profile of the fit).
+        let lane = |k: usize| if k == axis { sign } else { 0.0 };
+        let normal = V3::new(lane(0), lane(1), lane(2));
         Some(edge_or_normal(q, at, normal, inside))
     }
 }
