@@ -433,3 +433,15 @@ def test_non_finite_clusters_are_ignored():
     bad = Cluster(center=np.array([np.nan, 0, 0]), dims=np.array(CUBE), yaw=0.0, n_points=50)
     m.update([bad, C(0.0)], 0.0, [])
     assert len(m.tracks) == 1 and np.isfinite(m.tracks[0].center).all()
+
+
+def test_distinct_models_share_one_row_per_shape():
+    """The selection's error rows are computed once per distinct model: the robots of a fleet (same dims and
+    surface) share one, a model differing in any dimension or in its surface gets its own."""
+    from rptrack.tracking.tracks import _distinct
+
+    a, b = RobotModel("a", 0.36, 0.354, 0.354), RobotModel("b", 0.36, 0.354, 0.354)
+    wide, round_ = RobotModel("wide", 0.36, 0.36, 0.354), RobotModel("round", 0.36, 0.354, 0.354, shape="cylinder")
+    distinct, of = _distinct([a, wide, b, round_, a])
+    assert [m.name for m in distinct] == ["a", "wide", "round"]
+    assert of == [0, 1, 0, 2, 0]
