@@ -158,6 +158,17 @@ impl CellTable {
         }
     }
 
+    /// A dense table's entry of cell `c`; None outside its bounds and for a hashed table.
+    #[inline]
+    pub fn dense_entry(&mut self, c: [i32; 3]) -> Option<&mut u32> {
+        match self {
+            CellTable::Dense { lo, dims, cells } => {
+                Self::dense_index(lo, dims, c).map(move |i| &mut cells[i])
+            }
+            CellTable::Hashed(_) => None,
+        }
+    }
+
     /// Sets the value of a cell unless it lies outside a dense table's bounds (for marks that only
     /// cells inside the bounds are ever asked about).
     pub fn set_within_bounds(&mut self, c: [i32; 3], v: u32) {
@@ -245,11 +256,24 @@ impl Grid {
         }
     }
 
+    /// The grid of `points`, as inserting them one after the other makes it. Each point's cell is
+    /// computed once (for the bounds and for its list), and a dense table's entry is looked up once per
+    /// point (inserting did both twice: a third of region growing's time went to building its grid).
     pub fn build(points: &[P3], cell: f32) -> Grid {
         let inv = 1.0 / cell;
-        let mut g = Grid::with_bounds(cell, CellBox::of_points(points, inv), points.len());
-        for p in points {
-            g.insert(*p);
+        let cells = cell_coords(points, inv);
+        let mut g = Grid::with_bounds(cell, CellBox::of_cells(cells.iter().copied()), points.len());
+        g.pts.extend_from_slice(points);
+        for (i, &c) in cells.iter().enumerate() {
+            let i = i as u32;
+            if let Some(head) = g.heads.dense_entry(c) {
+                g.next.push(*head);
+                *head = i;
+            } else {
+                let head = g.heads.get(c);
+                g.next.push(head);
+                g.heads.set(c, i);
+            }
         }
         g
     }
