@@ -80,12 +80,26 @@ pub fn assign_slots_one_level(cells: &[[i32; 3]], bounds: Option<CellBox>) -> (V
                 continue;
             }
         }
-        let mut s = table.get(c);
-        if s == NIL {
-            table.set(c, n);
-            s = n;
-            n += 1;
-        }
+        // A dense table's entry is looked up once; a hashed table (or a cell outside the bounds, which
+        // turns the table into one) goes through get and set.
+        let s = match table.dense_entry(c) {
+            Some(e) => {
+                if *e == NIL {
+                    *e = n;
+                    n += 1;
+                }
+                *e
+            }
+            None => {
+                let mut s = table.get(c);
+                if s == NIL {
+                    table.set(c, n);
+                    s = n;
+                    n += 1;
+                }
+                s
+            }
+        };
         slots.push(s);
         last = Some((c, s));
     }
