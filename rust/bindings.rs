@@ -457,6 +457,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     crate::split::add_to(m)?;
     crate::fit_bindings::add_to(m)?;
     crate::lsap_bindings::add_to(m)?;
+    crate::box_errors::add_to(m)?;
     crate::mesh_bindings::add_to(m)?;
     crate::deskew_bindings::add_to(m)?;
     Ok(())

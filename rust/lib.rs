@@ -3,6 +3,7 @@
 mod args;
 pub mod background;
 pub mod bindings;
+mod box_errors;
 mod class_bindings;
 pub mod cluster;
 #[cfg(test)]

@@ -196,3 +196,33 @@ def test_one_box_path_leaves_non_finite_boxes_to_the_array_path():
     assert static_error((np.inf, 0.3, 0.3), TURTLEBOT) == static_error(np.array([[np.inf, 0.3, 0.3]]), TURTLEBOT)[0]
     with pytest.raises(ValueError, match="min_dim"):
         static_error(BOX, TURTLEBOT, min_dim=0.0)
+
+
+_SIDE = st.floats(0.0, 5.0)
+_AT = st.floats(-10.0, 10.0)
+_BOXES = st.lists(st.tuples(st.tuples(_SIDE, _SIDE, _SIDE), st.tuples(_AT, _AT, _AT)), min_size=1, max_size=6)
+
+
+@settings(max_examples=300, deadline=None)
+@given(_BOXES, _BOXES, st.sampled_from([0.05, 0.01, 0.3]))
+def test_native_matrices_equal_the_broadcast_numpy_errors_bit_for_bit(a, b, min_dim):
+    """``_core.box_errors`` (continuous_error_matrix / static_error_matrix) against the NumPy equations
+    broadcast over every pair: the same bits, including clamped flat sides."""
+    from rptrack.tracking.errors import continuous_error_matrix, static_error_matrix
+
+    da, ca = np.array([x[0] for x in a]), np.array([x[1] for x in a])
+    db, cb = np.array([x[0] for x in b]), np.array([x[1] for x in b])
+    assert np.array_equal(continuous_error_matrix(da, ca, db, cb, min_dim),
+                          continuous_error(da[:, None], ca[:, None], db[None], cb[None], min_dim))
+    assert np.array_equal(static_error_matrix(da, db, min_dim), static_error(da[:, None], db[None], min_dim))
+
+
+def test_native_matrices_fall_back_for_non_finite_boxes():
+    from rptrack.tracking.errors import continuous_error_matrix
+
+    da = np.array([[0.3, 0.2, 0.1], [np.nan, 0.2, 0.1]])
+    got = continuous_error_matrix(da, np.zeros((2, 3)), np.array([[0.3, 0.2, 0.1]]), np.zeros((1, 3)))
+    assert got[0, 0] == 0.0 and np.isnan(got[1, 0])
+    with pytest.raises(ValueError, match="centres of both"):
+        from rptrack import _core
+        _core.box_errors(da[:1], da[:1], 0.05, np.zeros((1, 3)), None)

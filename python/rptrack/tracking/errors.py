@@ -20,12 +20,16 @@ import math
 
 import numpy as np
 
+from rptrack import _core
+
 __all__ = [
     "aspect_error",
     "continuous_error",
+    "continuous_error_matrix",
     "distance_error",
     "sorted_dims",
     "static_error",
+    "static_error_matrix",
     "volume_error",
 ]
 
@@ -171,3 +175,29 @@ def continuous_error(dims_a, center_a, dims_b, center_b, min_dim: float = DEFAUL
             return np.float64((3.0 * _aspect_one(fa, fb) + _volume_one(fa, fb) + 3.0 * distance) / 7.0)
     sa, sb = sorted_dims(dims_a, min_dim), sorted_dims(dims_b, min_dim)
     return (3.0 * _aspect(sa, sb) + _volume_ratio(sa, sb) + 3.0 * distance_error(center_a, center_b)) / 7.0
+
+
+def _rows(a) -> np.ndarray:
+    return np.ascontiguousarray(np.asarray(a, dtype=np.float64).reshape(-1, 3))
+
+
+def continuous_error_matrix(dims_a, centers_a, dims_b, centers_b, min_dim: float = DEFAULT_MIN_DIM) -> np.ndarray:
+    """(N, M) :func:`continuous_error` of each box ``a`` ((N, 3) dims and centres) against each box ``b``
+    ((M, 3)): the same values as broadcasting it over the pairs, in one native call (``_core.box_errors``; the
+    tracker's per-frame cluster-by-track matrices were a dozen NumPy operations each). Non-finite boxes take
+    the NumPy path."""
+    da, ca, db, cb = _rows(dims_a), _rows(centers_a), _rows(dims_b), _rows(centers_b)
+    try:
+        return _core.box_errors(da, db, float(min_dim), ca, cb)
+    except ValueError:
+        return continuous_error(da[:, None, :], ca[:, None, :], db[None], cb[None], min_dim)
+
+
+def static_error_matrix(dims_a, dims_b, min_dim: float = DEFAULT_MIN_DIM) -> np.ndarray:
+    """(N, M) :func:`static_error` of each box ``a`` ((N, 3) dims) against each box or model ``b`` ((M, 3)),
+    as :func:`continuous_error_matrix` computes it."""
+    da, db = _rows(dims_a), _rows(dims_b)
+    try:
+        return _core.box_errors(da, db, float(min_dim))
+    except ValueError:
+        return static_error(da[:, None, :], db[None], min_dim)

@@ -33,7 +33,7 @@ import numpy as np
 from rptrack import _core
 from rptrack.tracking import motion
 from rptrack.tracking.centre_filter import CentreFilter
-from rptrack.tracking.errors import continuous_error, static_error
+from rptrack.tracking.errors import continuous_error_matrix, static_error
 from rptrack.tracking.kalman import chi2_3dof_quantile
 from rptrack.types import Cluster, RobotModel
 
@@ -249,7 +249,7 @@ def motion_columns(tracks: Sequence, preds: dict, err: np.ndarray, dims: np.ndar
     for ti, t in enumerate(tracks):
         if t.id in preds:
             _name, pos, cov = preds[t.id]
-            err[:, ti] = continuous_error(dims, centers, np.asarray(t.dims, np.float64), pos, min_dim)
+            err[:, ti] = continuous_error_matrix(dims, centers, t.dims, pos, min_dim)[:, 0]
             out[ti] = mahalanobis2(centers, pos, cov)
     return out
 

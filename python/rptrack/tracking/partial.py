@@ -35,7 +35,7 @@ from collections import deque
 
 import numpy as np
 
-from rptrack.tracking.errors import DEFAULT_MIN_DIM, static_error
+from rptrack.tracking.errors import DEFAULT_MIN_DIM, static_error, static_error_matrix
 from rptrack.types import Cluster, RobotModel
 
 __all__ = ["PartHistory", "PartViews", "cluster_shape_error", "shape_error"]
@@ -49,6 +49,10 @@ _FULL = math.sin(math.radians(FULL_FACE_ANGLE))
 def shape_error(dims, floor_dims, model_dims, min_dim: float = DEFAULT_MIN_DIM):
     """The static error of boxes against a model, each box counting with the better fit of itself and its
     floor-extended version (the same dims where there is none): a ground robot seen only from above."""
+    d, f = np.asarray(dims, np.float64), np.asarray(floor_dims, np.float64)
+    if d.ndim == 2 and f.shape == d.shape and np.shape(model_dims) == (3,):  # a frame's boxes: one native call each
+        return np.minimum(static_error_matrix(d, model_dims, min_dim)[:, 0],
+                          static_error_matrix(f, model_dims, min_dim)[:, 0])
     return np.minimum(static_error(dims, model_dims, min_dim), static_error(floor_dims, model_dims, min_dim))
 
 

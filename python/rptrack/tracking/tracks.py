@@ -40,7 +40,7 @@ from rptrack.config import TrackingConfig
 from rptrack.tracking import fleet as fleet_mod
 from rptrack.tracking.assignment import deferred_acceptance as _deferred_acceptance
 from rptrack.tracking.assignment import min_cost_matching
-from rptrack.tracking.errors import continuous_error
+from rptrack.tracking.errors import continuous_error, continuous_error_matrix
 from rptrack.tracking.partial import PartViews, cluster_shape_error, shape_error
 from rptrack.tracking.partial import floor_or_own as _floor_or_own
 from rptrack.tracking.track import Track
@@ -212,13 +212,13 @@ class TrackManager:
         n_c, n_t = len(frame), len(tracks)
         holder: list[int | None] = [None] * n_t
         if n_c and n_t:
-            c_dims = np.stack([np.asarray(c.dims, dtype=np.float64) for c in frame])[:, None, :]
-            c_cent = np.stack([np.asarray(c.center, dtype=np.float64) for c in frame])[:, None, :]
-            t_dims = np.stack([np.asarray(t.dims, dtype=np.float64) for t in tracks])[None, :, :]
-            t_cent = np.stack([np.asarray(t.center, dtype=np.float64) for t in tracks])[None, :, :]
-            err = continuous_error(c_dims, c_cent, t_dims, t_cent, cfg.min_box_dim)  # (clusters, tracks)
+            c_dims = np.array([c.dims for c in frame], dtype=np.float64)
+            c_cent = np.array([c.center for c in frame], dtype=np.float64)
+            t_dims = np.array([t.dims for t in tracks], dtype=np.float64)
+            t_cent = np.array([t.center for t in tracks], dtype=np.float64)
+            err = continuous_error_matrix(c_dims, c_cent, t_dims, t_cent, cfg.min_box_dim)  # (clusters, tracks)
             preds = fleet_mod.predictions(self.selected, self._fleet, stamp)
-            gated = fleet_mod.motion_columns(tracks, preds, err, c_dims[:, 0], c_cent[:, 0], cfg.min_box_dim)
+            gated = fleet_mod.motion_columns(tracks, preds, err, c_dims, c_cent, cfg.min_box_dim)
 
             allowed = err < cfg.max_continuous_error
             for ti, d2 in gated.items():
