@@ -98,7 +98,11 @@ def test_a_drone_lifting_off_is_in_the_air_not_on_the_floor():
     x500 = RobotModel("x500", 0.5, 0.5, 0.3)
     # 6 cm up: bottom above the cut by 4 cm, top 6 cm above the standing model's; before, z = 0.15 (floor).
     _, pose = _measure(x500, [0.0, 0.0, 0.21], [0.5, 0.5, 0.3])
-    assert pose.position[2] == pytest.approx(0.21)
+    # In the air; its seen top (the box spans the model's height) moved down by the range noise along the view
+    # (test_a_drones_near_faces_are_moved_back_by_the_noise_where_its_seen_box_spans_the_model), 0.84 cm.
+    ray = np.array([3.0, 0.0, 0.21 - 1.5])
+    sigma = 0.005 * np.linalg.norm(ray) + 0.005  # the default ToF noise
+    assert pose.position[2] == pytest.approx(0.21 - sigma * 1.29 / np.linalg.norm(ray))
     assert math.isnan(pose.yaw)  # in the air: no heading
     _, standing = _measure(x500, [0.0, 0.0, 0.16], [0.5, 0.5, 0.28])
     assert standing.position[2] == pytest.approx(0.15)
@@ -128,7 +132,9 @@ def test_partial_view_noise_grows_along_what_a_drone_box_misses():
     est, pose = _measure(tello, [0.0, 0.0, 1.0], [0.18, 0.02, 0.04])
     assert est.flown
     std = np.asarray(pose.extra["std"])
-    assert std.shape == (3,) and std[2] < std[0]  # its height measured directly
+    # Its height measured directly: never noisier than horizontally (where, without a steady share of its box
+    # error, the std is the returns' alone too: test_a_drones_placed_box_counts_its_partial_view_per_axis_only).
+    assert std.shape == (3,) and std[2] <= std[0]
     p = est.filter.history[-1].covariance
     # Missing 15 cm across (y), nothing along x: y's variance holds that missing extent, x's does not; both
     # hold the floor of two range-noise widths (the seen faces are noisy extremes): the default ToF noise,
@@ -136,6 +142,23 @@ def test_partial_view_noise_grows_along_what_a_drone_box_misses():
     floor = (2.0 * (0.005 * math.hypot(3.0, 0.5) + 0.005)) ** 2
     assert p[1, 1] == pytest.approx(std[1] ** 2 + 0.15**2 + floor, rel=1e-6)
     assert p[0, 0] == pytest.approx(std[0] ** 2 + floor, rel=1e-6)
+
+
+def test_a_drones_placed_box_counts_its_partial_view_per_axis_only():
+    """A Tello in the air seen 2 of 17 cm across, 200 returns: its isotropic noise is the returns' alone,
+    sqrt(0.01^2 + 0.1^2 / 200) (the partial view is in the covariance along the axis it misses, test above);
+    the same box of a ground robot on the floor keeps a sixth of its box error on every axis, and a drone's
+    box that suddenly fits far worse than usual (a merge) still counts that excess fully."""
+    tello = RobotModel("tello", 0.18, 0.17, 0.043)
+    est, pose = _measure(tello, [0.0, 0.0, 1.0], [0.18, 0.02, 0.04])
+    assert est.flown
+    assert np.asarray(pose.extra["std"])[0] == pytest.approx(math.hypot(0.01, 0.1 / math.sqrt(200.0)), rel=1e-9)
+    bot = RobotModel("bot", 0.18, 0.17, 0.043)
+    ground, gpose = _measure(bot, [0.0, 0.0, 0.0215], [0.18, 0.02, 0.043])
+    assert not ground.flown
+    assert float(np.atleast_1d(gpose.extra["std"])[0]) > 2.0 * math.hypot(0.01, 0.1 / math.sqrt(200.0))
+    _, merged = _measure(tello, [0.0, 0.0, 1.0], [0.6, 0.5, 0.3], est)
+    assert np.asarray(merged.extra["std"])[0] > 0.1
 
 
 def test_a_drones_near_faces_are_moved_back_by_the_noise_where_its_seen_box_spans_the_model():
@@ -156,6 +179,24 @@ def test_a_drones_near_faces_are_moved_back_by_the_noise_where_its_seen_box_span
     np.testing.assert_allclose(placed([0.5, 0.2, 0.1]), [0.02, 0.0, 0.0], atol=1e-12)
 
 
+def test_a_drones_top_seen_from_above_is_moved_back_by_the_noise_where_its_seen_box_spans_the_height():
+    """View 30 degrees down along x, model 50 x 30 x 10 cm, noise 2 cm. Seen 12 cm tall: its top moved down by
+    2 cm * sin 30 = 1 cm, 11 cm still span the height: centred 0.5 cm lower; the near face along x by 2 cm *
+    cos 30 (the model's depth behind it). Seen 8 cm tall (short): the missing 2 cm laid below as before
+    (30 degrees is past full_shift_angle), 1 cm lower, nothing moved back."""
+    c, s = math.cos(math.radians(30.0)), math.sin(math.radians(30.0))
+    view, model = np.array([c, 0.0, -s]), np.array([0.5, 0.3, 0.1])
+
+    def placed(height):
+        return place_model(np.zeros(3), np.array([0.5, 0.3, height]), 0.0, model, view, near_noise=0.02)
+
+    np.testing.assert_allclose(placed(0.12), [0.02 * c, 0.0, -0.005], atol=1e-12)
+    np.testing.assert_allclose(placed(0.08), [0.02 * c, 0.0, -0.01], atol=1e-12)
+    # Without the noise nothing moves the complete top.
+    np.testing.assert_allclose(place_model(np.zeros(3), np.array([0.5, 0.3, 0.12]), 0.0, model, view),
+                               [0.0, 0.0, 0.0], atol=1e-12)
+
+
 def test_a_drone_in_the_air_is_placed_from_its_noise_corrected_near_face():
     """A Tello seen from (-3, 0, 1.5), 19 x 18 cm: its near face (x = -0.095) moved back by one range-noise
     width at 3.04 m times the view's horizontal cosine, the model's 18 cm laid behind it, by hand. Seen 10 cm
@@ -164,11 +205,15 @@ def test_a_drone_in_the_air_is_placed_from_its_noise_corrected_near_face():
     rng = math.hypot(3.0, 0.5)
     sigma = 0.005 * rng + 0.005  # the default ToF noise
     assert near_face_noise(sigma) == pytest.approx(sigma)
+    # Its top (seen 4 cm tall: the model's height) moved down by sigma * 0.5 / rng, which then leaves that much
+    # of the height to lay below it, at 0.5 / rng / sin 20 deg of it (full_shift_angle).
+    down = sigma * 0.5 / rng
+    z = 1.0 - 0.5 * down * (1.0 + 0.5 / rng / math.sin(math.radians(20.0)))
     est, pose = _measure(tello, [0.0, 0.0, 1.0], [0.19, 0.18, 0.04])
     assert est.flown
-    np.testing.assert_allclose(pose.extra["raw_position"], [-0.005 + sigma * 3.0 / rng, 0.0, 1.0], atol=1e-9)
+    np.testing.assert_allclose(pose.extra["raw_position"], [-0.005 + sigma * 3.0 / rng, 0.0, z], atol=1e-9)
     _, short = _measure(tello, [0.0, 0.0, 1.0], [0.10, 0.17, 0.04])
-    np.testing.assert_allclose(short.extra["raw_position"], [0.035, 0.0, 1.0], atol=1e-9)
+    np.testing.assert_allclose(short.extra["raw_position"], [0.035, 0.0, z], atol=1e-9)
 
 
 def test_a_ground_robot_merged_with_something_taller_stays_on_the_floor():

@@ -333,7 +333,9 @@ class RobotEstimator:
         """
         cfg = self._motion
         n = int(cluster.n_points)
-        std = motion.measurement_std(n, self._excess_fit(dims), cfg, fit_var=None if fit is None else 0.0)
+        # A model-aware box in the air: its steady error (a partial view) is counted per axis below.
+        steady = not (airborne and fit is None and extents is not None)
+        std = motion.measurement_std(n, self._excess_fit(dims, steady), cfg, fit_var=None if fit is None else 0.0)
         cov = None if fit is None else _start_for_prior(np.asarray(fit.covariance, np.float64)[:3, :3],
                                                         motion.measurement_std(n, 0.0, cfg) ** 2)
         if not airborne:
@@ -348,18 +350,25 @@ class RobotEstimator:
         axes = np.array([[cy, sy, 0.0], [-sy, cy, 0.0], [0.0, 0.0, 1.0]])
         return std, axes.T @ np.diag((PARTIAL_STD * missing) ** 2 + (PARTIAL_FLOOR * sigma) ** 2) @ axes
 
-    def _excess_fit(self, dims) -> float:
+    def _excess_fit(self, dims, steady: bool = True) -> float:
         """How much worse than usual this box fits the robot's model: the fit error of the noise model.
 
         A robot's boxes differ from its datasheet by a steady amount that depends on the sensor (a small
         drone's integrated cloud is always flat and partial); that says little about a single measurement,
-        so it counts for a sixth. A box that suddenly fits much worse (a merge with a person walking past, a
-        half-occluded robot) says much, and its excess over the usual counts fully.
+        so it counts for a sixth (``steady``). A box that suddenly fits much worse (a merge with a person
+        walking past, a half-occluded robot) says much, and its excess over the usual counts fully.
+
+        Without ``steady`` (a robot in the air placed by its model-aware box) the steady part does not count:
+        there the partial view's uncertainty is the missing extent along each axis (:meth:`_noise`'s
+        covariance), and the sixth of its box error counted it again on every axis, 4-5 cm whatever the
+        returns: a Tello's 200-return views (their centres 0.2-1 cm off) were trusted like its 10-return
+        ones (3-6 cm off). Without it, Tello pair 1.13 -> 1.06 and 1.93 -> 1.87 cm (max 5.72 -> 5.34 cm),
+        the Tello at --integrate 0.1 1.78 -> 1.70 cm; the others within 0.02 cm.
         """
         fit = float(static_error(dims, self.model.dims, self.config.tracking.min_box_dim))
         usual = fit if self._usual_fit is None else self._usual_fit
         self._usual_fit = usual + FIT_RATE * (min(fit, usual + 1.0) - usual)
-        return float(np.hypot(max(fit - usual, 0.0), fit / 6.0))
+        return float(np.hypot(max(fit - usual, 0.0), fit / 6.0 if steady else 0.0))
 
     def _yaw(self, stamp: float, box_yaw: float, dims, velocity, velocity_std: float, airborne: bool) -> float:
         """The published heading of this frame, or :data:`UNOBSERVED` (module docstring)."""
