@@ -110,3 +110,34 @@ def test_a_simulated_tello_is_nearer_its_truth_across_the_view_with_its_points_m
     without = _across_rms(monkeypatch, False)
     assert with_mean < 0.0102, with_mean
     assert with_mean < without - 0.001, (with_mean, without)
+
+
+def _across_variance(model, dims, centroid):
+    est = RobotEstimator(model, TrackerConfig(profile="default"))
+    cluster = Cluster(center=np.array([0.0, 0.0, 1.0]), dims=np.array(dims, float), yaw=0.0, n_points=40,
+                      centroid=None if centroid is None else np.array(centroid, float))
+    pose = est.measure(0.0, cluster, 1, _on_floor, [np.array([-3.0, 0.0, 1.5])])
+    assert est.flown
+    # The filter starts on its first measurement: its covariance is the measurement's noise.
+    return float(est.filter.history[-1].covariance[1, 1]), float(np.asarray(pose.extra["std"])[1])
+
+
+def test_a_drone_placed_on_its_points_mean_across_the_view_is_not_uncertain_there_by_the_width_its_box_misses():
+    """Seen from (-3, 0, 1.5), a Tello 4 of 17 cm wide across the view (y), its 18 cm along it: across, its
+    centre is its points' mean (it misses 76 %, past ACROSS_MEAN_SHARE), so y's variance holds the floor of two
+    range-noise widths and not the 13 cm it misses; without its points' mean its box's centre is used, and
+    those 13 cm count. An X500-sized drone (the noise does not hide its shape: its returns follow its arms and
+    body, not its box) keeps what it misses (40 cm) with its points' mean too."""
+    sigma = 0.005 * math.hypot(3.0, 0.5) + 0.005  # the default ToF noise at the drone
+    floor = (2.0 * sigma) ** 2
+    tello = RobotModel("tello", 0.18, 0.17, 0.04)
+    var, std = _across_variance(tello, [0.18, 0.04, 0.04], [0.0, 0.01, 1.0])
+    assert var == pytest.approx(std**2 + floor, rel=1e-9)
+    var, std = _across_variance(tello, [0.18, 0.04, 0.04], None)
+    assert var == pytest.approx(std**2 + 0.13**2 + floor, rel=1e-9)
+    # Half the share (missing 15 % of the width: half of ACROSS_MEAN_SHARE): half the missing 2.55 cm counts.
+    var, std = _across_variance(tello, [0.18, 0.85 * 0.17, 0.04], [0.0, 0.01, 1.0])
+    assert var == pytest.approx(std**2 + (0.5 * 0.15 * 0.17) ** 2 + floor, rel=1e-9)
+    x500 = RobotModel("x500", 0.5, 0.5, 0.3)
+    var, std = _across_variance(x500, [0.5, 0.1, 0.3], [0.0, 0.01, 1.0])
+    assert var == pytest.approx(std**2 + 0.4**2 + floor, rel=1e-9)

@@ -149,7 +149,7 @@ class RobotEstimator:
             airborne, floor = False, self._floor  # on the floor where it stood, beside something taller
         if floor is not None:
             self._floor = floor
-        extents = None
+        extents = direction = None
         placed = position  # the model-aware centre published where no fit is used
         if cfg.refine.centring in ("model", "fit"):
             extents = self.heading.model_extents(box_yaw, dims)
@@ -191,7 +191,8 @@ class RobotEstimator:
         if self.filter is not None:
             if airborne:
                 self.filter.flying = True  # from now on (rptrack.tracking.motion.MotionFilter)
-            std, cov = self._noise(cluster, dims, box_yaw, extents if fit is None else None, fit, airborne, sigma)
+            std, cov = self._noise(cluster, dims, box_yaw, extents if fit is None else None, fit, airborne, sigma,
+                                   direction)
             step = self.filter.update(stamp, raw, std, cov)
             position, velocity, velocity_std = step.position, step.velocity, _horizontal_std(step.covariance)
             extra.update(accepted=step.accepted, std=std, segment=step.segment)
@@ -298,7 +299,7 @@ class RobotEstimator:
         return on_floor(probe, dims, self.model) is None
 
     def _noise(self, cluster: Cluster, dims, box_yaw: float, extents, fit: ShapeFit | None,
-               airborne: bool, sigma: float = 0.0) -> tuple[np.ndarray | float, np.ndarray | None]:
+               airborne: bool, sigma: float = 0.0, direction=None) -> tuple[np.ndarray | float, np.ndarray | None]:
         """The measurement noise of this frame's position for the motion filter: ``(std, covariance)``.
 
         The isotropic part is :func:`motion.measurement_std` (where a fit measured the position, without
@@ -321,7 +322,13 @@ class RobotEstimator:
           nothing it is still known only to the range noise ``sigma`` (its faces are the returns' noisy
           extremes): :data:`PARTIAL_FLOOR` noise widths at least. Without that floor, the X500's frames whose
           noise had widened the seen box to the model's depth (13 mm toward the sensor) counted as all but exact
-          and outweighed the others.
+          and outweighed the others. Across the view, where its centre is its points' mean
+          (:func:`_across_middle`), only the seen box's share of it is uncertain by the width missed there,
+          for a robot whose shape the noise hides (:func:`noise_hides_shape`: its returns scatter over it as
+          over a solid box, and their mean is its middle): a Tello's sparse views, 3-4 cm off across, had
+          10-15 cm of noise there, and the smoother cut its turns (Tello pair, the second: 1.87 -> 1.78 cm,
+          max 5.34 -> 5.25 cm; at --integrate 0.1 1.67 -> 1.61 cm). An X500's returns follow its arms and
+          body, not its box: its points' mean is no better there than its box (taken so, 1.69 -> 2.11 cm).
 
         A ground robot's fit has its prior replaced by its start's noise too: a Tello standing before take-off
         is seen on its prop discs' tops, which say nothing of x and y, and its clean frames' covariance was the
@@ -346,6 +353,13 @@ class RobotEstimator:
         if fit is not None or extents is None:
             return std, cov
         missing = np.maximum(np.asarray(extents, np.float64) - np.asarray(dims, np.float64), 0.0)
+        if cluster.centroid is not None and noise_hides_shape(self.model, sigma):
+            across = _across_share(dims, box_yaw, extents, direction)
+            if across is not None:
+                # Across the view its centre is the points' mean by this share (_across_middle): only the
+                # seen box's centre, by the rest, is uncertain by the width it misses there.
+                axis, share = int(np.argmax(across[1])), across[2]
+                missing[axis] *= 1.0 - share
         cy, sy = math.cos(box_yaw), math.sin(box_yaw)
         axes = np.array([[cy, sy, 0.0], [-sy, cy, 0.0], [0.0, 0.0, 1.0]])
         return std, axes.T @ np.diag((PARTIAL_STD * missing) ** 2 + (PARTIAL_FLOOR * sigma) ** 2) @ axes
@@ -483,6 +497,27 @@ class _FirstHeading:
         return h
 
 
+def _across_share(dims, box_yaw: float, extents, direction) -> tuple[np.ndarray, np.ndarray, float] | None:
+    """Across the view of a robot in the air (``direction``: the sensors'): the horizontal unit vector normal to
+    the view, the absolute cosines of the box's two horizontal axes with it, and the share of the model's
+    width there that the seen box misses, as a weight: 0 where it spans the model, 1 from
+    :data:`ACROSS_MEAN_SHARE` missing on (:func:`_across_middle`). None looking straight down or without a view."""
+    if direction is None:
+        return None
+    d = np.asarray(direction, np.float64)
+    flat = math.hypot(float(d[0]), float(d[1]))
+    if flat < 1e-9:
+        return None
+    across = np.array([-d[1] / flat, d[0] / flat, 0.0])
+    cy, sy = math.cos(box_yaw), math.sin(box_yaw)
+    proj = np.abs(np.array([cy * across[0] + sy * across[1], -sy * across[0] + cy * across[1]]))
+    seen = float(np.asarray(dims, np.float64)[:2] @ proj)
+    model = float(np.asarray(extents, np.float64)[:2] @ proj)
+    if model <= 1e-9:
+        return None
+    return across, proj, float(np.clip((1.0 - seen / model) / ACROSS_MEAN_SHARE, 0.0, 1.0))
+
+
 def _across_middle(placed, center, dims, box_yaw: float, extents, direction, centroid) -> np.ndarray:
     """``placed`` (a robot in the air's model-aware centre) moved across the view toward the points' mean
     ``centroid``, by how much of the model's width across the view the seen box misses: not at all where it
@@ -496,20 +531,10 @@ def _across_middle(placed, center, dims, box_yaw: float, extents, direction, cen
     body's returns are not spread evenly) 1.74 -> 2.29 cm. Widths across the view are the boxes' extents
     projected on the horizontal normal to the view (the seen box's yaw is any for a drone's few points, the
     model's extents are laid along the same axes)."""
-    if centroid is None or direction is None:
+    got = None if centroid is None else _across_share(dims, box_yaw, extents, direction)
+    if got is None:
         return placed
-    d = np.asarray(direction, np.float64)
-    flat = math.hypot(float(d[0]), float(d[1]))
-    if flat < 1e-9:
-        return placed
-    across = np.array([-d[1] / flat, d[0] / flat, 0.0])
-    cy, sy = math.cos(box_yaw), math.sin(box_yaw)
-    proj = np.abs(np.array([cy * across[0] + sy * across[1], -sy * across[0] + cy * across[1]]))
-    seen = float(np.asarray(dims, np.float64)[:2] @ proj)
-    model = float(np.asarray(extents, np.float64)[:2] @ proj)
-    if model <= 1e-9:
-        return placed
-    share = float(np.clip((1.0 - seen / model) / ACROSS_MEAN_SHARE, 0.0, 1.0))
+    across, _, share = got
     off = float((np.asarray(centroid, np.float64) - np.asarray(center, np.float64)) @ across)
     return np.asarray(placed, np.float64) + share * off * across
 
