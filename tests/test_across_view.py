@@ -1,5 +1,5 @@
 """A robot in the air placed across the view from its points' mean where its seen box misses much of the
-model's width there (tracking.estimate._across_middle)."""
+model's width there (tracking.across.across_middle)."""
 
 import math
 import sys
@@ -10,7 +10,8 @@ import pytest
 
 from rptrack import TrackerConfig
 from rptrack.tracking import estimate
-from rptrack.tracking.estimate import ACROSS_MEAN_SHARE, RobotEstimator, _across_middle
+from rptrack.tracking.across import ACROSS_MEAN_SHARE, across_middle
+from rptrack.tracking.estimate import RobotEstimator
 from rptrack.types import Cluster, RobotModel
 
 TELLO = np.array([0.18, 0.17, 0.04])  # extents along the box's axes (yaw, across, up)
@@ -20,31 +21,31 @@ VIEW = np.array([1.0, 0.0, 0.0])  # the sensors look along +x: across the view i
 def test_the_mean_counts_by_how_much_of_the_width_across_the_view_is_missing():
     placed, center, centroid = np.array([0.05, 0.0, 1.0]), np.array([0.0, 0.0, 1.0]), np.array([-0.02, 0.03, 0.9])
     # Seen 3.4 of 17 cm across: 80 % missing, more than ACROSS_MEAN_SHARE: the mean's y, and only its y.
-    out = _across_middle(placed, center, [0.05, 0.034, 0.04], 0.0, TELLO, VIEW, centroid)
+    out = across_middle(placed, center, [0.05, 0.034, 0.04], 0.0, TELLO, VIEW, centroid)
     np.testing.assert_allclose(out, [0.05, 0.03, 1.0], atol=1e-12)
     # Seen 85 %: 15 % missing of the 30 % that count fully: half of it, by hand.
     assert ACROSS_MEAN_SHARE == pytest.approx(0.3)
-    out = _across_middle(placed, center, [0.05, 0.85 * 0.17, 0.04], 0.0, TELLO, VIEW, centroid)
+    out = across_middle(placed, center, [0.05, 0.85 * 0.17, 0.04], 0.0, TELLO, VIEW, centroid)
     np.testing.assert_allclose(out, [0.05, 0.015, 1.0], atol=1e-12)
     # Seen whole (or wider, noise): the box's centre across the view stays.
     for width in (0.17, 0.2):
-        out = _across_middle(placed, center, [0.05, width, 0.04], 0.0, TELLO, VIEW, centroid)
+        out = across_middle(placed, center, [0.05, width, 0.04], 0.0, TELLO, VIEW, centroid)
         np.testing.assert_allclose(out, placed, atol=1e-12)
 
 
 def test_widths_across_the_view_are_the_boxes_projected_normal_to_it():
     """A box yawed 90 degrees has its first axis across the view: its 0.034 there against the model's 0.18."""
     center, centroid = np.zeros(3), np.array([0.0, -0.02, 0.0])
-    out = _across_middle(center, center, [0.034, 0.17, 0.04], 0.5 * math.pi, TELLO, VIEW, centroid)
+    out = across_middle(center, center, [0.034, 0.17, 0.04], 0.5 * math.pi, TELLO, VIEW, centroid)
     np.testing.assert_allclose(out, [0.0, -0.02, 0.0], atol=1e-12)
     # Yawed 45 degrees, both axes count: (0.12 + 0.12) / sqrt(2) seen of (0.18 + 0.17) / sqrt(2): 69 % of it,
     # 31 % missing, more than 30 %: the whole offset.
-    out = _across_middle(center, center, [0.12, 0.12, 0.04], 0.25 * math.pi, TELLO, VIEW, centroid)
+    out = across_middle(center, center, [0.12, 0.12, 0.04], 0.25 * math.pi, TELLO, VIEW, centroid)
     np.testing.assert_allclose(out, [0.0, -0.02, 0.0], atol=1e-12)
     # Looking straight down nothing is across the view: nothing moves; nor without the points' mean.
-    np.testing.assert_allclose(_across_middle(center, center, [0.03, 0.03, 0.04], 0.0, TELLO,
+    np.testing.assert_allclose(across_middle(center, center, [0.03, 0.03, 0.04], 0.0, TELLO,
                                               np.array([0.0, 0.0, -1.0]), centroid), center)
-    np.testing.assert_allclose(_across_middle(center, center, [0.03, 0.03, 0.04], 0.0, TELLO, VIEW, None), center)
+    np.testing.assert_allclose(across_middle(center, center, [0.03, 0.03, 0.04], 0.0, TELLO, VIEW, None), center)
 
 
 def _on_floor(center, dims, model, cut=0.02, contact=0.1):

@@ -103,7 +103,7 @@ def place_model(center, dims, yaw: float, model_dims, direction, full_shift_angl
     back by it (times the axis's cosine with the view) before the model is laid against it; see
     :func:`near_face_noise`. Vertically too: a drone seen from above shows its top (a Tello's prop discs)
     far more than its bottom, and the noise along the slightly downward rays lifted its seen top (the Tello
-    under the Avia, 8 degrees down, sat 4-5 mm high; moved back, the smoothed paths 0.01-0.03 cm nearer
+    under the Avia, 8 degrees down, sat 4-5 mm high; moved back, the smoothed paths up to 0.03 cm nearer
     their truth).
     """
     c = np.asarray(center, dtype=np.float64).copy()
