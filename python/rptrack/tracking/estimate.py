@@ -40,6 +40,8 @@ from rptrack.pipeline.model_fit import (
 )
 from rptrack.pipeline.shape_fit import ShapeFit, ShapeTrust, fit_shape, noise_hides_shape, noise_of
 from rptrack.tracking import motion
+from rptrack.tracking.across import across_middle as _across_middle
+from rptrack.tracking.across import across_share
 from rptrack.tracking.errors import static_error
 from rptrack.types import Cluster, Pose, RobotModel
 
@@ -55,8 +57,6 @@ LIFT_HEIGHT_SHARE = 0.9  # ... where it spans this share of the model's height (
 FIT_PRIOR_POSITION = 0.1  # m: the model fit's prior about its start (rust/fit.rs, fit_pose's default)
 PARTIAL_STD = 1.0  # noise of a flying robot's model-aware centre per metre of the model it misses along an axis
 PARTIAL_FLOOR = 2.0  # ... and at least this many range-noise widths where it misses nothing (its faces are noisy)
-ACROSS_MEAN_SHARE = 0.3  # share of the model's width across the view a seen box misses from which the points'
-# mean places a robot in the air across the view (_across_middle)
 MERGE_HEIGHT_SHARE = 0.2  # a box this much taller than the model is a merge, not the robot (_merged_taller)
 FloorFn = Callable[[np.ndarray, np.ndarray, RobotModel], "np.ndarray | None"]
 
@@ -149,7 +149,7 @@ class RobotEstimator:
             airborne, floor = False, self._floor  # on the floor where it stood, beside something taller
         if floor is not None:
             self._floor = floor
-        extents = None
+        extents = direction = None
         placed = position  # the model-aware centre published where no fit is used
         if cfg.refine.centring in ("model", "fit"):
             extents = self.heading.model_extents(box_yaw, dims)
@@ -191,7 +191,8 @@ class RobotEstimator:
         if self.filter is not None:
             if airborne:
                 self.filter.flying = True  # from now on (rptrack.tracking.motion.MotionFilter)
-            std, cov = self._noise(cluster, dims, box_yaw, extents if fit is None else None, fit, airborne, sigma)
+            std, cov = self._noise(cluster, dims, box_yaw, extents if fit is None else None, fit, airborne, sigma,
+                                   direction)
             step = self.filter.update(stamp, raw, std, cov)
             position, velocity, velocity_std = step.position, step.velocity, _horizontal_std(step.covariance)
             extra.update(accepted=step.accepted, std=std, segment=step.segment)
@@ -298,7 +299,7 @@ class RobotEstimator:
         return on_floor(probe, dims, self.model) is None
 
     def _noise(self, cluster: Cluster, dims, box_yaw: float, extents, fit: ShapeFit | None,
-               airborne: bool, sigma: float = 0.0) -> tuple[np.ndarray | float, np.ndarray | None]:
+               airborne: bool, sigma: float = 0.0, direction=None) -> tuple[np.ndarray | float, np.ndarray | None]:
         """The measurement noise of this frame's position for the motion filter: ``(std, covariance)``.
 
         The isotropic part is :func:`motion.measurement_std` (where a fit measured the position, without
@@ -321,7 +322,13 @@ class RobotEstimator:
           nothing it is still known only to the range noise ``sigma`` (its faces are the returns' noisy
           extremes): :data:`PARTIAL_FLOOR` noise widths at least. Without that floor, the X500's frames whose
           noise had widened the seen box to the model's depth (13 mm toward the sensor) counted as all but exact
-          and outweighed the others.
+          and outweighed the others. Across the view, where its centre is its points' mean
+          (:func:`_across_middle`), only the seen box's share of it is uncertain by the width missed there,
+          for a robot whose shape the noise hides (:func:`noise_hides_shape`: its returns scatter over it as
+          over a solid box, and their mean is its middle): a Tello's sparse views, 3-4 cm off across, had
+          10-15 cm of noise there, and the smoother cut its turns (Tello pair, the second: 1.87 -> 1.78 cm,
+          max 5.34 -> 5.25 cm; at --integrate 0.1 1.67 -> 1.61 cm). An X500's returns follow its arms and
+          body, not its box: its points' mean is no better there than its box (taken so, 1.69 -> 2.11 cm).
 
         A ground robot's fit has its prior replaced by its start's noise too: a Tello standing before take-off
         is seen on its prop discs' tops, which say nothing of x and y, and its clean frames' covariance was the
@@ -333,7 +340,9 @@ class RobotEstimator:
         """
         cfg = self._motion
         n = int(cluster.n_points)
-        std = motion.measurement_std(n, self._excess_fit(dims), cfg, fit_var=None if fit is None else 0.0)
+        # A model-aware box in the air: its steady error (a partial view) is counted per axis below.
+        steady = not (airborne and fit is None and extents is not None)
+        std = motion.measurement_std(n, self._excess_fit(dims, steady), cfg, fit_var=None if fit is None else 0.0)
         cov = None if fit is None else _start_for_prior(np.asarray(fit.covariance, np.float64)[:3, :3],
                                                         motion.measurement_std(n, 0.0, cfg) ** 2)
         if not airborne:
@@ -344,22 +353,36 @@ class RobotEstimator:
         if fit is not None or extents is None:
             return std, cov
         missing = np.maximum(np.asarray(extents, np.float64) - np.asarray(dims, np.float64), 0.0)
+        if cluster.centroid is not None and noise_hides_shape(self.model, sigma):
+            across = across_share(dims, box_yaw, extents, direction)
+            if across is not None:
+                # Across the view its centre is the points' mean by this share (_across_middle): only the
+                # seen box's centre, by the rest, is uncertain by the width it misses there.
+                axis, share = int(np.argmax(across[1])), across[2]
+                missing[axis] *= 1.0 - share
         cy, sy = math.cos(box_yaw), math.sin(box_yaw)
         axes = np.array([[cy, sy, 0.0], [-sy, cy, 0.0], [0.0, 0.0, 1.0]])
         return std, axes.T @ np.diag((PARTIAL_STD * missing) ** 2 + (PARTIAL_FLOOR * sigma) ** 2) @ axes
 
-    def _excess_fit(self, dims) -> float:
+    def _excess_fit(self, dims, steady: bool = True) -> float:
         """How much worse than usual this box fits the robot's model: the fit error of the noise model.
 
         A robot's boxes differ from its datasheet by a steady amount that depends on the sensor (a small
         drone's integrated cloud is always flat and partial); that says little about a single measurement,
-        so it counts for a sixth. A box that suddenly fits much worse (a merge with a person walking past, a
-        half-occluded robot) says much, and its excess over the usual counts fully.
+        so it counts for a sixth (``steady``). A box that suddenly fits much worse (a merge with a person
+        walking past, a half-occluded robot) says much, and its excess over the usual counts fully.
+
+        Without ``steady`` (a robot in the air placed by its model-aware box) the steady part does not count:
+        there the partial view's uncertainty is the missing extent along each axis (:meth:`_noise`'s
+        covariance), and the sixth of its box error counted it again on every axis, 4-5 cm whatever the
+        returns: a Tello's 200-return views (their centres 0.2-1 cm off) were trusted like its 10-return
+        ones (3-6 cm off). Without it, Tello pair 1.13 -> 1.06 and 1.93 -> 1.87 cm (max 5.72 -> 5.34 cm),
+        the Tello at --integrate 0.1 1.78 -> 1.70 cm; the others within 0.02 cm.
         """
         fit = float(static_error(dims, self.model.dims, self.config.tracking.min_box_dim))
         usual = fit if self._usual_fit is None else self._usual_fit
         self._usual_fit = usual + FIT_RATE * (min(fit, usual + 1.0) - usual)
-        return float(np.hypot(max(fit - usual, 0.0), fit / 6.0))
+        return float(np.hypot(max(fit - usual, 0.0), fit / 6.0 if steady else 0.0))
 
     def _yaw(self, stamp: float, box_yaw: float, dims, velocity, velocity_std: float, airborne: bool) -> float:
         """The published heading of this frame, or :data:`UNOBSERVED` (module docstring)."""
@@ -472,37 +495,6 @@ class _FirstHeading:
             heading.reset()
             return None
         return h
-
-
-def _across_middle(placed, center, dims, box_yaw: float, extents, direction, centroid) -> np.ndarray:
-    """``placed`` (a robot in the air's model-aware centre) moved across the view toward the points' mean
-    ``centroid``, by how much of the model's width across the view the seen box misses: not at all where it
-    spans the model, fully where it misses :data:`ACROSS_MEAN_SHARE` of it or more, linearly in between.
-
-    Across the view nothing is laid behind a seen face (:func:`place_model`'s ``along_view``): the centre
-    there is the seen box's, the middle of its two outermost returns. A drone's sparse views catch a few
-    strips of it, whose extremes are an accident of where the scan pattern fell; their mean is steadier
-    (Tello under the Avia, smoothed: across the view 1.20 -> 1.01 cm rms, 1.64 -> 1.50 cm). Where the seen
-    box spans the model its centre is the better one: taken always, the mean cost the X500 (its arms' and
-    body's returns are not spread evenly) 1.74 -> 2.29 cm. Widths across the view are the boxes' extents
-    projected on the horizontal normal to the view (the seen box's yaw is any for a drone's few points, the
-    model's extents are laid along the same axes)."""
-    if centroid is None or direction is None:
-        return placed
-    d = np.asarray(direction, np.float64)
-    flat = math.hypot(float(d[0]), float(d[1]))
-    if flat < 1e-9:
-        return placed
-    across = np.array([-d[1] / flat, d[0] / flat, 0.0])
-    cy, sy = math.cos(box_yaw), math.sin(box_yaw)
-    proj = np.abs(np.array([cy * across[0] + sy * across[1], -sy * across[0] + cy * across[1]]))
-    seen = float(np.asarray(dims, np.float64)[:2] @ proj)
-    model = float(np.asarray(extents, np.float64)[:2] @ proj)
-    if model <= 1e-9:
-        return placed
-    share = float(np.clip((1.0 - seen / model) / ACROSS_MEAN_SHARE, 0.0, 1.0))
-    off = float((np.asarray(centroid, np.float64) - np.asarray(center, np.float64)) @ across)
-    return np.asarray(placed, np.float64) + share * off * across
 
 
 def _start_for_prior(cov: np.ndarray, start_var: float) -> np.ndarray:
