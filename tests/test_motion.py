@@ -517,3 +517,33 @@ def test_chi2_quantile_matches_scipy():
         assert chi2_3dof_quantile(p) == pytest.approx(chi2.ppf(p, 3), rel=1e-12)
     with pytest.raises(ValueError):
         chi2_3dof_quantile(1.0)
+
+
+def test_the_yaw_filters_float_step_equals_the_generic_step():
+    """The yaw filter's plain-float step (AngleCVFilter._update) against CVFilter's NumPy step on the same
+    measurements: the same restarts and segments, states, covariances and smoothed yaws to rounding, through
+    equal stamps, gaps past max_gap, skipped frames and wrap-arounds."""
+    from rptrack.tracking import kalman
+
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        fast, slow = YawFilter(MotionConfig()), YawFilter(MotionConfig())
+        slow._kf._update = lambda *a, _f=slow._kf: kalman.CVFilter._update(_f, *a)
+        t, yaw = 0.0, float(rng.uniform(-3, 3))
+        for k in range(30):
+            t += float(rng.choice([0.0, 0.1, 0.2, 1.5])) if k else 0.0
+            yaw += float(rng.normal()) * 0.3
+            std = float(rng.uniform(0.01, 0.5))
+            a, b = fast.update(t, yaw, std), slow.update(t, yaw, std)
+            assert (a.restarted, a.segment) == (b.restarted, b.segment)
+            assert abs(kalman.wrap_angle(a.yaw - b.yaw)) < 1e-12 and abs(a.yaw_rate - b.yaw_rate) < 1e-12
+            np.testing.assert_allclose(a.covariance, b.covariance, rtol=1e-12, atol=1e-15)
+            if k % 7 == 3:
+                t += 0.05
+                fast.skip(t), slow.skip(t)
+        for a, b in zip(fast.smooth(), slow.smooth(), strict=True):
+            assert abs(kalman.wrap_angle(a.yaw - b.yaw)) < 1e-12
+    with pytest.raises(ValueError, match="std"):
+        fast.update(t + 1, 0.0, -1.0)
+    with pytest.raises(ValueError, match="finite"):
+        fast.update(t + 1, float("nan"), 0.1)
