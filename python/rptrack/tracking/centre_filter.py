@@ -17,6 +17,8 @@ import math
 
 import numpy as np
 
+from rptrack.tracking.kalman import axis_predict, axis_update
+
 __all__ = ["CentreFilter"]
 
 
@@ -68,10 +70,9 @@ class CentreFilter:
             return self._x, self._P
         q = self._q
         q00, q01, q11 = q * (dt**3 / 3), q * (dt**2 / 2), q * dt
-        x = [(p + dt * v, v) for p, v in self._x]
-        # F P F^T + Q with F = [[1, dt], [0, 1]].
-        P = [(pp + dt * (2.0 * pv + dt * vv) + q00, pv + dt * vv + q01, vv + q11) for pp, pv, vv in self._P]
-        return x, P
+        steps = [axis_predict(p, v, pp, pv, vv, dt, q00, q01, q11)
+                 for (p, v), (pp, pv, vv) in zip(self._x, self._P, strict=True)]
+        return [s[:2] for s in steps], [s[2:] for s in steps]
 
     def update(self, stamp: float, z) -> bool:
         """Predict to ``stamp`` (not before the last step's), gate the measured point ``z`` (3,), update; whether
@@ -95,17 +96,8 @@ class CentreFilter:
             self._rejects += 1
             self._x, self._P, self.stamp = xp, Pp, stamp
             return False
-        x, P = [], []
-        for zk, (p, v), (pp, pv, vv) in zip(z, xp, Pp, strict=True):
-            s = pp + r
-            k0, k1 = pp / s, pv / s
-            y = zk - p
-            x.append((p + k0 * y, v + k1 * y))
-            a, b = 1.0 - k0, -k1  # I - K H = [[a, 0], [b, 1]]; Joseph form (I - KH) P (I - KH)^T + K R K^T
-            p00 = a * a * pp + r * k0 * k0
-            p01 = a * (b * pp + pv) + r * k0 * k1
-            p11 = b * (b * pp + pv) + b * pv + vv + r * k1 * k1
-            P.append((p00, p01, p11))
+        steps = [axis_update(p, v, pp, pv, vv, r, zk - p) for zk, (p, v), (pp, pv, vv) in zip(z, xp, Pp, strict=True)]
+        x, P = [s[:2] for s in steps], [s[2:] for s in steps]
         self._x, self._P, self.stamp, self._measured, self._rejects = x, P, stamp, stamp, 0
         return True
 

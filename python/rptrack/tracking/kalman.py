@@ -14,7 +14,8 @@ import math
 
 import numpy as np
 
-__all__ = ["AngleCVFilter", "CVFilter", "chi2_3dof_quantile", "cv_transition", "wrap_angle"]
+__all__ = ["AngleCVFilter", "CVFilter", "axis_predict", "axis_update", "chi2_3dof_quantile", "cv_transition",
+           "wrap_angle"]
 
 
 def chi2_3dof_quantile(p: float) -> float:
@@ -77,6 +78,24 @@ def _cv_transition(dt: float, accel_var: tuple[float, ...], dim: int) -> tuple[n
     f.setflags(write=False)
     q.setflags(write=False)
     return f, q
+
+
+def axis_predict(p: float, v: float, pp: float, pv: float, vv: float, dt: float, q00: float, q01: float,
+                 q11: float) -> tuple[float, float, float, float, float]:
+    """One axis of the constant-velocity model predicted over ``dt`` in plain floats: (position, rate) and their
+    covariance (pp, pv, vv) under F = [[1, dt], [0, 1]] plus the process noise (q00, q01, q11)."""
+    return p + dt * v, v, pp + dt * (2.0 * pv + dt * vv) + q00, pv + dt * vv + q01, vv + q11
+
+
+def axis_update(p: float, v: float, pp: float, pv: float, vv: float, r: float,
+                y: float) -> tuple[float, float, float, float, float]:
+    """One axis's Kalman update in plain floats with the innovation ``y`` of a position measured with variance
+    ``r``: the new (position, rate, pp, pv, vv), the covariance in Joseph form as :meth:`CVFilter._update`."""
+    s = pp + r
+    k0, k1 = pp / s, pv / s
+    b, c = 1.0 - k0, -k1  # I - K H = [[b, 0], [c, 1]]; (I - KH) P (I - KH)^T + K R K^T
+    return (p + k0 * y, v + k1 * y, b * b * pp + r * k0 * k0, b * (c * pp + pv) + r * k0 * k1,
+            c * (c * pp + pv) + c * pv + vv + r * k1 * k1)
 
 
 class CVFilter:
@@ -297,9 +316,8 @@ class AngleCVFilter(CVFilter):
         F, Q = _cv_transition(float(dt), self._q, 1)
         (a, w), P = self._x.tolist(), self._P
         pp, pv, vv = float(P[0, 0]), float(P[0, 1]), float(P[1, 1])
-        if dt != 0:  # F P F^T + Q with F = [[1, dt], [0, 1]]
-            a, pp, pv = a + dt * w, pp + dt * (2.0 * pv + dt * vv) + float(Q[0, 0]), pv + dt * vv + float(Q[0, 1])
-            vv += float(Q[1, 1])
+        if dt != 0:
+            a, w, pp, pv, vv = axis_predict(a, w, pp, pv, vv, dt, float(Q[0, 0]), float(Q[0, 1]), float(Q[1, 1]))
         xp, Pp = np.array([a, w]), np.array([[pp, pv], [pv, vv]])
         y = wrap_angle(zk - a)
         s = pp + r
@@ -311,12 +329,8 @@ class AngleCVFilter(CVFilter):
             self._rejects += 1
             self._record(stamp, xp, Pp, xp, Pp, F)
             return False, False, distance2
-        k0, k1 = pp / s, pv / s
-        b, c = 1.0 - k0, -k1  # I - K H = [[b, 0], [c, 1]]; Joseph form (I - KH) P (I - KH)^T + K R K^T
-        p00 = b * b * pp + r * k0 * k0
-        p01 = b * (c * pp + pv) + r * k0 * k1
-        p11 = c * (c * pp + pv) + c * pv + vv + r * k1 * k1
+        a, w, p00, p01, p11 = axis_update(a, w, pp, pv, vv, r, y)
         self._rejects = 0
         self._measured = stamp
-        self._record(stamp, np.array([a + k0 * y, w + k1 * y]), np.array([[p00, p01], [p01, p11]]), xp, Pp, F)
+        self._record(stamp, np.array([a, w]), np.array([[p00, p01], [p01, p11]]), xp, Pp, F)
         return True, False, distance2
