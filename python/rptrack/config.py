@@ -328,6 +328,26 @@ class MotionConfig(_Section):
                              "restarts on the measurement (the robot really is there).")
     max_gap: float = Field(1.0, gt=0, description="A robot unseen this long (s) starts a new filter segment.")
     init_velocity_std: float = Field(1.0, gt=0, description="Velocity uncertainty of a new segment (m/s).")
+    maneuver_gain: float = Field(
+        1.0, ge=1, description="Offline: the smoother multiplies the process noise by this around an abrupt stop "
+        "or start (a drone stopping dead at the end of a line), where the forward filter's normalised innovations "
+        "run high for maneuver_window updates in a row, so that the smoothed path follows the stop instead of "
+        "rounding it off; elsewhere it smooths as before (rptrack.tracking.maneuver; reference: 1, off). The "
+        "live filter is not changed.",
+    )
+    maneuver_window: int = Field(3, ge=1, description="Updates in a row whose mean squared normalised "
+                                 "innovation per axis is compared with maneuver_threshold.")
+    maneuver_threshold: float = Field(20.0, gt=0, description="Mean squared normalised innovation (horizontal), "
+                                      "in units of the robot's own median one, above which a window of "
+                                      "maneuver_window updates counts as a manoeuvre.")
+    maneuver_lead: int = Field(2, ge=0, description="Steps before a manoeuvre's window that get the raised "
+                               "process noise too (the stop began before the innovations showed it).")
+    maneuver_span: int = Field(5, ge=1, description="Steps each side of a manoeuvre whose residuals count in "
+                               "maneuver_min_ratio's test.")
+    maneuver_min_ratio: float = Field(
+        1.5, ge=1, description="A manoeuvre is kept only where the smoother with the raised process noise leaves "
+        "this many times smaller squared residuals to the measurements around it than the plain one: runs of "
+        "bad measurements raise the innovations too, but are not followed much better.")
     heading: Literal["box", "model"] = Field(
         "box", description="'box': the yaw of the box's first axis (reference). 'model': the robot's heading, "
         "from the box, the model's length/width and the direction of motion (see pipeline.model_fit).",
@@ -424,6 +444,7 @@ PROFILES: dict[str, dict[str, dict]] = {
                      "robot_min_point_share": 0.1},
         "refine": {"floor_contact": 0.1, "centring": "fit"},
         # Ground truth wants positions without frame-to-frame noise and jumps, a heading and velocities.
-        "motion": {"filter": True, "heading": "model"},
+        # ... and a smoother that follows a drone's dead stop or a robot's corner (tracking.maneuver).
+        "motion": {"filter": True, "heading": "model", "maneuver_gain": 30.0},
     },
 }

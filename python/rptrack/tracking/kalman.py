@@ -121,6 +121,15 @@ class CVFilter:
         self._rec_Pp: list[np.ndarray] = []
         self._rec_F: list[np.ndarray] = []
         self._rec_seg: list[int] = []
+        # ... and what made them, for a smoother that filters again with other process noise (refiltered):
+        # the Q of the prediction, the measurement and its noise (None on a predict-only step), the update's
+        # innovation and its covariance (None where there was none) and whether the step restarted its segment.
+        self._rec_Q: list[np.ndarray] = []
+        self._rec_z: list[np.ndarray | None] = []
+        self._rec_R: list[np.ndarray | None] = []
+        self._rec_y: list[np.ndarray | None] = []
+        self._rec_S: list[np.ndarray | None] = []
+        self._rec_start: list[bool] = []
 
     @property
     def initialized(self) -> bool:
@@ -143,6 +152,7 @@ class CVFilter:
     def _predicted(self, stamp: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         dt = stamp - self._stamp
         F, Q = _cv_transition(float(dt), self._q, self._dim)  # = cv_transition(dt, self._accel_var, self._dim)
+        self._last_Q = Q
         if dt == 0:
             return self._x.copy(), self._P.copy(), F
         P = F @ self._P @ F.T + Q
@@ -154,7 +164,7 @@ class CVFilter:
         x, P, _ = self._predicted(self._check_stamp(stamp))
         return x, P
 
-    def _record(self, stamp, x, P, xp, Pp, F) -> None:
+    def _record(self, stamp, x, P, xp, Pp, F, Q, z=None, R=None, y=None, S=None, start=False) -> None:
         self._x, self._P, self._stamp = x, P, stamp
         if self._keep:
             self._rec_x.append(x)
@@ -163,6 +173,12 @@ class CVFilter:
             self._rec_Pp.append(Pp)
             self._rec_F.append(F)
             self._rec_seg.append(self._segment)
+            self._rec_Q.append(Q)
+            self._rec_z.append(z)
+            self._rec_R.append(R)
+            self._rec_y.append(y)
+            self._rec_S.append(S)
+            self._rec_start.append(start)
 
     def _restart(self, stamp: float, z: np.ndarray, R: np.ndarray) -> None:
         d = self._dim
@@ -174,7 +190,7 @@ class CVFilter:
         self._rejects = 0
         self._measured = stamp
         # A segment's first step has no predecessor: its "prediction" is itself (never used by the smoother).
-        self._record(stamp, x, P, x.copy(), P.copy(), np.eye(2 * d))
+        self._record(stamp, x, P, x.copy(), P.copy(), np.eye(2 * d), np.zeros((2 * d, 2 * d)), start=True)
 
     def _noise(self, std, covariance) -> np.ndarray:
         """The measurement's covariance: ``diag(std^2)`` (``std`` one value for every axis or one per axis)
@@ -216,7 +232,7 @@ class CVFilter:
                 self._restart(stamp, z, R)
                 return True, True, distance2
             self._rejects += 1
-            self._record(stamp, xp, Pp, xp, Pp, F)
+            self._record(stamp, xp, Pp, xp, Pp, F, self._last_Q)
             return False, False, distance2
         K = np.linalg.solve(S, Pp[:d]).T  # P H^T S^-1 with H = [I 0], S and P symmetric
         x = xp + K @ y
@@ -225,7 +241,7 @@ class CVFilter:
         P = A @ Pp @ A.T + K @ R @ K.T  # Joseph form: stays symmetric PSD whatever the rounding
         self._rejects = 0
         self._measured = stamp
-        self._record(stamp, x, 0.5 * (P + P.T), xp, Pp, F)
+        self._record(stamp, x, 0.5 * (P + P.T), xp, Pp, F, self._last_Q, z, R, y, S)
         return True, False, distance2
 
     def _skip(self, stamp) -> None:
@@ -233,35 +249,105 @@ class CVFilter:
             raise RuntimeError("the filter has no state yet: it needs a measurement first")
         stamp = self._check_stamp(stamp)
         xp, Pp, F = self._predicted(stamp)
-        self._record(stamp, xp, Pp, xp, Pp, F)
+        self._record(stamp, xp, Pp, xp, Pp, F, self._last_Q)
 
     # --- smoother ---------------------------------------------------------------------------------------
 
-    def _smoothed(self) -> tuple[np.ndarray, np.ndarray]:
-        """RTS over each segment separately: smoothed ``(x (N, 2d), P (N, 2d, 2d))`` for every recorded step."""
+    def _innovations(self, axes) -> tuple[np.ndarray, np.ndarray]:
+        """Per recorded step: the squared normalised innovation of its update on ``axes`` only (nan on
+        restarts, gated-out and predict-only steps; one batched solve) and its segment index; what a
+        manoeuvre detector reads (tracking.maneuver)."""
+        n = len(self._rec_x)
+        d2 = np.full(n, np.nan)
+        at = [k for k, y in enumerate(self._rec_y) if y is not None]
+        if at:
+            ax = np.asarray(axes)
+            y = np.array([self._rec_y[k] for k in at])[:, ax]
+            S = np.array([self._rec_S[k] for k in at])[:, ax[:, None], ax[None, :]]
+            d2[at] = np.einsum("ni,ni->n", y, np.linalg.solve(S, y[..., None])[..., 0])
+        return d2, np.array(self._rec_seg, dtype=int)
+
+    def _measurements(self) -> np.ndarray:
+        """Per recorded step the measurement it was updated with, (N, d); nan rows where there was none."""
+        z = np.full((len(self._rec_x), self._dim), np.nan)
+        for k, y in enumerate(self._rec_y):
+            if y is not None:
+                z[k] = self._rec_z[k]
+        return z
+
+    def _smoothed(self, q_scale=None) -> tuple[np.ndarray, np.ndarray]:
+        """RTS over each segment separately: smoothed ``(x (N, 2d), P (N, 2d, 2d))`` for every recorded step.
+
+        ``q_scale`` (N,) or (N, d) (per axis), where given, multiplies the process noise (the acceleration's
+        spectral density, per axis) of the prediction into each step: the
+        recorded measurements are filtered again with it (same gate decisions and restarts as the forward
+        filter made) and that filter is smoothed. A manoeuvre detector raises it around an abrupt stop, so
+        that the smoother follows the stop instead of rounding it off; the live filter is not changed.
+        """
         n = len(self._rec_x)
         if n == 0:
             return np.zeros((0, 2 * self._dim)), np.zeros((0, 2 * self._dim, 2 * self._dim))
-        xf = np.array(self._rec_x)
-        Pf = np.array(self._rec_P)
-        xs = xf.copy()
-        Ps = Pf.copy()
-        if n == 1:
-            return xs, Ps
-        xp = np.array(self._rec_xp)
-        Pp = np.array(self._rec_Pp)
-        F = np.array(self._rec_F)
-        seg = np.array(self._rec_seg)
-        # Gains C_k = Pf_k F_{k+1}^T Pp_{k+1}^-1 for all k at once (solve, never invert); they do not depend
-        # on the smoothed values, only the backward recursion below does.
-        C = np.swapaxes(np.linalg.solve(Pp[1:], F[1:] @ Pf[:-1]), -1, -2)
-        for k in range(n - 2, -1, -1):
-            if seg[k + 1] != seg[k]:
-                continue  # last step of a segment: smoothed = filtered, nothing from the next segment
-            xs[k] = xf[k] + C[k] @ (xs[k + 1] - xp[k + 1])
-            P = Pf[k] + C[k] @ (Ps[k + 1] - Pp[k + 1]) @ C[k].T
-            Ps[k] = 0.5 * (P + P.T)
+        if q_scale is None:
+            xf, Pf = np.array(self._rec_x), np.array(self._rec_P)
+            xp, Pp = np.array(self._rec_xp), np.array(self._rec_Pp)
+        else:
+            xf, Pf, xp, Pp = self._refiltered(np.asarray(q_scale, dtype=float))
+        return _rts(xf, Pf, xp, Pp, np.array(self._rec_F), np.array(self._rec_seg))
+
+    def _refiltered(self, q_scale: np.ndarray) -> tuple[np.ndarray, ...]:
+        """The forward pass again over the recorded measurements, with ``q_scale[k] * Q_k`` into step k."""
+        n, s, d = len(self._rec_x), 2 * self._dim, self._dim
+        if q_scale.shape == (n,):
+            q_scale = np.repeat(q_scale[:, None], d, axis=1)
+        if q_scale.shape != (n, d) or not np.all(np.isfinite(q_scale) & (q_scale > 0)):
+            raise ValueError(f"q_scale must be ({n},) or ({n}, {d}) finite values > 0, got shape {q_scale.shape}")
+        # Q = kron(block, diag(q)): axis i's density times s_i is Q times sqrt(s_i s_j) on its rows and columns.
+        root = np.sqrt(np.tile(q_scale, 2))
+        factor = root[:, :, None] * root[:, None, :]
+        xf, Pf = np.empty((n, s)), np.empty((n, s, s))
+        xp, Pp = np.empty((n, s)), np.empty((n, s, s))
+        x = P = None
+        for k in range(n):
+            if self._rec_start[k]:
+                x, P = self._rec_x[k], self._rec_P[k]
+                xp[k], Pp[k] = x, P
+            else:
+                F = self._rec_F[k]
+                x = F @ x
+                P = F @ P @ F.T + factor[k] * self._rec_Q[k]
+                P = 0.5 * (P + P.T)
+                xp[k], Pp[k] = x, P
+                z = self._rec_z[k]
+                if z is not None:
+                    R = self._rec_R[k]
+                    y = self._innovation(z - x[:d])
+                    K = np.linalg.solve(P[:d, :d] + R, P[:d]).T
+                    A = np.eye(s)
+                    A[:, :d] -= K
+                    x = x + K @ y
+                    P = A @ P @ A.T + K @ R @ K.T
+                    P = 0.5 * (P + P.T)
+            xf[k], Pf[k] = x, P
+        return xf, Pf, xp, Pp
+
+
+def _rts(xf, Pf, xp, Pp, F, seg) -> tuple[np.ndarray, np.ndarray]:
+    """The RTS backward pass over filtered ``(xf, Pf)`` and predicted ``(xp, Pp)`` states, per segment."""
+    n = len(xf)
+    xs = xf.copy()
+    Ps = Pf.copy()
+    if n == 1:
         return xs, Ps
+    # Gains C_k = Pf_k F_{k+1}^T Pp_{k+1}^-1 for all k at once (solve, never invert); they do not depend
+    # on the smoothed values, only the backward recursion below does.
+    C = np.swapaxes(np.linalg.solve(Pp[1:], F[1:] @ Pf[:-1]), -1, -2)
+    for k in range(n - 2, -1, -1):
+        if seg[k + 1] != seg[k]:
+            continue  # last step of a segment: smoothed = filtered, nothing from the next segment
+        xs[k] = xf[k] + C[k] @ (xs[k + 1] - xp[k + 1])
+        P = Pf[k] + C[k] @ (Ps[k + 1] - Pp[k + 1]) @ C[k].T
+        Ps[k] = 0.5 * (P + P.T)
+    return xs, Ps
 
 
 class AngleCVFilter(CVFilter):

@@ -58,6 +58,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rptrack.tracking.kalman import AngleCVFilter, CVFilter, chi2_3dof_quantile, cv_transition, wrap_angle
+from rptrack.tracking.maneuver import maneuver_scale, runs_that_fit
 
 __all__ = [
     "FilterStep",
@@ -70,6 +71,9 @@ __all__ = [
     "measurement_std",
     "wrap_angle",
 ]
+
+
+HORIZONTAL = (0, 1)  # the axes a stop shows on and the smoother's manoeuvres raise (z has its own noise)
 
 
 @dataclass
@@ -87,6 +91,14 @@ class MotionConfig:
     init_velocity_std: float = 1.0  # m/s
     yaw_accel_std: float = 1.0  # rad/s^2, white-noise angular acceleration of the yaw filter
     init_yaw_rate_std: float = 1.0  # rad/s, yaw-rate std of a (re)started yaw filter
+    # Smoother only (tracking.maneuver): process noise times maneuver_gain around runs of maneuver_window
+    # updates whose mean squared normalised innovation per axis exceeds maneuver_threshold (1: off).
+    maneuver_gain: float = 1.0
+    maneuver_window: int = 3
+    maneuver_threshold: float = 20.0
+    maneuver_lead: int = 2
+    maneuver_span: int = 5  # steps each side of a raised run whose residuals count too
+    maneuver_min_ratio: float = 1.5  # the plain smoother's squared residuals over the raised one's that keep a run
 
     def __post_init__(self) -> None:
         for name in ("accel_std", "base_std", "point_std", "fit_std", "yaw_accel_std"):
@@ -104,6 +116,15 @@ class MotionConfig:
             raise ValueError(f"gate_probability must be in (0, 1), got {self.gate_probability}")
         if self.max_rejects < 0:
             raise ValueError(f"max_rejects must be >= 0, got {self.max_rejects}")
+        if not (math.isfinite(self.maneuver_gain) and self.maneuver_gain >= 1):
+            raise ValueError(f"maneuver_gain must be finite and >= 1, got {self.maneuver_gain}")
+        if self.maneuver_window < 1 or self.maneuver_lead < 0 or self.maneuver_span < 1:
+            raise ValueError(f"maneuver_window and maneuver_span must be >= 1 and maneuver_lead >= 0, got "
+                             f"{self.maneuver_window}, {self.maneuver_span} and {self.maneuver_lead}")
+        if not (math.isfinite(self.maneuver_min_ratio) and self.maneuver_min_ratio >= 1):
+            raise ValueError(f"maneuver_min_ratio must be finite and >= 1, got {self.maneuver_min_ratio}")
+        if not (math.isfinite(self.maneuver_threshold) and self.maneuver_threshold > 0):
+            raise ValueError(f"maneuver_threshold must be finite and > 0, got {self.maneuver_threshold}")
 
 
 def measurement_std(n_points, fit_error, config: MotionConfig | None = None, fit_var: float | None = None):
@@ -257,13 +278,50 @@ class MotionFilter:
         """RTS-smoothed steps: same stamps and flags as :attr:`history`, smoothed position, velocity, covariance.
 
         Each segment is smoothed on its own. Gated-out steps get a smoothed state too (from the
-        measurements around them). The forward filter is unchanged and can go on updating.
+        measurements around them). The forward filter is unchanged and can go on updating. With
+        ``maneuver_gain`` above 1 the positions follow abrupt stops and starts (:meth:`_maneuver_positions`).
         """
         xs, Ps = self._kf._smoothed()
+        positions = self._maneuver_positions(xs)
         return [
-            FilterStep(s.stamp, x[:3].copy(), x[3:].copy(), P, s.accepted, s.restarted, s.segment, s.distance2)
-            for s, x, P in zip(self._steps, xs, Ps, strict=True)
+            FilterStep(s.stamp, p.copy(), x[3:].copy(), P, s.accepted, s.restarted, s.segment, s.distance2)
+            for s, p, x, P in zip(self._steps, positions, xs, Ps, strict=True)
         ]
+
+    def _maneuver_positions(self, xs: np.ndarray) -> np.ndarray:
+        """The smoothed positions with the process noise raised around the manoeuvres that pass the fit test
+        (rptrack.tracking.maneuver), or the plain smoother's ``xs`` positions where there are none.
+
+        Only positions: the raised noise lets the velocity follow the measurement noise inside a run (on
+        tof_stop_and_go the heading from it went from 0.3 to 6.9 degrees RMS while driving), so velocities
+        and covariances stay the plain smoother's.
+        """
+        scale = self.maneuver_scale()
+        if scale is None or not np.any(scale > 1):
+            return xs[:, :3]
+        c = self.config
+        raised = self._kf._smoothed(np.column_stack([scale, scale, np.ones_like(scale)]))[0]
+        z = self._kf._measurements()[:, :2]
+        kept = runs_that_fit(scale, np.sum((z - xs[:, :2]) ** 2, axis=1), np.sum((z - raised[:, :2]) ** 2, axis=1),
+                             self._kf._innovations(HORIZONTAL)[1], span=c.maneuver_span,
+                             min_ratio=c.maneuver_min_ratio)
+        if not np.any(kept > 1):
+            return xs[:, :3]
+        if not np.array_equal(kept, scale):
+            raised = self._kf._smoothed(np.column_stack([kept, kept, np.ones_like(kept)]))[0]
+        return raised[:, :3]
+
+    def maneuver_scale(self) -> np.ndarray | None:
+        """Per step of :attr:`history`, the factor on the horizontal process noise around the abrupt stops,
+        starts and turns that the forward filter's innovations show (rptrack.tracking.maneuver): the
+        candidates, which :meth:`smooth` keeps where the raised noise fits the measurements far better; None
+        when ``maneuver_gain`` is 1 (the plain smoother)."""
+        c = self.config
+        if c.maneuver_gain == 1 or not self._steps:
+            return None
+        d2, segment = self._kf._innovations(HORIZONTAL)
+        return maneuver_scale(d2, segment, window=c.maneuver_window, threshold=c.maneuver_threshold,
+                              gain=c.maneuver_gain, lead=c.maneuver_lead)
 
     def reset(self) -> None:
         """Forget state and history; the next measurement restarts the filter in segment 0."""
