@@ -46,6 +46,11 @@ only turn into a lag; the caller expresses its trust through ``std``. :meth:`Yaw
 predict-only step at a stamp that needs a heading but has no measurement; the smoother then interpolates it
 from the measurements on both sides.
 
+Abrupt stops (:mod:`rptrack.tracking.maneuver`). With ``maneuver_gain`` above 1, :meth:`MotionFilter.smooth`
+raises the horizontal process noise around the stops, starts and corners that the forward filter's
+innovations show (the constant-velocity smoother rounds them off), filters the recorded measurements again
+with it and smooths that, for the positions; the live filter only records a little more per step.
+
 All matrices are small (6x6, 2x2); the forward filter is plain numpy per step and the smoother's gains are
 computed for a whole history in one batched solve (the arithmetic: :mod:`rptrack.tracking.kalman`).
 """
