@@ -413,10 +413,11 @@ class AngleCVFilter(CVFilter):
                 self._restart(stamp, z, np.array([[r]]))
                 return True, True, distance2
             self._rejects += 1
-            self._record(stamp, xp, Pp, xp, Pp, F)
+            self._record(stamp, xp, Pp, xp, Pp, F, Q)
             return False, False, distance2
         a, w, p00, p01, p11 = axis_update(a, w, pp, pv, vv, r, y)
         self._rejects = 0
         self._measured = stamp
-        self._record(stamp, np.array([a, w]), np.array([[p00, p01], [p01, p11]]), xp, Pp, F)
+        self._record(stamp, np.array([a, w]), np.array([[p00, p01], [p01, p11]]), xp, Pp, F, Q, z, np.array([[r]]),
+                     np.array([y]), np.array([[s]]))
         return True, False, distance2
