@@ -30,6 +30,22 @@ pub fn assign_slots_of_cells(cells: &[[i32; 3]], bounds: Option<CellBox>) -> (Ve
     }
 }
 
+/// Each cell's slot from `slot_of` (which numbers a new cell), asked only where a cell differs from the one
+/// before it: scans are ordered, so a point is often in the cell of the point before it.
+fn slots_by(cells: &[[i32; 3]], mut slot_of: impl FnMut([i32; 3]) -> u32) -> Vec<u32> {
+    let mut slots = Vec::with_capacity(cells.len());
+    let mut last: Option<([i32; 3], u32)> = None;
+    for &c in cells {
+        let s = match last {
+            Some((lc, ls)) if lc == c => ls,
+            _ => slot_of(c),
+        };
+        slots.push(s);
+        last = Some((c, s));
+    }
+    slots
+}
+
 pub fn assign_slots_two_level(cells: &[[i32; 3]], bounds: CellBox) -> (Vec<u32>, usize) {
     let block = |c: [i32; 3]| [c[0] >> 2, c[1] >> 2, c[2] >> 2];
     let coarse = CellBox {
@@ -38,16 +54,8 @@ pub fn assign_slots_two_level(cells: &[[i32; 3]], bounds: CellBox) -> (Vec<u32>,
     };
     let mut blocks = CellTable::new(Some(coarse), cells.len() / 16 + 1);
     let mut runs: Vec<u32> = Vec::new(); // 64 entries per occupied block: the slot of each cell, or NIL
-    let mut slots = Vec::with_capacity(cells.len());
     let mut n = 0u32;
-    let mut last: Option<([i32; 3], u32)> = None;
-    for &c in cells {
-        if let Some((lc, ls)) = last {
-            if lc == c {
-                slots.push(ls);
-                continue;
-            }
-        }
+    let slots = slots_by(cells, |c| {
         let b = block(c);
         let mut run = blocks.get(b);
         if run == NIL {
@@ -61,28 +69,18 @@ pub fn assign_slots_two_level(cells: &[[i32; 3]], bounds: CellBox) -> (Vec<u32>,
             *e = n;
             n += 1;
         }
-        slots.push(*e);
-        last = Some((c, *e));
-    }
+        *e
+    });
     (slots, n as usize)
 }
 
 pub fn assign_slots_one_level(cells: &[[i32; 3]], bounds: Option<CellBox>) -> (Vec<u32>, usize) {
     let mut table = CellTable::new(bounds, cells.len());
-    let mut slots = Vec::with_capacity(cells.len());
     let mut n = 0u32;
-    // Scans are ordered, so a point is often in the cell of the point before it: skip the table then.
-    let mut last: Option<([i32; 3], u32)> = None;
-    for &c in cells {
-        if let Some((lc, ls)) = last {
-            if lc == c {
-                slots.push(ls);
-                continue;
-            }
-        }
+    let slots = slots_by(cells, |c| {
         // A dense table's entry is looked up once; a hashed table (or a cell outside the bounds, which
         // turns the table into one) goes through get and set.
-        let s = match table.dense_entry(c) {
+        match table.dense_entry(c) {
             Some(e) => {
                 if *e == NIL {
                     *e = n;
@@ -99,9 +97,7 @@ pub fn assign_slots_one_level(cells: &[[i32; 3]], bounds: Option<CellBox>) -> (V
                 }
                 s
             }
-        };
-        slots.push(s);
-        last = Some((c, s));
-    }
+        }
+    });
     (slots, n as usize)
 }
