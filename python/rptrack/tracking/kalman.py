@@ -255,14 +255,10 @@ class CVFilter:
             self._rejects += 1
             self._record(stamp, xp, Pp, xp, Pp, F, self._last_Q)
             return False, False, distance2
-        K = np.linalg.solve(S, Pp[:d]).T  # P H^T S^-1 with H = [I 0], S and P symmetric
-        x = xp + K @ y
-        A = np.eye(2 * d)
-        A[:, :d] -= K  # I - K H
-        P = A @ Pp @ A.T + K @ R @ K.T  # Joseph form: stays symmetric PSD whatever the rounding
+        x, P = _updated(xp, Pp, y, R, S)
         self._rejects = 0
         self._measured = stamp
-        self._record(stamp, x, 0.5 * (P + P.T), xp, Pp, F, self._last_Q, z, R, y, S)
+        self._record(stamp, x, P, xp, Pp, F, self._last_Q, z, R, y, S)
         return True, False, distance2
 
     def _skip(self, stamp) -> None:
@@ -341,15 +337,21 @@ class CVFilter:
                 z = self._rec_z[k]
                 if z is not None:
                     R = self._rec_R[k]
-                    y = self._innovation(z - x[:d])
-                    K = np.linalg.solve(P[:d, :d] + R, P[:d]).T
-                    A = np.eye(s)
-                    A[:, :d] -= K
-                    x = x + K @ y
-                    P = A @ P @ A.T + K @ R @ K.T
-                    P = 0.5 * (P + P.T)
+                    x, P = _updated(x, P, self._innovation(z - x[:d]), R, P[:d, :d] + R)
             xf[k], Pf[k] = x, P
         return xf, Pf, xp, Pp
+
+
+def _updated(xp: np.ndarray, Pp: np.ndarray, y: np.ndarray, R: np.ndarray,
+             S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The predicted state ``(xp, Pp)`` updated by the innovation ``y`` of a position measured with covariance
+    ``R`` (``S = Pp[:d, :d] + R``): the forward filter's step and the refiltering smoother's."""
+    d = len(y)
+    K = np.linalg.solve(S, Pp[:d]).T  # P H^T S^-1 with H = [I 0], S and P symmetric
+    A = np.eye(len(xp))
+    A[:, :d] -= K  # I - K H
+    P = A @ Pp @ A.T + K @ R @ K.T  # Joseph form: stays symmetric PSD whatever the rounding
+    return xp + K @ y, 0.5 * (P + P.T)
 
 
 def _rts(xf, Pf, xp, Pp, F, seg) -> tuple[np.ndarray, np.ndarray]:

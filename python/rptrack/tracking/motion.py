@@ -308,8 +308,7 @@ class MotionFilter:
         raised = self._kf._smoothed(np.column_stack([scale, scale, np.ones_like(scale)]))[0]
         z = self._kf._measurements()[:, :2]
         kept = runs_that_fit(scale, np.sum((z - xs[:, :2]) ** 2, axis=1), np.sum((z - raised[:, :2]) ** 2, axis=1),
-                             self._kf._innovations(HORIZONTAL)[1], span=c.maneuver_span,
-                             min_ratio=c.maneuver_min_ratio)
+                             np.asarray(self._kf._rec_seg), span=c.maneuver_span, min_ratio=c.maneuver_min_ratio)
         if not np.any(kept > 1):
             return xs[:, :3]
         if not np.array_equal(kept, scale):
