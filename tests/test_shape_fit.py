@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from rptrack import Tracker, TrackerConfig, _core
-from rptrack.pipeline.shape_fit import ShapeFit, ShapeTrust, fit_shape, noise_of
+from rptrack.pipeline.shape_fit import ShapeFit, ShapeTrust, fit_shape, noise_of, range_noise
 from rptrack.sim import ground_truth, iter_frames
 from rptrack.sim.camera import ToFCamera
 from rptrack.sim.meshes import box_mesh
@@ -110,6 +110,12 @@ def test_the_noise_model_follows_the_sensor_kind():
     assert noise_of(TrackerConfig(refine={"sensor": "lidar", "noise_abs": 0.03})) == (0.0, 0.03)
     # A ToF camera's noise is the one its flying-pixel filter is configured with: one setting for both.
     assert noise_of(TrackerConfig(input={"noise_rel": 0.01, "noise_abs": 0.002})) == (0.01, 0.002)
+    # At a point: from the nearest viewpoint (3 m and 5 m away), or from the origin without any (5 m).
+    tof = TrackerConfig(refine={"sensor": "tof"})
+    views = np.array([[0.0, 0.0, 0.0], [3.0, 4.0, 3.0]])
+    assert range_noise(tof, (3.0, 4.0, 0.0), views) == pytest.approx(0.005 * 3.0 + 0.005)
+    assert range_noise(tof, (3.0, 4.0, 0.0), None) == pytest.approx(0.005 * 5.0 + 0.005)
+    assert range_noise(tof, (3.0, 4.0, 0.0), np.zeros((0, 3))) == pytest.approx(0.005 * 5.0 + 0.005)
 
 
 def test_the_fit_variance_replaces_the_point_count_rule_in_the_filter_noise():

@@ -34,6 +34,7 @@ class ClusterDetection:
         self.last: ClusterFrame | None = None
 
     def process(self, points: np.ndarray, fg_mask: np.ndarray, stamp: float) -> list[Cluster]:
+        """The frame's valid clusters, boxed; :attr:`last` becomes its voxels and labels."""
         cfg = self.config
         vox, is_fg = _core.voxel_downsample_labeled(points, fg_mask, cfg.voxel)
         labels, valid, _n_fg, n_total = _core.grow_clusters(vox, is_fg, cfg.radius, cfg.min_fg_share,

@@ -26,7 +26,7 @@ from rptrack.config import TrackerConfig
 from rptrack.median import median
 from rptrack.types import RobotModel
 
-__all__ = ["LIDAR_NOISE", "ShapeFit", "ShapeTrust", "fit_shape", "noise_hides_shape", "noise_of"]
+__all__ = ["LIDAR_NOISE", "ShapeFit", "ShapeTrust", "fit_shape", "noise_hides_shape", "noise_of", "range_noise"]
 
 SPREAD_STEP_SIGMAS = 2.0  # noise widths: how far from its answer the fit starts again, along x and y (_with_spread)
 SPREAD_COST = 2.0  # robust cost above the best answer within which another answer is as good
@@ -156,6 +156,14 @@ def _reach(at, views) -> float:
     """The range (m) from the nearest of ``views`` ((K,3); none: the origin) to ``at``."""
     at = np.asarray(at, np.float64)
     return float(np.min(np.linalg.norm(views - at, axis=1))) if len(views) else float(np.linalg.norm(at))
+
+
+def range_noise(config: TrackerConfig, at, viewpoints) -> float:
+    """The sensor's range noise (m, one sigma, :func:`noise_of`) at ``at``, from the nearest of ``viewpoints``
+    ((K,3); None or none: the frame's origin)."""
+    rel, absolute = noise_of(config)
+    views = np.zeros((0, 3)) if viewpoints is None else np.asarray(viewpoints, np.float64).reshape(-1, 3)
+    return rel * _reach(at, views) + absolute
 
 
 def _with_spread(res, fit_from, pose: np.ndarray, sigma: float):

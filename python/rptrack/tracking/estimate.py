@@ -38,7 +38,7 @@ from rptrack.pipeline.model_fit import (
     place_model,
     view_direction,
 )
-from rptrack.pipeline.shape_fit import ShapeFit, ShapeTrust, fit_shape, noise_hides_shape, noise_of
+from rptrack.pipeline.shape_fit import ShapeFit, ShapeTrust, fit_shape, noise_hides_shape, range_noise
 from rptrack.tracking import motion
 from rptrack.tracking.across import across_middle as _across_middle
 from rptrack.tracking.across import across_share
@@ -144,7 +144,7 @@ class RobotEstimator:
             standing = None if floor is not None or cfg.refine.floor_contact is None else \
                 self._standing(center, dims, on_floor)
         airborne = floor is None and cfg.refine.floor_contact is not None and standing is None
-        sigma = self._range_noise(center, viewpoints) if airborne else 0.0  # used for a robot in the air only
+        sigma = range_noise(self.config, center, viewpoints) if airborne else 0.0  # used for a robot in the air only
         if airborne and self._merged_taller(dims, sigma):
             airborne, floor = False, self._floor  # on the floor where it stood, beside something taller
         if floor is not None:
@@ -214,15 +214,6 @@ class RobotEstimator:
         return (not self.flown and self._floor is not None
                 and float(dims[2]) > h + max(MERGE_HEIGHT_SHARE * h, 4.0 * sigma))
 
-    def _range_noise(self, center, viewpoints) -> float:
-        """The sensor's range noise (m, one sigma) at the robot: from its nearest viewpoint (the origin without)."""
-        rel, absolute = noise_of(self.config)
-        views = None if viewpoints is None else np.asarray(viewpoints, np.float64).reshape(-1, 3)
-        if views is None or not len(views):
-            views = np.zeros((1, 3))
-        reach = float(np.min(np.linalg.norm(views - np.asarray(center, np.float64), axis=1)))
-        return rel * reach + absolute
-
     def _placed(self, center, dims, box_yaw: float, extents, direction, airborne: bool, sigma: float,
                 position, centroid=None) -> np.ndarray:
         """The model-aware centre published where no fit is used: ``position`` (:func:`place_model`'s), for a
@@ -255,7 +246,7 @@ class RobotEstimator:
         clusters again and reuses it. The points are let go once fitted (a recording's clusters are kept).
         None where the sensor's noise at the robot hides its shape (:func:`noise_hides_shape`)."""
         if cluster.fit is None and cluster.points is not None \
-                and noise_hides_shape(self.model, self._range_noise(start, viewpoints)):
+                and noise_hides_shape(self.model, range_noise(self.config, start, viewpoints)):
             cluster.fit, cluster.points = False, None
             self.shape_trust.hidden += 1
         if cluster.fit is None and cluster.points is not None:
