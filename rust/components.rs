@@ -37,6 +37,109 @@ fn find(parent: &mut [u32], mut a: u32) -> u32 {
     a
 }
 
+/// Each occupied cell's occupied neighbours among `offsets` (CSR: the neighbours of slot `s` are
+/// `list[start[s]..start[s + 1]]`, in the order of `offsets`).
+struct Neighbours {
+    start: Vec<u32>,
+    list: Vec<u32>,
+}
+
+impl Neighbours {
+    fn of(&self, s: usize) -> &[u32] {
+        &self.list[self.start[s] as usize..self.start[s + 1] as usize]
+    }
+}
+
+type Slots = (Vec<u32>, Vec<[i32; 3]>, Neighbours);
+
+/// A dense table over the cells' bounds widened by the two cells a neighbour may lie away, so that a
+/// neighbour is one fixed offset from its cell's entry (no bounds checks, no coordinate arithmetic).
+struct Padded {
+    lo: [i64; 3],
+    dims: [usize; 3],
+}
+
+impl Padded {
+    fn over(b: CellBox, n_points: usize) -> Option<Padded> {
+        let lo = [0, 1, 2].map(|k| b.lo[k] as i64 - 2);
+        let dims = [0, 1, 2].map(|k| (b.hi[k] as i64 + 2 - lo[k] + 1) as usize);
+        let n = dims[0] as u128 * dims[1] as u128 * dims[2] as u128;
+        (n <= (8 * n_points + (1 << 18)) as u128).then_some(Padded { lo, dims })
+    }
+
+    fn index(&self, c: [i32; 3]) -> usize {
+        let [x, y, z] = [0, 1, 2].map(|k| (c[k] as i64 - self.lo[k]) as usize);
+        (z * self.dims[1] + y) * self.dims[0] + x
+    }
+
+    /// Slots numbered in order of first appearance, as [`hashed_slots`] numbers them.
+    fn slots(&self, cells: &[[i32; 3]], offsets: &[[i32; 3]]) -> Slots {
+        let mut table = vec![NIL; self.dims.iter().product()];
+        let mut cell_of_slot: Vec<[i32; 3]> = Vec::new();
+        let mut entry_of_slot: Vec<usize> = Vec::new();
+        let slot = cells
+            .iter()
+            .map(|&c| {
+                let e = self.index(c);
+                if table[e] == NIL {
+                    table[e] = cell_of_slot.len() as u32;
+                    cell_of_slot.push(c);
+                    entry_of_slot.push(e);
+                }
+                table[e]
+            })
+            .collect();
+        let (dx, dy) = (self.dims[0] as isize, self.dims[1] as isize);
+        let deltas: Vec<isize> = offsets
+            .iter()
+            .map(|d| (d[2] as isize * dy + d[1] as isize) * dx + d[0] as isize)
+            .collect();
+        let mut start = Vec::with_capacity(cell_of_slot.len() + 1);
+        let mut list = Vec::new();
+        start.push(0);
+        for &e in &entry_of_slot {
+            for &d in &deltas {
+                let t = table[(e as isize + d) as usize];
+                if t != NIL {
+                    list.push(t);
+                }
+            }
+            start.push(list.len() as u32);
+        }
+        (slot, cell_of_slot, Neighbours { start, list })
+    }
+}
+
+/// [`Padded::slots`] through a [`CellTable`], for bounds too large for a dense table.
+fn hashed_slots(cells: &[[i32; 3]], bounds: Option<CellBox>, offsets: &[[i32; 3]]) -> Slots {
+    let mut table = CellTable::new(bounds, cells.len());
+    let mut cell_of_slot: Vec<[i32; 3]> = Vec::new();
+    let mut slot = Vec::with_capacity(cells.len());
+    for &c in cells {
+        let mut s = table.get(c);
+        if s == NIL {
+            s = cell_of_slot.len() as u32;
+            table.set(c, s);
+            cell_of_slot.push(c);
+        }
+        slot.push(s);
+    }
+    let mut start = Vec::with_capacity(cell_of_slot.len() + 1);
+    let mut list = Vec::new();
+    start.push(0);
+    for c in &cell_of_slot {
+        for d in offsets {
+            let nc = [0, 1, 2].map(|k| c[k].saturating_add(d[k]));
+            let t = table.get(nc);
+            if t != NIL {
+                list.push(t);
+            }
+        }
+        start.push(list.len() as u32);
+    }
+    (slot, cell_of_slot, Neighbours { start, list })
+}
+
 /// Component label per point (0, 1, ... in order of each component's lowest index) and each
 /// component's size.
 pub fn components(points: &[P3], radius: f32) -> (Vec<i32>, Vec<u32>) {
@@ -47,18 +150,16 @@ pub fn components(points: &[P3], radius: f32) -> (Vec<i32>, Vec<u32>) {
     let inv = 1.0 / (radius / 3f32.sqrt() * EDGE_MARGIN);
     let cells = cell_coords(points, inv);
     let bounds = CellBox::of_cells(cells.iter().copied());
-    let mut table = CellTable::new(bounds, points.len());
-    let mut cell_of_slot: Vec<[i32; 3]> = Vec::new();
-    let mut slot = Vec::with_capacity(points.len());
-    for &c in &cells {
-        let mut s = table.get(c);
-        if s == NIL {
-            s = cell_of_slot.len() as u32;
-            table.set(c, s);
-            cell_of_slot.push(c);
-        }
-        slot.push(s);
-    }
+    // The offsets to the cells after this one (half of the 5x5x5 block: each pair of cells once).
+    let offsets: Vec<[i32; 3]> = (-2..=2)
+        .flat_map(|z| (-2..=2).flat_map(move |y| (-2..=2).map(move |x| [x, y, z])))
+        .filter(|&[x, y, z]| (z, y, x) > (0, 0, 0))
+        .collect();
+    let (slot, cell_of_slot, neighbours) = match bounds.and_then(|b| Padded::over(b, points.len()))
+    {
+        Some(padded) => padded.slots(&cells, &offsets),
+        None => hashed_slots(&cells, bounds, &offsets),
+    };
     let n_slots = cell_of_slot.len();
     // Members of each cell, contiguous (counting sort by slot).
     let mut start = vec![0u32; n_slots + 1];
@@ -75,25 +176,14 @@ pub fn components(points: &[P3], radius: f32) -> (Vec<i32>, Vec<u32>) {
         fill[s as usize] += 1;
     }
     let of = |s: u32| &members[start[s as usize] as usize..start[s as usize + 1] as usize];
-    // The offsets to the cells after this one (half of the 5x5x5 block: each pair of cells once).
-    let offsets: Vec<[i32; 3]> = (-2..=2)
-        .flat_map(|z| (-2..=2).flat_map(move |y| (-2..=2).map(move |x| [x, y, z])))
-        .filter(|&[x, y, z]| (z, y, x) > (0, 0, 0))
-        .collect();
+    // Roots are always a set's lowest slot (the higher root is hung below the lower), so the labels do
+    // not depend on the order of the unions or on path halving, and a slot's root only changes by its own
+    // unions: it is found once per slot and kept up to date.
     let mut parent: Vec<u32> = (0..n_slots as u32).collect();
     for s in 0..n_slots as u32 {
-        let c = cell_of_slot[s as usize];
-        for d in &offsets {
-            let nc = [
-                c[0].saturating_add(d[0]),
-                c[1].saturating_add(d[1]),
-                c[2].saturating_add(d[2]),
-            ];
-            let t = table.get(nc);
-            if t == NIL {
-                continue;
-            }
-            let (a, b) = (find(&mut parent, s), find(&mut parent, t));
+        let mut a = find(&mut parent, s);
+        for &t in neighbours.of(s as usize) {
+            let b = find(&mut parent, t);
             if a == b {
                 continue;
             }
@@ -102,6 +192,7 @@ pub fn components(points: &[P3], radius: f32) -> (Vec<i32>, Vec<u32>) {
                 .any(|p| of(t).iter().any(|q| dist2(p, q) <= r2));
             if near {
                 parent[a.max(b) as usize] = a.min(b);
+                a = a.min(b);
             }
         }
     }
@@ -187,6 +278,33 @@ mod tests {
                 assert_eq!(sizes.iter().sum::<u32>() as usize, n);
             }
         }
+    }
+
+    #[test]
+    fn a_hashed_table_gives_the_dense_tables_components() {
+        // A second group 300 m away makes the cells' bounds too large for the padded dense table.
+        let mut u = crate::test_rng::uniform(5u64);
+        let near: Vec<P3> = (0..400)
+            .map(|_| [u() * 2.4, u() * 1.6, u() * 0.6])
+            .collect();
+        let far: Vec<P3> = near
+            .iter()
+            .map(|p| [p[0] + 300.0, p[1] + 290.0, p[2] + 80.0])
+            .collect();
+        let both: Vec<P3> = near.iter().chain(&far).copied().collect();
+        let b = CellBox::of_points(&both, 1.0 / (0.2 / 3f32.sqrt() * EDGE_MARGIN)).unwrap();
+        assert!(
+            Padded::over(b, both.len()).is_none(),
+            "the far group must force the hashed table"
+        );
+        assert!(exact_for(&both, 0.2));
+        let (labels, _) = components(&both, 0.2);
+        assert_eq!(labels, brute(&both, 0.2));
+        let (alone, _) = components(&near, 0.2);
+        assert_eq!(alone, brute(&near, 0.2));
+        assert!(
+            Padded::over(CellBox::of_points(&near, 1.0 / 0.1153).unwrap(), near.len()).is_some()
+        );
     }
 
     #[test]
