@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from rptrack import Tracker, TrackerConfig
-from rptrack.pipeline.lookahead import Lookahead, tracked
+from rptrack.pipeline.lookahead import Lookahead, split_threads, tracked
 from rptrack.sim import iter_frames
 from rptrack.sim.recording import iter_scans
 from rptrack.sim.scenarios import make_scenario
@@ -31,6 +31,10 @@ class CountingTracker(Tracker):
         self.prepare_threads = getattr(self, "prepare_threads", []) + [threads]
         return super().prepare(points, stamp, times, threads)
 
+    def finish(self, prepared, threads=None):
+        self.finish_threads = getattr(self, "finish_threads", []) + [threads]
+        return super().finish(prepared, threads)
+
 
 @pytest.fixture(scope="module")
 def tof_frames():
@@ -50,11 +54,18 @@ def test_the_same_poses_as_process_and_prepared_in_the_worker(tof_frames):
     workers = [name.startswith("rptrack-prepare") for name in tr.prepared_in]
     assert not workers[0] and all(workers[1:])
     assert tr.timings.keys() == ref.timings.keys()
-    # The worker's kernels leave a core to the caller's thread, which finishes the frames meanwhile.
+    # While a frame is prepared in the worker, the caller's thread finishes the one before: the two share the
+    # configured threads. The frame finished last, with nothing prepared meanwhile, has them all.
     from rptrack import _core
 
+    share = split_threads(_core.resolve_threads(0))
     assert tr.prepare_threads[0] is None
-    assert set(tr.prepare_threads[1:]) == {max(1, _core.resolve_threads(0) - 1)}
+    assert set(tr.prepare_threads[1:]) == {share[0]}
+    assert set(tr.finish_threads[:-1]) == {share[1]} and tr.finish_threads[-1] is None
+
+
+def test_the_threads_are_shared_between_preparing_and_finishing():
+    assert [split_threads(n) for n in (1, 2, 3, 4, 5, 16)] == [(1, 1), (1, 1), (2, 1), (2, 2), (3, 2), (8, 8)]
 
 
 def test_each_finished_frame_keeps_its_own_clusters(tof_frames):

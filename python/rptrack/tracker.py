@@ -340,15 +340,16 @@ class Tracker:
         t3 = time.perf_counter()
         return Prepared(stamp, pts, no_ground, ng_times, fg, paths, (t1 - t0, t2 - t1, t3 - t2))
 
-    def finish(self, prepared: Prepared) -> list[Pose]:
+    def finish(self, prepared: Prepared, threads: int | None = None) -> list[Pose]:
         """The rest of :meth:`process` on a frame :meth:`prepare` returned: clusters, tracks, refinement, poses.
+        ``threads``: the kernels' threads here (None: ``config.threads``); the results do not depend on it.
 
         The clusters are made here, not ahead with the frame (they need only its no-ground cloud and foreground):
         made in the preparing thread, both threads slowed each other so much that frames took longer, 4.8 -> 7.5
         ms with one robot and 8.8 -> 9.5 ms with two (79k-point ToF frames, two cores; docs/speed.md)."""
         cfg = self.config
         t3 = time.perf_counter()
-        _core.set_threads(cfg.threads)
+        _core.set_threads(cfg.threads if threads is None else threads)
         stamp, no_ground, ng_times, fg, paths = (prepared.stamp, prepared.no_ground, prepared.times,
                                                  prepared.foreground, prepared.paths)
         own = cfg.tracking.motion_compensation and cfg.tracking.own_motion

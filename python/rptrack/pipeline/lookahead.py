@@ -25,6 +25,13 @@ def enabled() -> bool:
     return os.environ.get("RPTRACK_TRACK_AHEAD", "1") != "0"
 
 
+def split_threads(n: int) -> tuple[int, int]:
+    """The kernel threads of the preparing and of the finishing thread while both run: ``n`` between them, at
+    least one each (the preparing thread takes the odd one)."""
+    finish = max(1, n // 2)
+    return max(1, n - finish), finish
+
+
 class Lookahead:
     """Runs ``tracker`` one frame ahead: :meth:`push` a frame, get back the frames finished so far with their
     poses (the one pushed before, once this one is being prepared); :meth:`flush` finishes the last."""
@@ -46,11 +53,13 @@ class Lookahead:
         if parallel:
             if self._pool is None:
                 self._pool = ThreadPoolExecutor(1, thread_name_prefix="rptrack-prepare")
-            # The caller's thread keeps one core busy finishing frames: the worker's kernels take the others
-            # (on two cores one thread was faster than two: 4.4 against 5.3 ms a frame, docs/speed.md).
-            workers = max(1, _core.resolve_threads(tr.config.threads) - 1)
-            nxt = self._pool.submit(tr.prepare, points, stamp, times, threads=workers)
-            out.append(self._finish_pending())
+            # The two threads share the configured threads instead of each taking them all: the worker's
+            # kernels (ground, background) one half, the caller's (voxels, region growing, the fit) the other,
+            # about as much per-point work. Each taking every core slowed both: on two cores one thread each was
+            # faster (one robot 4.4 against 5.3 ms a frame, docs/speed.md; two robots 5.1 against 6.8 ms).
+            prepare_threads, finish_threads = split_threads(_core.resolve_threads(tr.config.threads))
+            nxt = self._pool.submit(tr.prepare, points, stamp, times, threads=prepare_threads)
+            out.append(self._finish_pending(finish_threads))
             self._pending = (item, nxt)
         else:
             if self._pending is not None:
@@ -62,12 +71,13 @@ class Lookahead:
         """Finishes the last frame pushed."""
         return [self._finish_pending()] if self._pending is not None else []
 
-    def _finish_pending(self) -> tuple[Any, list]:
+    def _finish_pending(self, threads: int | None = None) -> tuple[Any, list]:
+        """The pending frame finished, its kernels with ``threads`` (None: the configured ones)."""
         item, prepared = self._pending
         self._pending = None
         if isinstance(prepared, Future):
             prepared = prepared.result()  # its error, if any, is raised here, in frame order
-        return item, self.tracker.finish(prepared)
+        return item, self.tracker.finish(prepared, threads=threads)
 
     def close(self):
         """Waits for a frame still being prepared and stops the worker."""
