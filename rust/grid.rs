@@ -63,8 +63,22 @@ pub fn cell_coords(points: &[P3], inv: f32) -> Vec<[i32; 3]> {
 }
 
 impl CellBox {
+    /// The bounds of the cells of `points` (finite) at `inv` cells per metre, from the points' per-axis
+    /// extremes: `floor(x * inv)` never decreases as `x` grows, so the extremes' cells are the extreme cells,
+    /// and only two points' cells are computed instead of every point's.
     pub fn of_points(points: &[P3], inv: f32) -> Option<CellBox> {
-        Self::of_cells(points.iter().map(|p| cell_coord(p, inv)))
+        let first = points.first()?;
+        let (mut lo, mut hi) = (*first, *first);
+        for p in points {
+            for k in 0..3 {
+                lo[k] = lo[k].min(p[k]);
+                hi[k] = hi[k].max(p[k]);
+            }
+        }
+        Some(CellBox {
+            lo: cell_coord(&lo, inv),
+            hi: cell_coord(&hi, inv),
+        })
     }
 
     pub fn of_cells(cells: impl IntoIterator<Item = [i32; 3]>) -> Option<CellBox> {

@@ -146,3 +146,19 @@ fn slots_follow_first_appearance() {
     assert_eq!(n, 2);
     assert_eq!(slots, vec![0, 1, 0, 1]);
 }
+
+#[test]
+fn the_bounds_of_points_are_those_of_their_cells() {
+    for (seed, scale) in [(1u64, 12.0f32), (2, 0.7), (3, 300.0)] {
+        let pts: Vec<P3> = lcg_points(5000, seed, scale)
+            .iter()
+            .map(|p| [p[0] - 0.5 * scale, p[1] - 0.3 * scale, p[2]])
+            .collect();
+        for inv in [5.0f32, 20.0, 1.0 / 0.1153, 3.3] {
+            let a = CellBox::of_points(&pts, inv).unwrap();
+            let b = CellBox::of_cells(pts.iter().map(|p| cell_coord(p, inv))).unwrap();
+            assert_eq!((a.lo, a.hi), (b.lo, b.hi), "seed {seed}, inv {inv}");
+        }
+    }
+    assert!(CellBox::of_points(&[], 5.0).is_none());
+}
