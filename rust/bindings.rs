@@ -63,6 +63,19 @@ fn voxel_downsample_labeled<'py>(
     Ok((points_to_py(py, c), f.into_pyarray(py)))
 }
 
+/// Voxel centroids and each point's voxel (an index into them).
+#[pyfunction]
+fn voxel_downsample_slots<'py>(
+    py: Python<'py>,
+    points: PyReadonlyArray2<'py, f32>,
+    leaf: f32,
+) -> PyResult<(Bound<'py, PyArray2<f32>>, Bound<'py, PyArray1<u32>>)> {
+    let leaf = positive(leaf, "voxel size")?;
+    let pts = finite_points_of(&points, "points")?;
+    let (c, s) = detached(py, || crate::voxel::voxel_downsample_slots(&pts, leaf))?;
+    Ok((points_to_py(py, c), s.into_pyarray(py)))
+}
+
 /// RANSAC plane fit with least-squares refinement: ((nx, ny, nz), d, inliers) with n·p + d = 0, n_z >= 0,
 /// or None when no plane can be fitted.
 #[pyfunction]
@@ -442,6 +455,7 @@ fn register<'py>(
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(voxel_downsample, m)?)?;
     m.add_function(wrap_pyfunction!(voxel_downsample_labeled, m)?)?;
+    m.add_function(wrap_pyfunction!(voxel_downsample_slots, m)?)?;
     m.add_function(wrap_pyfunction!(fit_plane_ransac, m)?)?;
     m.add_function(wrap_pyfunction!(ground_keep_mask, m)?)?;
     m.add_function(wrap_pyfunction!(remove_ground, m)?)?;

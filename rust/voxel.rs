@@ -21,10 +21,29 @@ pub fn voxel_downsample_labeled(
     leaf: f32,
 ) -> (Vec<P3>, Vec<bool>) {
     let (slots, n) = assign_slots(points, 1.0 / leaf);
+    centroids_of(points, labels, &slots, n)
+}
+
+/// Voxel centroids and each point's voxel (its index among the centroids): the default profile matches
+/// the background model on the voxels and hands each point its voxel's answer.
+pub fn voxel_downsample_slots(points: &[P3], leaf: f32) -> (Vec<P3>, Vec<u32>) {
+    let (slots, n) = assign_slots(points, 1.0 / leaf);
+    let (centroids, _) = centroids_of(points, None, &slots, n);
+    (centroids, slots)
+}
+
+/// The centroid of each of the `n` voxels that `slots` puts the points in, and whether any of a voxel's
+/// points is flagged in `labels`.
+fn centroids_of(
+    points: &[P3],
+    labels: Option<&[bool]>,
+    slots: &[u32],
+    n: usize,
+) -> (Vec<P3>, Vec<bool>) {
     let mut sums = vec![[0.0f64; 3]; n];
     let mut counts = vec![0u32; n];
     let mut flags = vec![false; n];
-    for (i, (p, &s)) in points.iter().zip(&slots).enumerate() {
+    for (i, (p, &s)) in points.iter().zip(slots).enumerate() {
         let s = s as usize;
         sums[s][0] += p[0] as f64;
         sums[s][1] += p[1] as f64;
@@ -73,6 +92,14 @@ mod tests {
         let (c, f) = voxel_downsample_labeled(&pts, Some(&[false, true, false]), 0.1);
         assert_eq!(c.len(), 2);
         assert_eq!(f, vec![true, false]);
+    }
+
+    #[test]
+    fn slots_name_each_points_voxel() {
+        let pts = vec![[0.01, 0.0, 0.0], [0.5, 0.0, 0.0], [0.02, 0.0, 0.0]];
+        let (c, s) = voxel_downsample_slots(&pts, 0.1);
+        assert_eq!(s, vec![0, 1, 0]);
+        assert_eq!(c, voxel_downsample(&pts, 0.1));
     }
 
     #[test]

@@ -38,12 +38,12 @@ def d2_matrix(a, b):
     return (d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1]) + d[..., 2] * d[..., 2]
 
 
-def ref_voxel(points, leaf, labels=None):
-    """np.floor + np.unique voxel centroids, in the order voxels are first met (the kernel's order)."""
+def ref_voxel_slots(points, leaf):
+    """Each point's voxel (np.floor of float32 p / leaf as the kernel computes it), numbered in the order voxels
+    are first met (the kernel's order), and the number of voxels."""
     p = f32(points)
-    n = len(p)
-    if n == 0:
-        return np.zeros((0, 3), F32), np.zeros(0, bool)
+    if len(p) == 0:
+        return np.zeros(0, np.int64), 0
     inv = F32(1.0) / F32(leaf)
     keys = np.floor(p * inv).astype(np.int64)
     _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
@@ -51,8 +51,15 @@ def ref_voxel(points, leaf, labels=None):
     order = np.argsort(first, kind="stable")
     rank = np.empty_like(order)
     rank[order] = np.arange(len(order))
-    slot = rank[inverse]
-    k = len(first)
+    return rank[inverse], len(first)
+
+
+def ref_voxel(points, leaf, labels=None):
+    """np.floor + np.unique voxel centroids, in the order voxels are first met (the kernel's order)."""
+    p = f32(points)
+    if len(p) == 0:
+        return np.zeros((0, 3), F32), np.zeros(0, bool)
+    slot, k = ref_voxel_slots(p, leaf)
     counts = np.bincount(slot, minlength=k)
     sums = np.stack([np.bincount(slot, weights=p[:, j].astype(np.float64), minlength=k) for j in range(3)], 1)
     cent = (sums / counts[:, None]).astype(F32)

@@ -103,6 +103,7 @@ def with_bad_row(value, row=3):
 FINITE_POINTS = {
     "voxel_downsample": ("points", lambda a: _core.voxel_downsample(a, 0.1)),
     "voxel_downsample_labeled": ("points", lambda a: _core.voxel_downsample_labeled(a, FG, 0.1)),
+    "voxel_downsample_slots": ("points", lambda a: _core.voxel_downsample_slots(a, 0.1)),
     "fit_plane_ransac": ("points", lambda a: _core.fit_plane_ransac(a, 0.1)),
     "ground_keep_mask": ("points", lambda a: _core.ground_keep_mask(a, (0, 0, 1), 0.0, 0.3, 0.1)),
     "remove_ground": ("points", lambda a: _core.remove_ground(a, (0, 0, 1), 0.0, 0.3, 0.1)),

@@ -8,7 +8,7 @@ import numpy as np
 from hypothesis import assume, given
 from hypothesis import strategies as st
 
-from kernel_refs import F32, KINDS, SEEDS, SETTINGS, d2_to, f32, make_cloud, ref_voxel
+from kernel_refs import F32, KINDS, SEEDS, SETTINGS, d2_to, f32, make_cloud, ref_voxel, ref_voxel_slots
 from rptrack import _core
 
 # ----------------------------------------------------------------------------------------------------------
@@ -42,6 +42,21 @@ def test_voxel_downsample_labeled_matches_reference(seed, n, kind, leaf, p_fg):
     assert flags.dtype == bool
     np.testing.assert_array_equal(flags, want_f)
     np.testing.assert_array_equal(cent, _core.voxel_downsample(pts, leaf))
+
+
+@SETTINGS
+@given(seed=SEEDS, n=st.integers(0, 300), kind=KINDS, leaf=st.floats(0.02, 1.0))
+def test_voxel_slots_name_each_points_voxel(seed, n, kind, leaf):
+    rng = np.random.default_rng(seed)
+    pts = make_cloud(rng, n, kind, leaf)
+    cent, slots = _core.voxel_downsample_slots(pts, leaf)
+    np.testing.assert_array_equal(cent, _core.voxel_downsample(pts, leaf))
+    want, k = ref_voxel_slots(pts, leaf)
+    assert slots.dtype == np.uint32 and len(cent) == k
+    np.testing.assert_array_equal(slots, want)
+    # Each centroid is the mean of the points its slot names.
+    for v in range(k):
+        np.testing.assert_allclose(pts[slots == v].astype(np.float64).mean(axis=0), cent[v], rtol=0, atol=1e-5)
 
 
 def test_voxel_negative_coordinates_and_boundaries():

@@ -155,8 +155,8 @@ def test_forward_poses_are_staged_beside_the_target_and_ctrl_c_keeps_them(square
     seen = {}
     finish = Tracker.finish  # a run finishes each frame after preparing it (pipeline.lookahead)
 
-    def interrupted_after_some_poses(self, prepared):
-        poses = finish(self, prepared)
+    def interrupted_after_some_poses(self, prepared, threads=None):
+        poses = finish(self, prepared, threads)
         if self._frame == 40:
             seen["old"] = out.read_text() if out.exists() else None
             seen["partial"] = len(read_tum(partial))

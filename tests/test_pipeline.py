@@ -172,3 +172,30 @@ def test_background_model_stays_bounded_over_a_long_recording():
     minute = len(sizes) // 10
     assert sizes[-1] <= 1.3 * sizes[minute:2 * minute].max() + 20
     assert sizes[-minute:].max() <= 1.3 * sizes[minute:2 * minute].max() + 20
+
+
+def test_background_on_voxels_gives_each_point_its_voxels_answer(square):
+    """With ``background.on_voxels`` (default profile) the model matches the cluster stage's voxels: every
+    no-ground point's foreground flag is its voxel's, and the clusters are grown on exactly the voxels and
+    flags that voxelising the points with that mask gives."""
+    from rptrack import _core
+
+    tracker = Tracker([TURTLEBOT], TrackerConfig(profile="default"))
+    assert tracker.config.background.on_voxels
+    moving = 0
+    for points, stamp in square.frames[:60]:
+        prepared = tracker.prepare(points, stamp)
+        vox, vox_fg = prepared.voxels
+        want_vox, slot = _core.voxel_downsample_slots(prepared.no_ground, tracker.config.clusters.voxel)
+        np.testing.assert_array_equal(vox, want_vox)
+        np.testing.assert_array_equal(prepared.foreground, vox_fg[slot])
+        labelled = _core.voxel_downsample_labeled(prepared.no_ground, prepared.foreground,
+                                                  tracker.config.clusters.voxel)
+        np.testing.assert_array_equal(labelled[0], vox)
+        np.testing.assert_array_equal(labelled[1], vox_fg)
+        tracker.finish(prepared)
+        np.testing.assert_array_equal(tracker.clusters.last.points, vox)
+        moving += int(vox_fg.any())
+    assert moving > 20  # the robot drove: foreground in most frames
+    paper = Tracker([TURTLEBOT], TrackerConfig(profile="paper"))
+    assert paper.prepare(*square.frames[0]).voxels is None

@@ -91,6 +91,7 @@ def test_per_point_kernels_are_the_same_with_any_thread_count(frames):
     calls = {
         "voxel": lambda: _core.voxel_downsample(pts, 0.05),
         "voxel_labeled": lambda: _core.voxel_downsample_labeled(pts, fg, 0.05),
+        "voxel_slots": lambda: _core.voxel_downsample_slots(pts, 0.05),
         "keep_mask": lambda: _core.ground_keep_mask(pts, *plane, 0.1, 0.05),
         "remove_ground": lambda: _core.remove_ground(pts, *plane, 0.1, 0.05),
         "outliers": lambda: _core.radius_outlier_mask(pts, 0.05, 3),

@@ -104,6 +104,12 @@ class BackgroundConfig(_Section):
         "'nearest' (Algorithm 1 read literally, default profile): the nearest of old and new points; every "
         "point updated; the first frame has no foreground.",
     )
+    on_voxels: bool = Field(
+        False, description="Match the centroids of the cluster stage's voxels (clusters.voxel) against the model "
+        "instead of every no-ground point, each point taking its voxel's answer: the voxels the clusters are grown "
+        "on are then made once, and a ToF frame's 45k points are 16k matches. Off (paper profile): every point, "
+        "as the reference does.",
+    )
 
 
 class ClusterConfig(_Section):
@@ -425,8 +431,10 @@ PROFILES: dict[str, dict[str, dict]] = {
         # Algorithm 1 read literally (the nearest of old and new points) rather than the reference's order:
         # the two measured equal on the accuracy set (mean RMSE 2.36 cm, two seeds, whole-component
         # validity), and the literal reading tracked the Tello flight in a few more frames (seed 0: 75%
-        # against 73%).
-        "background": {"matching": "nearest"},
+        # against 73%). Matched on the cluster stage's voxels, not every point: a ToF frame's 45k matches become
+        # 16k and the voxels are made once (a frame 6.8 -> 5.6 ms, two cores shared); the accuracy set the same
+        # (every verdict, 35 rows within 0.02 cm offline; the ToF rows' live poses identical).
+        "background": {"matching": "nearest", "on_voxels": True},
         # The minimum-area rectangle's sides follow a rectangular robot's sides (PCA axes tilt toward the
         # longer seen face), which is what its heading is read from.
         # A cluster's validity is its whole connected component's foreground share, whatever its seed: the

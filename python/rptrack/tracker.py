@@ -4,6 +4,8 @@ Stages are plain objects with their own configuration section; this class only w
 per-stage times of the last frame (``timings``), which the benchmarks and the CLI report. A frame is prepared
 (input checks, ground, background: the per-point kernels) and then finished (clusters, tracks, poses), so that
 an offline run can prepare the next frame while this one is finished (:mod:`rptrack.pipeline.lookahead`).
+Where the background model matches voxels (``background.on_voxels``, the default profile) the voxel grid is made
+in the background stage and its time counted there; the cluster stage then grows regions on it.
 """
 
 from __future__ import annotations
@@ -44,8 +46,9 @@ log = logging.getLogger("rptrack")
 @dataclass(frozen=True)
 class Prepared:
     """A frame after :meth:`Tracker.prepare`: its stamp (in order), cloud, no-ground cloud (and its points' times where
-    the fill or own motion needs them), foreground mask, the tracked robots' paths it was compensated on, and
-    the seconds of the input, ground and background stages."""
+    the fill or own motion needs them), foreground mask, the tracked robots' paths it was compensated on, the
+    seconds of the input, ground and background stages, and where the background model matched voxels
+    (``background.on_voxels``) those voxels and their foreground flags, which the clusters are grown on."""
 
     stamp: float
     cloud: np.ndarray  # what the ground removal got (the viewer's ground points are those it cut)
@@ -54,6 +57,7 @@ class Prepared:
     foreground: np.ndarray
     paths: list
     seconds: tuple[float, float, float]
+    voxels: tuple[np.ndarray, np.ndarray] | None = None
 
 
 def _unseen(points: np.ndarray, times: np.ndarray, tracks) -> np.ndarray:
@@ -336,9 +340,17 @@ class Tracker:
         else:
             no_ground, ng_times = self.ground.process(pts), None
         t2 = time.perf_counter()
-        fg = self.background.process(no_ground, stamp)
+        voxels = None
+        if cfg.background.on_voxels:
+            # The cluster stage's voxels, made here: the model matches each voxel's centroid, and every point
+            # takes its voxel's answer (a ToF frame's 45k points are 16k voxels).
+            vox, slot = _core.voxel_downsample_slots(no_ground, cfg.clusters.voxel)
+            vox_fg = self.background.process(vox, stamp)
+            fg, voxels = vox_fg[slot], (vox, vox_fg)
+        else:
+            fg = self.background.process(no_ground, stamp)
         t3 = time.perf_counter()
-        return Prepared(stamp, pts, no_ground, ng_times, fg, paths, (t1 - t0, t2 - t1, t3 - t2))
+        return Prepared(stamp, pts, no_ground, ng_times, fg, paths, (t1 - t0, t2 - t1, t3 - t2), voxels)
 
     def finish(self, prepared: Prepared, threads: int | None = None) -> list[Pose]:
         """The rest of :meth:`process` on a frame :meth:`prepare` returned: clusters, tracks, refinement, poses.
@@ -353,7 +365,7 @@ class Tracker:
         stamp, no_ground, ng_times, fg, paths = (prepared.stamp, prepared.no_ground, prepared.times,
                                                  prepared.foreground, prepared.paths)
         own = cfg.tracking.motion_compensation and cfg.tracking.own_motion
-        clusters = self.clusters.process(no_ground, fg, stamp)
+        clusters = self.clusters.process(no_ground, fg, stamp, voxels=prepared.voxels)
         if cfg.tracking.floor_match:
             self._add_floor_dims(clusters)
         kept = no_ground  # the fill's cloud, as the tracks compensated it (it compensates with its own velocities)

@@ -33,10 +33,16 @@ class ClusterDetection:
         self.config = config
         self.last: ClusterFrame | None = None
 
-    def process(self, points: np.ndarray, fg_mask: np.ndarray, stamp: float) -> list[Cluster]:
-        """The frame's valid clusters, boxed; :attr:`last` becomes its voxels and labels."""
+    def process(self, points: np.ndarray, fg_mask: np.ndarray, stamp: float,
+                voxels: tuple[np.ndarray, np.ndarray] | None = None) -> list[Cluster]:
+        """The frame's valid clusters, boxed; :attr:`last` becomes its voxels and labels. ``voxels``: the
+        voxels of ``points`` at ``config.voxel`` and their foreground flags where already made (the background
+        model matched them), instead of voxelising ``points`` with ``fg_mask`` here."""
         cfg = self.config
-        vox, is_fg = _core.voxel_downsample_labeled(points, fg_mask, cfg.voxel)
+        if voxels is None:
+            vox, is_fg = _core.voxel_downsample_labeled(points, fg_mask, cfg.voxel)
+        else:
+            vox, is_fg = voxels
         labels, valid, _n_fg, n_total = _core.grow_clusters(vox, is_fg, cfg.radius, cfg.min_fg_share,
                                                             validity=cfg.validity)
         self.last = ClusterFrame(vox, is_fg, labels, valid)
