@@ -433,7 +433,7 @@ PROFILES: dict[str, dict[str, dict]] = {
         # validity), and the literal reading tracked the Tello flight in a few more frames (seed 0: 75%
         # against 73%). Matched on the cluster stage's voxels, not every point: a ToF frame's 45k matches become
         # 16k and the voxels are made once (a frame 6.8 -> 5.6 ms, two cores shared); the accuracy set the same
-        # (every verdict, 35 rows within 0.02 cm offline; the ToF rows' live poses identical).
+        # (every verdict; 35 rows within 0.02 cm offline, 0.12 cm live).
         "background": {"matching": "nearest", "on_voxels": True},
         # The minimum-area rectangle's sides follow a rectangular robot's sides (PCA axes tilt toward the
         # longer seen face), which is what its heading is read from.
