@@ -346,7 +346,7 @@ class Tracker:
             # takes its voxel's answer (a ToF frame's 45k points are 16k voxels).
             vox, slot = _core.voxel_downsample_slots(no_ground, cfg.clusters.voxel)
             vox_fg = self.background.process(vox, stamp)
-            fg, voxels = vox_fg[slot], (vox, vox_fg)
+            fg, voxels = np.take(vox_fg, slot), (vox, vox_fg)  # take: a third of indexing's time with uint32
         else:
             fg = self.background.process(no_ground, stamp)
         t3 = time.perf_counter()
