@@ -8,7 +8,8 @@ simulated 79k-point ToF frames (a Turtlebot driving a square in a furnished room
 profile, 1 thread and every core) records each frame's no-ground cloud and its stage times, and the PCL program
 reads the same clouds from a file. Per frame the table compares the background stage, the cluster stage (ours
 also boxes the valid clusters; PCL's does not) and both; the foreground counts and valid clusters of the two
-say they did the same work.
+say they did the same work. Ours matches every point here, as PCL's does (the default profile matches the
+cluster stage's voxels instead, ``background.on_voxels``, a third of the matches: tracker.py).
 
     python benches/bench_pcl.py [--points 79000] [--frames 40] [--threads 0]
 """
@@ -56,8 +57,10 @@ def build(out: Path) -> Path | None:
 def track(frames, threads: int):
     """Per frame (after ours ran it): stamp, no-ground cloud, background and cluster seconds, foreground
     count, valid clusters."""
-    tracker = Tracker([RobotModel("turtlebot", 0.36, 0.354, 0.354)], TrackerConfig(profile="default",
-                                                                                   threads=threads))
+    # Every point matched, as the PCL program does (the default profile matches voxels: background.on_voxels),
+    # so that both do the same work.
+    config = TrackerConfig(profile="default", threads=threads, background={"on_voxels": False})
+    tracker = Tracker([RobotModel("turtlebot", 0.36, 0.354, 0.354)], config)
     rows = []
     for points, stamp in frames:
         tracker.process(points, stamp)
