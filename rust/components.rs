@@ -64,7 +64,7 @@ impl Padded {
         let lo = [0, 1, 2].map(|k| b.lo[k] as i64 - 2);
         let dims = [0, 1, 2].map(|k| (b.hi[k] as i64 + 2 - lo[k] + 1) as usize);
         let n = dims[0] as u128 * dims[1] as u128 * dims[2] as u128;
-        (n <= (8 * n_points + (1 << 18)) as u128).then_some(Padded { lo, dims })
+        (n <= CellTable::dense_budget(n_points)).then_some(Padded { lo, dims })
     }
 
     fn index(&self, c: [i32; 3]) -> usize {

@@ -129,7 +129,12 @@ pub enum CellTable {
 impl CellTable {
     /// Whether a dense table over `bounds` is cheap for `n_points` points.
     pub fn dense_fits(bounds: &CellBox, n_points: usize) -> bool {
-        bounds.n_cells() <= (n_points * DENSE_CELLS_PER_POINT + DENSE_ALLOWANCE) as u128
+        bounds.n_cells() <= Self::dense_budget(n_points)
+    }
+
+    /// The most cells a dense table may have for `n_points` points.
+    pub fn dense_budget(n_points: usize) -> u128 {
+        (n_points * DENSE_CELLS_PER_POINT + DENSE_ALLOWANCE) as u128
     }
 
     /// A table for cells inside `bounds`, dense when that is cheap for `n_points` points.
