@@ -55,8 +55,9 @@ class Lookahead:
                 self._pool = ThreadPoolExecutor(1, thread_name_prefix="rptrack-prepare")
             # The two threads share the configured threads instead of each taking them all: the worker's
             # kernels (ground, the voxels where the background model matches them, the model) one half, the
-            # caller's (region growing, the fits) the other. Each taking every core slowed both: on two cores one thread each was
-            # faster (one robot 4.4 against 5.3 ms a frame, docs/speed.md; two robots 5.1 against 6.8 ms).
+            # caller's (region growing, the fits) the other. Each taking every core slowed both: on two cores
+            # one thread each was faster (one robot 4.4 against 5.3 ms a frame, docs/speed.md; two robots 5.1
+            # against 6.8 ms).
             prepare_threads, finish_threads = split_threads(_core.resolve_threads(tr.config.threads))
             nxt = self._pool.submit(tr.prepare, points, stamp, times, threads=prepare_threads)
             out.append(self._finish_pending(finish_threads))
