@@ -45,6 +45,22 @@ struct Neighbours {
 }
 
 impl Neighbours {
+    /// Slot `s`'s neighbours: `at(s, k)` for each of the `n_offsets` offsets, where it is not NIL.
+    fn collect(
+        n_slots: usize,
+        n_offsets: usize,
+        mut at: impl FnMut(usize, usize) -> u32,
+    ) -> Neighbours {
+        let mut start = Vec::with_capacity(n_slots + 1);
+        let mut list = Vec::new();
+        start.push(0);
+        for s in 0..n_slots {
+            list.extend((0..n_offsets).map(|k| at(s, k)).filter(|&t| t != NIL));
+            start.push(list.len() as u32);
+        }
+        Neighbours { start, list }
+    }
+
     fn of(&self, s: usize) -> &[u32] {
         &self.list[self.start[s] as usize..self.start[s + 1] as usize]
     }
@@ -94,19 +110,10 @@ impl Padded {
             .iter()
             .map(|d| (d[2] as isize * dy + d[1] as isize) * dx + d[0] as isize)
             .collect();
-        let mut start = Vec::with_capacity(cell_of_slot.len() + 1);
-        let mut list = Vec::new();
-        start.push(0);
-        for &e in &entry_of_slot {
-            for &d in &deltas {
-                let t = table[(e as isize + d) as usize];
-                if t != NIL {
-                    list.push(t);
-                }
-            }
-            start.push(list.len() as u32);
-        }
-        (slot, cell_of_slot, Neighbours { start, list })
+        let neighbours = Neighbours::collect(entry_of_slot.len(), deltas.len(), |s, k| {
+            table[(entry_of_slot[s] as isize + deltas[k]) as usize]
+        });
+        (slot, cell_of_slot, neighbours)
     }
 }
 
@@ -124,20 +131,11 @@ fn hashed_slots(cells: &[[i32; 3]], bounds: Option<CellBox>, offsets: &[[i32; 3]
         }
         slot.push(s);
     }
-    let mut start = Vec::with_capacity(cell_of_slot.len() + 1);
-    let mut list = Vec::new();
-    start.push(0);
-    for c in &cell_of_slot {
-        for d in offsets {
-            let nc = [0, 1, 2].map(|k| c[k].saturating_add(d[k]));
-            let t = table.get(nc);
-            if t != NIL {
-                list.push(t);
-            }
-        }
-        start.push(list.len() as u32);
-    }
-    (slot, cell_of_slot, Neighbours { start, list })
+    let neighbours = Neighbours::collect(cell_of_slot.len(), offsets.len(), |s, k| {
+        let (c, d) = (cell_of_slot[s], offsets[k]);
+        table.get([0, 1, 2].map(|i| c[i].saturating_add(d[i])))
+    });
+    (slot, cell_of_slot, neighbours)
 }
 
 /// Component label per point (0, 1, ... in order of each component's lowest index) and each
