@@ -495,6 +495,33 @@ def test_ros2_mcap_read_with_mcap_as_rosbags_reads_it(two_topic_bag):
     assert ours[2:] == theirs[2:]
 
 
+@pytest.mark.parametrize("two_topic_bag", ["mcap"], indirect=True)
+def test_mcap_summary_is_read_once_for_every_pass(two_topic_bag, monkeypatch):
+    """Opening a standalone .mcap file, its first frame_id, /tf_static and two passes over its frames read the
+    file's summary (its chunk indexes) once: each pass's reader is handed the one read at open
+    (McapRecording._seeking_reader), and the passes give what readers reading their own summary give."""
+    import mcap.reader
+
+    _kind, folder, _expected = two_topic_bag
+    (path,) = folder.glob("*.mcap")
+    with open_recording(path, all_topics=True) as rec:
+        assert type(rec).__name__ == "McapRecording" and not rec.linear
+        own = ([(f.stamp, f.topic, f.points.tobytes()) for f in rec], rec.static_transforms())
+    reads = []
+    real = mcap.reader._read_summary_from_stream_reader
+    monkeypatch.setattr(mcap.reader, "_read_summary_from_stream_reader",
+                        lambda *a, **k: reads.append(1) or real(*a, **k))
+    with open_recording(path, all_topics=True) as rec:
+        first = [(f.stamp, f.topic, f.points.tobytes()) for f in rec]
+        again = [(f.stamp, f.topic, f.points.tobytes()) for f in rec]
+        transforms = rec.static_transforms()
+        assert rec.frame_ids
+    assert len(reads) == 1
+    assert first == again == own[0] and len(first) == 10
+    assert [(t.parent, t.child, t.translation.tolist()) for t in transforms] == \
+        [(t.parent, t.child, t.translation.tolist()) for t in own[1]]
+
+
 def test_ros2_mcap_channel_without_a_definition_goes_to_rosbags(tmp_path):
     """A ROS 2 MCAP file with a channel the mcap decoder has no definition for is read by rosbags (which brings
     its store of standard types), as before the mcap reader: here a cloud channel without a schema, which

@@ -119,6 +119,7 @@ class McapRecording(MessageRecording):
         """Channels, schemas and message counts, from the summary or, without one, a pass over the file."""
         channels, schemas, counts = {}, {}, {}
         self.start_ns = None
+        self._summary = None
         try:
             summary = self._make_reader(fh, validate_crcs=True).get_summary()
         except Exception:  # noqa: BLE001 - no footer (cut off), or a summary that fails its CRC
@@ -128,6 +129,7 @@ class McapRecording(MessageRecording):
         # Without chunk indexes (a file written without a summary, or unchunked) the messages are read front to
         # back: the library's own fallback would neither check the CRCs nor spare the memory of sorting them.
         self.linear = summary is None or not summary.chunk_indexes
+        self._summary = summary
         if summary is not None and summary.statistics is not None:
             channels, schemas = dict(summary.channels), dict(summary.schemas)
             counts = dict(summary.statistics.channel_message_counts)
@@ -206,7 +208,7 @@ class McapRecording(MessageRecording):
         else:
             # The window is handed to the index, which skips the chunks outside it (--start into a long recording
             # reads only what it needs); the checks below stay for the linear passes.
-            gen = self._make_reader(fh, validate_crcs=True).iter_messages(
+            gen = self._seeking_reader(fh).iter_messages(
                 topics=list(topics), starting_at=start_ns, ending_before=stop_ns, log_time_order=True)
         n, last = 0, None
         while True:
@@ -237,6 +239,19 @@ class McapRecording(MessageRecording):
                 self._undecodable(channel.topic, t, err)
                 continue
             yield channel, t, msg
+
+    def _seeking_reader(self, fh):
+        """A reader of ``fh`` through its chunk indexes that knows the summary read when the file was opened.
+
+        mcap reads a file's summary anew for each reader, and each pass over the file (the first cloud's frame_id,
+        /tf_static, the frames) makes one: a 10-minute ToF recording's 1500 chunk indexes took 10 ms to read and
+        check every time, a third of the time from opening it to its first frame. The summary is handed to the
+        reader where the library keeps it (``SeekingReader._summary``, mcap 1.x); a reader without that attribute
+        reads its own, as before."""
+        reader = self._make_reader(fh, validate_crcs=True)
+        if self._summary is not None and getattr(reader, "_summary", False) is None:
+            reader._summary = self._summary
+        return reader
 
     def _first_ns(self) -> int:
         return self.start_ns or 0
