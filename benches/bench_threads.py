@@ -4,10 +4,12 @@ The same frames go through the tracker once per thread count, the runs interleav
 a noisy shared machine affects both alike; the table gives the medians of the per-frame medians and the
 ratio 1-thread / N-thread. The poses of every run are compared: they must be identical.
 Kernels are timed on one frame of the tracker's own data (its no-ground cloud and foreground), the same way.
-The whole-cloud shape search (clustering with every point foreground, run while a robot has no track) is
-timed against region growing on the same voxels (``grow_regions`` is what it cost before: the all-foreground
-components kernel now answers it), and its own clustering (the cluster stage's voxels, only the components
-that may be a missing robot boxed: tracking.search.search_clusters) against the whole clustering it replaced.
+For two robots the same frames are also tracked with only the first robot's model (``same_scene``): the cost
+of tracking the second robot on identical frames, beside the ratio of the two scenes. The whole-cloud shape
+search (clustering with every point foreground, run while a robot has no track) is timed against region
+growing on the same voxels (``grow_regions`` is what it cost before: the all-foreground components kernel now
+answers it), and its own clustering (the cluster stage's voxels, only the components that may be a missing
+robot boxed: tracking.search.search_clusters) against the whole clustering it replaced.
 
     python benches/bench_threads.py [--points 79000] [--frames 30] [--threads 2] [--rounds 3] [--robots 1 2]
 """
@@ -190,9 +192,32 @@ def main(argv=None):
                 summary[(profile, robots, t)] = (statistics.median(r["frame"] for r in runs[t]) * 1000,
                                                  statistics.median(ahead[t]) * 1000)
 
+        if robots == 2:
+            same_scene(frames, models, n, args.rounds, summary)
         kernel_table(tracker, frames, n, args.rounds, robots)
     _core.set_threads(0)
     verdicts(summary, n)
+
+
+def same_scene(frames, models, n: int, rounds: int, summary: dict) -> None:
+    """The two-robot frames tracked with the first robot's model only (the second Turtlebot then drives through
+    the scene as an unknown object, clustered but not tracked), interleaved with the run tracking both: what the
+    second robot's tracking costs on the same frames. The rows above compare different scenes (one Turtlebot on a
+    square, two passing), so their ratio also holds the second robot's points in the ground, background and
+    cluster stages."""
+    runs: dict = {}
+    for _ in range(rounds):
+        for t in (1, n):
+            for k in (1, 2):
+                runs.setdefault((t, k), []).append(run_tracker(frames, models[:k], "default", t)[0])
+    print("\n  the same two-robot frames, default profile, tracking one robot's model / both (ms, median):")
+    print(f"  {'stage':<11}" + "".join(f"{f'{t} thr: one':>13}{'both':>8}" for t in (1, n)))
+    for stage in (*STAGES, "frame"):
+        row = "".join(f"{statistics.median(r[stage] for r in runs[(t, 1)]) * 1000:13.3f}"
+                      f"{statistics.median(r[stage] for r in runs[(t, 2)]) * 1000:8.3f}" for t in (1, n))
+        print(f"  {stage:<11}{row}")
+    for t in (1, n):
+        summary[("same scene", t)] = tuple(statistics.median(r["frame"] for r in runs[(t, k)]) * 1000 for k in (1, 2))
 
 
 REFERENCE_MS = 45.0  # issue 12: the reference C++/PCL code's median on such frames, 40-50 ms
@@ -214,6 +239,11 @@ def verdicts(summary: dict, n: int) -> None:
         if one and two:
             print(f"  two robots / one, {t} thread(s): `process` {two[0] / one[0]:.2f}, offline "
                   f"{two[1] / one[1]:.2f} (target at most 1.3)")
+    for t in (1, n):
+        got = summary.get(("same scene", t))
+        if got:
+            print(f"  the same two-robot frames, both tracked / one, {t} thread(s): `process` {got[1] / got[0]:.2f} "
+                  f"(the second robot's tracking alone; the scenes above differ in more than the robots tracked)")
 
 
 if __name__ == "__main__":

@@ -245,7 +245,7 @@ class McapRecording(MessageRecording):
 
         mcap reads a file's summary anew for each reader, and each pass over the file (the first cloud's frame_id,
         /tf_static, the frames) makes one: a 10-minute ToF recording's 1500 chunk indexes took 10 ms to read and
-        check every time, a third of the time from opening it to its first frame. The summary is handed to the
+        check every time, four times before its first frame reached the tracker. The summary is handed to the
         reader where the library keeps it (``SeekingReader._summary``, mcap 1.x); a reader without that attribute
         reads its own, as before."""
         reader = self._make_reader(fh, validate_crcs=True)
