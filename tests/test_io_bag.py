@@ -502,11 +502,16 @@ def test_mcap_summary_is_read_once_for_every_pass(two_topic_bag, monkeypatch):
     (McapRecording._seeking_reader), and the passes give what readers reading their own summary give."""
     import mcap.reader
 
+    from rptrack.io.mcap_file import McapRecording
+
     _kind, folder, _expected = two_topic_bag
     (path,) = folder.glob("*.mcap")
-    with open_recording(path, all_topics=True) as rec:
-        assert type(rec).__name__ == "McapRecording" and not rec.linear
-        own = ([(f.stamp, f.topic, f.points.tobytes()) for f in rec], rec.static_transforms())
+    with monkeypatch.context() as own_summaries:  # every pass's reader reads its own summary, as before
+        own_summaries.setattr(McapRecording, "_seeking_reader",
+                              lambda self, fh: self._make_reader(fh, validate_crcs=True))
+        with open_recording(path, all_topics=True) as rec:
+            assert type(rec).__name__ == "McapRecording" and not rec.linear
+            own = ([(f.stamp, f.topic, f.points.tobytes()) for f in rec], rec.static_transforms())
     reads = []
     real = mcap.reader._read_summary_from_stream_reader
     monkeypatch.setattr(mcap.reader, "_read_summary_from_stream_reader",
