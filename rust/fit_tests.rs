@@ -216,3 +216,53 @@ fn the_cost_is_the_points_robust_loss_at_the_fitted_pose() {
     assert!((r.cost - want).abs() < 1e-5, "{} vs {want}", r.cost); // f32 points
     assert_eq!(r.inliers, 3);
 }
+
+#[test]
+fn a_box_fitted_to_a_round_robot_stops_where_the_cost_is_flat() {
+    // A Turtlebot given as its datasheet box: nothing on the cylinder shows the box's yaw, the cost is flat
+    // along it, and the fit stops once a step gains less than the cost tolerance instead of walking along
+    // the flat direction to the iteration cap. Its centre is the cylinder's all the same.
+    let cylinder = CylinderSurface {
+        radius: 0.177,
+        half_height: 0.177,
+    };
+    let datasheet = BoxSurface {
+        half: [0.18, 0.177, 0.177],
+    };
+    let views = [V3::new(0.0, 0.0, 1.0)];
+    let mut iterations = Vec::new();
+    for seed in 0..8u64 {
+        let truth = [2.0 + 0.1 * seed as f64, 0.5, 0.177, 0.0];
+        let pts = seen_points(
+            &cylinder,
+            [0.2, 0.2, 0.2],
+            truth,
+            &views,
+            400,
+            0.01,
+            0,
+            seed,
+        );
+        let start = [
+            truth[0] + 0.03,
+            truth[1] - 0.02,
+            truth[2],
+            0.3 * seed as f64,
+        ];
+        let r = fit_pose(&pts, &datasheet, start, &views, &options(0.01)).unwrap();
+        assert!(
+            r.converged,
+            "seed {seed}: stopped at the cap after {} iterations",
+            r.iterations
+        );
+        let d = ((r.pose[0] - truth[0]).powi(2) + (r.pose[1] - truth[1]).powi(2)).sqrt();
+        assert!(d < 0.04, "seed {seed}: centre off by {d} m: {:?}", r.pose);
+        iterations.push(r.iterations);
+    }
+    assert!(
+        iterations
+            .iter()
+            .all(|&n| n < FitOptions::default().max_iterations),
+        "iterations {iterations:?}"
+    );
+}
