@@ -106,7 +106,8 @@ def main():
     ap.add_argument("--out", type=Path, default=None, help="also write the table here (Markdown)")
     args = ap.parse_args()
     lines = ["# Model fit by range and range noise", "",
-             f"Regenerate with `python benches/bench_fit.py --duration {args.duration:g}` (see its docstring).", "",
+             f"Regenerate with `python benches/bench_fit.py --duration {args.duration:g} --out {args.out}` "
+             "(see its docstring).", "",
              *HEADER.split("\n")]
     print(HEADER)
     worst = {}
