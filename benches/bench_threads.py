@@ -225,15 +225,18 @@ REFERENCE_MS = 45.0  # issue 12: the reference C++/PCL code's median on such fra
 
 def verdicts(summary: dict, n: int) -> None:
     """Issue 12's per-frame targets against this run's medians (ms): the default profile at least 30 times the
-    reference's frame with every thread (about 1.5 ms), 15 times with one; two robots at most 1.3 times one."""
+    reference's frame with every thread (about 1.5 ms, the better of a `process` call and offline), 15 times
+    with one (a `process` call); two robots at most 1.3 times one."""
     print("\nissue 12 targets (default profile; the reference's frame taken as 45 ms):")
     for t, times in ((n, 30), (1, 15)):
         got = summary.get(("default", 1, t))
         if got is not None:
-            best = min(got)
+            # Single-threaded is a `process` call with one thread: offline, the next frame is prepared in a
+            # second Python thread (two cores busy) even with one kernel thread, so it counts for all threads only.
+            best = got[0] if t == 1 else min(got)
             print(f"  {t} thread(s): {got[0]:.2f} ms a `process` call, {got[1]:.2f} ms offline -> "
-                  f"{REFERENCE_MS / best:.1f}x the reference (target {times}x, {REFERENCE_MS / times:.1f} ms): "
-                  f"{'met' if REFERENCE_MS / best >= times else 'missed'}")
+                  f"{REFERENCE_MS / best:.1f}x the reference (target {times}x, {REFERENCE_MS / times:.1f} ms"
+                  f"{', a `process` call' if t == 1 else ''}): {'met' if REFERENCE_MS / best >= times else 'missed'}")
     for t in (1, n):
         one, two = summary.get(("default", 1, t)), summary.get(("default", 2, t))
         if one and two:
