@@ -119,7 +119,6 @@ class McapRecording(MessageRecording):
         """Channels, schemas and message counts, from the summary or, without one, a pass over the file."""
         channels, schemas, counts = {}, {}, {}
         self.start_ns = None
-        self._summary = None
         try:
             summary = self._make_reader(fh, validate_crcs=True).get_summary()
         except Exception:  # noqa: BLE001 - no footer (cut off), or a summary that fails its CRC
